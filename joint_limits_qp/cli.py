@@ -1,0 +1,84 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Command line: ``python -m joint_limits_qp <command> ...`` (console script ``joint_limits_qp``).
+
+Each command lives in its own module, which provides ``add_arguments(parser)`` and
+``run(args) -> int``; it is imported only when its command runs, so ``--help`` is fast and a
+command's heavy dependencies (matplotlib, pinocchio) load only when needed.
+"""
+
+import argparse
+import importlib
+import sys
+
+from .errors import JointLimitsQPError
+
+#: (command words, module, one-line help). Nested commands are written with a space.
+COMMANDS = (
+    ('reproduce section3', 'joint_limits_qp.studies.section3',
+     'the one-joint comparison of Section 3 (Fig. 1a-1d)'),
+    ('reproduce appendix', 'joint_limits_qp.studies.appendix',
+     'where the in-step position bounds (35)-(36) dominate Algorithm 4 (Fig. 4)'),
+    ('sim pick-and-place', 'joint_limits_qp.sim.pick_and_place',
+     'the UR5e pick-and-place of Section 4, simulated at 500 Hz and recorded to MCAP'),
+    ('sim faults', 'joint_limits_qp.sim.faults',
+     'fault injection in the closed loop (stale, NaN, glitches, bad goals, ...)'),
+    ('replay', 'joint_limits_qp.replay',
+     'feed a recorded ROS 2 MCAP bag to the controller offline'),
+    ('bench', 'joint_limits_qp.bench',
+     'per-step cost of the bounds, the QP and the control loop'),
+)
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='python -m joint_limits_qp',
+        description='Joint-limit-safe QP resolved-acceleration control for the UR5e.')
+    groups = {}
+    top = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for words, module, help_text in COMMANDS:
+        parts = words.split()
+        if len(parts) == 1:
+            sub = top.add_parser(parts[0], help=help_text, description=help_text)
+        else:
+            if parts[0] not in groups:
+                group = top.add_parser(parts[0], help=f'{parts[0]} commands')
+                groups[parts[0]] = group.add_subparsers(
+                    dest='subcommand', metavar='SUBCOMMAND', required=True)
+            sub = groups[parts[0]].add_parser(parts[1], help=help_text, description=help_text)
+        sub.set_defaults(_module=module)
+        try:
+            importlib.import_module(module).add_arguments(sub)
+        except ModuleNotFoundError as error:
+            if error.name != module:
+                raise
+            sub.set_defaults(_missing=True)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, '_missing', False):
+        parser.error(f'this command is not available in this build ({args._module})')
+    try:
+        return importlib.import_module(args._module).run(args)
+    except JointLimitsQPError as error:
+        # Expected failures (bad input, bad configuration) get one line, no traceback.
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('interrupted', file=sys.stderr)
+        return 130

@@ -1,0 +1,249 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What every bound method shares: the joint limits, the typed result and the interface.
+
+Notation follows Testa et al. (HFR 2023), Section 2: per joint ``i``, the position limits
+``[q_m, q_M]``, the velocity limits ``[dq_m, dq_M]`` and the acceleration limits
+``[ddq_m, ddq_M]`` (with ``dq_m < 0 < dq_M`` and ``ddq_m < 0 < ddq_M``: standing still must be
+feasible). A method turns the state ``(q_{k-1}, dq_{k-1})`` and the control period ``dt`` into
+per-joint bounds ``b_l <= ddq_k <= b_u`` of the QP's box constraint, eqs. (28) and (31).
+"""
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+import math
+from typing import ClassVar, NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from ..errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
+
+
+class AccelerationBounds(NamedTuple):
+    """Per-joint box ``lower <= ddq <= upper`` on the joint accelerations (rad/s^2)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _as_vector(value, n, name):
+    array = np.array(value, dtype=float)
+    if array.ndim == 0:
+        array = np.full(n, float(array)) if n is not None else array.reshape(1)
+    if array.ndim != 1:
+        raise InvalidLimitsError(f'{name} must be a vector, got shape {array.shape}')
+    if n is not None and array.shape[0] != n:
+        raise InvalidLimitsError(f'{name} has {array.shape[0]} entries, expected {n}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        raise InvalidLimitsError(f'{name}[{bad[0]}] is {array[bad[0]]}, not a finite number')
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Position, velocity and acceleration limits of ``n`` joints, validated on construction.
+
+    Scalars are broadcast to every joint. ``dq_min`` and ``ddq_min`` default to ``-dq_max`` and
+    ``-ddq_max`` (symmetric limits, ``|dq| <= dq_max``); asymmetric limits are allowed.
+
+    Raises:
+        InvalidLimitsError: a limit is non-finite, of the wrong shape, ``q_min >= q_max``,
+            ``dq_min >= 0``, ``dq_max <= 0``, ``ddq_min >= 0`` or ``ddq_max <= 0``. The message
+            names the limit, the joint and the value.
+    """
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray
+    ddq_max: np.ndarray
+    dq_min: Optional[np.ndarray] = None
+    ddq_min: Optional[np.ndarray] = None
+    names: Optional[Sequence[str]] = None
+
+    def __post_init__(self):
+        n = None
+        for field in ('q_min', 'q_max', 'dq_max', 'ddq_max'):
+            value = np.asarray(getattr(self, field), dtype=float)
+            if value.ndim == 1:
+                n = value.shape[0]
+                break
+        if n is None:
+            n = len(self.names) if self.names is not None else 1
+        if n == 0:
+            raise InvalidLimitsError('joint limits need at least one joint')
+        names = tuple(self.names) if self.names is not None else None
+        if names is not None and len(names) != n:
+            raise InvalidLimitsError(f'{len(names)} joint names for {n} joints')
+        set_ = object.__setattr__
+        set_(self, 'names', names)
+        for field in ('q_min', 'q_max', 'dq_max', 'ddq_max'):
+            set_(self, field, _as_vector(getattr(self, field), n, field))
+        dq_min = -self.dq_max if self.dq_min is None else self.dq_min
+        ddq_min = -self.ddq_max if self.ddq_min is None else self.ddq_min
+        set_(self, 'dq_min', _as_vector(dq_min, n, 'dq_min'))
+        set_(self, 'ddq_min', _as_vector(ddq_min, n, 'ddq_min'))
+        self._check(self.q_min < self.q_max, 'q_min must be below q_max', 'q_min', 'q_max')
+        self._check(self.dq_max > 0.0, 'dq_max must be positive', 'dq_max')
+        self._check(self.dq_min < 0.0, 'dq_min must be negative', 'dq_min')
+        self._check(self.ddq_max > 0.0, 'ddq_max must be positive', 'ddq_max')
+        self._check(self.ddq_min < 0.0, 'ddq_min must be negative', 'ddq_min')
+
+    def _check(self, ok, what, *fields):
+        bad = np.flatnonzero(~ok)
+        if bad.size:
+            i = int(bad[0])
+            joint = f"joint {i} ('{self.names[i]}')" if self.names else f'joint {i}'
+            values = ', '.join(f'{f} = {getattr(self, f)[i]:g}' for f in fields)
+            raise InvalidLimitsError(f'{what}: {joint} has {values}')
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q_min.shape[0]
+
+    def subset(self, indices) -> 'JointLimits':
+        """The limits of the joints at ``indices`` (used to mirror or split a robot)."""
+        idx = np.asarray(indices, dtype=int)
+        names = None if self.names is None else [self.names[i] for i in idx]
+        return JointLimits(
+            q_min=self.q_min[idx], q_max=self.q_max[idx], dq_max=self.dq_max[idx],
+            ddq_max=self.ddq_max[idx], dq_min=self.dq_min[idx], ddq_min=self.ddq_min[idx],
+            names=names)
+
+    def is_viable(self, q, dq, tol=0.0):
+        """Whether each joint's state is in the viable set.
+
+        Viable: inside the position and velocity limits, and able to stop before the position
+        limit it moves towards with the acceleration limits (``q + dq^2 / (2 |ddq_m|) <= q_M``
+        when ``dq > 0``, and the mirror image).
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        inside = (q >= self.q_min - tol) & (q <= self.q_max + tol)
+        inside &= (dq >= self.dq_min - tol) & (dq <= self.dq_max + tol)
+        stop_up = q + np.where(dq > 0.0, dq * dq / (-2.0 * self.ddq_min), 0.0)
+        stop_down = q - np.where(dq < 0.0, dq * dq / (2.0 * self.ddq_max), 0.0)
+        return inside & (stop_up <= self.q_max + tol) & (stop_down >= self.q_min - tol)
+
+
+def check_positive(name, value, minimum=0.0, inclusive=False):
+    """Return ``value`` as a float, or raise :class:`InvalidParameterError` naming it."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise InvalidParameterError(f'{name} must be finite, got {number}')
+    if number < minimum or (number == minimum and not inclusive):
+        relation = '>=' if inclusive else '>'
+        raise InvalidParameterError(f'{name} must be {relation} {minimum:g}, got {number:g}')
+    return number
+
+
+def check_flipping_bounds(lower, upper, ddq_min, ddq_max):
+    """Algorithm 2 (checkFlippingBounds), vectorised over the joints.
+
+    Where ``lower > upper`` the two are swapped; the result is then clipped into the
+    acceleration limits. Its output always satisfies ``ddq_min <= lower <= upper <= ddq_max``
+    when the inputs were already within those limits, as in Algorithms 1, 3 and 5.
+    """
+    low = np.minimum(lower, upper)
+    high = np.maximum(lower, upper)
+    return np.maximum(low, ddq_min, out=low), np.minimum(high, ddq_max, out=high)
+
+
+def prioritized_bounds(acc, vel, pos):
+    """Intersect boxes in priority order: acceleration, then velocity, then position.
+
+    Inside the viable set the three boxes always intersect and this is their intersection.
+    Outside it (a state that already exceeds a limit, after a fault or a bad start) they may not:
+    then each lower-priority box is projected onto the higher-priority one, so the acceleration
+    limit is never exceeded, the velocity limit is kept whenever one step can keep it, and the
+    position is brought back as fast as those allow. Checkflipping (Algorithm 2) instead swaps
+    the bounds, which there lets the QP accelerate past the velocity limit (see the tests).
+
+    Args:
+        acc: ``(lower, upper)`` of the acceleration limits.
+        vel: ``(lower, upper)`` that keeps the velocity limits, eq. (3).
+        pos: ``(lower, upper)`` from the position limits (the method's own).
+
+    Returns:
+        An :class:`AccelerationBounds` with ``acc.lower <= lower <= upper <= acc.upper``.
+    """
+    low, high = acc
+    for box_low, box_high in (vel, pos):
+        new_low = np.clip(box_low, low, high)
+        new_high = np.clip(box_high, low, high)
+        # The box lies wholly on one side, or is itself empty: meet in its middle, clipped.
+        crossed = new_low > new_high
+        if crossed.any():
+            middle = np.clip(0.5 * (box_low + box_high), low, high)
+            new_low = np.where(crossed, middle, new_low)
+            new_high = np.where(crossed, middle, new_high)
+        low, high = new_low, new_high
+    return AccelerationBounds(low, high)
+
+
+class BoundMethod(ABC):
+    """A way to turn joint limits into acceleration bounds: the interface of every method.
+
+    Subclasses set :attr:`name`, :attr:`parameters` (accepted keyword names) and implement
+    :meth:`_bounds` on validated arrays.
+    """
+
+    name: ClassVar[str]
+    parameters: ClassVar[tuple] = ()
+    guarantees_limits: ClassVar[bool] = False
+
+    def __init__(self, limits: JointLimits, dt: float):
+        if not isinstance(limits, JointLimits):
+            raise InvalidLimitsError(
+                f'limits must be a JointLimits, got {type(limits).__name__}')
+        self.limits = limits
+        self.dt = check_positive('dt', dt)
+        self._n = limits.n
+
+    @property
+    def params(self) -> dict:
+        """The method's parameters as keyword arguments of :func:`make`."""
+        return {name: getattr(self, name) for name in self.parameters}
+
+    def bounds(self, q, dq) -> AccelerationBounds:
+        """Acceleration bounds for the state ``(q_{k-1}, dq_{k-1})``.
+
+        Raises:
+            InvalidStateError: wrong shape or a non-finite entry.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        if q.shape != (self._n,) or dq.shape != (self._n,):
+            raise InvalidStateError(
+                f'state of shape q {q.shape}, dq {dq.shape}; expected ({self._n},) each')
+        # One dot product each is the cheapest all-finite test: NaN or inf anywhere, or an
+        # absurd magnitude, makes it non-finite.
+        if not (math.isfinite(q.dot(q)) and math.isfinite(dq.dot(dq))):
+            raise InvalidStateError(f'non-finite joint state: q = {q}, dq = {dq}')
+        return self._bounds(q, dq)
+
+    @abstractmethod
+    def _bounds(self, q: np.ndarray, dq: np.ndarray) -> AccelerationBounds:
+        """Bounds for validated ``(n,)`` float arrays."""
+
+    def __repr__(self):
+        params = ', '.join(f'{k}={v:g}' for k, v in self.params.items())
+        return f'{type(self).__name__}(n={self._n}, dt={self.dt:g}' + (
+            f', {params})' if params else ')')

@@ -1,0 +1,126 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""Invariance (viability) bounds, Section 2.3 of Testa et al. (HFR 2023), Algorithms 4 and 5.
+
+The feasible set (20) is made positively invariant (21) by asking that after the step the joint
+can still stop before the limit it moves towards, braking with the acceleration limit. For the
+upper limit, with the state ``(q, dq)`` at ``k-1`` and ``ddq`` the acceleration of step ``k``:
+
+.. math::
+
+    (\dot q + dt\,\ddot q)^2 \le -2\ddot q_m
+        \left(q_M - q - dt\,\dot q - \tfrac{dt^2}{2}\ddot q\right) \qquad (25)
+
+i.e. ``a ddq^2 + b ddq + c <= 0`` with ``a = dt^2``, ``b = dt (2 dq - ddq_m dt)``,
+``c = dq^2 + 2 ddq_m (q_M - q - dt dq)`` (Algorithm 4, lines 2-4), whose larger root is the
+upper bound; for the lower limit (27) gives ``b = dt (2 dq - ddq_M dt)``,
+``c = dq^2 - 2 ddq_M (q + dt dq - q_m)`` (lines 10-11), whose smaller root is the lower bound.
+Where the discriminant is negative (a state that can no longer stop in time) Algorithm 4 takes
+the parabola's vertex ``-b / (2a)``: the acceleration that comes closest. The position at the
+end of the step (26) bounds the case where the velocity keeps its sign; it never binds inside
+the viable set at small ``dt`` (as the paper notes) but does outside it.
+
+The velocity limits are (3), and Algorithm 5 combines them with the acceleration limits.
+
+``p > 1`` is the *PSAP-aided invariance* of Section 3 (the paper's choice, ``p = 2``): the
+prediction horizon ``dt`` of (25)-(27) is replaced by ``p dt``, as OpenSoT does, which brakes a
+little earlier and removes the chattering at the limit. The velocity bound (3) keeps ``dt``.
+
+Where the printed paper differs from what is implemented:
+
+- Algorithm 4, lines 3 and 10, print the velocity limits ``dq_m, dq_M`` inside ``b``; expanding
+  (25) and (27) gives the acceleration limits ``ddq_m, ddq_M`` there.
+- Algorithm 4 also keeps the other two roots (``b1_l``, the smaller root of the upper-limit
+  quadratic, and ``b2_u``). They come from applying (25) when the next velocity points *away*
+  from the limit, where it is not needed, and they only restrict motion away from the limit; we
+  drop them, as Del Prete (2018) and OpenSoT's viability constraint do.
+- The case conditions printed with (23) and (25)-(27) are inverted (``Psi_{m,2}`` as a minimum
+  of a downward parabola is unbounded): (25) is the condition while the velocity still points
+  at the limit, (26) the one while it keeps its sign.
+- Algorithm 5, line 5, takes the *upper* velocity bound of (3) into the lower bound, and line 6
+  the lower one into the upper bound; the intent, implemented here, is
+  ``b_l = max(pos_l, vel_l, ddq_m)`` and ``b_u = min(pos_u, vel_u, ddq_M)``.
+- Lines 7-8 of Algorithm 5 resolve conflicts with checkFlippingBounds. Inside the viable set
+  the bounds never conflict (tested); outside it flipping lets the velocity run past its limit,
+  so this method resolves conflicts by priority instead (acceleration, velocity, position; see
+  :func:`~joint_limits_qp.limits.base.prioritized_bounds`).
+
+With ``p = 1`` every acceleration within the bounds keeps a viable state viable at the end of
+the step; the limits may still be crossed *inside* a long step (the Appendix), which
+:mod:`~joint_limits_qp.limits.viability` prevents.
+"""
+
+import numpy as np
+
+from .base import BoundMethod, check_positive, prioritized_bounds
+
+
+def invariance_position_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon):
+    """Algorithm 4 (Joint-Limits-Position-Invariance) with (26), vectorised over the joints.
+
+    Returns:
+        ``(lower, upper)`` from the lower-limit condition (27) and the upper-limit one (25),
+        each tightened by the end-of-step position (26) over ``horizon``.
+    """
+    a = horizon * horizon
+    two_a = 2.0 * a
+    two_dq_h = 2.0 * horizon * dq
+    dq2 = dq * dq
+    span_up = q_max - q - horizon * dq          # q_M - q - h dq
+    span_down = q + horizon * dq - q_min        # q + h dq - q_m
+    # Upper limit, (25): Algorithm 4 lines 2-9.
+    b1 = two_dq_h - ddq_min * a
+    disc1 = b1 * b1 - 4.0 * a * (dq2 + 2.0 * ddq_min * span_up)
+    upper = (np.sqrt(np.maximum(disc1, 0.0)) - b1) / two_a
+    # Lower limit, (27): Algorithm 4 lines 10-16.
+    b2 = two_dq_h - ddq_max * a
+    disc2 = b2 * b2 - 4.0 * a * (dq2 - 2.0 * ddq_max * span_down)
+    lower = (-np.sqrt(np.maximum(disc2, 0.0)) - b2) / two_a
+    # (26), and its mirror for the lower limit.
+    upper = np.minimum(upper, (2.0 / a) * span_up)
+    lower = np.maximum(lower, (-2.0 / a) * span_down)
+    return lower, upper
+
+
+class InvarianceBounds(BoundMethod):
+    """Algorithm 5 (Joint-Limits-Invariance), with Algorithm 4 over a horizon of ``p dt``.
+
+    Args:
+        limits: the joint limits.
+        dt: control period in seconds.
+        p: horizon factor, ``p >= 1``: 1 is the plain method, 2 the paper's PSAP-aided
+            invariance.
+    """
+
+    name = 'invariance'
+    parameters = ('p',)
+
+    def __init__(self, limits, dt, p=1.0):
+        super().__init__(limits, dt)
+        self.p = check_positive('p', p, minimum=1.0, inclusive=True)
+        self.guarantees_limits = self.p == 1.0
+        self._horizon = self.p * self.dt
+        lim = self.limits
+        self._acc = (lim.ddq_min, lim.ddq_max)
+        self._dq_min_term = lim.dq_min / self.dt
+        self._dq_max_term = lim.dq_max / self.dt
+
+    def _bounds(self, q, dq):
+        lim = self.limits
+        pos = invariance_position_bounds(
+            q, dq, lim.q_min, lim.q_max, lim.ddq_min, lim.ddq_max, self._horizon)
+        vel_step = dq / self.dt
+        vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
+        return prioritized_bounds(self._acc, vel, pos)

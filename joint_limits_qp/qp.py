@@ -1,0 +1,131 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""The box-constrained QP of Testa et al. (HFR 2023), eqs. (28) and (31), solved with proxsuite.
+
+Both problems have the form
+
+.. math::
+
+    \min_{\ddot q}\ \tfrac12 \ddot q^T H \ddot q + g^T \ddot q
+    \quad \text{s.t.}\quad b_l \le \ddot q \le b_u
+
+- joint space, (28) with the reference (29): ``H = I``, ``g = -ddq_r``;
+- Cartesian, (31) with the reference (32): ``H = J^T J + R``, ``g = -J^T (ddx_r - dJ dq)``,
+  where ``R`` is a small regularisation (see :mod:`joint_limits_qp.cartesian`).
+
+One :class:`BoxQP` holds one proxsuite dense solver with box constraints for the whole run, and
+warm-starts each solve from the previous solution.
+"""
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+import proxsuite
+
+from .errors import InvalidParameterError
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """The result of one solve.
+
+    Attributes:
+        x: the optimal accelerations.
+        z_box: the box constraints' duals (positive where the upper bound is active,
+            negative where the lower bound is).
+        status: proxsuite's status name, ``'PROXQP_SOLVED'`` on success.
+        iterations: the solver's iteration count.
+        solve_time_us: wall time of the update and solve, in microseconds.
+    """
+
+    x: np.ndarray
+    z_box: np.ndarray
+    status: str
+    iterations: int
+    solve_time_us: float
+
+    @property
+    def solved(self) -> bool:
+        return self.status == 'PROXQP_SOLVED'
+
+
+class BoxQP:
+    """A reusable proxsuite dense QP with only box constraints, warm-started across solves.
+
+    Args:
+        n: number of variables.
+        eps_abs: proxsuite's absolute tolerance.
+        max_iter: iteration cap per solve.
+    """
+
+    def __init__(self, n, eps_abs=1e-9, max_iter=1000):
+        if int(n) != n or n < 1:
+            raise InvalidParameterError(f'a QP needs n >= 1 variables, got {n}')
+        self.n = int(n)
+        self._solver = proxsuite.proxqp.dense.QP(self.n, 0, 0, True)
+        settings = self._solver.settings
+        settings.eps_abs = eps_abs
+        settings.eps_rel = 0.0
+        settings.max_iter = max_iter
+        settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        settings.verbose = False
+        self._initialized = False
+        self._last_H = None
+
+    def solve(self, H, g, lower, upper) -> QPSolution:
+        """Solve ``min 1/2 x^T H x + g^T x`` subject to ``lower <= x <= upper``.
+
+        ``H`` is only sent to the solver when it changed since the last call (the joint-space
+        QP keeps ``H = I``), which saves proxsuite's refactorisation.
+        """
+        start = time.perf_counter()
+        solver = self._solver
+        if not self._initialized:
+            solver.init(H, g, None, None, None, None, None, lower, upper)
+            self._initialized = True
+            self._last_H = np.array(H, dtype=float)
+        elif H is self._last_H or np.array_equal(H, self._last_H):
+            solver.update(g=g, l_box=lower, u_box=upper)
+        else:
+            solver.update(H=H, g=g, l_box=lower, u_box=upper)
+            self._last_H = np.array(H, dtype=float)
+        solver.solve()
+        elapsed = (time.perf_counter() - start) * 1e6
+        results = solver.results
+        return QPSolution(
+            x=np.array(results.x), z_box=np.array(results.z), status=results.info.status.name,
+            iterations=int(results.info.iter), solve_time_us=elapsed)
+
+
+def joint_space_reference(q_desired, q, dq, stiffness, damping):
+    """Eq. (29): ``ddq_r = K (q_d - q) - D dq`` with diagonal gains (scalars or vectors)."""
+    return stiffness * (np.asarray(q_desired) - q) - damping * dq
+
+
+class JointSpaceQP:
+    """Eq. (28): track ``ddq_r`` within the bounds, ``min ||ddq - ddq_r||^2`` on a box."""
+
+    def __init__(self, n, **solver_options):
+        self._qp = BoxQP(n, **solver_options)
+        self._H = np.eye(n)
+
+    def solve(self, ddq_reference, lower, upper) -> QPSolution:
+        return self._qp.solve(self._H, -np.asarray(ddq_reference, dtype=float), lower, upper)
+
+
+def clip_solution(ddq_reference, lower, upper):
+    """The closed form of (28): with ``H = I`` the box QP's solution is the clipped reference."""
+    return np.clip(ddq_reference, lower, upper)
