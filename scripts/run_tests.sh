@@ -19,4 +19,10 @@ if [ ! -x "$old/bin/python" ]; then
     'numpy==1.26.4' 'pytest>=7.4' 'hypothesis>=6.80' 'pyyaml>=6'
 fi
 echo "numpy-only tests on $("$old/bin/python" --version), numpy $("$old/bin/python" -c 'import numpy; print(numpy.__version__)'):"
-PYTHONPATH="$repo" "$old/bin/python" -m pytest -q -m numpy_only -p no:cacheprovider
+# Only the modules marked numpy_only: the others import pinocchio/proxsuite at collection.
+mapfile -t numpy_only < <(grep -l '^pytestmark = pytest.mark.numpy_only' test/test_*.py)
+if [ "${#numpy_only[@]}" -eq 0 ]; then
+  echo "no numpy_only test modules found" >&2
+  exit 1
+fi
+PYTHONPATH="$repo" "$old/bin/python" -m pytest -q -p no:cacheprovider "${numpy_only[@]}"
