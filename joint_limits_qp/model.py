@@ -1,0 +1,264 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""The robot model: pinocchio kinematics of the tool frame in the base frame, one call per step.
+
+:class:`RobotModel` loads the URDF with pinocchio (``urdf/ur5e.urdf`` by default), orders the
+joints as the UR driver does (``shoulder_pan_joint`` ... ``wrist_3_joint``, the order of the
+``/forward_position_controller/commands`` array) and, in :meth:`RobotModel.kinematics`, gives
+everything the Cartesian QP of eq. (31) needs from one forward pass:
+
+- the pose of ``tool0`` in ``base_link`` (a ``pin.SE3``);
+- the Jacobian ``J`` (6 x n, rows ``[v; \omega]``) in ``LOCAL_WORLD_ALIGNED``: the velocity of
+  the frame's origin and its angular velocity, both in base-frame axes;
+- the drift ``\dot J \dot q``: the tool's acceleration with ``\ddot q = 0``.
+
+Which acceleration the drift is matters. With ``LOCAL_WORLD_ALIGNED`` the twist ``J \dot q`` is
+``[\dot p; \omega]``, whose time derivative is the *classical* acceleration
+``[\ddot p; \dot\omega]``; pinocchio's ``getFrameAcceleration`` is the *spatial* one, whose linear
+part lacks ``\omega \times \dot p`` (the tests check both against finite differences of
+``J \dot q``). So the drift is ``getFrameClassicalAcceleration`` after
+``forwardKinematics(q, dq, 0)``.
+
+:func:`serial_chain` builds longer arms (7, 12 DoF) in code for the benchmarks.
+"""
+
+import math
+from pathlib import Path
+from typing import NamedTuple, Optional, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidParameterError, InvalidStateError
+
+#: The UR driver's joint order (the command array's order).
+UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def default_urdf_path() -> Path:
+    """``urdf/ur5e.urdf``: next to the package in a source tree, else in its ament share."""
+    source = Path(__file__).resolve().parents[1] / 'urdf' / 'ur5e.urdf'
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+    except ImportError:
+        return source
+    try:
+        return Path(get_package_share_directory('joint_limits_qp')) / 'urdf' / 'ur5e.urdf'
+    except (LookupError, ValueError):
+        return source
+
+
+class TaskKinematics(NamedTuple):
+    r"""The tool frame's kinematics at one state, all in the base frame's axes.
+
+    Attributes:
+        pose: ``tool0`` in ``base_link``.
+        jacobian: ``J`` (6 x n), rows ``[linear; angular]``, LOCAL_WORLD_ALIGNED.
+        drift: ``\dot J \dot q`` (6), the classical acceleration with ``ddq = 0``.
+    """
+
+    pose: pin.SE3
+    jacobian: np.ndarray
+    drift: np.ndarray
+
+
+class RobotModel:
+    """A pinocchio model with the joints in the controller's order and the task frames resolved.
+
+    Args:
+        model: a ``pin.Model`` with only 1-DoF joints (revolute or prismatic).
+        joint_names: the controller's joint order (default: the model's own order).
+        base_frame: frame the tool pose, J and the drift are expressed in. It must be fixed to
+            the model's root (``base_link`` of the UR5e is the root itself).
+        tool_frame: the controlled frame (``tool0``).
+
+    Raises:
+        InvalidParameterError: unknown joint or frame, a joint of more than one DoF, or a base
+            frame that moves with the joints.
+    """
+
+    def __init__(self, model: pin.Model, joint_names: Optional[Sequence[str]] = None,
+                 base_frame: str = 'base_link', tool_frame: str = 'tool0'):
+        if model.nq != model.nv:
+            raise InvalidParameterError(
+                f'the model has nq = {model.nq} != nv = {model.nv}: only 1-DoF joints supported')
+        self.model = model
+        self.data = model.createData()
+        model_joints = tuple(model.names)[1:]
+        if joint_names is None:
+            joint_names = model_joints
+        joint_names = tuple(joint_names)
+        if len(joint_names) != model.nq or len(set(joint_names)) != len(joint_names):
+            raise InvalidParameterError(
+                f"joint_names {list(joint_names)} must name each of the model's {model.nq} "
+                f'joints once: {list(model_joints)}')
+        index = []
+        for name in joint_names:
+            if not model.existJointName(name):
+                raise InvalidParameterError(
+                    f'joint {name!r} is not in the model; it has {list(model_joints)}')
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1:
+                raise InvalidParameterError(f'joint {name!r} has {joint.nq} DoF, expected 1')
+            index.append(joint.idx_q)
+        self.joint_names = joint_names
+        self.n = len(joint_names)
+        # Controller order -> pinocchio's q index; None when they agree (the UR5e), which saves
+        # two gathers and a column permutation each step.
+        self._index = np.array(index, dtype=int)
+        self._identity_order = bool(np.array_equal(self._index, np.arange(self.n)))
+        self.base_frame = base_frame
+        self.tool_frame = tool_frame
+        self.base_id = self._frame_id(base_frame)
+        self.tool_id = self._frame_id(tool_frame)
+        if model.frames[self.base_id].parentJoint != 0:
+            raise InvalidParameterError(
+                f'base frame {base_frame!r} moves with joint '
+                f'{model.names[model.frames[self.base_id].parentJoint]!r}; it must be fixed')
+        data = self.data
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        self._base_inverse = data.oMf[self.base_id].inverse()
+        # World (model root) and base coincide for the UR5e's base_link: skip the rotations.
+        self._base_is_root = bool(self._base_inverse.isIdentity(1e-15))
+        self._base_rotation_t = self._base_inverse.rotation.copy()
+        self._zero = np.zeros(model.nv)
+        self.q_min = self._ordered(model.lowerPositionLimit)
+        self.q_max = self._ordered(model.upperPositionLimit)
+        self.dq_max = self._ordered(model.velocityLimit)
+        self.effort_max = self._ordered(model.effortLimit)
+
+    @classmethod
+    def from_urdf(cls, path=None, joint_names: Optional[Sequence[str]] = None,
+                  base_frame: str = 'base_link', tool_frame: str = 'tool0') -> 'RobotModel':
+        """Load a URDF with pinocchio (default ``urdf/ur5e.urdf``, UR driver joint order).
+
+        Raises:
+            InvalidParameterError: the file does not exist or does not parse.
+        """
+        if path is None:
+            path = default_urdf_path()
+            if joint_names is None:
+                joint_names = UR5E_JOINTS
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidParameterError(f'URDF file {str(path)!r} does not exist')
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as error:
+            raise InvalidParameterError(f'cannot parse URDF {str(path)!r}: {error}') from None
+        return cls(model, joint_names, base_frame, tool_frame)
+
+    def _frame_id(self, name):
+        if not self.model.existFrame(name):
+            frames = [f.name for f in self.model.frames]
+            raise InvalidParameterError(f'frame {name!r} is not in the model; it has {frames}')
+        return self.model.getFrameId(name)
+
+    def _ordered(self, model_vector):
+        return np.array(model_vector, dtype=float)[self._index]
+
+    def _to_model(self, vector):
+        if self._identity_order:
+            return vector
+        out = np.empty(self.n)
+        out[self._index] = vector
+        return out
+
+    def kinematics(self, q, dq) -> TaskKinematics:
+        r"""Pose, ``J`` and ``\dot J \dot q`` of the tool frame at ``(q, dq)``, one forward pass.
+
+        ``q`` and ``dq`` are in the controller's joint order, as float arrays of shape ``(n,)``
+        (not validated here: this is the hot path; :class:`ControlLoop` validates its inputs).
+        """
+        model, data = self.model, self.data
+        qm = self._to_model(q)
+        pin.forwardKinematics(model, data, qm, self._to_model(dq), self._zero)
+        pin.computeJointJacobians(model, data)
+        pose = pin.updateFramePlacement(model, data, self.tool_id)
+        jacobian = pin.getFrameJacobian(model, data, self.tool_id, _LWA)
+        drift = pin.getFrameClassicalAcceleration(model, data, self.tool_id, _LWA).vector
+        if not self._identity_order:
+            jacobian = jacobian[:, self._index]
+        if not self._base_is_root:
+            pose = self._base_inverse * pose
+            rotation = self._base_rotation_t
+            jacobian = np.vstack((rotation @ jacobian[:3], rotation @ jacobian[3:]))
+            drift = np.concatenate((rotation @ drift[:3], rotation @ drift[3:]))
+        else:
+            pose = pin.SE3(pose)
+        return TaskKinematics(pose, jacobian, drift)
+
+    def pose(self, q) -> pin.SE3:
+        """The tool frame's pose in the base frame at ``q`` (controller order)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise InvalidStateError(f'q has shape {q.shape}, expected ({self.n},)')
+        pin.forwardKinematics(self.model, self.data, self._to_model(q))
+        pose = pin.updateFramePlacement(self.model, self.data, self.tool_id)
+        return self._base_inverse * pose
+
+    def frame_pose(self, q, frame) -> pin.SE3:
+        """Any frame's pose in the base frame at ``q`` (for tests and diagnostics)."""
+        frame_id = self._frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, self._to_model(np.asarray(q, float)))
+        return self._base_inverse * pin.updateFramePlacement(self.model, self.data, frame_id)
+
+
+def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.pi,
+                 dq_limit: float = math.pi, effort_limit: float = 100.0) -> RobotModel:
+    """A programmatic ``n``-DoF revolute arm (7 and 12 DoF for the benchmarks), with limits.
+
+    Joint ``i`` (``joint_1`` ... ``joint_n``) turns about z for even ``i`` and about y for odd
+    ``i``, each link ``link_length`` long along z, so that the arm spans 6 task dimensions from
+    ``n = 6`` on and is redundant beyond. Each link carries a 1 kg rod inertia. The frames are
+    ``base_link`` (the root) and ``tool0`` (at the end of the last link).
+
+    Raises:
+        InvalidParameterError: ``n < 1`` or a non-positive length or limit.
+    """
+    if int(n) != n or n < 1:
+        raise InvalidParameterError(f'a serial chain needs n >= 1 joints, got {n}')
+    for name, value in (('link_length', link_length), ('q_limit', q_limit),
+                        ('dq_limit', dq_limit), ('effort_limit', effort_limit)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InvalidParameterError(f'{name} must be positive and finite, got {value}')
+    model = pin.Model()
+    model.name = f'serial_chain_{n}'
+    model.addFrame(pin.Frame('base_link', 0, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    parent = 0
+    offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1]))
+    rod = pin.Inertia.FromCylinder(1.0, 0.03, link_length)
+    rod = pin.Inertia(rod.mass, np.array([0.0, 0.0, link_length / 2]), rod.inertia)
+    for i in range(int(n)):
+        joint_model = pin.JointModelRZ() if i % 2 == 0 else pin.JointModelRY()
+        limits = np.array([q_limit])
+        joint = model.addJoint(
+            parent, joint_model, offset, f'joint_{i + 1}', np.array([effort_limit]),
+            np.array([dq_limit]), -limits, limits)
+        model.appendBodyToJoint(joint, rod, pin.SE3.Identity())
+        model.addFrame(pin.Frame(f'link_{i + 1}', joint, 0, pin.SE3.Identity(),
+                                 pin.FrameType.BODY))
+        parent = joint
+        offset = pin.SE3(np.eye(3), np.array([0.0, 0.0, link_length]))
+    model.addFrame(pin.Frame('tool0', parent, 0, offset, pin.FrameType.OP_FRAME))
+    return RobotModel(model, base_frame='base_link', tool_frame='tool0')
+
+
+__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path', 'serial_chain']
