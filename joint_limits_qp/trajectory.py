@@ -1,0 +1,274 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""Goal splines in SE(3): from the current reference to a new goal, smooth and speed-limited.
+
+A new goal (a pose of ``tool0`` in ``base_link``) starts a spline from the *current reference*
+(its pose, twist and acceleration at that instant), so that the reference stays continuous in
+position, velocity and acceleration also when a goal replaces another mid-motion: the
+velocity at the switch carries over. The spline ends at rest on the goal.
+
+Translation: one quintic per component, :math:`p(0) = p_0, \dot p(0) = v_0, \ddot p(0) = a_0`,
+:math:`p(T) = p_1, \dot p(T) = \ddot p(T) = 0`.
+
+Rotation: in world-aligned (base-frame) axes, :math:`R(t) = \exp_3(r(t))\,R_0` with one quintic
+per component of :math:`r`, from :math:`r(0) = 0` to :math:`r(T) = \log_3(R_1 R_0^T)` (pinocchio's
+``log3``/``exp3``). The angular velocity and acceleration are
+
+.. math::
+
+    \omega = J_l(r)\,\dot r, \qquad
+    \dot\omega = J_l(r)\,\ddot r + \tfrac{d}{dt}J_l(r)\,\dot r
+
+with :math:`J_l` the left Jacobian of SO(3) (pinocchio's ``Jexp3(-r)``). At :math:`r = 0`,
+:math:`J_l = I` and its derivative term vanishes, so :math:`\dot r(0) = \omega_0` and
+:math:`\ddot r(0) = \dot\omega_0` carry the reference's angular velocity and acceleration over.
+With the arm at rest :math:`r(t)` stays on the axis of :math:`\log_3(R_1 R_0^T)` and the
+rotation is the geodesic, as for a single time-scaled slerp.
+
+Duration: a rest-to-rest quintic over distance :math:`h` peaks at :math:`\tfrac{15}{8} h / T`,
+so :math:`T = \max(T_{min}, \tfrac{15}{8} \|\Delta p\| / v_{max},
+\tfrac{15}{8} \theta / \omega_{max})`; when the spline starts in motion it is lengthened (by
+10 % at a time) until the sampled speeds respect :math:`v_{max}` and :math:`\omega_{max}`.
+Twists and accelerations are ``[linear; angular]``, like the rows of the Jacobian.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import NamedTuple, Optional
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidParameterError
+
+#: Peak speed of a rest-to-rest quintic, as a multiple of the mean speed ``h / T``.
+QUINTIC_PEAK = 15.0 / 8.0
+
+
+@dataclass(frozen=True)
+class SplineParameters:
+    """Speed parameters of the goal splines.
+
+    Attributes:
+        linear_speed: peak Cartesian speed of the tool, m/s.
+        angular_speed: peak angular speed of the tool, rad/s.
+        min_duration: shortest spline, s (a goal next to the current pose still gets a smooth
+            start and stop).
+    """
+
+    linear_speed: float = 0.25
+    angular_speed: float = 0.5
+    min_duration: float = 0.5
+
+    def __post_init__(self):
+        for name in ('linear_speed', 'angular_speed', 'min_duration'):
+            value = getattr(self, name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
+            if not (math.isfinite(number) and number > 0.0):
+                raise InvalidParameterError(f'{name} must be positive and finite, got {value!r}')
+            object.__setattr__(self, name, number)
+
+
+class TrajectoryPoint(NamedTuple):
+    """The reference at one instant: pose, twist ``[v; w]`` and acceleration ``[a; dw]``."""
+
+    pose: pin.SE3
+    twist: np.ndarray
+    acceleration: np.ndarray
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def left_jacobian_rate(r, dr):
+    r"""``d/dt J_l(r(t))`` applied to ``dr``: the term of :math:`\dot\omega` beyond ``J_l ddr``.
+
+    With :math:`J_l = I + a(\theta)[r]_\times + b(\theta)[r]_\times^2`,
+    :math:`a = (1 - \cos\theta)/\theta^2`, :math:`b = (\theta - \sin\theta)/\theta^3`:
+
+    .. math::
+
+        \tfrac{d}{dt}J_l\,\dot r = \frac{a'}{\theta}(r\cdot\dot r)\,r\times\dot r
+          + \frac{b'}{\theta}(r\cdot\dot r)\,r\times(r\times\dot r)
+          + b\,\dot r\times(r\times\dot r)
+
+    (the :math:`a\,\dot r\times\dot r` term vanishes), with Taylor series near
+    :math:`\theta = 0`.
+    """
+    theta2 = float(r.dot(r))
+    if theta2 < 1e-6:
+        a_rate = -1.0 / 12.0 + theta2 / 180.0
+        b = 1.0 / 6.0 - theta2 / 120.0
+        b_rate = -1.0 / 60.0 + theta2 / 1260.0
+    else:
+        theta = math.sqrt(theta2)
+        s, c = math.sin(theta), math.cos(theta)
+        b = (theta - s) / (theta2 * theta)
+        a_rate = (theta * s - 2.0 * (1.0 - c)) / (theta2 * theta2)
+        b_rate = (3.0 * s - 2.0 * theta - theta * c) / (theta2 * theta2 * theta)
+    r_dot_dr = float(r.dot(dr))
+    r_x_dr = np.cross(r, dr)
+    return (a_rate * r_dot_dr) * r_x_dr + (b_rate * r_dot_dr) * np.cross(r, r_x_dr) + b * (
+        np.cross(dr, r_x_dr))
+
+
+def _quintic_coefficients(h, v0, a0, T):
+    """Coefficients (rows c0..c5) of quintics from (0, v0, a0) to (h, 0, 0) over ``T``."""
+    T2 = T * T
+    return np.array([
+        np.zeros_like(h),
+        v0,
+        0.5 * a0,
+        (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T2) / (2.0 * T2 * T),
+        (-30.0 * h + 16.0 * v0 * T + 3.0 * a0 * T2) / (2.0 * T2 * T2),
+        (12.0 * h - 6.0 * v0 * T - a0 * T2) / (2.0 * T2 * T2 * T),
+    ])
+
+
+_VELOCITY_POWERS = np.arange(1, 6, dtype=float)
+_ACCELERATION_POWERS = np.array([2.0, 6.0, 12.0, 20.0])
+
+
+class GoalSpline:
+    """One spline from a start state of the reference to a goal pose, at rest at the end.
+
+    Args:
+        t0: start time, s.
+        start: the reference pose at ``t0``.
+        start_twist: the reference twist ``[v; w]`` at ``t0`` (world-aligned).
+        start_acceleration: the reference acceleration at ``t0``.
+        goal: the goal pose.
+        parameters: the speed parameters.
+    """
+
+    def __init__(self, t0, start: pin.SE3, start_twist, start_acceleration, goal: pin.SE3,
+                 parameters: SplineParameters):
+        self.t0 = float(t0)
+        self.start = pin.SE3(start)
+        self.goal = pin.SE3(goal)
+        self.parameters = parameters
+        v0 = np.array(start_twist, dtype=float)
+        a0 = np.array(start_acceleration, dtype=float)
+        self._rotation0 = self.start.rotation.copy()
+        h = np.concatenate((
+            self.goal.translation - self.start.translation,
+            pin.log3(self.goal.rotation @ self._rotation0.T)))
+        self._h = h
+        self._p0 = self.start.translation.copy()
+        T = max(parameters.min_duration,
+                QUINTIC_PEAK * float(np.linalg.norm(h[:3])) / parameters.linear_speed,
+                QUINTIC_PEAK * float(np.linalg.norm(h[3:])) / parameters.angular_speed)
+        moving = bool(np.any(v0) or np.any(a0))
+        for _ in range(40):
+            self._set_duration(h, v0, a0, T)
+            if not moving or self._respects_speeds():
+                break
+            T *= 1.1
+        self.duration = T
+
+    def _set_duration(self, h, v0, a0, T):
+        self.duration = T
+        self.t_end = self.t0 + T
+        coefficients = _quintic_coefficients(h, v0, a0, T)
+        self._c = coefficients
+        self._dc = coefficients[1:] * _VELOCITY_POWERS[:, None]
+        self._ddc = coefficients[2:] * _ACCELERATION_POWERS[:, None]
+
+    def _respects_speeds(self, samples=64):
+        tolerance = 1.0 + 1e-9
+        limits = self.parameters
+        for s in np.linspace(0.0, self.duration, samples):
+            twist = self._evaluate(s).twist
+            if (np.linalg.norm(twist[:3]) > limits.linear_speed * tolerance
+                    or np.linalg.norm(twist[3:]) > limits.angular_speed * tolerance):
+                return False
+        return True
+
+    def finished(self, t) -> bool:
+        return t >= self.t_end
+
+    def evaluate(self, t) -> TrajectoryPoint:
+        """The reference at time ``t``; the start before ``t0``, the goal at rest after."""
+        s = float(t) - self.t0
+        if s >= self.duration:
+            return TrajectoryPoint(pin.SE3(self.goal), np.zeros(6), np.zeros(6))
+        return self._evaluate(max(s, 0.0))
+
+    def _evaluate(self, s):
+        c, dc, ddc = self._c, self._dc, self._ddc
+        x = ((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s
+        dx = (((dc[4] * s + dc[3]) * s + dc[2]) * s + dc[1]) * s + dc[0]
+        ddx = ((ddc[3] * s + ddc[2]) * s + ddc[1]) * s + ddc[0]
+        r, dr, ddr = x[3:], dx[3:], ddx[3:]
+        rotation = pin.exp3(r) @ self._rotation0
+        left = pin.Jexp3(-r)
+        twist = np.concatenate((dx[:3], left @ dr))
+        acceleration = np.concatenate((ddx[:3], left @ ddr + left_jacobian_rate(r, dr)))
+        return TrajectoryPoint(pin.SE3(rotation, self._p0 + x[:3]), twist, acceleration)
+
+
+class CartesianReference:
+    """The reference the controller tracks: holds a pose, or follows the latest goal's spline.
+
+    Args:
+        pose: the pose to hold until the first goal (the measured tool pose at start-up).
+        parameters: the speed parameters of the splines.
+        t: the current time.
+    """
+
+    def __init__(self, pose: pin.SE3, parameters: Optional[SplineParameters] = None, t=0.0):
+        self.parameters = parameters if parameters is not None else SplineParameters()
+        self._hold = TrajectoryPoint(pin.SE3(pose), np.zeros(6), np.zeros(6))
+        self.spline: Optional[GoalSpline] = None
+        self.t_goal = float(t)
+
+    @property
+    def goal(self) -> Optional[pin.SE3]:
+        """The pose of the latest goal, or ``None`` while holding."""
+        return None if self.spline is None else self.spline.goal
+
+    def set_goal(self, t, goal: pin.SE3) -> GoalSpline:
+        """Start a spline at ``t`` from the reference at ``t`` to ``goal``; replaces any other."""
+        current = self.sample(t)
+        self.spline = GoalSpline(t, current.pose, current.twist, current.acceleration, goal,
+                                 self.parameters)
+        self.t_goal = float(t)
+        return self.spline
+
+    def hold(self, pose: pin.SE3):
+        """Drop the goal and hold ``pose`` at rest (e.g. after a re-synchronisation)."""
+        self.spline = None
+        self._hold = TrajectoryPoint(pin.SE3(pose), np.zeros(6), np.zeros(6))
+
+    def set_parameters(self, parameters: SplineParameters):
+        """New speed parameters; they apply from the next goal on."""
+        self.parameters = parameters
+
+    def finished(self, t) -> bool:
+        """Whether the reference is at rest (no goal, or the spline has ended)."""
+        return self.spline is None or self.spline.finished(t)
+
+    def sample(self, t) -> TrajectoryPoint:
+        if self.spline is None:
+            return self._hold
+        return self.spline.evaluate(t)
+
+
+__all__ = ['CartesianReference', 'GoalSpline', 'QUINTIC_PEAK', 'SplineParameters',
+           'TrajectoryPoint', 'left_jacobian_rate']
