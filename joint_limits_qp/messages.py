@@ -1,0 +1,396 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Conversions between ROS 2 messages and the package's plain data, using message fields only.
+
+Reading (``*_from_msg``) touches nothing but the fields of the message (``msg.name``,
+``msg.position``, ``msg.header.stamp.sec``, ...), so the same function serves an rclpy message
+and a message decoded from a bag by mcap_ros2 (which gives objects with the same attribute
+names). Writing (``*_to_dict``) builds plain dicts that mcap_ros2's CDR encoder takes.
+
+The types:
+
+- ``sensor_msgs/msg/JointState`` <-> :class:`~joint_limits_qp.state.JointStateSample`;
+- ``geometry_msgs/msg/PoseStamped`` <-> :class:`~joint_limits_qp.state.PoseGoal`;
+- ``std_msgs/msg/Float64MultiArray``: the position command (empty layout, as the
+  forward_position_controller expects) and the acceleration bounds (a 2 x n layout);
+- ``diagnostic_msgs/msg/DiagnosticArray``: the controller's diagnostics as key-values.
+
+:class:`JointOrder` puts a joint state, whatever its order, into the controller's joint order:
+the UR driver publishes ``/joint_states`` alphabetically, not in its command order.
+"""
+
+import math
+from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import InvalidParameterError, InvalidStateError
+from .state import JointStateSample, PoseGoal
+
+#: Largest ``sec`` of ``builtin_interfaces/Time`` (int32; mcap_ros2 encodes it as uint32, so
+#: negative stamps are refused rather than written wrongly).
+_MAX_SEC = 2**31 - 1
+
+#: Levels of ``diagnostic_msgs/msg/DiagnosticStatus``.
+DIAGNOSTIC_LEVELS = {'OK': 0, 'WARN': 1, 'ERROR': 2, 'STALE': 3}
+
+
+def stamp_to_seconds(stamp) -> float:
+    """Seconds of a ``builtin_interfaces/msg/Time`` (``sec + 1e-9 nanosec``)."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def stamp_to_dict(t: float) -> Dict[str, int]:
+    """``builtin_interfaces/msg/Time`` fields for ``t`` seconds, rounded to the nanosecond.
+
+    Raises:
+        InvalidStateError: ``t`` non-finite, negative, or beyond 2038 (int32 seconds).
+    """
+    if not math.isfinite(t) or t < 0.0:
+        raise InvalidStateError(f'time stamp {t!r} s: must be finite and >= 0')
+    ns = round(t * 1e9)
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    if sec > _MAX_SEC:
+        raise InvalidStateError(f'time stamp {t!r} s: beyond the int32 seconds of a ROS time')
+    return {'sec': sec, 'nanosec': nanosec}
+
+
+def _header(t: float, frame_id: str) -> dict:
+    return {'stamp': stamp_to_dict(t), 'frame_id': frame_id}
+
+
+def _float_array(values, what: str) -> np.ndarray:
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise InvalidStateError(f'{what}: not numbers ({err})') from None
+    if array.ndim != 1:
+        raise InvalidStateError(f'{what}: expected a flat sequence, got shape {array.shape}')
+    return array
+
+
+def joint_state_from_msg(msg) -> JointStateSample:
+    """A :class:`JointStateSample` from a ``sensor_msgs/msg/JointState``.
+
+    The stamp is ``header.stamp`` in seconds; positions and velocities become float arrays (a
+    copy: the sample must not change when the message object is reused); an empty velocity
+    array (allowed by the message) becomes ``None``; ``effort`` is ignored. Values are not
+    checked for finiteness here: :meth:`JointOrder.order` checks the joints it uses.
+
+    Raises:
+        InvalidStateError: not a JointState (a field missing), no names, or a position/velocity
+            array whose length differs from the number of names.
+    """
+    try:
+        names = tuple(msg.name)
+        raw_position = msg.position
+        raw_velocity = msg.velocity
+        stamp = stamp_to_seconds(msg.header.stamp)
+    except AttributeError as err:
+        raise InvalidStateError(f'not a sensor_msgs/msg/JointState: {err}') from None
+    count = len(names)
+    if count == 0:
+        raise InvalidStateError('JointState without joint names')
+    position = _float_array(raw_position, 'JointState.position')
+    if position.shape[0] != count:
+        raise InvalidStateError(
+            f'JointState has {position.shape[0]} positions for {count} names')
+    velocity = None
+    if len(raw_velocity) != 0:
+        velocity = _float_array(raw_velocity, 'JointState.velocity')
+        if velocity.shape[0] != count:
+            raise InvalidStateError(
+                f'JointState has {velocity.shape[0]} velocities for {count} names')
+    return JointStateSample(stamp=stamp, names=names, position=position, velocity=velocity)
+
+
+def joint_state_to_dict(sample: JointStateSample, frame_id: str = '') -> dict:
+    """``sensor_msgs/msg/JointState`` fields of ``sample`` (velocity ``[]`` when ``None``)."""
+    return {
+        'header': _header(sample.stamp, frame_id),
+        'name': list(sample.names),
+        'position': np.asarray(sample.position, dtype=float).tolist(),
+        'velocity': [] if sample.velocity is None
+        else np.asarray(sample.velocity, dtype=float).tolist(),
+        'effort': [],
+    }
+
+
+def pose_goal_from_msg(msg) -> PoseGoal:
+    """A :class:`PoseGoal` from a ``geometry_msgs/msg/PoseStamped``.
+
+    The quaternion is normalised (senders such as RViz send quaternions that are unit only to
+    float precision); its order stays ROS's ``(x, y, z, w)``.
+
+    Raises:
+        InvalidStateError: not a PoseStamped, non-finite values, or a quaternion of (near) zero
+            norm, which has no orientation.
+    """
+    try:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        frame_id = str(msg.header.frame_id)
+        p = msg.pose.position
+        o = msg.pose.orientation
+        position = np.array((p.x, p.y, p.z), dtype=float)
+        quaternion = np.array((o.x, o.y, o.z, o.w), dtype=float)
+    except AttributeError as err:
+        raise InvalidStateError(f'not a geometry_msgs/msg/PoseStamped: {err}') from None
+    if not np.isfinite(position).all():
+        raise InvalidStateError(f'goal pose: non-finite position {position.tolist()}')
+    if not np.isfinite(quaternion).all():
+        raise InvalidStateError(f'goal pose: non-finite orientation {quaternion.tolist()}')
+    norm = float(np.linalg.norm(quaternion))
+    if norm < 1e-6:
+        raise InvalidStateError(
+            f'goal pose: orientation quaternion {quaternion.tolist()} has zero norm')
+    return PoseGoal(stamp=stamp, frame_id=frame_id, position=position,
+                    quaternion_xyzw=quaternion / norm)
+
+
+def pose_goal_to_dict(goal: PoseGoal) -> dict:
+    """``geometry_msgs/msg/PoseStamped`` fields of ``goal``."""
+    x, y, z = (float(v) for v in goal.position)
+    qx, qy, qz, qw = (float(v) for v in goal.quaternion_xyzw)
+    return {
+        'header': _header(goal.stamp, goal.frame_id),
+        'pose': {
+            'position': {'x': x, 'y': y, 'z': z},
+            'orientation': {'x': qx, 'y': qy, 'z': qz, 'w': qw},
+        },
+    }
+
+
+def command_to_dict(positions) -> dict:
+    """``std_msgs/msg/Float64MultiArray`` of a position command, with the empty layout.
+
+    The forward_position_controller reads ``data`` only, one value per joint in its order.
+    """
+    return {'layout': {'dim': [], 'data_offset': 0},
+            'data': np.asarray(positions, dtype=float).ravel().tolist()}
+
+
+def command_from_msg(msg) -> np.ndarray:
+    """The ``data`` of a ``std_msgs/msg/Float64MultiArray`` command as a float array.
+
+    Raises:
+        InvalidStateError: not a Float64MultiArray.
+    """
+    try:
+        data = msg.data
+    except AttributeError as err:
+        raise InvalidStateError(f'not a std_msgs/msg/Float64MultiArray: {err}') from None
+    return _float_array(data, 'Float64MultiArray.data')
+
+
+def bounds_to_dict(lower, upper) -> dict:
+    """``std_msgs/msg/Float64MultiArray`` of acceleration bounds: ``lower`` then ``upper``.
+
+    The layout says so: ``dim[0]`` is ``bound`` (size 2: lower, upper; stride 2 n), ``dim[1]``
+    is ``joint`` (size n, stride n), joints in the controller's (command) order.
+
+    Raises:
+        InvalidStateError: ``lower`` and ``upper`` of different or zero length.
+    """
+    lower = np.asarray(lower, dtype=float).ravel()
+    upper = np.asarray(upper, dtype=float).ravel()
+    count = lower.shape[0]
+    if count == 0 or upper.shape[0] != count:
+        raise InvalidStateError(
+            f'bounds: {lower.shape[0]} lower and {upper.shape[0]} upper values')
+    return {
+        'layout': {
+            'dim': [{'label': 'bound', 'size': 2, 'stride': 2 * count},
+                    {'label': 'joint', 'size': count, 'stride': count}],
+            'data_offset': 0,
+        },
+        'data': lower.tolist() + upper.tolist(),
+    }
+
+
+def bounds_from_msg(msg) -> Tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` from a bounds message written by :func:`bounds_to_dict`.
+
+    Raises:
+        InvalidStateError: a layout other than ``bound`` x ``joint``, or data of another length.
+    """
+    data = command_from_msg(msg)
+    try:
+        dims = [(d.label, int(d.size)) for d in msg.layout.dim]
+        offset = int(msg.layout.data_offset)
+    except AttributeError as err:
+        raise InvalidStateError(f'bounds message without a layout: {err}') from None
+    if len(dims) != 2 or dims[0] != ('bound', 2) or dims[1][0] != 'joint':
+        raise InvalidStateError(f'bounds message: layout {dims} is not bound(2) x joint(n)')
+    count = dims[1][1]
+    if data.shape[0] != offset + 2 * count:
+        raise InvalidStateError(
+            f'bounds message: {data.shape[0]} values for offset {offset} + 2 x {count}')
+    return data[offset:offset + count], data[offset + count:offset + 2 * count]
+
+
+def diagnostics_to_dict(t: float, name: str, message: str, values: Iterable[Tuple[str, object]],
+                        level: int = 0, hardware_id: str = '') -> dict:
+    """``diagnostic_msgs/msg/DiagnosticArray`` with one status of key-value pairs.
+
+    Values are written as text: floats with ``repr`` (round-trips exactly), others with ``str``.
+
+    Raises:
+        InvalidParameterError: a level other than 0-3 (OK, WARN, ERROR, STALE).
+    """
+    if level not in (0, 1, 2, 3):
+        raise InvalidParameterError(f'diagnostic level {level!r}: must be 0, 1, 2 or 3')
+    return {
+        'header': _header(t, ''),
+        'status': [{
+            'level': level,
+            'name': name,
+            'message': message,
+            'hardware_id': hardware_id,
+            'values': [{'key': str(key), 'value': _text(value)} for key, value in values],
+        }],
+    }
+
+
+def diagnostics_from_msg(msg) -> Dict[str, Dict[str, str]]:
+    """``{status name: {key: value}}`` of a ``diagnostic_msgs/msg/DiagnosticArray``."""
+    try:
+        return {status.name: {kv.key: kv.value for kv in status.values} for status in msg.status}
+    except AttributeError as err:
+        raise InvalidStateError(f'not a diagnostic_msgs/msg/DiagnosticArray: {err}') from None
+
+
+def _text(value) -> str:
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)
+
+
+class JointOrder:
+    """Puts joint states, in any order, into a fixed joint order (the controller's).
+
+    The map from a message's name order to ours is computed once per distinct name order and
+    cached, so the 500 Hz path costs one dictionary lookup and two fancy-indexing copies.
+    Joints the state has but we do not use are ignored.
+
+    Args:
+        names: the joint names in the controller's order (unique, non-empty strings).
+
+    Raises:
+        InvalidParameterError: empty, duplicate or non-string names.
+    """
+
+    #: Distinct name orders remembered (a misbehaving publisher cannot grow the cache forever).
+    CACHE_SIZE = 8
+
+    def __init__(self, names: Sequence[str]):
+        names = tuple(names)
+        if not names:
+            raise InvalidParameterError('JointOrder: no joint names')
+        for name in names:
+            if not isinstance(name, str) or not name:
+                raise InvalidParameterError(f'JointOrder: joint name {name!r} is not a name')
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise InvalidParameterError(f'JointOrder: duplicate joint names {duplicates}')
+        self._names = names
+        self._position_of = {name: i for i, name in enumerate(names)}
+        self._cache: Dict[Tuple[str, ...], np.ndarray] = {}
+
+    @property
+    def names(self) -> Tuple[str, ...]:
+        """The joint names, in order."""
+        return self._names
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def index(self, name: str) -> int:
+        """Position of joint ``name`` in this order.
+
+        Raises:
+            InvalidParameterError: an unknown name.
+        """
+        try:
+            return self._position_of[name]
+        except KeyError:
+            raise InvalidParameterError(
+                f'unknown joint {name!r}; the joints are {list(self._names)}') from None
+
+    def permutation(self, names: Sequence[str]) -> np.ndarray:
+        """Indices ``idx`` such that ``values[idx]`` is in this order, for values in ``names``.
+
+        Raises:
+            InvalidStateError: a joint of ours missing from ``names``, or ``names`` naming one
+                joint twice.
+        """
+        key = tuple(names)
+        perm = self._cache.get(key)
+        if perm is None:
+            perm = self._build(key)
+            if len(self._cache) >= self.CACHE_SIZE:
+                self._cache.clear()
+            self._cache[key] = perm
+        return perm
+
+    def _build(self, names: Tuple[str, ...]) -> np.ndarray:
+        where: Dict[str, int] = {}
+        for i, name in enumerate(names):
+            if name in where:
+                raise InvalidStateError(f'joint state names joint {name!r} twice')
+            where[name] = i
+        missing = [name for name in self._names if name not in where]
+        if missing:
+            raise InvalidStateError(
+                f'joint state lacks joint(s) {missing} (it has {list(names)})')
+        perm = np.array([where[name] for name in self._names], dtype=np.intp)
+        perm.setflags(write=False)
+        return perm
+
+    def order(self, sample: JointStateSample,
+              check_finite: bool = True) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+        """``(q, dq)`` of ``sample`` in this order; ``dq`` is ``None`` when not measured.
+
+        Args:
+            sample: a joint state with at least our joints, in any order.
+            check_finite: refuse NaN/inf in the joints we use (those of other joints do not
+                matter).
+
+        Raises:
+            InvalidStateError: a joint missing (named), or a non-finite value (joint named).
+        """
+        perm = self.permutation(sample.names)
+        q = sample.position[perm]
+        dq = None if sample.velocity is None else sample.velocity[perm]
+        if check_finite:
+            if not np.isfinite(q).all():
+                self._raise_non_finite('position', q)
+            if dq is not None and not np.isfinite(dq).all():
+                self._raise_non_finite('velocity', dq)
+        return q, dq
+
+    def _raise_non_finite(self, what: str, values: np.ndarray):
+        bad = {self._names[i]: float(values[i]) for i in np.flatnonzero(~np.isfinite(values))}
+        raise InvalidStateError(f'joint state: non-finite {what} {bad}')
+
+    def values(self, mapping: Mapping[str, float]) -> np.ndarray:
+        """An array in this order from ``{name: value}`` (e.g. limits from a config file).
+
+        Raises:
+            InvalidParameterError: a joint missing from ``mapping`` (named).
+        """
+        missing = [name for name in self._names if name not in mapping]
+        if missing:
+            raise InvalidParameterError(f'no value for joint(s) {missing}')
+        return np.array([float(mapping[name]) for name in self._names])
