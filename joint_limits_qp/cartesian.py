@@ -1,0 +1,226 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""The Cartesian QP of Section 4 of Testa et al. (HFR 2023): eq. (31) with the reference (32).
+
+.. math::
+
+    \min_{\ddot q}\ \|J\ddot q + \dot J\dot q - \ddot x_r\|_W^2
+        + \lambda^2\|\ddot q\|^2 + w\,\|\ddot q - \ddot q_p\|^2
+    \quad\text{s.t.}\quad b_l \le \ddot q \le b_u \qquad (31)
+
+with the bounds ``b_l, b_u`` of the selected method (:func:`joint_limits_qp.limits.make`) and
+
+.. math::
+
+    \ddot x_r = \ddot x_{traj} + K (x_d \ominus x) + D (\dot x_{traj} - \dot x),
+    \qquad \dot x = J\dot q \qquad (32)
+
+which for a fixed goal (``\dot x_{traj} = \ddot x_{traj} = 0``) is the paper's
+``K (x_d - x) - D \dot x``. ``x_d \ominus x`` is the translation difference ``p_d - p`` and the
+rotation error ``\log_3(R_d R^T)`` (pinocchio), the axis-angle of the quaternion difference
+``\xi_d \xi^*`` in base-frame axes, like the rows of ``J`` (LOCAL_WORLD_ALIGNED). The paper
+writes (31) with ``+\dot J\dot q`` inside the norm: ``\ddot x = J\ddot q + \dot J\dot q`` is
+asked to equal ``\ddot x_r``. Default gains are the paper's, ``K = 10 I``, ``D = 2\sqrt{K}``.
+
+As a box QP (:class:`~joint_limits_qp.qp.BoxQP`, proxsuite, warm-started):
+
+.. math::
+
+    H = J^T W J + (\lambda^2 + w) I, \qquad
+    g = -J^T W (\ddot x_r - \dot J\dot q) - w\,\ddot q_p, \qquad
+    \ddot q_p = -D_p \dot q
+
+Regularisation. (31) alone is only positive semi-definite when ``J`` loses rank (the
+stretched arm, ``wrist_2 = 0``) and, for a redundant arm, leaves the null space free. Two small
+terms make ``H`` positive definite everywhere: a damping ``\lambda^2 \|\ddot q\|^2`` (damped
+least squares: near a singularity the accelerations stay bounded by roughly
+``\|\ddot x_r\| / (2\lambda)`` in the lost direction instead of growing without bound) and a
+low-weight joint damping task ``\ddot q_p = -D_p \dot q`` that brings any motion the task does not
+ask for (the null space, the lost direction at a singularity) to rest instead of letting it
+drift. Both bias the solution away from exact tracking, by about ``(\lambda^2 + w) / \sigma^2``
+relative on a direction of singular value ``\sigma``; docs/ur5e.md reports the measured cost.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidParameterError
+from .model import RobotModel, TaskKinematics
+from .qp import BoxQP, QPSolution
+from .trajectory import TrajectoryPoint
+
+
+def _vector(name, value, n, positive=False):
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f'{name} must be numbers, got {value!r}') from None
+    if array.ndim == 0:
+        array = np.full(n, float(array))
+    if array.shape != (n,):
+        raise InvalidParameterError(f'{name} must be a scalar or {n} values, got {value!r}')
+    if not np.all(np.isfinite(array)) or np.any(array < 0.0) or (
+            positive and np.any(array <= 0.0)):
+        relation = 'positive' if positive else 'non-negative'
+        raise InvalidParameterError(f'{name} must be finite and {relation}, got {value!r}')
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class CartesianGains:
+    """Gains of eq. (32): ``K`` and ``D`` (scalars or 6 values, ``[linear; angular]``).
+
+    ``damping=None`` is the critical damping of the paper, ``D = 2 sqrt(K)``.
+    """
+
+    stiffness: object = 10.0
+    damping: object = None
+
+    def __post_init__(self):
+        stiffness = _vector('gains.stiffness', self.stiffness, 6)
+        damping = 2.0 * np.sqrt(stiffness) if self.damping is None else self.damping
+        object.__setattr__(self, 'stiffness', stiffness)
+        object.__setattr__(self, 'damping', _vector('gains.damping', damping, 6))
+
+
+@dataclass(frozen=True)
+class Regularisation:
+    r"""The terms that keep (31) well-posed at singularities and for redundant arms.
+
+    Attributes:
+        damping: ``\lambda^2``, the weight of ``\|\ddot q\|^2`` (1/s^0, relative to a task
+            weight of 1).
+        posture_weight: ``w``, the weight of the joint damping task.
+        posture_damping: ``D_p`` (1/s) of the joint damping task ``\ddot q_p = -D_p \dot q``.
+        task_weights: ``W``, the diagonal task weights ``[linear (3); angular (3)]``.
+    """
+
+    damping: float = 1e-4
+    posture_weight: float = 3e-4
+    posture_damping: float = 10.0
+    task_weights: object = 1.0
+
+    def __post_init__(self):
+        for name in ('damping', 'posture_weight', 'posture_damping'):
+            value = getattr(self, name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise InvalidParameterError(
+                    f'regularisation.{name} must be a number, got {value!r}') from None
+            if not (math.isfinite(number) and number >= 0.0):
+                raise InvalidParameterError(
+                    f'regularisation.{name} must be finite and >= 0, got {value!r}')
+            object.__setattr__(self, name, number)
+        weights = _vector('regularisation.task_weights', self.task_weights, 6, positive=True)
+        object.__setattr__(self, 'task_weights', weights)
+
+
+class CartesianSolution(NamedTuple):
+    r"""One solve of (31): the accelerations and what went into them (for diagnostics).
+
+    Attributes:
+        ddq: the joint accelerations, clipped into the bounds (proxsuite meets the box to its
+            tolerance; the clip makes it exact).
+        qp: proxsuite's result (status, iterations, solve time).
+        error: ``x_d \ominus x`` (6), translation then rotation.
+        reference: ``\ddot x_r`` of (32).
+        kinematics: the tool's pose, ``J`` and drift at this state.
+    """
+
+    ddq: np.ndarray
+    qp: QPSolution
+    error: np.ndarray
+    reference: np.ndarray
+    kinematics: TaskKinematics
+
+
+def pose_error(desired: pin.SE3, actual: pin.SE3) -> np.ndarray:
+    r"""``x_d \ominus x`` of (32): ``[p_d - p; log3(R_d R^T)]``, in base-frame axes."""
+    return np.concatenate((desired.translation - actual.translation,
+                           pin.log3(desired.rotation @ actual.rotation.T)))
+
+
+class CartesianController:
+    r"""Eq. (31) with the reference (32) for a :class:`~joint_limits_qp.model.RobotModel`.
+
+    Args:
+        model: the robot.
+        gains: ``K`` and ``D`` of (32).
+        regularisation: ``\lambda^2``, the joint damping task and the task weights.
+        eps_abs: proxsuite's tolerance.
+    """
+
+    def __init__(self, model: RobotModel, gains: CartesianGains = None,
+                 regularisation: Regularisation = None, eps_abs: float = 1e-9):
+        self.model = model
+        self.n = model.n
+        self._qp = BoxQP(self.n, eps_abs=eps_abs)
+        self.set_gains(gains if gains is not None else CartesianGains())
+        self.set_regularisation(regularisation if regularisation is not None
+                                else Regularisation())
+
+    def set_gains(self, gains: CartesianGains):
+        """New ``K`` and ``D``; they take effect at the next solve (no state to reset)."""
+        if not isinstance(gains, CartesianGains):
+            raise InvalidParameterError(f'gains must be CartesianGains, got {gains!r}')
+        self.gains = gains
+        self._K = gains.stiffness
+        self._D = gains.damping
+
+    def set_regularisation(self, regularisation: Regularisation):
+        if not isinstance(regularisation, Regularisation):
+            raise InvalidParameterError(
+                f'regularisation must be Regularisation, got {regularisation!r}')
+        self.regularisation = regularisation
+        self._W = regularisation.task_weights
+        self._W_column = regularisation.task_weights[:, None]
+        self._diagonal = (regularisation.damping + regularisation.posture_weight) * np.eye(
+            self.n)
+        self._posture_gain = regularisation.posture_weight * regularisation.posture_damping
+
+    def reference_acceleration(self, kinematics: TaskKinematics, dq, reference: TrajectoryPoint):
+        r"""``\ddot x_r`` of (32) and the pose error, at the state of ``kinematics``."""
+        error = pose_error(reference.pose, kinematics.pose)
+        velocity = kinematics.jacobian @ dq
+        ddx_r = reference.acceleration + self._K * error + self._D * (reference.twist - velocity)
+        return ddx_r, error
+
+    def solve(self, q, dq, reference: TrajectoryPoint, lower, upper) -> CartesianSolution:
+        """Accelerations of (31) at ``(q, dq)`` for ``reference``, within ``[lower, upper]``.
+
+        ``q, dq`` are float arrays in the controller's joint order (validated by the caller).
+        """
+        kinematics = self.model.kinematics(q, dq)
+        ddx_r, error = self.reference_acceleration(kinematics, dq, reference)
+        J = kinematics.jacobian
+        WJ = self._W_column * J
+        H = J.T @ WJ
+        H += self._diagonal
+        g = -(WJ.T @ (ddx_r - kinematics.drift))
+        if self._posture_gain:
+            g += self._posture_gain * dq     # -w ddq_p with ddq_p = -D_p dq
+        qp = self._qp.solve(H, g, lower, upper)
+        ddq = np.clip(qp.x, lower, upper)
+        return CartesianSolution(ddq, qp, error, ddx_r, kinematics)
+
+
+__all__ = ['CartesianController', 'CartesianGains', 'CartesianSolution', 'Regularisation',
+           'pose_error']
