@@ -1,0 +1,334 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""A position-commanded robot without ROS: the UR driver's forward_position_controller, faked.
+
+The controller sends a position command once per step, the position that eqs. (1)-(2) give
+for its acceleration. :class:`FakeHardware` recovers that acceleration from the command with
+eq. (2) solved for :math:`\ddot q_k`,
+
+.. math::
+
+    \ddot q_k = \frac{2\,(q^{cmd}_k - q_{k-1} - dt\,\dot q_{k-1})}{dt^2},
+
+and integrates (1)-(2) with it (:func:`joint_limits_qp.integration.integrate`). Its position
+then equals the command (to a few ulp, the rounding of the recovery) and its velocity the
+controller's integrated velocity: with no noise and no latency, the fake hardware's state is
+the controller's integrated command, as in the experiment of the paper's Section 4.
+
+Steps without a new command. When no command arrives during a step (dropped, late), a real
+position-controlled joint keeps servoing to its last setpoint: the ros2_control command
+interface keeps the last value, the UR's servo loop holds the joint there, and the joint comes to
+rest. Eqs. (1)-(2) applied to the repeated setpoint would instead give :math:`\dot q_k = -\dot
+q_{k-1}` (the double integrator reverses to stay on the point) and oscillate, which no joint does.
+The fake hardware therefore holds the last commanded position with zero velocity: the idealised
+limit of a stiff servo, which stops within the step (a real drive spreads the stop over a few
+milliseconds of its own dynamics, not modelled here). A command equal to the previous one is a
+new command, integrated like any other. The model assumes the controller commands once per
+``dt`` (the 500 Hz of the UR e-series, as the controller runs).
+
+Rejected commands, as the Jazzy forward_position_controller (forward_command_controller
+``ForwardControllersBase``, ros2_controllers 4.29 and later) and controller_manager do:
+
+- a command with as many values as joints and finite: accepted, the latest of a step is used;
+- a non-empty command of another length: the controller's ``update`` returns ``ERROR`` and the
+  controller_manager deactivates the controller. The hardware holds its last state and ignores
+  commands until :meth:`FakeHardware.activate` (``ros2 control switch_controllers --activate``);
+- an empty command: ``update`` treats it like "no command received yet" and returns ``OK``: it is
+  ignored, the controller stays active;
+- a command with a NaN or inf: the subscriber drops it with a warning (``non_finite='drop'``,
+  the default, the driver's behaviour) and the controller stays active;
+  ``non_finite='deactivate'`` deactivates instead, for a stricter test set-up.
+
+Measurements: :meth:`FakeHardware.joint_state` gives the names in alphabetical order (the UR
+driver's ``/joint_states`` order, whatever the command order), optionally with seeded Gaussian
+noise and a latency of whole steps. Like the driver's joint_state_broadcaster, which stamps a
+state with the time it publishes it, the latency does not show in the stamp.
+"""
+
+from collections import deque
+import math
+from typing import NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from .errors import InvalidParameterError, InvalidStateError
+from .integration import integrate
+from .state import JointStateSample
+
+NON_FINITE_POLICIES = ('drop', 'deactivate')
+
+
+class FakeHardwareStats(NamedTuple):
+    """Counters of a :class:`FakeHardware` run.
+
+    Attributes:
+        steps: steps taken.
+        commands_applied: steps that integrated a new command.
+        steps_without_command: steps that held the position (no command, or inactive).
+        commands_rejected: commands refused (wrong length, empty, non-finite, inactive).
+        commands_overwritten: accepted commands replaced by a later one in the same step.
+        deactivations: times the controller was deactivated.
+    """
+
+    steps: int
+    commands_applied: int
+    steps_without_command: int
+    commands_rejected: int
+    commands_overwritten: int
+    deactivations: int
+
+
+class FakeHardware:
+    """The double-integrator robot behind a forward position controller (see the module).
+
+    Args:
+        joint_names: joint names in the command order (the driver's: shoulder_pan,
+            shoulder_lift, elbow, wrist_1, wrist_2, wrist_3 for the UR5e).
+        initial_positions: positions at start, rad, in the command order.
+        dt: step length in seconds (0.002 at 500 Hz).
+        noise_std: standard deviation of the Gaussian noise on measured positions, rad.
+        latency_steps: measurements are this many steps old.
+        seed: seed of the noise generator (the same seed gives the same noise).
+        initial_velocities: velocities at start, rad/s (default zero).
+        velocity_noise_std: standard deviation of the noise on measured velocities, rad/s.
+        non_finite: ``'drop'`` (the driver's behaviour) or ``'deactivate'``: what a command
+            with NaN or inf does.
+
+    Raises:
+        InvalidParameterError: bad names, ``dt``, noise, latency or policy.
+        InvalidStateError: initial positions or velocities of the wrong length or non-finite.
+    """
+
+    def __init__(self, joint_names: Sequence[str], initial_positions, dt: float,
+                 noise_std: float = 0.0, latency_steps: int = 0, seed: int = 0, *,
+                 initial_velocities=None, velocity_noise_std: float = 0.0,
+                 non_finite: str = 'drop'):
+        names = tuple(joint_names)
+        if not names or any(not isinstance(n, str) or not n for n in names):
+            raise InvalidParameterError(f'FakeHardware: joint names {list(names)!r} invalid')
+        if len(set(names)) != len(names):
+            raise InvalidParameterError(f'FakeHardware: duplicate joint names in {list(names)}')
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise InvalidParameterError(f'FakeHardware: dt={dt!r} must be a positive number')
+        for key, value in (('noise_std', noise_std), ('velocity_noise_std', velocity_noise_std)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InvalidParameterError(f'FakeHardware: {key}={value!r} must be >= 0')
+        if isinstance(latency_steps, bool) or not isinstance(latency_steps, (int, np.integer)) \
+                or latency_steps < 0:
+            raise InvalidParameterError(
+                f'FakeHardware: latency_steps={latency_steps!r} must be an integer >= 0')
+        if non_finite not in NON_FINITE_POLICIES:
+            raise InvalidParameterError(
+                f'FakeHardware: non_finite={non_finite!r}, expected one of {NON_FINITE_POLICIES}')
+        count = len(names)
+        q = self._initial(initial_positions, count, 'initial_positions')
+        dq = np.zeros(count) if initial_velocities is None else self._initial(
+            initial_velocities, count, 'initial_velocities')
+
+        self._names = names
+        self._dt = float(dt)
+        self._count = count
+        self._noise_std = float(noise_std)
+        self._velocity_noise_std = float(velocity_noise_std)
+        self._latency = int(latency_steps)
+        self._drop_non_finite = non_finite == 'drop'
+        self._rng = np.random.default_rng(seed)
+        self._state_names = tuple(sorted(names))
+        self._to_state_order = np.array([names.index(n) for n in self._state_names])
+        self._zero = np.zeros(count)
+        self._zero.setflags(write=False)
+
+        self._q = q
+        self._dq = dq
+        self._history = deque([(q, dq)], maxlen=self._latency + 1)
+        self._pending: Optional[np.ndarray] = None
+        self._active = True
+        self._deactivation_reason: Optional[str] = None
+        self._last_rejection: Optional[str] = None
+        self._steps = 0
+        self._applied = 0
+        self._held = 0
+        self._rejected = 0
+        self._overwritten = 0
+        self._deactivations = 0
+
+    @staticmethod
+    def _initial(values, count: int, what: str) -> np.ndarray:
+        array = np.array(values, dtype=float).ravel()
+        if array.shape != (count,):
+            raise InvalidStateError(
+                f'FakeHardware: {what} has {array.size} values for {count} joints')
+        if not np.isfinite(array).all():
+            raise InvalidStateError(f'FakeHardware: {what} {array.tolist()} not finite')
+        array.setflags(write=False)
+        return array
+
+    # -- the controller's side ----------------------------------------------------------------
+
+    def command(self, positions) -> bool:
+        """Send a position command (command order); ``True`` when it will be used.
+
+        The latest accepted command of a step is the one :meth:`step` integrates. See the
+        module for what happens to commands of the wrong length, empty or non-finite ones.
+
+        Raises:
+            InvalidStateError: values that are not numbers at all (no ROS message can carry
+                them: a programming error, not a fault to model).
+        """
+        if not self._active:
+            return self._reject('controller inactive: command ignored', deactivate=False)
+        try:
+            cmd = np.array(positions, dtype=float).ravel()
+        except (TypeError, ValueError) as err:
+            raise InvalidStateError(f'FakeHardware: command is not numbers ({err})') from None
+        size = cmd.shape[0]
+        if size != self._count:
+            if size == 0:
+                return self._reject('empty command ignored', deactivate=False)
+            return self._reject(
+                f'command size ({size}) does not match number of interfaces ({self._count})',
+                deactivate=True)
+        if not np.isfinite(cmd).all():
+            return self._reject(f'non-finite command {cmd.tolist()}',
+                                deactivate=not self._drop_non_finite)
+        if self._pending is not None:
+            self._overwritten += 1
+        self._pending = cmd
+        return True
+
+    def _reject(self, reason: str, deactivate: bool) -> bool:
+        self._rejected += 1
+        self._last_rejection = reason
+        if deactivate:
+            self._active = False
+            self._pending = None
+            self._deactivation_reason = reason
+            self._deactivations += 1
+        return False
+
+    def activate(self):
+        """Re-activate the controller, as ``switch_controllers --activate`` does.
+
+        Like the controller's ``on_activate``, it starts with no command: the joints rest where
+        they are until the next command.
+        """
+        self._active = True
+        self._pending = None
+        self._deactivation_reason = None
+
+    def deactivate(self, reason: str = 'deactivated'):
+        """Deactivate the controller (to inject a fault); commands are ignored until activated."""
+        if self._active:
+            self._deactivations += 1
+        self._active = False
+        self._pending = None
+        self._deactivation_reason = reason
+
+    # -- time ---------------------------------------------------------------------------------
+
+    def step(self) -> bool:
+        """Advance one ``dt``; ``True`` when a new command was integrated.
+
+        With a command, eq. (2) solved for the acceleration and (1)-(2) integrated; without one
+        (or inactive), the position is held and the velocity is zero (see the module).
+        """
+        cmd = self._pending
+        self._pending = None
+        self._steps += 1
+        if cmd is not None:
+            dt = self._dt
+            ddq = (2.0 / (dt * dt)) * (cmd - self._q - dt * self._dq)  # eq. (2) solved for ddq
+            q, dq = integrate(self._q, self._dq, ddq, dt)  # eqs. (1)-(2)
+            self._applied += 1
+        else:
+            q, dq = self._q, self._zero
+            self._held += 1
+        q.setflags(write=False)
+        if dq is not self._zero:
+            dq.setflags(write=False)
+        self._q, self._dq = q, dq
+        self._history.append((q, dq))
+        return cmd is not None
+
+    # -- the measurement ----------------------------------------------------------------------
+
+    def joint_state(self, stamp: float) -> JointStateSample:
+        """The measured joint state, names in alphabetical order, stamped ``stamp`` seconds.
+
+        The state is ``latency_steps`` steps old (the initial state until that many steps have
+        passed), with the configured noise drawn from the seeded generator.
+        """
+        q, dq = self._history[0]
+        q = q[self._to_state_order]
+        dq = dq[self._to_state_order]
+        if self._noise_std > 0.0:
+            q += self._rng.normal(0.0, self._noise_std, self._count)
+        if self._velocity_noise_std > 0.0:
+            dq += self._rng.normal(0.0, self._velocity_noise_std, self._count)
+        return JointStateSample(stamp=float(stamp), names=self._state_names, position=q,
+                                velocity=dq)
+
+    # -- inspection ---------------------------------------------------------------------------
+
+    @property
+    def active(self) -> bool:
+        """Whether the controller accepts commands."""
+        return self._active
+
+    @property
+    def deactivation_reason(self) -> Optional[str]:
+        """Why the controller was deactivated, or ``None`` while active."""
+        return self._deactivation_reason
+
+    @property
+    def last_rejection(self) -> Optional[str]:
+        """The reason the latest refused command was refused (``None`` if none was)."""
+        return self._last_rejection
+
+    @property
+    def position(self) -> np.ndarray:
+        """The true (noise- and latency-free) positions, command order, read-only."""
+        return self._q
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The true velocities, command order, read-only."""
+        return self._dq
+
+    @property
+    def joint_names(self):
+        """Joint names in the command order."""
+        return self._names
+
+    @property
+    def state_names(self):
+        """Joint names in the order of :meth:`joint_state` (alphabetical)."""
+        return self._state_names
+
+    @property
+    def dt(self) -> float:
+        """Step length, seconds."""
+        return self._dt
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the start, ``steps * dt`` seconds."""
+        return self._steps * self._dt
+
+    @property
+    def stats(self) -> FakeHardwareStats:
+        """Counters of the run so far."""
+        return FakeHardwareStats(self._steps, self._applied, self._held, self._rejected,
+                                 self._overwritten, self._deactivations)

@@ -1,0 +1,200 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""FakeHardware: eq. (2) recovery + (1)-(2), driver-like rejection, order, noise, latency."""
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
+from joint_limits_qp.fake_hardware import FakeHardware
+from joint_limits_qp.integration import integrate
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.numpy_only
+
+UR = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+      'wrist_2_joint', 'wrist_3_joint')
+HOME = np.array([0.0, -1.57, 1.2, -1.57, -1.57, 0.0])
+DT = 0.002
+
+
+def controller_commands(q0, accelerations, dt=DT):
+    """What the controller sends: its own double integration (1)-(2) of its accelerations."""
+    q, dq = np.array(q0, dtype=float), np.zeros(len(q0))
+    for ddq in accelerations:
+        q, dq = integrate(q, dq, ddq, dt)
+        yield q, dq
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.1, 50.0))
+def test_state_is_the_controllers_integrated_command(seed, scale):
+    rng = np.random.default_rng(seed)
+    accelerations = rng.normal(0.0, scale, (1500, 6))
+    hw = FakeHardware(UR, HOME, DT)
+    position_error = velocity_error = 0.0
+    for q_cmd, dq_cmd in controller_commands(HOME, accelerations):
+        assert hw.command(q_cmd)
+        assert hw.step()
+        position_error = max(position_error, np.abs(hw.position - q_cmd).max())
+        velocity_error = max(velocity_error, np.abs(hw.velocity - dq_cmd).max())
+    # Rounding of the recovery only, no drift over the run.
+    assert position_error <= 1e-12 and velocity_error <= 1e-8
+    assert hw.stats.commands_applied == 1500 and hw.stats.steps_without_command == 0
+
+
+def test_joint_states_come_in_alphabetical_order_by_name():
+    hw = FakeHardware(UR, HOME, DT, initial_velocities=np.arange(6.0))
+    sample = hw.joint_state(0.5)
+    assert sample.names == tuple(sorted(UR)) == hw.state_names
+    assert sample.names[0] == 'elbow_joint' and sample.stamp == 0.5
+    for name, q, dq in zip(sample.names, sample.position, sample.velocity, strict=True):
+        assert q == HOME[UR.index(name)] and dq == UR.index(name)
+
+
+def test_wrong_length_deactivates_and_holds_until_activated():
+    hw = FakeHardware(UR, HOME, DT)
+    moving = list(controller_commands(HOME, [np.full(6, 20.0)] * 3))
+    for q_cmd, _ in moving[:2]:
+        hw.command(q_cmd)
+        hw.step()
+    held = hw.position.copy()
+    assert np.any(hw.velocity != 0.0)
+    assert not hw.command(np.zeros(7))
+    assert not hw.active and 'command size (7)' in hw.deactivation_reason
+    assert not hw.command(moving[2][0])  # ignored while inactive
+    for _ in range(3):
+        assert not hw.step()
+        np.testing.assert_array_equal(hw.position, held)
+        np.testing.assert_array_equal(hw.velocity, np.zeros(6))
+    hw.activate()
+    assert hw.active and hw.deactivation_reason is None
+    assert hw.command(held + 1e-4) and hw.step()
+    np.testing.assert_allclose(hw.position, held + 1e-4, atol=1e-12)
+    assert hw.stats.deactivations == 1 and hw.stats.commands_rejected == 2
+
+
+def test_empty_command_is_ignored_without_deactivating():
+    hw = FakeHardware(UR, HOME, DT)
+    assert not hw.command([]) and hw.active
+    assert 'empty' in hw.last_rejection
+
+
+def test_non_finite_command_dropped_or_deactivating_by_policy():
+    bad = HOME.copy()
+    bad[2] = np.nan
+    hw = FakeHardware(UR, HOME, DT)
+    assert not hw.command(bad) and hw.active and 'non-finite' in hw.last_rejection
+    assert not hw.step()  # nothing was accepted: holds
+    np.testing.assert_array_equal(hw.position, HOME)
+    strict = FakeHardware(UR, HOME, DT, non_finite='deactivate')
+    bad[2] = np.inf
+    assert not strict.command(bad) and not strict.active
+    with pytest.raises(InvalidStateError, match='not numbers'):
+        hw.command(['a'] * 6)
+
+
+def test_steps_without_command_hold_the_last_command_at_rest():
+    hw = FakeHardware(UR, HOME, DT)
+    (q1, _), (q2, dq2) = controller_commands(HOME, [np.full(6, 30.0)] * 2)
+    hw.command(q1)
+    hw.step()
+    hw.command(q2)
+    hw.step()
+    np.testing.assert_allclose(hw.velocity, dq2, atol=1e-9)
+    for _ in range(4):
+        assert not hw.step()
+        np.testing.assert_allclose(hw.position, q2, atol=1e-12)
+        assert hw.velocity.tolist() == [0.0] * 6
+    assert hw.stats.steps_without_command == 4
+
+
+def test_a_repeated_command_is_a_command_integrated_by_eqs_1_2():
+    hw = FakeHardware(UR, HOME, DT)
+    ((q1, dq1),) = controller_commands(HOME, [np.full(6, 30.0)])
+    hw.command(q1)
+    hw.step()
+    hw.command(q1)  # stay on the point: (2) needs ddq = -2 dq / dt, so (1) gives -dq
+    hw.step()
+    np.testing.assert_allclose(hw.position, q1, atol=1e-12)
+    np.testing.assert_allclose(hw.velocity, -dq1, atol=1e-9)
+
+
+def test_latest_command_of_a_step_wins_and_is_copied():
+    hw = FakeHardware(UR, HOME, DT)
+    first, second = HOME + 1e-4, HOME - 1e-4
+    assert hw.command(first) and hw.command(second)
+    second[:] = 0.0  # the caller reusing its buffer changes nothing
+    hw.step()
+    np.testing.assert_allclose(hw.position, HOME - 1e-4, atol=1e-12)
+    assert hw.stats.commands_overwritten == 1
+    with pytest.raises(ValueError):
+        hw.position[0] = 1.0
+
+
+def test_latency_delays_measurements_by_whole_steps():
+    hw = FakeHardware(UR, HOME, DT, latency_steps=3)
+    truth = [hw.position[0]]
+    for k, (q_cmd, _) in enumerate(controller_commands(HOME, [np.full(6, 5.0)] * 8)):
+        hw.command(q_cmd)
+        hw.step()
+        truth.append(hw.position[0])
+        measured = hw.joint_state(k * DT).position[hw.state_names.index(UR[0])]
+        assert measured == truth[max(0, len(truth) - 1 - 3)]
+
+
+def test_noise_is_seeded_gaussian_on_the_measurement_only():
+    def run(seed):
+        hw = FakeHardware(UR, HOME, DT, noise_std=1e-3, seed=seed, velocity_noise_std=0.1)
+        return hw, np.array([hw.joint_state(0.0).position for _ in range(3000)])
+
+    hw, a = run(7)
+    _, b = run(7)
+    _, c = run(8)
+    np.testing.assert_array_equal(a, b)
+    assert np.any(a != c)
+    order = [UR.index(n) for n in hw.state_names]
+    errors = a - HOME[order]
+    assert abs(errors.mean()) < 1e-4 and abs(errors.std() - 1e-3) < 5e-5
+    np.testing.assert_array_equal(hw.position, HOME)
+    assert np.std(hw.joint_state(0.0).velocity) > 0.0
+    quiet = FakeHardware(UR, HOME, DT)
+    assert quiet.joint_state(0.0).position.tolist() == HOME[order].tolist()
+
+
+@pytest.mark.parametrize('kwargs, error, needle', [
+    ({'joint_names': ()}, InvalidParameterError, 'joint names'),
+    ({'joint_names': UR[:5] + UR[:1]}, InvalidParameterError, 'duplicate'),
+    ({'dt': 0.0}, InvalidParameterError, 'dt=0.0'),
+    ({'dt': float('nan')}, InvalidParameterError, 'dt=nan'),
+    ({'noise_std': -1.0}, InvalidParameterError, 'noise_std=-1.0'),
+    ({'latency_steps': 1.5}, InvalidParameterError, 'latency_steps=1.5'),
+    ({'latency_steps': -1}, InvalidParameterError, 'latency_steps=-1'),
+    ({'non_finite': 'ignore'}, InvalidParameterError, "non_finite='ignore'"),
+    ({'initial_positions': np.zeros(5)}, InvalidStateError, '5 values for 6 joints'),
+    ({'initial_positions': np.full(6, np.nan)}, InvalidStateError, 'not finite'),
+])
+def test_constructor_validates(kwargs, error, needle):
+    args = {'joint_names': UR, 'initial_positions': HOME, 'dt': DT, **kwargs}
+    with pytest.raises(error, match=needle):
+        FakeHardware(**args)
+
+
+def test_time_and_stats():
+    hw = FakeHardware(UR, HOME, DT)
+    for _ in range(5):
+        hw.step()
+    assert hw.time == pytest.approx(5 * DT) and hw.stats.steps == 5
+    assert hw.joint_names == UR and hw.dt == DT
