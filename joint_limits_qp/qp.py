@@ -67,11 +67,11 @@ class BoxQP:
 
     Args:
         n: number of variables.
-        eps_abs: proxsuite's absolute tolerance.
+        eps_abs: proxsuite's absolute tolerance, on the residuals and on the duality gap.
         max_iter: iteration cap per solve.
     """
 
-    def __init__(self, n, eps_abs=1e-9, max_iter=1000):
+    def __init__(self, n, eps_abs=1e-11, max_iter=1000):
         if int(n) != n or n < 1:
             raise InvalidParameterError(f'a QP needs n >= 1 variables, got {n}')
         self.n = int(n)
@@ -79,11 +79,26 @@ class BoxQP:
         settings = self._solver.settings
         settings.eps_abs = eps_abs
         settings.eps_rel = 0.0
+        # Primal and dual residuals alone do not enforce complementarity: warm-started from the
+        # previous result, proxsuite may stop with a bound's multiplier still non-zero while
+        # the bound is inactive (x off the optimum by 0.05 on the Section 3 kind of sequence,
+        # by up to 0.6 on random box QPs). Checking the duality gap too keeps x within 1e-9
+        # of the exact solution wherever the unconstrained optimum is at least 0.1 from a
+        # bound; nearer, the problem is degenerate and x is only good to ~1e-11 / distance
+        # (a few 1e-6 at worst; see test/test_qp.py).
+        settings.check_duality_gap = True
+        settings.eps_duality_gap_abs = eps_abs
+        settings.eps_duality_gap_rel = 0.0
         settings.max_iter = max_iter
         settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         settings.verbose = False
         self._initialized = False
         self._last_H = None
+        # The warm start also inherits the previous solve's proximal parameter, which ends
+        # near its minimum (1e-8); restarting from there with the duality-gap check can take
+        # 1000+ iterations on degenerate problems. Resetting it each solve keeps x, y, z warm
+        # and the iteration count below ~20.
+        self._mu_in = 1e-3
 
     def solve(self, H, g, lower, upper) -> QPSolution:
         """Solve ``min 1/2 x^T H x + g^T x`` subject to ``lower <= x <= upper``.
@@ -94,13 +109,13 @@ class BoxQP:
         start = time.perf_counter()
         solver = self._solver
         if not self._initialized:
-            solver.init(H, g, None, None, None, None, None, lower, upper)
+            solver.init(H, g, None, None, None, None, None, lower, upper, mu_in=self._mu_in)
             self._initialized = True
             self._last_H = np.array(H, dtype=float)
         elif H is self._last_H or np.array_equal(H, self._last_H):
-            solver.update(g=g, l_box=lower, u_box=upper)
+            solver.update(g=g, l_box=lower, u_box=upper, mu_in=self._mu_in)
         else:
-            solver.update(H=H, g=g, l_box=lower, u_box=upper)
+            solver.update(H=H, g=g, l_box=lower, u_box=upper, mu_in=self._mu_in)
             self._last_H = np.array(H, dtype=float)
         solver.solve()
         elapsed = (time.perf_counter() - start) * 1e6
