@@ -1,0 +1,825 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""ROS 2 bags in MCAP: a recorder that loses nothing, and a reader that survives damage.
+
+Writing (:class:`McapRecorder`) uses mcap_ros2's writer: profile ``ros2``, schemas named
+``pkg/msg/Type`` of encoding ``ros2msg`` whose data are the Jazzy ``.msg`` texts with their
+dependencies (:mod:`joint_limits_qp.msg_definitions`), messages in CDR, a Statistics record and
+the summary. That is what rosbag2_storage_mcap needs, so ``ros2 bag info FILE.mcap`` and
+``ros2 bag play FILE.mcap`` open the bare file, and Foxglove opens it too.
+
+What survives what:
+
+- the ``with`` block ending normally, by an exception or by Ctrl-C (KeyboardInterrupt): the file
+  is finalised (last chunk, summary, footer) in ``__exit__``; a second Ctrl-C while finalising is
+  held back until the file is complete. An unclosed recorder is finalised when garbage-collected
+  or at interpreter exit.
+- SIGKILL, a power cut, ``os._exit``: nothing runs. Messages are grouped in chunks of
+  ``chunk_size`` bytes (uncompressed, 32 KiB by default); each completed chunk is handed to the
+  operating system at once (no user-space buffer), so the file then holds every message but
+  those of the chunk being filled: at most ``chunk_size`` bytes of messages, about 40 control
+  steps of a full 500 Hz recording (measured in ``docs/recording.md``). The file has no summary;
+  :func:`read_messages` reads it and says so, and ``mcap recover`` can rewrite it.
+
+Reading (:func:`read_messages`, :class:`BagReader`) walks the records of the file itself with
+mcap's record parsers and decodes with mcap_ros2's decoder. It does not need the summary, so it
+reads files that were never finalised, cut short or damaged: it yields every message it can
+decode and fills a :class:`BagReadReport` with what it could not (bytes unread, chunks that
+failed their CRC, the time span of a cut chunk, undecodable messages). An empty file, a file
+that is not MCAP or a path without a bag raise :class:`~joint_limits_qp.errors.BagError` with
+a one-line message.
+"""
+
+import contextlib
+from dataclasses import dataclass, field, fields
+import io
+import math
+from pathlib import Path
+import signal
+import struct
+import threading
+from typing import Any, Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple, Union
+import weakref
+import zlib
+
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema, Statistics
+from mcap.stream_reader import breakup_chunk
+from mcap.writer import CompressionType
+from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2.writer import Writer as Ros2Writer
+
+from .errors import BagError, InvalidStateError
+from .messages import (
+    bounds_to_dict,
+    command_to_dict,
+    DIAGNOSTIC_LEVELS,
+    diagnostics_to_dict,
+    joint_state_to_dict,
+    pose_goal_to_dict,
+)
+from .msg_definitions import full_text, MSG_DEFINITIONS, normalize_type
+from .state import JointStateSample, PoseGoal
+
+JOINT_STATES_TOPIC = '/joint_states'
+COMMAND_TOPIC = '/forward_position_controller/commands'
+GOAL_TOPIC = '/controller/goal_pose'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+BOUNDS_TOPIC = '/controller/bounds'
+
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+COMMAND_TYPE = 'std_msgs/msg/Float64MultiArray'
+GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+BOUNDS_TYPE = 'std_msgs/msg/Float64MultiArray'
+
+#: Uncompressed bytes per chunk: what a SIGKILL can cost at most.
+CHUNK_SIZE = 32 * 1024
+
+_MAGIC = b'\x89MCAP0\r\n'
+_FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, summary_crc
+_COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                 'none': CompressionType.NONE}
+
+
+# -- writing ------------------------------------------------------------------------------------
+
+class _WriteThrough(io.BufferedWriter):
+    """A file that hands every write to the OS at once.
+
+    mcap's writer writes whole records (a finished chunk and its indexes at a time); buffering
+    them in user space would leave the last chunk in the process's memory, lost on SIGKILL.
+    """
+
+    def write(self, data):
+        count = super().write(data)
+        self.flush()
+        return count
+
+
+@contextlib.contextmanager
+def _sigint_held_back():
+    """Delay a Ctrl-C until the block is done (only in the main thread, default handler)."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield
+        return
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if received:
+            raise KeyboardInterrupt
+
+
+def _finish(writer: Ros2Writer, stream: io.BufferedWriter):
+    try:
+        writer.finish()
+    finally:
+        stream.close()
+
+
+def _finish_quietly(writer: Ros2Writer, stream: io.BufferedWriter):
+    with contextlib.suppress(Exception):
+        _finish(writer, stream)
+
+
+def _log_time_ns(t: float) -> int:
+    if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0.0):
+        raise InvalidStateError(f'log time {t!r} s: must be finite and >= 0')
+    return round(t * 1e9)
+
+
+class McapRecorder:
+    """Records a session to a ROS 2 MCAP bag (see the module for what survives a crash).
+
+    Use it as a context manager::
+
+        with McapRecorder(out / 'session.mcap') as bag:
+            bag.write_joint_state(t, sample)
+            bag.write_command(t, q_cmd)
+
+    Times ``t`` are seconds (the package's clock, e.g. simulated time from 0) and become the
+    messages' ``log_time`` and ``publish_time`` in nanoseconds.
+
+    Args:
+        path: the ``.mcap`` file to write (replaced if it exists; parent folders created).
+        goal_topic: topic of the goal poses.
+        chunk_size: uncompressed bytes per chunk; smaller loses less on SIGKILL.
+        compression: ``'zstd'`` (rosbag2's default for MCAP), ``'lz4'`` or ``'none'``.
+        diagnostics_name: ``DiagnosticStatus.name`` of the controller's diagnostics.
+        hardware_id: ``DiagnosticStatus.hardware_id``.
+        metadata: MCAP metadata records to write first, ``{name: {key: value}}`` (strings),
+            e.g. the method and configuration of the run.
+
+    Raises:
+        BagError: the file cannot be created, or a bad argument.
+    """
+
+    def __init__(self, path: Union[str, Path], *, goal_topic: str = GOAL_TOPIC,
+                 chunk_size: int = CHUNK_SIZE, compression: str = 'zstd',
+                 diagnostics_name: str = 'joint_limits_qp: controller', hardware_id: str = '',
+                 metadata: Optional[Dict[str, Dict[str, str]]] = None):
+        if compression not in _COMPRESSIONS:
+            raise BagError(f'compression {compression!r}: expected one of {list(_COMPRESSIONS)}')
+        if not isinstance(chunk_size, int) or chunk_size < 1024:
+            raise BagError(f'chunk_size={chunk_size!r}: expected an integer >= 1024 bytes')
+        _check_topic(goal_topic)
+        self.path = Path(path)
+        self.goal_topic = goal_topic
+        self.diagnostics_name = diagnostics_name
+        self.hardware_id = hardware_id
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            raw = open(self.path, 'wb', buffering=0)  # closed by _finish
+        except OSError as err:
+            raise BagError(f'{self.path}: cannot create ({err.strerror or err})') from None
+        self._stream = _WriteThrough(raw)
+        self._writer = Ros2Writer(self._stream, chunk_size=chunk_size,
+                                  compression=_COMPRESSIONS[compression])
+        self._finalizer = weakref.finalize(self, _finish_quietly, self._writer, self._stream)
+        self._schemas: Dict[str, Any] = {}
+        self._topic_types: Dict[str, str] = {}
+        self._extra_definitions: Dict[str, str] = {}
+        self._counts: Dict[str, int] = {}
+        self._closed = False
+        for name, data in (metadata or {}).items():
+            self.add_metadata(name, data)
+
+    # -- context manager and closing ------------------------------------------------------------
+
+    def __enter__(self) -> 'McapRecorder':
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        self.close()
+        return False
+
+    def close(self):
+        """Finalise the file (last chunk, summary, footer) and close it; safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._finalizer.detach()
+        with _sigint_held_back():
+            _finish(self._writer, self._stream)
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` ran."""
+        return self._closed
+
+    @property
+    def counts(self) -> Dict[str, int]:
+        """Messages written so far, per topic."""
+        return dict(self._counts)
+
+    # -- generic writing ------------------------------------------------------------------------
+
+    def register_type(self, msgtype: str, definition: str):
+        """Make a type outside :mod:`~joint_limits_qp.msg_definitions` writable.
+
+        Args:
+            msgtype: ``pkg/msg/Type``.
+            definition: its full ``ros2msg`` text, dependencies included.
+        """
+        self._extra_definitions[normalize_type(msgtype)] = definition
+
+    def _schema(self, msgtype: str):
+        schema = self._schemas.get(msgtype)
+        if schema is None:
+            if msgtype in self._extra_definitions:
+                text = self._extra_definitions[msgtype]
+            elif msgtype in MSG_DEFINITIONS:
+                text = full_text(msgtype)
+            else:
+                raise BagError(f'no message definition for {msgtype!r}: known are '
+                               f'{sorted(MSG_DEFINITIONS)}; see McapRecorder.register_type')
+            schema = self._writer.register_msgdef(msgtype, text)
+            self._schemas[msgtype] = schema
+        return schema
+
+    def write(self, topic: str, msgtype: str, message: Any, t: float,
+              publish_time: Optional[float] = None):
+        """Write one message given as a dict (or an object with the message's fields).
+
+        Args:
+            topic: the topic, e.g. ``/joint_states``; one type per topic.
+            msgtype: ``pkg/msg/Type`` (``pkg/Type`` is accepted).
+            message: the fields, as :mod:`joint_limits_qp.messages` builds them.
+            t: log time, seconds.
+            publish_time: publish time, seconds (default ``t``).
+
+        Raises:
+            BagError: recorder closed, a topic already written with another type, no definition
+                for the type, or a message that does not fit the type (nothing is written).
+            InvalidStateError: a negative or non-finite time.
+        """
+        if self._closed:
+            raise BagError(f'{self.path}: recorder closed, cannot write {topic}')
+        msgtype = normalize_type(msgtype)
+        known = self._topic_types.get(topic)
+        if known is None:
+            _check_topic(topic)
+        elif known != msgtype:
+            raise BagError(f'topic {topic} is {known}, cannot write a {msgtype} on it')
+        log_time = _log_time_ns(t)
+        publish = log_time if publish_time is None else _log_time_ns(publish_time)
+        schema = self._schema(msgtype)
+        # mcap_ros2 registers the channel before encoding: the topic is taken even if this
+        # message fails to encode.
+        self._topic_types[topic] = msgtype
+        try:
+            self._writer.write_message(topic, schema, message, log_time=log_time,
+                                       publish_time=publish)
+        except (ValueError, TypeError, AttributeError, KeyError, struct.error) as err:
+            raise BagError(f'{topic}: message does not fit {msgtype}: {err}') from None
+        self._counts[topic] = self._counts.get(topic, 0) + 1
+
+    def add_metadata(self, name: str, data: Dict[str, str]):
+        """Write an MCAP metadata record (string keys and values), e.g. the run's settings."""
+        if self._closed:
+            raise BagError(f'{self.path}: recorder closed, cannot add metadata {name!r}')
+        self._writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
+
+    # -- the session's topics -------------------------------------------------------------------
+
+    def write_joint_state(self, t: float, sample: JointStateSample, frame_id: str = ''):
+        """``/joint_states`` (sensor_msgs/msg/JointState), stamped with ``sample.stamp``."""
+        self.write(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, joint_state_to_dict(sample, frame_id), t)
+
+    def write_command(self, t: float, positions):
+        """``/forward_position_controller/commands`` (std_msgs/msg/Float64MultiArray)."""
+        self.write(COMMAND_TOPIC, COMMAND_TYPE, command_to_dict(positions), t)
+
+    def write_goal(self, t: float, goal: PoseGoal):
+        """The goal topic (geometry_msgs/msg/PoseStamped), stamped with ``goal.stamp``."""
+        self.write(self.goal_topic, GOAL_TYPE, pose_goal_to_dict(goal), t)
+
+    def write_diagnostics(self, t: float, method: str, solve_time_us: float, lower, upper,
+                          status: str = 'OK', extra: Optional[Dict[str, Any]] = None, *,
+                          level: Optional[int] = None, deadline_misses: Optional[int] = None):
+        """The controller's diagnostics, on standard types only.
+
+        - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray): one status named
+          ``diagnostics_name`` whose message is ``status`` and whose key-values are ``method``,
+          ``solve_time_us``, ``status``, ``deadline_misses`` (when given), then ``extra`` in its
+          order (floats written with ``repr``, so they read back exactly);
+        - ``/controller/bounds`` (std_msgs/msg/Float64MultiArray): the active acceleration
+          bounds, the n lower then the n upper values, with a ``bound`` x ``joint`` layout.
+
+        Args:
+            t: time, seconds (header stamp and log time of both messages).
+            method: the bound method's name.
+            solve_time_us: the QP's solve time, microseconds.
+            lower: lower acceleration bounds, controller joint order.
+            upper: upper acceleration bounds.
+            status: short status text (``'OK'``, the solver's status, a warning).
+            extra: more key-values.
+            level: the DiagnosticStatus level (0 OK, 1 WARN, 2 ERROR, 3 STALE); by default
+                ``status`` when it names a level, else OK.
+            deadline_misses: steps over the control period so far.
+        """
+        if level is None:
+            level = DIAGNOSTIC_LEVELS.get(str(status).upper(), 0)
+        values: List[Tuple[str, Any]] = [('method', method), ('solve_time_us', solve_time_us),
+                                         ('status', status)]
+        if deadline_misses is not None:
+            values.append(('deadline_misses', int(deadline_misses)))
+        values.extend((extra or {}).items())
+        bounds = bounds_to_dict(lower, upper)  # checked before anything is written
+        self.write(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, diagnostics_to_dict(
+            t, self.diagnostics_name, str(status), values, level=level,
+            hardware_id=self.hardware_id), t)
+        self.write(BOUNDS_TOPIC, BOUNDS_TYPE, bounds, t)
+
+    def write_bounds(self, t: float, lower, upper):
+        """``/controller/bounds`` alone, for callers that write ``/diagnostics`` less often.
+
+        ROS convention publishes ``/diagnostics`` at about 1 Hz (diagnostic_aggregator); the
+        bounds change every step.
+        """
+        self.write(BOUNDS_TOPIC, BOUNDS_TYPE, bounds_to_dict(lower, upper), t)
+
+
+def _check_topic(topic: str):
+    if not isinstance(topic, str) or not topic.startswith('/') or topic.endswith('/') \
+            or any(c.isspace() for c in topic):
+        raise BagError(f'topic {topic!r}: expected an absolute ROS name like /joint_states')
+
+
+# -- reading ------------------------------------------------------------------------------------
+
+class BagMessage(NamedTuple):
+    """One decoded message: unpacks as ``(topic, msgtype, log_time_ns, message)``."""
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    message: Any
+
+
+@dataclass
+class BagReadReport:
+    """What a read got, and what it could not (filled while iterating, final at the end).
+
+    Attributes:
+        files: the MCAP files read, in order.
+        messages_read: messages yielded.
+        topics: ``{topic: (msgtype, messages yielded)}``.
+        messages_expected: messages of the selected topics that the files' summaries (or the
+            rosbag2 metadata) announce; ``None`` when a file has neither.
+        bytes_total: size of the files.
+        bytes_unread: bytes that could not be used (a cut tail, corrupt records).
+        truncated: a file ends inside its data section (no DataEnd record): not finalised
+            (killed) or cut short; its unfinished last chunk is lost.
+        summary_missing: a file has no valid summary/footer (``ros2 bag info`` needs one;
+            ``mcap recover`` rewrites it).
+        lost_time_range_ns: ``(first, last)`` log times of messages in chunks that were cut or
+            corrupt, as far as their headers tell; ``None`` when unknown or nothing was lost.
+        undecodable: messages of selected topics found but not decodable.
+        out_of_order: messages whose log time is before the previous message's.
+        missing_topics: selected topics with no message in the bag.
+        errors: one line per problem (file, byte offset, what).
+        notes: remarks that are not losses (e.g. no metadata.yaml, another profile).
+        metadata: the MCAP metadata records, ``{name: {key: value}}``.
+    """
+
+    files: List[str] = field(default_factory=list)
+    messages_read: int = 0
+    topics: Dict[str, Tuple[str, int]] = field(default_factory=dict)
+    messages_expected: Optional[int] = None
+    bytes_total: int = 0
+    bytes_unread: int = 0
+    truncated: bool = False
+    summary_missing: bool = False
+    lost_time_range_ns: Optional[Tuple[int, int]] = None
+    undecodable: int = 0
+    out_of_order: int = 0
+    missing_topics: List[str] = field(default_factory=list)
+    errors: List[str] = field(default_factory=list)
+    notes: List[str] = field(default_factory=list)
+    metadata: Dict[str, Dict[str, str]] = field(default_factory=dict)
+
+    @property
+    def messages_lost(self) -> Optional[int]:
+        """Announced but not yielded messages, when the announcement is known."""
+        if self.messages_expected is None:
+            return None
+        return max(0, self.messages_expected - self.messages_read)
+
+    @property
+    def complete(self) -> bool:
+        """Nothing lost, nothing damaged: every message of the selected topics was yielded."""
+        return (not self.errors and not self.truncated and not self.summary_missing
+                and self.undecodable == 0 and self.bytes_unread == 0
+                and self.messages_lost in (None, 0))
+
+    def describe(self) -> str:
+        """One line for a user: counts, and what was lost if anything."""
+        text = f'{self.messages_read} messages on {len(self.topics)} topics'
+        if self.complete:
+            return text + ', bag complete'
+        parts = []
+        if self.truncated:
+            parts.append('a file ends early (not finalised, or cut): what followed its last '
+                         'whole chunk is lost')
+        elif self.summary_missing:
+            parts.append('no summary/footer (data complete)')
+        if self.messages_lost:
+            parts.append(f'{self.messages_lost} of {self.messages_expected} messages lost')
+        if self.lost_time_range_ns is not None:
+            first, last = self.lost_time_range_ns
+            parts.append(f'lost log times {first * 1e-9:.3f}-{last * 1e-9:.3f} s')
+        if self.bytes_unread:
+            parts.append(f'{self.bytes_unread} of {self.bytes_total} bytes unreadable')
+        if self.undecodable:
+            parts.append(f'{self.undecodable} messages undecodable')
+        if self.errors and not parts:
+            parts.append(self.errors[0])
+        return text + '; ' + '; '.join(parts)
+
+    def _reset(self, errors: List[str], notes: List[str]):
+        for f in fields(self):
+            setattr(self, f.name, f.default_factory() if callable(f.default_factory)
+                    else f.default)
+        self.errors.extend(errors)
+        self.notes.extend(notes)
+
+    def _add_lost_range(self, first: int, last: int):
+        if self.lost_time_range_ns is None:
+            self.lost_time_range_ns = (first, last)
+        else:
+            self.lost_time_range_ns = (min(first, self.lost_time_range_ns[0]),
+                                       max(last, self.lost_time_range_ns[1]))
+
+
+def _one_line(err: BaseException) -> str:
+    text = ' '.join(str(err).split()) or type(err).__name__
+    return text if len(text) <= 200 else text[:197] + '...'
+
+
+def _bag_files(path: Path, report: BagReadReport) -> Tuple[List[Path], Optional[Dict[str, int]]]:
+    """The MCAP files of a bare file or a rosbag2 folder, and the metadata's topic counts."""
+    if not path.exists():
+        raise BagError(f'{path}: no such file or directory')
+    if path.is_file() and path.name == 'metadata.yaml':
+        path = path.parent
+    if path.is_file():
+        return [path], None
+    metadata_file = path / 'metadata.yaml'
+    if not metadata_file.is_file():
+        files = sorted(path.glob('*.mcap'))
+        if not files:
+            raise BagError(f'{path}: a folder without metadata.yaml or .mcap files')
+        report.notes.append(f'{path}: no metadata.yaml, reading its {len(files)} .mcap file(s)')
+        return files, None
+    import yaml  # only for folders: a bare .mcap needs no YAML
+
+    try:
+        info = yaml.safe_load(metadata_file.read_text())['rosbag2_bagfile_information']
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagError(f'{metadata_file}: not rosbag2 metadata ({_one_line(err)})') from None
+    storage = info.get('storage_identifier')
+    if storage not in (None, 'mcap'):
+        raise BagError(f"{path}: storage '{storage}' is not MCAP; convert it with "
+                       "'ros2 bag convert' or record with -s mcap")
+    if str(info.get('compression_mode') or '').upper() == 'FILE':
+        raise BagError(f"{path}: whole files compressed ({info.get('compression_format')}); "
+                       'decompress them first')
+    names = info.get('relative_file_paths') or [f.get('path') for f in info.get('files') or []]
+    if not names:
+        raise BagError(f'{metadata_file}: lists no bag files')
+    counts = None
+    topics = info.get('topics_with_message_count')
+    if topics:
+        with contextlib.suppress(KeyError, TypeError, ValueError):
+            counts = {t['topic_metadata']['name']: int(t['message_count']) for t in topics}
+    return [path / name for name in names], counts
+
+
+def _open_checked(path: Path, single: bool, report: BagReadReport):
+    """Open an MCAP file after checking its size and magic; ``None`` (reported) when unusable."""
+    try:
+        size = path.stat().st_size
+        stream = open(path, 'rb')  # closed by the reader
+    except OSError as err:
+        problem = f'{path}: cannot open ({err.strerror or err})'
+    else:
+        head = stream.read(len(_MAGIC))
+        if head == _MAGIC:
+            return stream, size
+        stream.close()
+        if size == 0:
+            problem = f'{path}: empty file (0 bytes), not an MCAP bag'
+        elif head == b'SQLite f':
+            problem = f"{path}: a SQLite (.db3) bag, not MCAP; convert it with 'ros2 bag convert'"
+        elif _MAGIC.startswith(head):
+            problem = f'{path}: cut within the MCAP magic ({size} bytes): nothing to read'
+        else:
+            problem = f'{path}: not an MCAP file (starts with {head!r})'
+    if single:
+        raise BagError(problem)
+    report.errors.append(problem)
+    return None
+
+
+class _FileReader:
+    """The records of one MCAP file, framing checked, errors reported instead of raised."""
+
+    def __init__(self, path: Path, stream, size: int, report: BagReadReport):
+        self.path = path
+        self.stream = stream
+        self.size = size
+        self.report = report
+        self.schemas: Dict[int, Schema] = {}
+        self.channels: Dict[int, Channel] = {}
+        self.statistics: Optional[Statistics] = None
+        self.data_end = size
+
+    def error(self, what: str, offset: Optional[int] = None):
+        where = self.path.name if offset is None else f'{self.path.name}: byte {offset}'
+        self.report.errors.append(f'{where}: {what}')
+
+    def read_summary(self) -> bool:
+        """Schemas, channels and statistics from the summary; ``False`` when there is none."""
+        if self.size < 2 * len(_MAGIC) + _FOOTER_SIZE:
+            return False
+        footer_at = self.size - len(_MAGIC) - _FOOTER_SIZE
+        self.stream.seek(footer_at)
+        tail = self.stream.read(_FOOTER_SIZE + len(_MAGIC))
+        opcode, length, summary_start, _, crc = struct.unpack('<BQQQI', tail[:_FOOTER_SIZE])
+        if tail[_FOOTER_SIZE:] != _MAGIC or opcode != Opcode.FOOTER or length != 20:
+            return False
+        if summary_start == 0:
+            return True  # finalised, with an empty summary
+        if not len(_MAGIC) <= summary_start <= footer_at:
+            self.error('footer points outside the file; summary ignored', footer_at)
+            return False
+        self.stream.seek(summary_start)
+        section = self.stream.read(footer_at - summary_start)
+        if crc and zlib.crc32(tail[:_FOOTER_SIZE - 4], zlib.crc32(section)) != crc:
+            self.error('summary fails its CRC; summary ignored', summary_start)
+            return False
+        self.data_end = summary_start
+        cut: List[Tuple[int, Optional[int], bytes]] = []
+        for offset, opcode, body in _frames(io.BytesIO(section), summary_start, len(section),
+                                            cut):
+            try:
+                if opcode == Opcode.SCHEMA:
+                    schema = Schema.read(ReadDataStream(io.BytesIO(body)))
+                    self.schemas[schema.id] = schema
+                elif opcode == Opcode.CHANNEL:
+                    channel = Channel.read(ReadDataStream(io.BytesIO(body)))
+                    self.channels[channel.id] = channel
+                elif opcode == Opcode.STATISTICS:
+                    self.statistics = Statistics.read(ReadDataStream(io.BytesIO(body)))
+            except Exception as err:  # a damaged record must not end the read
+                self.error(f'summary record unreadable ({_one_line(err)})', offset)
+        return True
+
+    def records(self) -> Iterator[Any]:
+        """Schemas, channels, messages and metadata of the data section, in file order."""
+        report = self.report
+        self.stream.seek(len(_MAGIC))
+        data_end_seen = False
+        cut: List[Tuple[int, Optional[int], bytes]] = []
+        for offset, opcode, body in _frames(self.stream, len(_MAGIC),
+                                            self.data_end - len(_MAGIC), cut):
+            try:
+                if opcode == Opcode.CHUNK:
+                    chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+                    try:
+                        inner = breakup_chunk(chunk, validate_crc=True)
+                    except Exception as err:  # CRC, decompression, framing
+                        self.error(f'chunk unreadable ({_one_line(err)})', offset)
+                        report.bytes_unread += 9 + len(body)
+                        report._add_lost_range(chunk.message_start_time, chunk.message_end_time)
+                        continue
+                    yield from inner
+                elif opcode == Opcode.MESSAGE:
+                    yield Message.read(ReadDataStream(io.BytesIO(body)), len(body))
+                elif opcode == Opcode.SCHEMA:
+                    yield Schema.read(ReadDataStream(io.BytesIO(body)))
+                elif opcode == Opcode.CHANNEL:
+                    yield Channel.read(ReadDataStream(io.BytesIO(body)))
+                elif opcode == Opcode.METADATA:
+                    yield Metadata.read(ReadDataStream(io.BytesIO(body)))
+                elif opcode == Opcode.HEADER:
+                    header = Header.read(ReadDataStream(io.BytesIO(body)))
+                    if header.profile != 'ros2':
+                        report.notes.append(
+                            f"{self.path.name}: profile '{header.profile}', not 'ros2'")
+                elif opcode in (Opcode.DATA_END, Opcode.FOOTER):  # FOOTER: DataEnd skipped
+                    data_end_seen = True
+                    break
+            except Exception as err:  # a damaged record must not end the read
+                self.error(f'record (opcode {opcode:#04x}) unreadable ({_one_line(err)})',
+                           offset)
+                report.bytes_unread += 9 + len(body)
+        if cut:
+            offset, opcode, partial = cut[0]
+            report.bytes_unread += self.data_end - offset
+            if opcode == Opcode.CHUNK and len(partial) >= 16:
+                # A chunk's record starts with the log times of its first and last message.
+                first, last = struct.unpack('<QQ', partial[:16])
+                report._add_lost_range(first, last)
+            self.error(f'file ends inside a record ({self.data_end - offset} bytes unreadable)',
+                       offset)
+        if not data_end_seen:
+            report.truncated = True
+
+
+def _frames(stream, base: int, length: int,
+            cut: List[Tuple[int, Optional[int], bytes]]) -> Iterator[Tuple[int, int, bytes]]:
+    """Yield ``(offset, opcode, body)`` of the whole records in the next ``length`` bytes.
+
+    ``stream`` is at file offset ``base``. A record cut short ends the walk and is appended to
+    ``cut`` as ``(offset, opcode or None, first bytes of its body)``.
+    """
+    position = 0
+    while position < length:
+        head = stream.read(9)
+        if len(head) < 9:
+            cut.append((base + position, None, b''))
+            return
+        opcode, size = struct.unpack('<BQ', head)
+        if size > length - position - 9:
+            cut.append((base + position, opcode, stream.read(min(length - position - 9, 64))))
+            return
+        yield base + position, opcode, stream.read(size)
+        position += 9 + size
+
+
+class BagReader:
+    """Reads a ROS 2 MCAP bag, a bare ``.mcap`` or a rosbag2 folder, and reports losses.
+
+    Files are checked when the reader is made (:class:`BagError` for a missing path, an empty
+    or non-MCAP file, a folder without a bag); messages are decoded lazily while iterating, in
+    file order (the order they were written in), files in the order of ``metadata.yaml``.
+    :attr:`report` is complete once the iteration ends.
+
+    Args:
+        path: a ``.mcap`` file, a rosbag2 folder (its ``metadata.yaml`` lists the files) or the
+            ``metadata.yaml`` itself.
+        topics: topics to yield (default all).
+        report: a report object to fill (default a new one, :attr:`report`).
+    """
+
+    def __init__(self, path: Union[str, Path], topics: Optional[Iterable[str]] = None,
+                 report: Optional[BagReadReport] = None):
+        self.path = Path(path)
+        self.topics = None if topics is None else frozenset(topics)
+        self.report = BagReadReport() if report is None else report
+        files, self._metadata_counts = _bag_files(self.path, self.report)
+        self._files: List[Path] = []
+        for file in files:
+            if not file.is_file():
+                if len(files) == 1:
+                    raise BagError(f'{file}: listed in metadata.yaml but missing')
+                self.report.errors.append(f'{file}: listed in metadata.yaml but missing')
+                continue
+            opened = _open_checked(file, len(files) == 1, self.report)
+            if opened is not None:
+                opened[0].close()
+                self._files.append(file)
+        if not self._files:
+            raise BagError(f'{self.path}: no readable MCAP file ({self.report.errors[0]})')
+        self._initial_errors = list(self.report.errors)
+        self._initial_notes = list(self.report.notes)
+
+    def __iter__(self) -> Iterator[BagMessage]:
+        report = self.report
+        # Each iteration starts a fresh report (same object, so callers holding it see it).
+        report._reset(self._initial_errors, self._initial_notes)
+        expected: Optional[int] = 0
+        seen_topics = set()
+        last_time = None
+        factory = DecoderFactory()
+        for path in self._files:
+            opened = _open_checked(path, False, report)
+            if opened is None:
+                continue
+            stream, size = opened
+            with stream:
+                report.files.append(str(path))
+                report.bytes_total += size
+                reader = _FileReader(path, stream, size, report)
+                if not reader.read_summary():
+                    report.summary_missing = True
+                if reader.statistics is None:
+                    expected = None
+                elif expected is not None:
+                    expected += sum(
+                        count for channel_id, count in
+                        reader.statistics.channel_message_counts.items()
+                        if channel_id in reader.channels
+                        and self._selected(reader.channels[channel_id].topic))
+                decoders: Dict[int, Any] = {}
+                for record in reader.records():
+                    if isinstance(record, Message):
+                        decoded = self._decode(record, reader, decoders, factory)
+                        if decoded is None:
+                            continue
+                        topic, msgtype, message = decoded
+                        seen_topics.add(topic)
+                        if last_time is not None and record.log_time < last_time:
+                            report.out_of_order += 1
+                        last_time = record.log_time
+                        report.messages_read += 1
+                        count = report.topics.get(topic, (msgtype, 0))[1]
+                        report.topics[topic] = (msgtype, count + 1)
+                        yield BagMessage(topic, msgtype, record.log_time, message)
+                    elif isinstance(record, Schema):
+                        reader.schemas.setdefault(record.id, record)
+                    elif isinstance(record, Channel):
+                        reader.channels.setdefault(record.id, record)
+                    elif isinstance(record, Metadata):
+                        report.metadata[record.name] = dict(record.metadata)
+        if expected is None and self._metadata_counts is not None:
+            expected = sum(c for t, c in self._metadata_counts.items() if self._selected(t))
+            report.notes.append('expected message counts from metadata.yaml')
+        report.messages_expected = expected
+        if self.topics is not None:
+            report.missing_topics = sorted(self.topics - seen_topics)
+
+    def _selected(self, topic: str) -> bool:
+        return self.topics is None or topic in self.topics
+
+    def _decode(self, record: Message, reader: _FileReader, decoders: Dict[int, Any],
+                factory: DecoderFactory) -> Optional[Tuple[str, str, Any]]:
+        report = self.report
+        channel = reader.channels.get(record.channel_id)
+        if channel is None:
+            report.undecodable += 1
+            if record.channel_id not in decoders:
+                decoders[record.channel_id] = None
+                reader.error(f'messages on channel {record.channel_id}, whose definition '
+                                'was lost: skipped')
+            return None
+        if not self._selected(channel.topic):
+            return None
+        entry = decoders.get(record.channel_id)
+        if entry is None and record.channel_id not in decoders:
+            entry = self._decoder_for(channel, reader, factory)
+            decoders[record.channel_id] = entry
+        if entry is None:
+            report.undecodable += 1
+            return None
+        msgtype, decode = entry
+        try:
+            return channel.topic, msgtype, decode(record.data)
+        except Exception as err:  # one bad message must not end the read
+            report.undecodable += 1
+            reader.error(f'{channel.topic}: a message at log time {record.log_time} ns does '
+                            f'not decode as {msgtype} ({_one_line(err)})')
+            return None
+
+    def _decoder_for(self, channel: Channel, reader: _FileReader, factory: DecoderFactory):
+        schema = reader.schemas.get(channel.schema_id)
+        if schema is None:
+            reader.error(f'{channel.topic}: no schema (id {channel.schema_id}): skipped')
+            return None
+        try:
+            decode = factory.decoder_for(channel.message_encoding, schema)
+        except Exception as err:  # mcap_ros2 raises on bad definitions
+            reader.error(f'{channel.topic}: definition of {schema.name} unparsable '
+                            f'({_one_line(err)}): skipped')
+            return None
+        if decode is None:
+            reader.error(f"{channel.topic}: encoding '{channel.message_encoding}' with "
+                            f"schema encoding '{schema.encoding}' is not ROS 2 CDR: skipped")
+            return None
+        return normalize_type(schema.name), decode
+
+    def read_all(self) -> List[BagMessage]:
+        """All messages as a list (the report is then complete)."""
+        return list(self)
+
+
+def read_messages(path: Union[str, Path], topics: Optional[Iterable[str]] = None,
+                  report: Optional[BagReadReport] = None) -> Iterator[BagMessage]:
+    """Yield ``(topic, msgtype, log_time_ns, message)`` of a ROS 2 MCAP bag.
+
+    A bare ``.mcap`` or a rosbag2 folder. A cut or damaged file yields what can be read;
+    ``report`` (pass one to get it) then says what was lost. See :class:`BagReader`.
+
+    Raises:
+        BagError: at the call, for a missing path, an empty or non-MCAP file, no bag files.
+    """
+    return iter(BagReader(path, topics, report))
