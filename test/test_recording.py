@@ -178,6 +178,23 @@ def test_file_has_what_rosbag2_storage_mcap_expects(session):
     assert sorted(c.topic for c in summary.channels.values()) == sorted(TYPES)
 
 
+def test_full_text_concatenates_dependencies_as_rosbag2_does():
+    separator = '\n' + '=' * 80 + '\nMSG: '
+    assert full_text('sensor_msgs/msg/JointState') == (
+        MSG_DEFINITIONS['sensor_msgs/msg/JointState']
+        + separator + 'std_msgs/Header\n' + MSG_DEFINITIONS['std_msgs/msg/Header']
+        + separator + 'builtin_interfaces/Time\n' + MSG_DEFINITIONS['builtin_interfaces/msg/Time'])
+    # Dependencies sorted, depth first, each once; a type named without package is the
+    # package's own (Pose -> geometry_msgs/Pose).
+    headers = [line for line in full_text('geometry_msgs/msg/PoseStamped').splitlines()
+               if line.startswith('MSG: ')]
+    assert headers == ['MSG: geometry_msgs/Pose', 'MSG: geometry_msgs/Point',
+                       'MSG: geometry_msgs/Quaternion', 'MSG: std_msgs/Header',
+                       'MSG: builtin_interfaces/Time']
+    with pytest.raises(KeyError, match='std_msgs/msg/String'):
+        full_text('std_msgs/msg/String')
+
+
 # -- our reader -------------------------------------------------------------------------------
 
 def test_reader_yields_everything_sent_with_a_complete_report(session):
