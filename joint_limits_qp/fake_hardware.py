@@ -178,7 +178,7 @@ class FakeHardware:
     # -- the controller's side ----------------------------------------------------------------
 
     def command(self, positions) -> bool:
-        """Send a position command (command order); ``True`` when it will be used.
+        """Send positions to the controller, in the command order; ``True`` when accepted.
 
         The latest accepted command of a step is the one :meth:`step` integrates. See the
         module for what happens to commands of the wrong length, empty or non-finite ones.

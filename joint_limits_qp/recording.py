@@ -770,7 +770,7 @@ class BagReader:
             if record.channel_id not in decoders:
                 decoders[record.channel_id] = None
                 reader.error(f'messages on channel {record.channel_id}, whose definition '
-                                'was lost: skipped')
+                             'was lost: skipped')
             return None
         if not self._selected(channel.topic):
             return None
@@ -787,7 +787,7 @@ class BagReader:
         except Exception as err:  # one bad message must not end the read
             report.undecodable += 1
             reader.error(f'{channel.topic}: a message at log time {record.log_time} ns does '
-                            f'not decode as {msgtype} ({_one_line(err)})')
+                         f'not decode as {msgtype} ({_one_line(err)})')
             return None
 
     def _decoder_for(self, channel: Channel, reader: _FileReader, factory: DecoderFactory):
@@ -799,11 +799,11 @@ class BagReader:
             decode = factory.decoder_for(channel.message_encoding, schema)
         except Exception as err:  # mcap_ros2 raises on bad definitions
             reader.error(f'{channel.topic}: definition of {schema.name} unparsable '
-                            f'({_one_line(err)}): skipped')
+                         f'({_one_line(err)}): skipped')
             return None
         if decode is None:
             reader.error(f"{channel.topic}: encoding '{channel.message_encoding}' with "
-                            f"schema encoding '{schema.encoding}' is not ROS 2 CDR: skipped")
+                         f"schema encoding '{schema.encoding}' is not ROS 2 CDR: skipped")
             return None
         return normalize_type(schema.name), decode
 

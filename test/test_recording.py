@@ -533,8 +533,8 @@ def test_recorder_refuses_what_it_cannot_write_and_stays_usable(tmp_path):
     report = BagReadReport()
     messages = list(read_messages(path, report=report))
     assert report.complete, report.describe()
-    assert [m.topic for m in messages] == [COMMAND_TOPIC, '/text', '/my/goal',
-                                          DIAGNOSTICS_TOPIC, BOUNDS_TOPIC, BOUNDS_TOPIC]
+    assert [m.topic for m in messages] == [
+        COMMAND_TOPIC, '/text', '/my/goal', DIAGNOSTICS_TOPIC, BOUNDS_TOPIC, BOUNDS_TOPIC]
     assert messages[1].message.data == 'hello' and messages[1].msgtype == 'std_msgs/msg/String'
     assert messages[3].message.status[0].level == 1  # WARN
     assert bag.counts == {COMMAND_TOPIC: 1, '/text': 1, '/my/goal': 1, DIAGNOSTICS_TOPIC: 1,
