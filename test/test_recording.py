@@ -320,6 +320,8 @@ def test_sigkill_loses_at_most_the_unfinished_chunk(tmp_path):
 
 
 def test_ctrl_c_while_finalising_waits_for_the_file():
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip('a custom SIGINT handler is installed: nothing is held back then')
     reached_end = False
     with pytest.raises(KeyboardInterrupt):
         with _sigint_held_back():
