@@ -172,7 +172,7 @@ def test_joint_order_validates_names_and_maps_values():
         order.index('gripper')
     assert order.values({n: i for i, n in enumerate(UR)}).tolist() == list(range(6))
     with pytest.raises(InvalidParameterError, match='wrist_3_joint'):
-        order.values({n: 0.0 for n in UR[:5]})
+        order.values(dict.fromkeys(UR[:5], 0.0))
 
 
 # -- PoseStamped, commands, bounds, diagnostics, stamps ----------------------------------------

@@ -21,5 +21,7 @@ main = pytest.importorskip('ament_pep257.main', reason='ament_pep257 is not inst
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=['.', 'test', '--convention', 'google'])
+    # Google convention, without the missing-docstring checks (D100-D107), as ruff.toml has it.
+    rc = main(argv=['.', 'test', '--convention', 'google', '--add-ignore',
+                    'D100', 'D101', 'D102', 'D103', 'D104', 'D105', 'D106', 'D107'])
     assert rc == 0, 'Found errors'
