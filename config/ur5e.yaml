@@ -1,0 +1,111 @@
+# joint_limits_qp on a UR5e: a ROS 2 parameter file (ros2 run ... --ros-args --params-file),
+# read unchanged by the simulator (joint_limits_qp/config.py validates every key; see
+# docs/ur5e.md for the table). Doubles carry a decimal point: ROS refuses 500 for a double.
+# Per-joint lists follow joint_names: shoulder_pan, shoulder_lift, elbow, wrist_1, wrist_2,
+# wrist_3 (the order of /forward_position_controller/commands).
+
+controller:
+  ros__parameters:
+    joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint,
+                  wrist_2_joint, wrist_3_joint]
+    urdf: ''                      # empty: the package's urdf/ur5e.urdf
+    base_frame: base_link         # goals, J and the tool pose are in this frame
+    tool_frame: tool0
+    rate: 500.0                   # Hz, the UR e-series control rate; dt = 2 ms
+
+    # Bound method (Section 2) and every method's parameters, so that `method` can be
+    # switched at run time. Default: PSAP-aided invariance with p = 2, the paper's choice.
+    method: invariance
+    invariance.p: 2.0
+    psap.p: 100.0                 # Section 3's choice
+    cbf.alpha: 15.0               # Section 3's choice (alpha_1 = alpha_2 = alpha_3)
+
+    # The robot's own position limits (ur_description joint_limits.yaml: +-2 pi, elbow +-pi).
+    robot_limits.q_min: [-6.283185307179586, -6.283185307179586, -3.141592653589793,
+                         -6.283185307179586, -6.283185307179586, -6.283185307179586]
+    robot_limits.q_max: [6.283185307179586, 6.283185307179586, 3.141592653589793,
+                         6.283185307179586, 6.283185307179586, 6.283185307179586]
+
+    # Enforced position limits: conservative task limits for the pick-and-place of Section 4
+    # (like the paper, "carefully adjusted" to keep the arm clear of the base and the table):
+    # - shoulder_pan in [-pi, pi]: one turn is enough for the task;
+    # - shoulder_lift <= 0.15 rad: the upper arm may tilt at most 8.6 deg below horizontal;
+    #   on the straight line from the picking pose to the intermediate one it would reach
+    #   0.37 rad (measured with the limits ignored, docs/ur5e.md);
+    # - elbow in [0.3, 2.0]: the elbow-up branch, away from the stretched singularity (0), and
+    #   never folded beyond 2.0 rad, which the lines home -> pick and pick -> intermediate
+    #   would exceed (2.42 rad) by bringing the wrist close to the base;
+    # - wrist_1 in [-5.0, 0.0]; wrist_2 in [-2.8, -0.35], away from the wrist singularities at
+    #   0 and -pi; wrist_3 keeps the robot's +-2 pi.
+    limits.q_min: [-3.141592653589793, -3.141592653589793, 0.3, -5.0, -2.8,
+                   -6.283185307179586]
+    limits.q_max: [3.141592653589793, 0.15, 2.0, 0.0, -0.35, 6.283185307179586]
+    # Velocity: pi rad/s for every joint (ur_description joint_limits.yaml, the UR5e manual).
+    limits.dq_max: [3.141592653589793, 3.141592653589793, 3.141592653589793,
+                    3.141592653589793, 3.141592653589793, 3.141592653589793]
+    # Acceleration: UR publishes none (has_acceleration_limits: false). Chosen so that the
+    # torque they need stays within the effort limits with margin for a payload: with every
+    # joint at its acceleration limit at once (all 64 sign combinations), at rest, over 1500
+    # random configurations and the stretched arm, the bare arm needs at most 24, 94, 35, 3.5,
+    # 1.1, 0.02 N m (gravity included) against 150, 150, 150, 28, 28, 28 N m
+    # (pinocchio RNEA on urdf/ur5e.urdf; test/test_config.py re-checks it). 5 rad/s^2 also
+    # reaches full speed in 0.63 s, ample for a task at 0.25 m/s.
+    limits.ddq_max: [5.0, 5.0, 5.0, 10.0, 10.0, 10.0]
+
+    # Eq. (32): K = 10 I, D = 2 sqrt(K) (linear x y z, then angular).
+    gains.stiffness: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+    gains.damping: [6.324555320336759, 6.324555320336759, 6.324555320336759,
+                    6.324555320336759, 6.324555320336759, 6.324555320336759]
+
+    # Regularisation of eq. (31) (joint_limits_qp/cartesian.py, docs/ur5e.md for its cost):
+    # lambda^2 ||ddq||^2 plus w ||ddq + D_p dq||^2.
+    regularisation.damping: 1.0e-4
+    regularisation.posture_weight: 3.0e-4
+    regularisation.posture_damping: 10.0
+    regularisation.task_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+
+    # Goal splines: peak tool speed and angular speed, shortest duration.
+    trajectory.linear_speed: 0.25
+    trajectory.angular_speed: 0.5
+    trajectory.min_duration: 1.0
+    # A goal counts as reached once its spline has ended and the tool is this close.
+    goal.position_tolerance: 0.001
+    goal.orientation_tolerance: 0.01
+
+    # The bounds use the integrated command (q_cmd, dq_cmd), as in the paper's experiment;
+    # when a measured position differs from q_cmd by more than this, the command is
+    # re-synchronised to the measurement.
+    state.resync_threshold: 0.05
+    # No valid joint state for this long: the arm is brought to rest and the goal dropped.
+    state.timeout: 0.1
+
+fake_hardware:
+  ros__parameters:
+    joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint,
+                  wrist_2_joint, wrist_3_joint]
+    # Home: tool0 pointing down at (0.4919, 0.1333, 0.4879) in base_link.
+    initial_positions: [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966,
+                        -1.5707963267948966, 0.0]
+    rate: 500.0
+    noise_std: 0.0                # rad, Gaussian, on the published positions
+    latency_steps: 0
+    seed: 0
+
+pick_and_place:
+  ros__parameters:
+    frame_id: base_link
+    # Section 4: home -> pick (a box 0.35 m below the base link, beside the robot) ->
+    # intermediate -> place (a storage cell on the other side) -> home. The robot starts at
+    # home (fake_hardware.initial_positions). Orientations are quaternions x y z w; tool0
+    # points down in all of them.
+    waypoints: [pick, intermediate, place, home]
+    pick.position: [0.25, -0.5, -0.35]
+    pick.orientation: [0.7071067811865476, -0.7071067811865476, 0.0, 0.0]
+    intermediate.position: [0.2, 0.5, -0.3]
+    intermediate.orientation: [-0.2815395311427007, 0.9595496299847904, 0.0, 0.0]
+    place.position: [0.1, 0.6, 0.15]
+    place.orientation: [0.0, 1.0, 0.0, 0.0]
+    home.position: [0.4919, 0.1333, 0.4879]
+    home.orientation: [0.7071067811865476, -0.7071067811865476, 0.0, 0.0]
+    goal_timeout: 30.0            # s, longest wait for one goal
+    settle_time: 0.2              # s a goal must stay reached before the next is sent

@@ -1,0 +1,517 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller's configuration: one ROS 2 parameter file for the node and the simulator.
+
+``config/ur5e.yaml`` is a ROS 2 parameter file (``<node>: ros__parameters: {flat keys}``), so the
+ROS node loads it unchanged (``--params-file``); :func:`load_config` reads the same file into a
+validated, typed :class:`ControllerConfig`. Every key, its type, default and meaning is in
+:data:`CONTROLLER_PARAMETERS` (the ROS node declares its parameters from this table too).
+
+Validation happens at load and names the key: unknown keys (with the closest known one
+suggested), missing required keys (the limits), wrong types, wrong array lengths, ``q_min >=
+q_max``, task limits outside the robot's, non-positive rates, gains or thresholds, and method
+parameters that the method refuses. Types are those of ROS parameters: a ``double`` must be
+written with a decimal point (``500.0``, not ``500``), as rclpy would refuse an integer for a
+declared double; command-line overrides (:func:`parse_override`) are converted instead.
+
+Sections: ``controller`` (:class:`ControllerConfig`), ``fake_hardware``
+(:class:`FakeHardwareConfig`) and ``pick_and_place`` (:class:`TaskConfig`, the goals of the
+Section 4 task). Other nodes' sections are left alone.
+"""
+
+from dataclasses import dataclass, field
+import difflib
+import math
+from pathlib import Path
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+import yaml
+
+from .cartesian import CartesianGains, Regularisation
+from .errors import ConfigError, JointLimitsQPError
+from .limits import accepted_parameters, JointLimits, make, METHODS
+from .trajectory import SplineParameters
+
+
+class Parameter(NamedTuple):
+    """One ROS parameter: type, default (``None``: required) and description.
+
+    Types: ``double``, ``double[]``, ``integer``, ``string``, ``string[]``, ``bool``.
+    """
+
+    type: str
+    default: Any
+    description: str
+
+
+#: Per-joint arrays have one value per entry of ``joint_names``.
+CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
+    'joint_names': Parameter(
+        'string[]', ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint',
+                     'wrist_1_joint', 'wrist_2_joint', 'wrist_3_joint'],
+        "joints in the order of the position command (the UR driver's)"),
+    'urdf': Parameter('string', '', "URDF file; empty: the package's urdf/ur5e.urdf"),
+    'base_frame': Parameter('string', 'base_link', 'frame of goals, J and the tool pose'),
+    'tool_frame': Parameter('string', 'tool0', 'the controlled frame'),
+    'rate': Parameter('double', 500.0, 'control rate, Hz; dt = 1/rate in eqs. (1)-(36)'),
+    'method': Parameter('string', 'invariance', f'bound method: {", ".join(METHODS)}'),
+    'psap.p': Parameter('double', 100.0, 'PSAP horizon in steps, >= 1 (Section 3: 100)'),
+    'cbf.alpha': Parameter('double', 15.0, 'CBF alpha_1 = alpha_2 = alpha_3, > 0 (Section 3: 15)'),
+    'invariance.p': Parameter('double', 2.0, 'invariance horizon factor, >= 1 (paper: 2)'),
+    'limits.q_min': Parameter('double[]', None, 'enforced lower position limits, rad'),
+    'limits.q_max': Parameter('double[]', None, 'enforced upper position limits, rad'),
+    'limits.dq_max': Parameter('double[]', None, 'velocity limits |dq| <= dq_max, rad/s'),
+    'limits.ddq_max': Parameter('double[]', None, 'acceleration limits |ddq| <= ddq_max, rad/s^2'),
+    'robot_limits.q_min': Parameter('double[]', None, "the robot's own lower position limits"),
+    'robot_limits.q_max': Parameter('double[]', None, "the robot's own upper position limits"),
+    'gains.stiffness': Parameter('double[]', [10.0] * 6, 'K of eq. (32), [linear 3, angular 3]'),
+    'gains.damping': Parameter('double[]', [], 'D of eq. (32); empty: 2 sqrt(K)'),
+    'regularisation.damping': Parameter('double', 1e-4, 'lambda^2 on ||ddq||^2'),
+    'regularisation.posture_weight': Parameter('double', 3e-4, 'weight w of the damping task'),
+    'regularisation.posture_damping': Parameter('double', 10.0, 'D_p of ddq_p = -D_p dq, 1/s'),
+    'regularisation.task_weights': Parameter('double[]', [1.0] * 6, 'W of eq. (31), 6 values'),
+    'trajectory.linear_speed': Parameter('double', 0.25, 'peak tool speed of a spline, m/s'),
+    'trajectory.angular_speed': Parameter('double', 0.5, 'peak tool angular speed, rad/s'),
+    'trajectory.min_duration': Parameter('double', 1.0, 'shortest spline, s'),
+    'goal.position_tolerance': Parameter('double', 1e-3, 'goal reached within this, m'),
+    'goal.orientation_tolerance': Parameter('double', 1e-2, 'goal reached within this, rad'),
+    'state.resync_threshold': Parameter(
+        'double', 0.05, 'max |q_measured - q_command|, rad, before re-synchronising'),
+    'state.timeout': Parameter('double', 0.1, 'joint states older than this stop the arm, s'),
+}
+
+#: Lengths that are not one per joint.
+_FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6}
+
+FAKE_HARDWARE_PARAMETERS: Dict[str, Parameter] = {
+    'joint_names': Parameter('string[]', list(CONTROLLER_PARAMETERS['joint_names'].default),
+                             'joints, command order'),
+    'initial_positions': Parameter('double[]', None, 'start configuration, rad'),
+    'rate': Parameter('double', 500.0, 'integration and publishing rate, Hz'),
+    'noise_std': Parameter('double', 0.0, 'Gaussian noise on measured positions, rad'),
+    'latency_steps': Parameter('integer', 0, 'measurement latency, whole steps'),
+    'seed': Parameter('integer', 0, 'noise seed'),
+}
+
+TASK_PARAMETERS: Dict[str, Parameter] = {
+    'frame_id': Parameter('string', 'base_link', 'frame of the goal poses'),
+    'waypoints': Parameter('string[]', ['pick', 'intermediate', 'place', 'home'],
+                           'goal names in order; each has NAME.position and NAME.orientation'),
+    'goal_timeout': Parameter('double', 30.0, 'longest wait for one goal, s'),
+    'settle_time': Parameter('double', 0.2, 'time a goal must stay reached, s'),
+}
+
+
+def default_config_path() -> Path:
+    """``config/ur5e.yaml``: next to the package in a source tree, else in its ament share."""
+    source = Path(__file__).resolve().parents[1] / 'config' / 'ur5e.yaml'
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('joint_limits_qp')) / 'config' / 'ur5e.yaml'
+    except (ImportError, LookupError, ValueError):
+        return source
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The validated controller section. Arrays are in ``joint_names`` order.
+
+    ``parameters`` keeps every key's value (defaults filled in) as plain Python values.
+    """
+
+    joint_names: Tuple[str, ...]
+    urdf: str
+    base_frame: str
+    tool_frame: str
+    rate: float
+    method: str
+    method_parameters: Dict[str, Dict[str, float]]
+    limits: JointLimits
+    robot_q_min: np.ndarray
+    robot_q_max: np.ndarray
+    gains: CartesianGains
+    regularisation: Regularisation
+    spline: SplineParameters
+    position_tolerance: float
+    orientation_tolerance: float
+    resync_threshold: float
+    joint_state_timeout: float
+    parameters: Dict[str, Any] = field(repr=False)
+
+    @property
+    def dt(self) -> float:
+        """The control period ``1 / rate``, s."""
+        return 1.0 / self.rate
+
+    def params_for(self, method: Optional[str] = None) -> Dict[str, float]:
+        """Keyword parameters of ``method`` (default: the configured one) for ``limits.make``."""
+        return dict(self.method_parameters[method or self.method])
+
+    def with_limits(self, q_min=None, q_max=None) -> 'ControllerConfig':
+        """A copy enforcing other position limits (e.g. the robot's own, to measure excursions)."""
+        limits = JointLimits(
+            q_min=self.limits.q_min if q_min is None else q_min,
+            q_max=self.limits.q_max if q_max is None else q_max,
+            dq_max=self.limits.dq_max, ddq_max=self.limits.ddq_max,
+            dq_min=self.limits.dq_min, ddq_min=self.limits.ddq_min, names=self.joint_names)
+        values = dict(self.__dict__)
+        values['limits'] = limits
+        return ControllerConfig(**values)
+
+
+@dataclass(frozen=True)
+class FakeHardwareConfig:
+    joint_names: Tuple[str, ...]
+    initial_positions: np.ndarray
+    rate: float
+    noise_std: float
+    latency_steps: int
+    seed: int
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate
+
+
+class Waypoint(NamedTuple):
+    name: str
+    position: np.ndarray
+    quaternion_xyzw: np.ndarray
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The pick-and-place goals (Section 4): poses in ``frame_id``, sent in order."""
+
+    frame_id: str
+    waypoints: Tuple[Waypoint, ...]
+    goal_timeout: float
+    settle_time: float
+
+
+def _suggest(key, known):
+    close = difflib.get_close_matches(key, known, n=1)
+    return f' (did you mean {close[0]!r}?)' if close else ''
+
+
+def _check_type(section, key, value, spec: Parameter, length=None):
+    where = f'{section}: {key}'
+    kind = spec.type
+    if kind == 'double':
+        if isinstance(value, bool) or not isinstance(value, float):
+            hint = f' (write {float(value)!r})' if isinstance(value, int) and not isinstance(
+                value, bool) else ''
+            raise ConfigError(f'{where} must be a double, got {value!r}{hint}')
+        if not math.isfinite(value):
+            raise ConfigError(f'{where} must be finite, got {value!r}')
+        return value
+    if kind == 'integer':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f'{where} must be an integer, got {value!r}')
+        return value
+    if kind == 'bool':
+        if not isinstance(value, bool):
+            raise ConfigError(f'{where} must be true or false, got {value!r}')
+        return value
+    if kind == 'string':
+        if not isinstance(value, str):
+            raise ConfigError(f'{where} must be a string, got {value!r}')
+        return value
+    if not isinstance(value, list):
+        raise ConfigError(f'{where} must be a list ({kind}), got {value!r}')
+    if kind == 'string[]':
+        for item in value:
+            if not isinstance(item, str) or not item:
+                raise ConfigError(f'{where} must be a list of names, got {item!r} in it')
+        return list(value)
+    # double[]; an empty list is allowed where the default is empty (gains.damping).
+    for item in value:
+        if isinstance(item, bool) or not isinstance(item, float):
+            hint = f' (write {float(item)!r})' if isinstance(item, int) and not isinstance(
+                item, bool) else ''
+            raise ConfigError(f'{where} must be a list of doubles, got {item!r} in it{hint}')
+        if not math.isfinite(item):
+            raise ConfigError(f'{where} must be finite, got {item!r} in it')
+    if length is not None and len(value) != length and not (value == [] and spec.default == []):
+        raise ConfigError(f'{where} needs {length} values, got {len(value)}')
+    return list(value)
+
+
+def _coerce(spec: Parameter, value):
+    """A command-line override's value in the parameter's type (integers to doubles)."""
+    if spec.type == 'double' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if spec.type == 'double[]' and isinstance(value, list):
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                for v in value]
+    if spec.type == 'double[]' and isinstance(value, (int, float)) and not isinstance(
+            value, bool):
+        return value   # a scalar for an array: refused by _check_type with the key named
+    return value
+
+
+def parse_override(text: str) -> Tuple[str, str, Any]:
+    """``[SECTION:]KEY=VALUE`` (VALUE in YAML) -> ``(section, key, value)``.
+
+    The section defaults to ``controller``; ``fake_hardware:noise_std=0.001`` sets another.
+
+    Raises:
+        ConfigError: no ``=``, or a value that is not YAML.
+    """
+    if '=' not in text:
+        raise ConfigError(f'override {text!r} must be KEY=VALUE')
+    key, raw = text.split('=', 1)
+    section = 'controller'
+    if ':' in key:
+        section, key = key.split(':', 1)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as error:
+        raise ConfigError(f'override {key}: value {raw!r} is not YAML: {error}') from None
+    return section.strip(), key.strip(), value
+
+
+def _node_parameters(document, node):
+    if not isinstance(document, Mapping):
+        raise ConfigError('the configuration must be a mapping of node names to sections')
+    for name in (node, '/' + node):
+        if name in document:
+            section = document[name]
+            if not isinstance(section, Mapping) or 'ros__parameters' not in section:
+                raise ConfigError(f'{node}: needs a ros__parameters mapping')
+            parameters = section['ros__parameters']
+            if not isinstance(parameters, Mapping):
+                raise ConfigError(f'{node}: ros__parameters must be a mapping')
+            return dict(parameters)
+    return None
+
+
+def _read_file(path):
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ConfigError(f'cannot read configuration {str(path)!r}: {error}') from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ConfigError(f'{str(path)!r} is not valid YAML: {error}') from None
+    return document
+
+
+def _section(document, node, table, overrides):
+    raw = _node_parameters(document, node)
+    if raw is None:
+        raw = {}
+        if not overrides.get(node) and node == 'controller':
+            raise ConfigError('the file has no controller: ros__parameters section')
+    for key, value in overrides.get(node, {}).items():
+        if key in table:
+            value = _coerce(table[key], value)
+        raw[key] = value
+    unknown = sorted(set(raw) - set(table))
+    if unknown:
+        key = unknown[0]
+        raise ConfigError(f'{node}: unknown key {key!r}{_suggest(key, table)}')
+    return raw
+
+
+def _fill(node, raw, table, length):
+    values = {}
+    for key, spec in table.items():
+        if key not in raw:
+            if spec.default is None:
+                raise ConfigError(f'{node}: missing required key {key!r} ({spec.description})')
+            values[key] = spec.default
+            continue
+        fixed = _FIXED_LENGTHS.get(key, length) if spec.type == 'double[]' else None
+        values[key] = _check_type(node, key, raw[key], spec, fixed)
+    return values
+
+
+def _positive(node, key, value, allow_zero=False):
+    if value < 0.0 or (value == 0.0 and not allow_zero):
+        relation = '>= 0' if allow_zero else '> 0'
+        raise ConfigError(f'{node}: {key} must be {relation}, got {value!r}')
+    return value
+
+
+def _group_overrides(overrides) -> Dict[str, Dict[str, Any]]:
+    grouped: Dict[str, Dict[str, Any]] = {}
+    for item in overrides or ():
+        section, key, value = parse_override(item) if isinstance(item, str) else item
+        grouped.setdefault(section, {})[key] = value
+    for section in grouped:
+        if section not in ('controller', 'fake_hardware', 'pick_and_place'):
+            raise ConfigError(f'override for unknown section {section!r}')
+    return grouped
+
+
+def _controller(document, overrides) -> ControllerConfig:
+    node = 'controller'
+    raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
+    names = raw.get('joint_names', CONTROLLER_PARAMETERS['joint_names'].default)
+    names = _check_type(node, 'joint_names', names, CONTROLLER_PARAMETERS['joint_names'])
+    if not names or len(set(names)) != len(names):
+        raise ConfigError(f'{node}: joint_names must be distinct and non-empty, got {names}')
+    n = len(names)
+    v = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    rate = _positive(node, 'rate', v['rate'])
+    if v['method'] not in METHODS:
+        raise ConfigError(
+            f'{node}: method {v["method"]!r} is not one of {", ".join(METHODS)}'
+            f'{_suggest(v["method"], METHODS)}')
+    try:
+        robot = JointLimits(q_min=v['robot_limits.q_min'], q_max=v['robot_limits.q_max'],
+                            dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: robot_limits / limits: {error}') from None
+    try:
+        limits = JointLimits(q_min=v['limits.q_min'], q_max=v['limits.q_max'],
+                             dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: limits: {error}') from None
+    for i, name in enumerate(names):
+        if limits.q_min[i] < robot.q_min[i] or limits.q_max[i] > robot.q_max[i]:
+            raise ConfigError(
+                f'{node}: limits.q_min/limits.q_max of {name!r} '
+                f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within robot_limits '
+                f'[{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
+    dt = 1.0 / rate
+    method_parameters = {}
+    for method in METHODS:
+        params = {}
+        for name in accepted_parameters(method):
+            key = f'{method}.{name}'
+            if key in v:
+                params[name] = v[key]
+        try:
+            make(method, limits, dt, **params)
+        except JointLimitsQPError as error:
+            raise ConfigError(f'{node}: {method}.*: {error}') from None
+        method_parameters[method] = params
+    try:
+        gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
+        regularisation = Regularisation(
+            v['regularisation.damping'], v['regularisation.posture_weight'],
+            v['regularisation.posture_damping'], v['regularisation.task_weights'])
+        spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
+                                  v['trajectory.min_duration'])
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: {error}') from None
+    for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
+                'state.resync_threshold', 'state.timeout'):
+        _positive(node, key, v[key])
+    return ControllerConfig(
+        joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
+        tool_frame=v['tool_frame'], rate=rate, method=v['method'],
+        method_parameters=method_parameters, limits=limits, robot_q_min=robot.q_min,
+        robot_q_max=robot.q_max, gains=gains, regularisation=regularisation, spline=spline,
+        position_tolerance=v['goal.position_tolerance'],
+        orientation_tolerance=v['goal.orientation_tolerance'],
+        resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
+        parameters=v)
+
+
+def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:
+    """Read and validate the ``controller`` section of a parameter file.
+
+    Args:
+        path: the YAML file (default ``config/ur5e.yaml``).
+        overrides: ``'KEY=VALUE'`` strings (see :func:`parse_override`) or
+            ``(section, key, value)`` tuples, applied over the file.
+
+    Raises:
+        ConfigError: the file cannot be read or a value is invalid; the message names the key.
+    """
+    return _controller(_read_file(path), _group_overrides(overrides))
+
+
+def load_fake_hardware_config(path=None, overrides=None) -> FakeHardwareConfig:
+    """Read and validate the ``fake_hardware`` section.
+
+    Raises:
+        ConfigError: as :func:`load_config`.
+    """
+    node = 'fake_hardware'
+    grouped = _group_overrides(overrides)
+    raw = _section(_read_file(path), node, FAKE_HARDWARE_PARAMETERS, grouped)
+    names = _check_type(node, 'joint_names',
+                        raw.get('joint_names', FAKE_HARDWARE_PARAMETERS['joint_names'].default),
+                        FAKE_HARDWARE_PARAMETERS['joint_names'])
+    v = _fill(node, raw, FAKE_HARDWARE_PARAMETERS, len(names))
+    _positive(node, 'rate', v['rate'])
+    _positive(node, 'noise_std', v['noise_std'], allow_zero=True)
+    if v['latency_steps'] < 0:
+        raise ConfigError(f'{node}: latency_steps must be >= 0, got {v["latency_steps"]}')
+    return FakeHardwareConfig(tuple(names), np.array(v['initial_positions']), v['rate'],
+                              v['noise_std'], v['latency_steps'], v['seed'])
+
+
+def load_task_config(path=None, overrides=None) -> TaskConfig:
+    """Read and validate the ``pick_and_place`` section (its goals).
+
+    Each waypoint ``NAME`` in ``waypoints`` needs ``NAME.position`` (3 doubles, m) and
+    ``NAME.orientation`` (a unit quaternion x, y, z, w).
+
+    Raises:
+        ConfigError: as :func:`load_config`.
+    """
+    node = 'pick_and_place'
+    grouped = _group_overrides(overrides)
+    raw = _node_parameters(_read_file(path), node) or {}
+    raw.update(grouped.get(node, {}))
+    spec_waypoints = TASK_PARAMETERS['waypoints']
+    names = _check_type(node, 'waypoints', raw.get('waypoints', spec_waypoints.default),
+                        spec_waypoints)
+    table = dict(TASK_PARAMETERS)
+    for name in names:
+        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
+        table[f'{name}.orientation'] = Parameter('double[]', None, f'{name}: x y z w')
+    for key, value in list(raw.items()):
+        if key in table:
+            raw[key] = _coerce(table[key], value)
+    unknown = sorted(set(raw) - set(table))
+    if unknown:
+        raise ConfigError(f'{node}: unknown key {unknown[0]!r}{_suggest(unknown[0], table)}')
+    v = {}
+    for key, spec in table.items():
+        if key not in raw:
+            if spec.default is None:
+                raise ConfigError(f'{node}: missing required key {key!r} ({spec.description})')
+            v[key] = spec.default
+            continue
+        length = 3 if key.endswith('.position') else 4 if key.endswith('.orientation') else None
+        v[key] = _check_type(node, key, raw[key], spec, length)
+    waypoints = []
+    for name in names:
+        quaternion = np.array(v[f'{name}.orientation'])
+        norm = float(np.linalg.norm(quaternion))
+        if abs(norm - 1.0) > 1e-6:
+            raise ConfigError(f'{node}: {name}.orientation must be a unit quaternion, '
+                              f'has norm {norm:g}')
+        waypoints.append(Waypoint(name, np.array(v[f'{name}.position']), quaternion / norm))
+    _positive(node, 'goal_timeout', v['goal_timeout'])
+    _positive(node, 'settle_time', v['settle_time'], allow_zero=True)
+    return TaskConfig(v['frame_id'], tuple(waypoints), v['goal_timeout'], v['settle_time'])
+
+
+__all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FAKE_HARDWARE_PARAMETERS',
+           'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',
+           'default_config_path', 'load_config', 'load_fake_hardware_config',
+           'load_task_config', 'parse_override']
