@@ -165,14 +165,14 @@ class CartesianController:
         model: the robot.
         gains: ``K`` and ``D`` of (32).
         regularisation: ``\lambda^2``, the joint damping task and the task weights.
-        eps_abs: proxsuite's tolerance.
+        **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
     """
 
     def __init__(self, model: RobotModel, gains: CartesianGains = None,
-                 regularisation: Regularisation = None, eps_abs: float = 1e-9):
+                 regularisation: Regularisation = None, **solver_options):
         self.model = model
         self.n = model.n
-        self._qp = BoxQP(self.n, eps_abs=eps_abs)
+        self._qp = BoxQP(self.n, **solver_options)
         self.set_gains(gains if gains is not None else CartesianGains())
         self.set_regularisation(regularisation if regularisation is not None
                                 else Regularisation())
