@@ -184,18 +184,20 @@ def prioritized_bounds(acc, vel, pos):
     Returns:
         An :class:`AccelerationBounds` with ``acc.lower <= lower <= upper <= acc.upper``.
     """
-    low, high = acc
-    for box_low, box_high in (vel, pos):
-        new_low = np.clip(box_low, low, high)
-        new_high = np.clip(box_high, low, high)
-        # The box lies wholly on one side, or is itself empty: meet in its middle, clipped.
-        crossed = new_low > new_high
-        if crossed.any():
-            middle = np.clip(0.5 * (box_low + box_high), low, high)
-            new_low = np.where(crossed, middle, new_low)
-            new_high = np.where(crossed, middle, new_high)
-        low, high = new_low, new_high
-    return AccelerationBounds(low, high)
+    acc_low, acc_high = acc
+    # The velocity box never crosses itself (dq_min < dq_max), so clipping it is enough.
+    low = np.minimum(np.maximum(vel[0], acc_low), acc_high)
+    high = np.maximum(np.minimum(vel[1], acc_high), acc_low)
+    pos_low, pos_high = pos
+    new_low = np.minimum(np.maximum(pos_low, low), high)
+    new_high = np.maximum(np.minimum(pos_high, high), low)
+    crossed = pos_low > pos_high
+    if crossed.any():
+        # Both position limits ask for the impossible: meet in the middle, within the others.
+        middle = np.minimum(np.maximum(0.5 * (pos_low + pos_high), low), high)
+        new_low = np.where(crossed, middle, new_low)
+        new_high = np.where(crossed, middle, new_high)
+    return AccelerationBounds(new_low, new_high)
 
 
 class BoundMethod(ABC):

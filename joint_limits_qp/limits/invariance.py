@@ -67,30 +67,66 @@ import numpy as np
 from .base import BoundMethod, check_positive, prioritized_bounds
 
 
+class StoppingBounds:
+    """The roots of Algorithm 4 that bound the acceleration, from (25) and (27).
+
+    Written in the next velocity ``v = dq + h ddq`` (``h`` the horizon), (25) reads
+    ``v^2 + D h v - 2 D (q_M - q - h dq / 2) <= 0`` with the braking ``D = -ddq_m``, whose larger
+    root is ``v = (-D h + sqrt(D^2 h^2 + 8 D (q_M - q - h dq / 2))) / 2``; in the acceleration this
+    is Algorithm 4's ``(-b + sqrt(Delta)) / (2a)`` (``Delta = h^2 (D^2 h^2 + 8 D (...))``), with
+    fewer operations. A negative discriminant gives the vertex ``-b / (2a)`` (line 9), as
+    ``sqrt(max(Delta, 0))`` does. The lower bound from (27) is the mirror image.
+
+    The constants depend only on the acceleration limits and the horizon, so they are computed
+    once; calling the object evaluates the bounds element-wise (arrays of any shape that
+    broadcast with the limits) and returns ``(lower, upper)``.
+    """
+
+    def __init__(self, ddq_min, ddq_max, horizon):
+        brake = -np.asarray(ddq_min, dtype=float)
+        accel = np.asarray(ddq_max, dtype=float)
+        h = float(horizon)
+        ones = np.ones(np.broadcast(brake, accel).shape)
+        # Array constants (not Python floats): numpy multiplies two arrays faster.
+        self._half_h = 0.5 * h * ones
+        self._inv_h = ones / h
+        self._inv_2h = 0.5 * ones / h
+        self._brake_h2 = (brake * h) ** 2 * ones
+        self._brake_8 = 8.0 * brake * ones
+        self._brake_half = 0.5 * brake * ones
+        self._accel_h2 = (accel * h) ** 2 * ones
+        self._accel_8 = 8.0 * accel * ones
+        self._accel_half = 0.5 * accel * ones
+
+    def __call__(self, q, dq, q_min, q_max):
+        half_travel = self._half_h * dq
+        per_horizon = self._inv_h * dq
+        disc_up = self._brake_8 * (q_max - q - half_travel) + self._brake_h2
+        upper = np.sqrt(np.maximum(disc_up, 0.0)) * self._inv_2h - (self._brake_half + per_horizon)
+        disc_down = self._accel_8 * (q - q_min + half_travel) + self._accel_h2
+        root_down = np.sqrt(np.maximum(disc_down, 0.0))
+        lower = (self._accel_half - per_horizon) - root_down * self._inv_2h
+        return lower, upper
+
+
+def stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon):
+    """:class:`StoppingBounds` in one call: ``(lower, upper)`` from (27) and (25)."""
+    return StoppingBounds(ddq_min, ddq_max, horizon)(q, dq, q_min, q_max)
+
+
 def invariance_position_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon):
-    """Algorithm 4 (Joint-Limits-Position-Invariance) with (26), vectorised over the joints.
+    """Algorithm 4 (Joint-Limits-Position-Invariance) with (26), element-wise over the joints.
 
     Returns:
-        ``(lower, upper)`` from the lower-limit condition (27) and the upper-limit one (25),
-        each tightened by the end-of-step position (26) over ``horizon``.
+        ``(lower, upper)`` from the lower-limit condition (27) and the upper-limit one (25)
+        (see :func:`stopping_bounds`), each tightened by the end-of-step position (26) over
+        ``horizon``.
     """
-    a = horizon * horizon
-    two_a = 2.0 * a
-    two_dq_h = 2.0 * horizon * dq
-    dq2 = dq * dq
-    span_up = q_max - q - horizon * dq          # q_M - q - h dq
-    span_down = q + horizon * dq - q_min        # q + h dq - q_m
-    # Upper limit, (25): Algorithm 4 lines 2-9.
-    b1 = two_dq_h - ddq_min * a
-    disc1 = b1 * b1 - 4.0 * a * (dq2 + 2.0 * ddq_min * span_up)
-    upper = (np.sqrt(np.maximum(disc1, 0.0)) - b1) / two_a
-    # Lower limit, (27): Algorithm 4 lines 10-16.
-    b2 = two_dq_h - ddq_max * a
-    disc2 = b2 * b2 - 4.0 * a * (dq2 - 2.0 * ddq_max * span_down)
-    lower = (-np.sqrt(np.maximum(disc2, 0.0)) - b2) / two_a
-    # (26), and its mirror for the lower limit.
-    upper = np.minimum(upper, (2.0 / a) * span_up)
-    lower = np.maximum(lower, (-2.0 / a) * span_down)
+    lower, upper = stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon)
+    travel = horizon * dq
+    scale = 2.0 / (horizon * horizon)
+    upper = np.minimum(upper, scale * (q_max - q - travel))     # (26)
+    lower = np.maximum(lower, scale * (q_min - q - travel))     # its mirror
     return lower, upper
 
 
@@ -113,14 +149,21 @@ class InvarianceBounds(BoundMethod):
         self.guarantees_limits = self.p == 1.0
         self._horizon = self.p * self.dt
         lim = self.limits
+        self._stopping = StoppingBounds(lim.ddq_min, lim.ddq_max, self._horizon)
+        self._end_scale = np.full(self._n, 2.0 / (self._horizon * self._horizon))
+        self._horizon_vec = np.full(self._n, self._horizon)
+        self._inv_dt = np.full(self._n, 1.0 / self.dt)
         self._acc = (lim.ddq_min, lim.ddq_max)
         self._dq_min_term = lim.dq_min / self.dt
         self._dq_max_term = lim.dq_max / self.dt
 
     def _bounds(self, q, dq):
+        # invariance_position_bounds() with the constants precomputed: this runs at 500 Hz.
         lim = self.limits
-        pos = invariance_position_bounds(
-            q, dq, lim.q_min, lim.q_max, lim.ddq_min, lim.ddq_max, self._horizon)
-        vel_step = dq / self.dt
+        lower, upper = self._stopping(q, dq, lim.q_min, lim.q_max)
+        travel = self._horizon_vec * dq
+        upper = np.minimum(upper, self._end_scale * (lim.q_max - q - travel))     # (26)
+        lower = np.maximum(lower, self._end_scale * (lim.q_min - q - travel))
+        vel_step = self._inv_dt * dq
         vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
-        return prioritized_bounds(self._acc, vel, pos)
+        return prioritized_bounds(self._acc, vel, (lower, upper))

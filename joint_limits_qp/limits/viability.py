@@ -48,47 +48,60 @@ resolved by priority (acceleration, velocity, position; see
 import numpy as np
 
 from .base import AccelerationBounds, BoundMethod, prioritized_bounds
+from .invariance import stopping_bounds, StoppingBounds
+
+
+class InStepPositionBounds:
+    """Acceleration bounds that keep the position inside its limits over all of ``[0, dt]``.
+
+    Eqs. (33)-(36), element-wise. (35) applies where the joint moves towards the limit and the
+    extreme of the parabola falls inside the step, i.e. ``0 < 2 (q_M - q) < dt dq``; elsewhere,
+    beyond the limit too, (36). The constants depend only on ``dt`` and are computed once;
+    calling the object returns ``(lower, upper)``.
+    """
+
+    def __init__(self, dt, shape=()):
+        self._dt = np.full(shape, float(dt))
+        self._half_dt = np.full(shape, 0.5 * dt)
+        self._scale = np.full(shape, 2.0 / (dt * dt))
+
+    def __call__(self, q, dq, q_min, q_max):
+        travel = self._dt * dq
+        half_travel = self._half_dt * dq
+        gap_up = q_max - q
+        gap_down = q - q_min
+        upper = self._scale * (gap_up - travel)                      # (36)
+        lower = self._scale * (q_min - q - travel)                   # its mirror
+        peak_up = (gap_up > 0.0) & (gap_up < half_travel)
+        peak_down = (gap_down > 0.0) & (gap_down < -half_travel)
+        # (35) matters only within dt dq / 2 of a limit: skip it in the common case.
+        if peak_up.any():
+            # np.maximum keeps the unused branch finite where the gap is not positive.
+            peak = (dq * dq) / (-2.0 * np.maximum(gap_up, 1e-300))   # (35)
+            upper = np.where(peak_up, peak, upper)
+        if peak_down.any():
+            peak = (dq * dq) / (2.0 * np.maximum(gap_down, 1e-300))  # its mirror
+            lower = np.where(peak_down, peak, lower)
+        return lower, upper
 
 
 def position_bounds_within_step(q, dq, q_min, q_max, dt):
-    """Acceleration bounds that keep the position inside its limits over all of ``[0, dt]``.
-
-    Eqs. (33)-(36); returns ``(lower, upper)``.
-    """
-    end_up = (2.0 / (dt * dt)) * (q_max - q - dt * dq)       # (36)
-    end_down = (2.0 / (dt * dt)) * (q_min - q - dt * dq)     # mirror of (36)
-    gap_up = q_max - q
-    gap_down = q - q_min
-    # (35) applies where the joint moves towards the limit and the extreme of the parabola
-    # falls inside the step, i.e. 0 < 2 (q_M - q) < dt dq; beyond the limit (36) applies.
-    inside_up = (dq > 0.0) & (gap_up > 0.0) & (2.0 * gap_up < dt * dq)
-    inside_down = (dq < 0.0) & (gap_down > 0.0) & (-2.0 * gap_down > dt * dq)
-    dq2 = dq * dq
-    peak_up = -dq2 / (2.0 * np.where(inside_up, gap_up, 1.0))          # (35)
-    peak_down = dq2 / (2.0 * np.where(inside_down, gap_down, 1.0))      # mirror of (35)
-    upper = np.where(inside_up, peak_up, end_up)
-    lower = np.where(inside_down, peak_down, end_down)
-    return lower, upper
+    """:class:`InStepPositionBounds` in one call: ``(lower, upper)``, eqs. (33)-(36)."""
+    return InStepPositionBounds(dt)(q, dq, q_min, q_max)
 
 
 def viability_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, dt):
     """Del Prete (2018), Algorithm 2: the next state can still stop before the limits.
 
-    Returns ``(lower, upper)``.
+    The roots of the quadratic (25)/(27) (:func:`~.invariance.stopping_bounds` over one step),
+    with stopping within the step, ``ddq = -dq / dt``, always admissible: a next state at rest
+    is viable wherever its position is inside the limits, which the position bounds ensure.
+    Where the discriminant is negative the root is below ``-dq / dt``, so this also gives
+    Algorithm 2's ``-dq / dt`` there. Returns ``(lower, upper)``.
     """
-    a = dt * dt
-    two_dq_h = 2.0 * dt * dq
-    dq2 = dq * dq
-    stop_in_step = -dq / dt
-    b1 = two_dq_h - ddq_min * a
-    disc1 = b1 * b1 - 4.0 * a * (dq2 + 2.0 * ddq_min * (q_max - q - dt * dq))
-    root1 = (np.sqrt(np.maximum(disc1, 0.0)) - b1) / (2.0 * a)
-    upper = np.where(disc1 >= 0.0, np.maximum(stop_in_step, root1), stop_in_step)
-    b2 = two_dq_h - ddq_max * a
-    disc2 = b2 * b2 - 4.0 * a * (dq2 - 2.0 * ddq_max * (q + dt * dq - q_min))
-    root2 = (-np.sqrt(np.maximum(disc2, 0.0)) - b2) / (2.0 * a)
-    lower = np.where(disc2 >= 0.0, np.minimum(stop_in_step, root2), stop_in_step)
-    return lower, upper
+    lower, upper = stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, dt)
+    stop = dq / -dt
+    return np.minimum(lower, stop), np.maximum(upper, stop)
 
 
 class ViabilityBounds(BoundMethod):
@@ -106,20 +119,27 @@ class ViabilityBounds(BoundMethod):
     def __init__(self, limits, dt):
         super().__init__(limits, dt)
         lim = self.limits
+        self._stopping = StoppingBounds(lim.ddq_min, lim.ddq_max, self.dt)
+        self._in_step = InStepPositionBounds(self.dt, self._n)
+        self._inv_dt = np.full(self._n, 1.0 / self.dt)
         self._acc = (lim.ddq_min, lim.ddq_max)
         self._dq_min_term = lim.dq_min / self.dt
         self._dq_max_term = lim.dq_max / self.dt
 
     def _bounds(self, q, dq):
         lim = self.limits
-        pos_low, pos_high = position_bounds_within_step(q, dq, lim.q_min, lim.q_max, self.dt)
-        via_low, via_high = viability_bounds(
-            q, dq, lim.q_min, lim.q_max, lim.ddq_min, lim.ddq_max, self.dt)
-        vel_step = dq / self.dt
+        # position_bounds_within_step() and viability_bounds() with the constants precomputed:
+        # this runs at 500 Hz.
+        pos_low, pos_high = self._in_step(q, dq, lim.q_min, lim.q_max)
+        via_low, via_high = self._stopping(q, dq, lim.q_min, lim.q_max)
+        vel_step = self._inv_dt * dq
+        stop = -vel_step
+        pos = (np.maximum(pos_low, np.minimum(via_low, stop)),
+               np.minimum(pos_high, np.maximum(via_high, stop)))
         vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
-        pos = (np.maximum(pos_low, via_low), np.minimum(pos_high, via_high))
         return prioritized_bounds(self._acc, vel, pos)
 
 
-__all__ = ['AccelerationBounds', 'ViabilityBounds', 'position_bounds_within_step',
+__all__ = ['AccelerationBounds', 'InStepPositionBounds', 'ViabilityBounds',
+           'position_bounds_within_step',
            'viability_bounds']
