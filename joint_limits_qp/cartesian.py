@@ -191,7 +191,8 @@ class CartesianController:
                 f'regularisation must be Regularisation, got {regularisation!r}')
         self.regularisation = regularisation
         self._W = regularisation.task_weights
-        self._W_column = regularisation.task_weights[:, None]
+        # None for W = I (the default), which saves two products per step.
+        self._W_column = None if np.all(self._W == 1.0) else self._W[:, None]
         self._diagonal = (regularisation.damping + regularisation.posture_weight) * np.eye(
             self.n)
         self._posture_gain = regularisation.posture_weight * regularisation.posture_damping
@@ -211,7 +212,7 @@ class CartesianController:
         kinematics = self.model.kinematics(q, dq)
         ddx_r, error = self.reference_acceleration(kinematics, dq, reference)
         J = kinematics.jacobian
-        WJ = self._W_column * J
+        WJ = J if self._W_column is None else self._W_column * J
         H = J.T @ WJ
         H += self._diagonal
         g = -(WJ.T @ (ddx_r - kinematics.drift))

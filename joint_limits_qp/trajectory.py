@@ -92,8 +92,11 @@ class TrajectoryPoint(NamedTuple):
     acceleration: np.ndarray
 
 
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _cross(a, b):
+    """``a x b`` for 3-vectors (``np.cross`` costs ~40 us a call; this ~1 us)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 def left_jacobian_rate(r, dr):
@@ -123,9 +126,9 @@ def left_jacobian_rate(r, dr):
         a_rate = (theta * s - 2.0 * (1.0 - c)) / (theta2 * theta2)
         b_rate = (3.0 * s - 2.0 * theta - theta * c) / (theta2 * theta2 * theta)
     r_dot_dr = float(r.dot(dr))
-    r_x_dr = np.cross(r, dr)
-    return (a_rate * r_dot_dr) * r_x_dr + (b_rate * r_dot_dr) * np.cross(r, r_x_dr) + b * (
-        np.cross(dr, r_x_dr))
+    r_x_dr = _cross(r, dr)
+    return (a_rate * r_dot_dr) * r_x_dr + (b_rate * r_dot_dr) * _cross(r, r_x_dr) + b * (
+        _cross(dr, r_x_dr))
 
 
 def _quintic_coefficients(h, v0, a0, T):
@@ -189,6 +192,9 @@ class GoalSpline:
         self._c = coefficients
         self._dc = coefficients[1:] * _VELOCITY_POWERS[:, None]
         self._ddc = coefficients[2:] * _ACCELERATION_POWERS[:, None]
+        # Started at rest in rotation, r(t) stays on the axis of log3(R_1 R_0^T): then
+        # J_l(r) r' = r' and the rate term vanishes (the geodesic), which saves their cost.
+        self._on_axis = not (np.any(v0[3:]) or np.any(a0[3:]))
 
     def _respects_speeds(self, samples=64):
         tolerance = 1.0 + 1e-9
@@ -211,15 +217,20 @@ class GoalSpline:
         return self._evaluate(max(s, 0.0))
 
     def _evaluate(self, s):
-        c, dc, ddc = self._c, self._dc, self._ddc
-        x = ((((c[5] * s + c[4]) * s + c[3]) * s + c[2]) * s + c[1]) * s
-        dx = (((dc[4] * s + dc[3]) * s + dc[2]) * s + dc[1]) * s + dc[0]
-        ddx = ((ddc[3] * s + ddc[2]) * s + ddc[1]) * s + ddc[0]
-        r, dr, ddr = x[3:], dx[3:], ddx[3:]
+        s2 = s * s
+        powers = np.array((1.0, s, s2, s2 * s, s2 * s2, s2 * s2 * s))
+        x = powers @ self._c
+        dx = powers[:5] @ self._dc
+        ddx = powers[:4] @ self._ddc
+        r = x[3:]
         rotation = pin.exp3(r) @ self._rotation0
-        left = pin.Jexp3(-r)
-        twist = np.concatenate((dx[:3], left @ dr))
-        acceleration = np.concatenate((ddx[:3], left @ ddr + left_jacobian_rate(r, dr)))
+        if self._on_axis:
+            twist, acceleration = dx, ddx
+        else:
+            dr = dx[3:]
+            left = pin.Jexp3(-r)
+            twist = np.concatenate((dx[:3], left @ dr))
+            acceleration = np.concatenate((ddx[:3], left @ ddx[3:] + left_jacobian_rate(r, dr)))
         return TrajectoryPoint(pin.SE3(rotation, self._p0 + x[:3]), twist, acceleration)
 
 
@@ -255,6 +266,19 @@ class CartesianReference:
         """Drop the goal and hold ``pose`` at rest (e.g. after a re-synchronisation)."""
         self.spline = None
         self._hold = TrajectoryPoint(pin.SE3(pose), np.zeros(6), np.zeros(6))
+
+    def restart(self, t, pose: pin.SE3, twist=None):
+        """Restart from another state (a re-synchronisation): re-plan to the goal, or hold.
+
+        With a goal, a new spline starts at ``t`` from ``pose`` moving at ``twist`` (default at
+        rest) with zero acceleration; without one, ``pose`` is held.
+        """
+        if self.spline is None:
+            self.hold(pose)
+            return
+        twist = np.zeros(6) if twist is None else np.asarray(twist, dtype=float)
+        self.spline = GoalSpline(t, pose, twist, np.zeros(6), self.spline.goal, self.parameters)
+        self.t_goal = float(t)
 
     def set_parameters(self, parameters: SplineParameters):
         """New speed parameters; they apply from the next goal on."""
