@@ -1,0 +1,21 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Closed-loop simulations without ROS: the control loop driving the fake hardware.
+
+- :mod:`joint_limits_qp.sim.closed_loop`: :class:`~joint_limits_qp.sim.closed_loop.Simulator`,
+  one 500 Hz tick of controller + fake hardware at a time, recorded;
+- :mod:`joint_limits_qp.sim.pick_and_place`: the pick-and-place of Section 4 (CLI
+  ``sim pick-and-place``).
+"""

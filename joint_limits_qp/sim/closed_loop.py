@@ -1,0 +1,243 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The closed loop in simulated time: :class:`ControlLoop` driving :class:`FakeHardware`.
+
+Each tick at ``t_k = k dt`` (the controller's period):
+
+1. the fake hardware publishes its joint state (alphabetical names, as the UR driver does);
+2. the control loop steps with it (and the goal sent this tick, if any);
+3. its position command goes to the fake hardware, which integrates it over ``dt``.
+
+Everything the ROS node would publish is recorded to an optional
+:class:`~joint_limits_qp.recording.McapRecorder`: ``/joint_states`` and the command every tick,
+the goals when sent, the bounds every tick and ``/diagnostics`` every ``diagnostics_period``
+(and whenever the status changes or a warning appears). The trajectories are kept in memory
+for the summary and the figure (:class:`Trace`).
+"""
+
+from dataclasses import dataclass
+import math
+import time
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ..control_loop import ControlLoop, StepResult
+from ..errors import InvalidParameterError
+from ..fake_hardware import FakeHardware
+from ..state import PoseGoal
+
+
+@dataclass
+class Trace:
+    """Per-tick arrays of a run (controller joint order), filled by :class:`Simulator`.
+
+    ``q`` and ``dq`` are the fake hardware's true state after the tick; ``ddq`` the commanded
+    acceleration of the tick; times in seconds, computation times in microseconds.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    step_time_us: np.ndarray
+    solve_time_us: np.ndarray
+    status: List[str]
+
+
+@dataclass(frozen=True)
+class GoalOutcome:
+    """How one goal went: sent at ``sent``, reached at ``reached_at`` (``None`` if not)."""
+
+    name: str
+    goal: PoseGoal
+    sent: float
+    reached_at: Optional[float]
+    position_error: float
+    orientation_error: float
+
+    @property
+    def reached(self) -> bool:
+        return self.reached_at is not None
+
+
+class Simulator:
+    """Controller + fake hardware at the controller's rate, recorded.
+
+    Args:
+        loop: the control loop.
+        hardware: the fake hardware (same joint names, same ``dt``).
+        recorder: an open :class:`~joint_limits_qp.recording.McapRecorder`, or ``None``.
+        diagnostics_period: seconds between ``/diagnostics`` messages.
+        capacity: ticks to preallocate (grows when exceeded).
+
+    Raises:
+        InvalidParameterError: the loop and the hardware disagree on joints or period.
+    """
+
+    def __init__(self, loop: ControlLoop, hardware: FakeHardware, recorder=None,
+                 diagnostics_period: float = 0.1, capacity: int = 20000):
+        if tuple(hardware.joint_names) != tuple(loop.joint_names):
+            raise InvalidParameterError(
+                f"hardware joints {list(hardware.joint_names)} differ from the controller's "
+                f'{list(loop.joint_names)}')
+        if not math.isclose(hardware.dt, loop.dt, rel_tol=1e-12):
+            raise InvalidParameterError(
+                f'hardware dt {hardware.dt} differs from the controller dt {loop.dt}')
+        self.loop = loop
+        self.hardware = hardware
+        self.recorder = recorder
+        self.dt = loop.dt
+        self.k = 0
+        self._diagnostics_every = max(1, round(diagnostics_period / self.dt))
+        self._last_status = None
+        n = loop.n
+        self._n = n
+        self._size = 0
+        self._arrays = {name: np.empty((capacity, n)) for name in
+                        ('q', 'dq', 'ddq', 'lower', 'upper')}
+        self._scalars = {name: np.empty(capacity) for name in
+                         ('t', 'step_time_us', 'solve_time_us')}
+        self._status: List[str] = []
+        self.wall_time = 0.0
+
+    @property
+    def t(self) -> float:
+        """The simulated time of the next tick, s."""
+        return self.k * self.dt
+
+    def _grow(self):
+        for store in (self._arrays, self._scalars):
+            for name, array in store.items():
+                store[name] = np.concatenate((array, np.empty_like(array)))
+
+    def tick(self, goal: Optional[PoseGoal] = None) -> StepResult:
+        """One controller period: measure, step the loop, command, integrate, record."""
+        start = time.perf_counter()
+        t = self.t
+        hardware = self.hardware
+        measured = hardware.joint_state(t)
+        result = self.loop.step(t, measured, goal)
+        if result.command is not None:
+            hardware.command(result.command)
+        hardware.step()
+        recorder = self.recorder
+        if recorder is not None:
+            recorder.write_joint_state(t, measured)
+            if goal is not None:
+                recorder.write_goal(t, goal)
+            if result.command is not None:
+                recorder.write_command(t, result.command)
+            # /diagnostics comes with the bounds; between them the bounds come alone.
+            if (self.k % self._diagnostics_every == 0 or result.warnings
+                    or result.status != self._last_status):
+                self._write_diagnostics(t, result)
+            elif result.lower is not None:
+                recorder.write_bounds(t, result.lower, result.upper)
+        self._last_status = result.status
+        self._store(t, result)
+        self.k += 1
+        self.wall_time += time.perf_counter() - start
+        return result
+
+    def _write_diagnostics(self, t, result: StepResult):
+        if result.lower is None:     # waiting: no bounds to report yet
+            return
+        level = 0 if result.status in ('holding', 'tracking', 'reached') else 2 if (
+            result.status == 'error') else 1
+        extra = {'goal_active': result.goal_active, 'goal_reached': result.goal_reached,
+                 'step_time_us': result.step_time_us}
+        if result.warnings:
+            extra['warnings'] = ' | '.join(result.warnings)
+        self.recorder.write_diagnostics(t, result.method, result.solve_time_us, result.lower,
+                                        result.upper, status=result.status, extra=extra,
+                                        level=level)
+
+    def _store(self, t, result: StepResult):
+        i = self._size
+        if i == self._scalars['t'].shape[0]:
+            self._grow()
+        arrays, scalars = self._arrays, self._scalars
+        arrays['q'][i] = self.hardware.position
+        arrays['dq'][i] = self.hardware.velocity
+        if result.acceleration is not None:
+            arrays['ddq'][i] = result.acceleration
+            arrays['lower'][i] = result.lower
+            arrays['upper'][i] = result.upper
+        else:
+            for name in ('ddq', 'lower', 'upper'):
+                arrays[name][i] = math.nan
+        scalars['t'][i] = t
+        scalars['step_time_us'][i] = result.step_time_us
+        scalars['solve_time_us'][i] = result.solve_time_us
+        self._status.append(result.status)
+        self._size = i + 1
+
+    def trace(self) -> Trace:
+        """The run so far, as arrays (copies)."""
+        size = self._size
+        return Trace(
+            t=self._scalars['t'][:size].copy(), q=self._arrays['q'][:size].copy(),
+            dq=self._arrays['dq'][:size].copy(), ddq=self._arrays['ddq'][:size].copy(),
+            lower=self._arrays['lower'][:size].copy(),
+            upper=self._arrays['upper'][:size].copy(),
+            step_time_us=self._scalars['step_time_us'][:size].copy(),
+            solve_time_us=self._scalars['solve_time_us'][:size].copy(),
+            status=list(self._status))
+
+    def run_goals(self, goals: Sequence, timeout: float, settle_time: float = 0.0,
+                  names: Optional[Sequence[str]] = None) -> List[GoalOutcome]:
+        """Send each goal once the previous one is reached (held ``settle_time`` s).
+
+        A goal not reached within ``timeout`` s is given up and the next is sent.
+
+        Args:
+            goals: :class:`~joint_limits_qp.state.PoseGoal` s (their ``stamp`` is replaced by
+                the send time).
+            timeout: longest wait for one goal, s.
+            settle_time: how long the loop must report the goal reached before the next.
+            names: a name per goal, for the outcomes.
+
+        Returns:
+            One :class:`GoalOutcome` per goal.
+        """
+        outcomes = []
+        names = list(names) if names is not None else [f'goal_{i}' for i in range(len(goals))]
+        for name, goal in zip(names, goals, strict=True):
+            sent = self.t
+            goal = PoseGoal(sent, goal.frame_id, np.asarray(goal.position, dtype=float),
+                            np.asarray(goal.quaternion_xyzw, dtype=float))
+            result = self.tick(goal)
+            reached_at = None
+            while self.t - sent < timeout:
+                if result.goal_reached:
+                    if reached_at is None:
+                        reached_at = result.t
+                    if result.t - reached_at >= settle_time:
+                        break
+                else:
+                    reached_at = None
+                result = self.tick()
+            if not result.goal_reached:
+                reached_at = None
+            position_error, orientation_error = self.loop.goal_error(self.hardware.position)
+            outcomes.append(GoalOutcome(name, goal, sent, reached_at, position_error,
+                                        orientation_error))
+        return outcomes
+
+
+__all__ = ['GoalOutcome', 'Simulator', 'Trace']

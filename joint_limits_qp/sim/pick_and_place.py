@@ -1,0 +1,255 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``sim pick-and-place``: the UR5e task of Section 4, simulated at 500 Hz and recorded.
+
+The robot starts at home (``fake_hardware.initial_positions`` of the configuration) and is sent
+the goals of the ``pick_and_place`` section in order (pick, a box 0.35 m below the base link;
+intermediate; place; home), each once the previous one is reached. The controller enforces the
+conservative task limits of ``config/ur5e.yaml``, chosen so that ``shoulder_lift_joint`` and
+``elbow_joint`` (the paper's joints 2 and 3) reach their upper limits on the way, as in Fig. 3.
+
+Outputs in ``--out DIR``:
+
+- ``pick_and_place.mcap``: the ROS 2 bag (``ros2 bag info/play DIR/pick_and_place.mcap``,
+  or open it in Foxglove);
+- ``pick_and_place.png``: Fig. 3's layout, position, velocity and acceleration of joints 2 and 3
+  against their limits (dashed);
+- ``summary.json``: ``method``, ``goals_reached``, ``goals_total``, ``joints`` (per joint:
+  ``q_min``, ``q_max``, ``max_violation_rad``, ``closest_to_upper_rad``,
+  ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``), ``goals`` (the
+  tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
+  ``max``), and the run's ``limits_enforced``, ``simulated_time_s``, ``wall_time_s`` and
+  ``real_time_factor``.
+
+``--ignore-task-limits`` enforces only the robot's own limits (+-2 pi, elbow +-pi) while the
+summary still measures against the task limits: how far the same task would go past them.
+"""
+
+import argparse
+from pathlib import Path
+
+#: The paper's joints 2 and 3 (1-based), shown in the figure.
+FIGURE_JOINTS = ('shoulder_lift_joint', 'elbow_joint')
+BAG_NAME = 'pick_and_place.mcap'
+FIGURE_NAME = 'pick_and_place.png'
+SUMMARY_NAME = 'summary.json'
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    parser.add_argument('--method', default=None,
+                        help='bound method (naive, psap, cbf, invariance, viability); '
+                             "default: the configuration's (invariance, p = 2)")
+    parser.add_argument('--config', type=Path, default=None,
+                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    parser.add_argument('--out', type=Path, default=Path('out/pick_and_place'),
+                        help='output folder (default: out/pick_and_place)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='[SECTION:]KEY=VALUE',
+                        help='override a parameter, e.g. invariance.p=1.0 or '
+                             'fake_hardware:noise_std=0.0001 (repeatable)')
+    parser.add_argument('--ignore-task-limits', action='store_true',
+                        help="enforce only the robot's own position limits and measure the "
+                             'excursion past the task limits')
+    parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
+
+
+def _percentiles(values):
+    import numpy as np
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {'p50': 0.0, 'p99': 0.0, 'max': 0.0}
+    return {'p50': float(np.percentile(values, 50)), 'p99': float(np.percentile(values, 99)),
+            'max': float(values.max())}
+
+
+def joint_summary(names, q, dq, ddq, q_min, q_max):
+    """Per joint: the limits, the largest excursion past them, the closest approach, peaks.
+
+    ``max_violation_rad`` is 0 when the joint stayed inside; ``closest_to_*_rad`` is 0 when it
+    reached (or passed) that limit.
+    """
+    import numpy as np
+    joints = {}
+    for i, name in enumerate(names):
+        above = float(np.max(q[:, i] - q_max[i]))
+        below = float(np.max(q_min[i] - q[:, i]))
+        joints[name] = {
+            'q_min': float(q_min[i]),
+            'q_max': float(q_max[i]),
+            'max_violation_rad': max(0.0, above, below),
+            'closest_to_upper_rad': max(0.0, -above),
+            'closest_to_lower_rad': max(0.0, -below),
+            'max_abs_velocity': float(np.max(np.abs(dq[:, i]))),
+            'max_abs_acceleration': float(np.nanmax(np.abs(ddq[:, i]))),
+        }
+    return joints
+
+
+def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
+                       ignore_task_limits=False, figure=True):
+    """Run the task; write the bag, the figure and the summary into ``out`` (if given).
+
+    Returns:
+        ``(summary, trace, outcomes)``: the summary dict (as written to ``summary.json``), the
+        :class:`~joint_limits_qp.sim.closed_loop.Trace` and the goal outcomes.
+
+    Raises:
+        ConfigError: a bad configuration or override.
+        InvalidParameterError: an unknown method.
+    """
+    import json
+
+    from .closed_loop import Simulator
+    from ..config import load_config, load_fake_hardware_config, load_task_config
+    from ..control_loop import ControlLoop
+    from ..fake_hardware import FakeHardware
+    from ..limits import make
+    from ..recording import McapRecorder
+    from ..state import PoseGoal
+
+    overrides = list(overrides)
+    if method is not None:
+        overrides.append(('controller', 'method', method))
+    config = load_config(config_path, overrides)
+    make(config.method, config.limits, config.dt, **config.params_for())  # fail early, named
+    hardware_config = load_fake_hardware_config(config_path, overrides)
+    task = load_task_config(config_path, overrides)
+    enforced = config.with_limits(config.robot_q_min, config.robot_q_max) if (
+        ignore_task_limits) else config
+    loop = ControlLoop.from_config(enforced)
+    hardware = FakeHardware(hardware_config.joint_names, hardware_config.initial_positions,
+                            config.dt, noise_std=hardware_config.noise_std,
+                            latency_steps=hardware_config.latency_steps,
+                            seed=hardware_config.seed)
+    goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
+             for w in task.waypoints]
+    names = [w.name for w in task.waypoints]
+    recorder = None
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        metadata = {'joint_limits_qp': {
+            'task': 'pick_and_place', 'method': config.method,
+            'method_parameters': json.dumps(config.params_for()),
+            'limits_enforced': 'robot' if ignore_task_limits else 'task',
+            'config': str(config_path or 'config/ur5e.yaml')}}
+        recorder = McapRecorder(out / BAG_NAME, metadata=metadata)
+    try:
+        simulator = Simulator(loop, hardware, recorder)
+        outcomes = simulator.run_goals(goals, task.goal_timeout, task.settle_time, names)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    trace = simulator.trace()
+    simulated = simulator.t
+    summary = {
+        'method': config.method,
+        'method_parameters': config.params_for(),
+        'goals_reached': sum(o.reached for o in outcomes),
+        'goals_total': len(outcomes),
+        'joints': joint_summary(config.joint_names, trace.q, trace.dq, trace.ddq,
+                                config.limits.q_min, config.limits.q_max),
+        'goals': [{
+            'name': o.name, 'reached': o.reached, 'sent_s': o.sent,
+            'reached_s': o.reached_at, 'position_error_m': o.position_error,
+            'orientation_error_rad': o.orientation_error} for o in outcomes],
+        'step_time_us': _percentiles(trace.step_time_us),
+        'qp_solve_time_us': _percentiles(trace.solve_time_us),
+        'limits_enforced': 'robot' if ignore_task_limits else 'task',
+        'simulated_time_s': simulated,
+        'wall_time_s': simulator.wall_time,
+        'real_time_factor': simulated / simulator.wall_time if simulator.wall_time else 0.0,
+    }
+    if out is not None:
+        (out / SUMMARY_NAME).write_text(json.dumps(summary, indent=2) + '\n')
+        if figure:
+            plot_figure(trace, config, outcomes, out / FIGURE_NAME,
+                        title=_title(config, ignore_task_limits))
+    return summary, trace, outcomes
+
+
+def _title(config, ignore_task_limits):
+    params = ', '.join(f'{k} = {v:g}' for k, v in config.params_for().items())
+    method = f'{config.method} ({params})' if params else config.method
+    limits = 'task limits ignored (robot limits enforced)' if ignore_task_limits else (
+        'task limits enforced')
+    return f'UR5e pick-and-place, {method}: {limits}'
+
+
+def plot_figure(trace, config, outcomes, path, title=''):
+    """Fig. 3's layout: q, dq, ddq of joints 2 and 3 with their limits dashed."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    limits = config.limits
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
+    rows = (('q [rad]', trace.q, limits.q_min, limits.q_max),
+            ('dq [rad/s]', trace.dq, limits.dq_min, limits.dq_max),
+            ('ddq [rad/s$^2$]', trace.ddq, limits.ddq_min, limits.ddq_max))
+    for column, name in enumerate(FIGURE_JOINTS):
+        i = config.joint_names.index(name)
+        for row, (label, values, low, high) in enumerate(rows):
+            ax = axes[row, column]
+            ax.plot(trace.t, values[:, i], lw=1.0, color='tab:blue')
+            for bound in (low[i], high[i]):
+                ax.axhline(bound, ls='--', lw=1.0, color='tab:red')
+            if row == 0:
+                span = high[i] - low[i]
+                top = max(high[i], np.max(values[:, i]))
+                bottom = min(np.min(values[:, i]), high[i] - 0.3 * span)
+                ax.set_ylim(bottom - 0.05 * (top - bottom), top + 0.1 * (top - bottom))
+                ax.set_title(f'joint {i + 1}: {name}')
+            for outcome in outcomes:
+                ax.axvline(outcome.sent, color='0.7', lw=0.6, zorder=0)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1, column].set_xlabel('t [s]')
+    for outcome in outcomes:
+        axes[0, 0].annotate(outcome.name, (outcome.sent, 1.0), xycoords=('data', 'axes fraction'),
+                            fontsize=7, color='0.4', va='top', ha='left', rotation=90)
+    fig.suptitle(title + '\n(dashed: the enforced joint limits)' if title else '')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    out = args.out
+    summary, _, _ = run_pick_and_place(args.config, args.method, args.overrides, out,
+                                       args.ignore_task_limits, figure=not args.no_figure)
+    print(f'pick-and-place with {summary["method"]} '
+          f'({summary["limits_enforced"]} limits enforced): '
+          f'{summary["goals_reached"]}/{summary["goals_total"]} goals reached')
+    for name in FIGURE_JOINTS:
+        joint = summary['joints'][name]
+        print(f'  {name}: q_max {joint["q_max"]:.4g} rad, closest to it '
+              f'{joint["closest_to_upper_rad"]:.3g} rad, max violation '
+              f'{joint["max_violation_rad"]:.3g} rad')
+    worst = max(j['max_violation_rad'] for j in summary['joints'].values())
+    print(f'  largest limit violation over all joints: {worst:.3g} rad')
+    steps = summary['step_time_us']
+    print(f'  controller step: p50 {steps["p50"]:.0f} us, p99 {steps["p99"]:.0f} us, max '
+          f'{steps["max"]:.0f} us; {summary["simulated_time_s"]:.1f} s simulated in '
+          f'{summary["wall_time_s"]:.1f} s (real-time factor '
+          f'{summary["real_time_factor"]:.1f})')
+    print(f'  bag:     {out / BAG_NAME}  (ros2 bag info {out / BAG_NAME}; '
+          f'ros2 bag play {out / BAG_NAME}; or open it in Foxglove)')
+    if not args.no_figure:
+        print(f'  figure:  {out / FIGURE_NAME}')
+    print(f'  summary: {out / SUMMARY_NAME}')
+    return 0

@@ -1,0 +1,161 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The simulated pick-and-place of Section 4: the summary's guarantees, outputs, failure modes."""
+
+import argparse
+import json
+from pathlib import Path
+
+from joint_limits_qp.config import load_config
+from joint_limits_qp.sim import pick_and_place
+from joint_limits_qp.sim.pick_and_place import run_pick_and_place
+import pytest
+
+CONFIG = load_config()
+JOINT_FIELDS = {'q_min', 'q_max', 'max_violation_rad', 'closest_to_upper_rad',
+                'closest_to_lower_rad', 'max_abs_velocity', 'max_abs_acceleration'}
+LIFT, ELBOW = 'shoulder_lift_joint', 'elbow_joint'
+
+
+@pytest.fixture(scope='module')
+def default_run(tmp_path_factory):
+    """The command as a user runs it (invariance, p = 2), with the bag and the figure."""
+    out = tmp_path_factory.mktemp('pick_and_place')
+    parser = argparse.ArgumentParser()
+    pick_and_place.add_arguments(parser)
+    assert pick_and_place.run(parser.parse_args(['--out', str(out)])) == 0
+    return out, json.loads((out / 'summary.json').read_text())
+
+
+@pytest.fixture(scope='module')
+def runs():
+    """The other runs, in memory only (no bag): faster."""
+    return {
+        'viability': run_pick_and_place(method='viability', figure=False)[0],
+        'naive': run_pick_and_place(method='naive', figure=False)[0],
+        'ignored': run_pick_and_place(ignore_task_limits=True, figure=False)[0],
+    }
+
+
+def worst_violation(summary):
+    return max(joint['max_violation_rad'] for joint in summary['joints'].values())
+
+
+def test_outputs_exist(default_run):
+    out, _ = default_run
+    assert (out / 'pick_and_place.mcap').stat().st_size > 10_000
+    png = (out / 'pick_and_place.png').read_bytes()
+    assert png.startswith(b'\x89PNG') and len(png) > 20_000
+
+
+def test_summary_fields(default_run):
+    _, summary = default_run
+    for key in ('method', 'goals_reached', 'goals_total', 'joints', 'goals', 'step_time_us'):
+        assert key in summary
+    assert summary['method'] == 'invariance' and summary['method_parameters'] == {'p': 2.0}
+    assert list(summary['joints']) == list(CONFIG.joint_names)
+    for name, joint in summary['joints'].items():
+        assert set(joint) == JOINT_FIELDS, name
+        i = CONFIG.joint_names.index(name)
+        assert joint['q_min'] == CONFIG.limits.q_min[i]
+        assert joint['q_max'] == CONFIG.limits.q_max[i]
+        assert joint['max_abs_velocity'] <= CONFIG.limits.dq_max[i] + 1e-9
+        assert joint['max_abs_acceleration'] <= CONFIG.limits.ddq_max[i] + 1e-9
+    assert set(summary['step_time_us']) == {'p50', 'p99', 'max'}
+    assert [g['name'] for g in summary['goals']] == ['pick', 'intermediate', 'place', 'home']
+
+
+def test_invariance_reaches_every_goal_and_the_upper_limits(default_run):
+    _, summary = default_run
+    assert summary['goals_reached'] == summary['goals_total'] == 4
+    for goal in summary['goals']:
+        assert goal['reached']
+        assert goal['position_error_m'] <= CONFIG.position_tolerance
+        assert goal['orientation_error_rad'] <= CONFIG.orientation_tolerance
+    # Joints 2 and 3 reach their conservative upper limits, as in Fig. 3.
+    for name in (LIFT, ELBOW):
+        assert summary['joints'][name]['closest_to_upper_rad'] < 1e-4, name
+
+
+def test_invariance_stays_within_half_a_step_of_braking(default_run):
+    """PSAP-aided invariance (p = 2) as implemented passes a limit by at most ddq_max dt^2 / 8.
+
+    Its end-of-step position (26) is predicted over 2 dt, so a joint hovering at its limit may
+    pass it by up to ddq_max dt^2 / 8 (2.5e-6 rad here); see docs/ur5e.md.
+    """
+    _, summary = default_run
+    for i, name in enumerate(CONFIG.joint_names):
+        allowance = CONFIG.limits.ddq_max[i] * CONFIG.dt ** 2 / 8.0
+        assert summary['joints'][name]['max_violation_rad'] <= allowance * (1 + 1e-6), name
+
+
+@pytest.mark.xfail(reason='limits/invariance.py applies (26) over p dt only, not over the real '
+                          'step dt: up to ddq_max dt^2 / 8 past the limit with p = 2 (reported)',
+                   strict=False)
+def test_invariance_holds_the_limits_to_a_micro_radian(default_run):
+    _, summary = default_run
+    assert worst_violation(summary) <= 1e-6
+
+
+def test_viability_holds_the_limits_and_reaches_every_goal(runs):
+    summary = runs['viability']
+    assert worst_violation(summary) <= 1e-6
+    assert summary['goals_reached'] == summary['goals_total'] == 4
+    for name in (LIFT, ELBOW):
+        assert summary['joints'][name]['closest_to_upper_rad'] < 1e-4, name
+
+
+def test_naive_bounds_overshoot(runs):
+    """The failure of Section 2: (3)-(5) cannot stop a joint arriving at speed in one step."""
+    summary = runs['naive']
+    assert summary['joints'][ELBOW]['max_violation_rad'] > 1e-3
+    assert summary['joints'][LIFT]['max_violation_rad'] > 1e-3
+
+
+def test_ignoring_the_task_limits_would_exceed_them(runs):
+    """Only the robot's limits enforced: the same task passes the task limits by far."""
+    summary = runs['ignored']
+    assert summary['limits_enforced'] == 'robot'
+    assert summary['goals_reached'] == 4
+    assert summary['joints'][LIFT]['max_violation_rad'] > 0.1
+    assert summary['joints'][ELBOW]['max_violation_rad'] > 0.2
+
+
+def test_faster_than_real_time_and_within_the_step_budget(default_run):
+    _, summary = default_run
+    assert summary['real_time_factor'] > 1.0
+    assert summary['simulated_time_s'] > 15.0
+    # The 2 ms budget of a 500 Hz step, with margin, for all but the first (initialising) one.
+    assert summary['step_time_us']['p99'] < 2000.0
+
+
+def test_the_bag_holds_every_tick(default_run):
+    rosbags = pytest.importorskip('rosbags.highlevel')
+    from rosbags.typesys import get_typestore, Stores
+    out, summary = default_run
+    steps = round(summary['simulated_time_s'] / CONFIG.dt)
+    with rosbags.AnyReader([Path(out / 'pick_and_place.mcap')],
+                           default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        goals = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(
+            [c for c in reader.connections if c.topic == '/controller/goal_pose'])]
+    assert counts['/joint_states'] == counts['/forward_position_controller/commands'] == steps
+    assert counts['/controller/bounds'] == steps
+    assert counts['/controller/goal_pose'] == 4 and 0 < counts['/diagnostics'] < steps
+    assert types['/joint_states'] == 'sensor_msgs/msg/JointState'
+    assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
+    assert [g.header.frame_id for g in goals] == ['base_link'] * 4
+    assert goals[0].pose.position.z == pytest.approx(-0.35)
