@@ -16,7 +16,9 @@ fi
 if [ ! -x "$old/bin/python" ]; then
   PYENV_VERSION=3.12.1 "$py312" -m venv "$old"
   "$old/bin/python" -m pip install --quiet --disable-pip-version-check \
-    'numpy==1.26.4' 'pytest>=7.4' 'hypothesis>=6.80' 'pyyaml>=6'
+    'numpy==1.26.4' 'pytest>=7.4' 'hypothesis>=6.80' 'pyyaml>=6' 2>&1 \
+    | { grep -v "^WARNING: Location '.*' is ignored" || true; }
+  [ "${PIPESTATUS[0]}" -eq 0 ] || { rm -rf "$old"; exit 1; }
 fi
 echo "numpy-only tests on $("$old/bin/python" --version), numpy $("$old/bin/python" -c 'import numpy; print(numpy.__version__)'):"
 # Only the modules marked numpy_only: the others import pinocchio/proxsuite at collection.

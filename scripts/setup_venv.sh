@@ -12,11 +12,16 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 stamp="$venv/.requirements.sha256"
 want="$(cat "$repo/requirements.txt" "$repo/requirements-test.txt" "$repo/setup.py" | sha256sum | cut -d' ' -f1)"
+pip_install() {
+  # Some machines list local package folders that do not exist; pip warns once per package.
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$@" 2>&1 \
+    | { grep -v "^WARNING: Location '.*' is ignored" || true; }
+  return "${PIPESTATUS[0]}"
+}
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "Installing dependencies into $venv (requirements-test.txt)"
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$repo/requirements-test.txt"
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps -e "$repo"
+  pip_install -r "$repo/requirements-test.txt"
+  pip_install --no-deps -e "$repo"
   echo "$want" > "$stamp"
 fi
 VENV_PY="$venv/bin/python"
