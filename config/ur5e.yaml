@@ -58,10 +58,15 @@ controller:
                     6.324555320336759, 6.324555320336759, 6.324555320336759]
 
     # Regularisation of eq. (31) (joint_limits_qp/cartesian.py, docs/ur5e.md for its cost):
-    # lambda^2 ||ddq||^2 plus w ||ddq + D_p dq||^2.
+    # lambda^2 ||ddq||^2 plus w ||ddq + D_p dq||^2, both at their *_min floors while the
+    # manipulability sqrt(det(J J^T)) is above the threshold (0.046 or more along the task),
+    # rising to the maxima at a singularity (stretched arm, wrist_2 = 0).
     regularisation.damping: 1.0e-4
+    regularisation.damping_min: 1.0e-6
     regularisation.posture_weight: 3.0e-4
+    regularisation.posture_weight_min: 1.0e-5
     regularisation.posture_damping: 10.0
+    regularisation.manipulability_threshold: 0.03
     regularisation.task_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 
     # Goal splines: peak tool speed and angular speed, shortest duration.

@@ -50,7 +50,9 @@ least squares: near a singularity the accelerations stay bounded by roughly
 low-weight joint damping task ``\ddot q_p = -D_p \dot q`` that brings any motion the task does not
 ask for (the null space, the lost direction at a singularity) to rest instead of letting it
 drift. Both bias the solution away from exact tracking, by about ``(\lambda^2 + w) / \sigma^2``
-relative on a direction of singular value ``\sigma``; docs/ur5e.md reports the measured cost.
+relative on a direction of singular value ``\sigma``, so both are kept at small floors away
+from singularities and raised only as the manipulability falls (:class:`Regularisation`);
+docs/ur5e.md reports the measured cost.
 """
 
 from dataclasses import dataclass
@@ -104,21 +106,40 @@ class CartesianGains:
 class Regularisation:
     r"""The terms that keep (31) well-posed at singularities and for redundant arms.
 
+    The damping and the weight of the joint damping task vary with the manipulability
+    :math:`\mu = \sqrt{\det(J J^T)}` (:math:`|\det J|` for six joints), as in the variable
+    damping of Nakamura and Hanafusa (1986): at their floors away from singularities, rising
+    to their maxima as :math:`\mu` falls below ``manipulability_threshold``:
+
+    .. math::
+
+        \lambda^2 = \lambda^2_{min} + (\lambda^2_{max} - \lambda^2_{min}) f, \quad
+        w = w_{min} + (w_{max} - w_{min}) f, \quad
+        f = \max(0, 1 - \mu / \mu_0)^2
+
     Attributes:
-        damping: ``\lambda^2``, the weight of ``\|\ddot q\|^2`` (1/s^0, relative to a task
-            weight of 1).
-        posture_weight: ``w``, the weight of the joint damping task.
+        damping: ``\lambda^2_{max}``, the weight of ``\|\ddot q\|^2`` at a singularity
+            (relative to a task weight of 1).
+        posture_weight: ``w_{max}``, the weight of the joint damping task at a singularity.
         posture_damping: ``D_p`` (1/s) of the joint damping task ``\ddot q_p = -D_p \dot q``.
         task_weights: ``W``, the diagonal task weights ``[linear (3); angular (3)]``.
+        damping_min: ``\lambda^2_{min}``, the floor (at most ``damping``).
+        posture_weight_min: ``w_{min}``, the floor (at most ``posture_weight``); it damps the
+            null-space motion of a redundant arm at the rate ``D_p w / (\lambda^2 + w)``.
+        manipulability_threshold: ``\mu_0``; 0 keeps both terms at their maxima.
     """
 
     damping: float = 1e-4
     posture_weight: float = 3e-4
     posture_damping: float = 10.0
     task_weights: object = 1.0
+    damping_min: float = 1e-6
+    posture_weight_min: float = 1e-5
+    manipulability_threshold: float = 0.03
 
     def __post_init__(self):
-        for name in ('damping', 'posture_weight', 'posture_damping'):
+        for name in ('damping', 'posture_weight', 'posture_damping', 'damping_min',
+                     'posture_weight_min', 'manipulability_threshold'):
             value = getattr(self, name)
             try:
                 number = float(value)
@@ -129,8 +150,23 @@ class Regularisation:
                 raise InvalidParameterError(
                     f'regularisation.{name} must be finite and >= 0, got {value!r}')
             object.__setattr__(self, name, number)
+        # A floor above its maximum means the maximum everywhere.
+        object.__setattr__(self, 'damping_min', min(self.damping_min, self.damping))
+        object.__setattr__(self, 'posture_weight_min',
+                           min(self.posture_weight_min, self.posture_weight))
         weights = _vector('regularisation.task_weights', self.task_weights, 6, positive=True)
         object.__setattr__(self, 'task_weights', weights)
+
+    def weights(self, manipulability):
+        """``(lambda^2, w)`` at manipulability ``mu``."""
+        threshold = self.manipulability_threshold
+        if threshold <= 0.0:
+            return self.damping, self.posture_weight
+        if manipulability >= threshold:
+            return self.damping_min, self.posture_weight_min
+        f = (1.0 - manipulability / threshold) ** 2
+        return (self.damping_min + (self.damping - self.damping_min) * f,
+                self.posture_weight_min + (self.posture_weight - self.posture_weight_min) * f)
 
 
 class CartesianSolution(NamedTuple):
@@ -143,6 +179,9 @@ class CartesianSolution(NamedTuple):
         error: ``x_d \ominus x`` (6), translation then rotation.
         reference: ``\ddot x_r`` of (32).
         kinematics: the tool's pose, ``J`` and drift at this state.
+        manipulability: ``\mu`` at this state.
+        damping: the ``\lambda^2`` used.
+        posture_weight: the ``w`` used.
     """
 
     ddq: np.ndarray
@@ -150,6 +189,9 @@ class CartesianSolution(NamedTuple):
     error: np.ndarray
     reference: np.ndarray
     kinematics: TaskKinematics
+    manipulability: float
+    damping: float
+    posture_weight: float
 
 
 def pose_error(desired: pin.SE3, actual: pin.SE3) -> np.ndarray:
@@ -193,9 +235,7 @@ class CartesianController:
         self._W = regularisation.task_weights
         # None for W = I (the default), which saves two products per step.
         self._W_column = None if np.all(self._W == 1.0) else self._W[:, None]
-        self._diagonal = (regularisation.damping + regularisation.posture_weight) * np.eye(
-            self.n)
-        self._posture_gain = regularisation.posture_weight * regularisation.posture_damping
+        self._posture_damping = regularisation.posture_damping
 
     def reference_acceleration(self, kinematics: TaskKinematics, dq, reference: TrajectoryPoint):
         r"""``\ddot x_r`` of (32) and the pose error, at the state of ``kinematics``."""
@@ -212,15 +252,24 @@ class CartesianController:
         kinematics = self.model.kinematics(q, dq)
         ddx_r, error = self.reference_acceleration(kinematics, dq, reference)
         J = kinematics.jacobian
+        manipulability = self.manipulability(J)
+        damping, posture_weight = self.regularisation.weights(manipulability)
         WJ = J if self._W_column is None else self._W_column * J
         H = J.T @ WJ
-        H += self._diagonal
+        H.flat[::self.n + 1] += damping + posture_weight
         g = -(WJ.T @ (ddx_r - kinematics.drift))
-        if self._posture_gain:
-            g += self._posture_gain * dq     # -w ddq_p with ddq_p = -D_p dq
+        if posture_weight:
+            g += (posture_weight * self._posture_damping) * dq   # -w ddq_p, ddq_p = -D_p dq
         qp = self._qp.solve(H, g, lower, upper)
         ddq = np.clip(qp.x, lower, upper)
-        return CartesianSolution(ddq, qp, error, ddx_r, kinematics)
+        return CartesianSolution(ddq, qp, error, ddx_r, kinematics, manipulability, damping,
+                                 posture_weight)
+
+    def manipulability(self, J) -> float:
+        """Yoshikawa's ``sqrt(det(J J^T))`` (``|det J|`` when ``J`` is square)."""
+        if J.shape[1] == J.shape[0]:
+            return abs(float(np.linalg.det(J)))
+        return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
 
 
 __all__ = ['CartesianController', 'CartesianGains', 'CartesianSolution', 'Regularisation',

@@ -79,9 +79,15 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'robot_limits.q_max': Parameter('double[]', None, "the robot's own upper position limits"),
     'gains.stiffness': Parameter('double[]', [10.0] * 6, 'K of eq. (32), [linear 3, angular 3]'),
     'gains.damping': Parameter('double[]', [], 'D of eq. (32); empty: 2 sqrt(K)'),
-    'regularisation.damping': Parameter('double', 1e-4, 'lambda^2 on ||ddq||^2'),
-    'regularisation.posture_weight': Parameter('double', 3e-4, 'weight w of the damping task'),
+    'regularisation.damping': Parameter('double', 1e-4, 'lambda^2 on ||ddq||^2 at a singularity'),
+    'regularisation.damping_min': Parameter('double', 1e-6, 'lambda^2 away from singularities'),
+    'regularisation.posture_weight': Parameter(
+        'double', 3e-4, 'weight w of the joint damping task at a singularity'),
+    'regularisation.posture_weight_min': Parameter(
+        'double', 1e-5, 'w away from singularities (damps null-space motion)'),
     'regularisation.posture_damping': Parameter('double', 10.0, 'D_p of ddq_p = -D_p dq, 1/s'),
+    'regularisation.manipulability_threshold': Parameter(
+        'double', 0.03, 'below this sqrt(det(J J^T)) the two terms rise to their maxima'),
     'regularisation.task_weights': Parameter('double[]', [1.0] * 6, 'W of eq. (31), 6 values'),
     'trajectory.linear_speed': Parameter('double', 0.25, 'peak tool speed of a spline, m/s'),
     'trajectory.angular_speed': Parameter('double', 0.5, 'peak tool angular speed, rad/s'),
@@ -409,7 +415,9 @@ def _controller(document, overrides) -> ControllerConfig:
         gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
         regularisation = Regularisation(
             v['regularisation.damping'], v['regularisation.posture_weight'],
-            v['regularisation.posture_damping'], v['regularisation.task_weights'])
+            v['regularisation.posture_damping'], v['regularisation.task_weights'],
+            v['regularisation.damping_min'], v['regularisation.posture_weight_min'],
+            v['regularisation.manipulability_threshold'])
         spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
                                   v['trajectory.min_duration'])
     except JointLimitsQPError as error:

@@ -134,9 +134,59 @@ def test_feed_forward_follows_a_spline_closely(model):
 def test_regularisation_makes_singular_configurations_well_posed(model, q0):
     J = model.kinematics(q0, np.zeros(6)).jacobian
     assert np.linalg.matrix_rank(J, tol=1e-6) < 6      # genuinely singular
-    regularisation = Regularisation()
-    H = J.T @ J + (regularisation.damping + regularisation.posture_weight) * np.eye(6)
+    controller = CartesianController(model)
+    regularisation = controller.regularisation
+    manipulability = controller.manipulability(J)
+    assert manipulability < 1e-12
+    damping, posture_weight = regularisation.weights(manipulability)
+    assert (damping, posture_weight) == pytest.approx(
+        (regularisation.damping, regularisation.posture_weight))
+    H = J.T @ J + (damping + posture_weight) * np.eye(6)
     assert np.min(np.linalg.eigvalsh(H)) >= regularisation.damping
+
+
+def test_regularisation_rises_only_near_singularities(model):
+    regularisation = Regularisation()
+    controller = CartesianController(model, regularisation=regularisation)
+    floors = (regularisation.damping_min, regularisation.posture_weight_min)
+    manipulability = controller.manipulability(model.kinematics(HOME, np.zeros(6)).jacobian)
+    assert manipulability > regularisation.manipulability_threshold
+    assert regularisation.weights(manipulability) == floors
+    # Approaching the wrist singularity (wrist_2 -> 0) the weights rise monotonically.
+    previous = floors
+    for wrist_2 in (-0.3, -0.1, -0.03, -0.01, 0.0):
+        q = WRIST_SINGULAR.copy()
+        q[4] = wrist_2
+        weights = regularisation.weights(
+            controller.manipulability(model.kinematics(q, np.zeros(6)).jacobian))
+        assert weights[0] >= previous[0] and weights[1] >= previous[1]
+        previous = weights
+    assert previous == pytest.approx((regularisation.damping, regularisation.posture_weight))
+    # A floor above its maximum is the maximum; threshold 0 keeps the maxima everywhere.
+    assert Regularisation(0.0, 0.0).weights(0.0) == (0.0, 0.0)
+    assert Regularisation(manipulability_threshold=0.0).weights(1.0) == (1e-4, 3e-4)
+
+
+def test_tracking_cost_of_the_regularisation(model):
+    """Along a spline away from singularities the default terms cost < 0.2 mm of tracking."""
+    start = model.pose(HOME)
+    goal = pin.SE3(start.rotation @ pin.utils.rotate('y', 0.4),
+                   start.translation + np.array([0.2, -0.1, -0.3]))
+    errors = []
+    for regularisation in (Regularisation(), Regularisation(0.0, 0.0)):
+        reference = CartesianReference(start, SplineParameters(0.25, 0.5, 0.5))
+        spline = reference.set_goal(0.0, goal)
+        _, _, records = simulate(model, HOME, reference.sample, spline.duration,
+                                 limits_for(model), regularisation=regularisation, p=2)
+        errors.append(max(np.linalg.norm(s.error[:3]) for s, _, _ in records))
+    regularised, exact = errors
+    assert regularised - exact < 2e-4
+    # The maxima everywhere would cost far more: the reason for the floors.
+    reference = CartesianReference(start, SplineParameters(0.25, 0.5, 0.5))
+    spline = reference.set_goal(0.0, goal)
+    _, _, records = simulate(model, HOME, reference.sample, spline.duration, limits_for(model),
+                             regularisation=Regularisation(manipulability_threshold=0.0), p=2)
+    assert max(np.linalg.norm(s.error[:3]) for s, _, _ in records) > 5.0 * regularised
 
 
 def singular_goals(model):

@@ -45,7 +45,9 @@ class Trace:
     """Per-tick arrays of a run (controller joint order), filled by :class:`Simulator`.
 
     ``q`` and ``dq`` are the fake hardware's true state after the tick; ``ddq`` the commanded
-    acceleration of the tick; times in seconds, computation times in microseconds.
+    acceleration of the tick; ``position_error`` (m) and ``orientation_error`` (rad) the norms
+    of the loop's tracking error (reference against the commanded pose); times in seconds,
+    computation times in microseconds.
     """
 
     t: np.ndarray
@@ -56,6 +58,8 @@ class Trace:
     upper: np.ndarray
     step_time_us: np.ndarray
     solve_time_us: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
     status: List[str]
 
 
@@ -111,7 +115,8 @@ class Simulator:
         self._arrays = {name: np.empty((capacity, n)) for name in
                         ('q', 'dq', 'ddq', 'lower', 'upper')}
         self._scalars = {name: np.empty(capacity) for name in
-                         ('t', 'step_time_us', 'solve_time_us')}
+                         ('t', 'step_time_us', 'solve_time_us', 'position_error',
+                          'orientation_error')}
         self._status: List[str] = []
         self.wall_time = 0.0
 
@@ -184,6 +189,12 @@ class Simulator:
         scalars['t'][i] = t
         scalars['step_time_us'][i] = result.step_time_us
         scalars['solve_time_us'][i] = result.solve_time_us
+        error = result.tracking_error
+        if error is not None:
+            scalars['position_error'][i] = math.sqrt(error[:3].dot(error[:3]))
+            scalars['orientation_error'][i] = math.sqrt(error[3:].dot(error[3:]))
+        else:
+            scalars['position_error'][i] = scalars['orientation_error'][i] = math.nan
         self._status.append(result.status)
         self._size = i + 1
 
@@ -197,6 +208,8 @@ class Simulator:
             upper=self._arrays['upper'][:size].copy(),
             step_time_us=self._scalars['step_time_us'][:size].copy(),
             solve_time_us=self._scalars['solve_time_us'][:size].copy(),
+            position_error=self._scalars['position_error'][:size].copy(),
+            orientation_error=self._scalars['orientation_error'][:size].copy(),
             status=list(self._status))
 
     def run_goals(self, goals: Sequence, timeout: float, settle_time: float = 0.0,

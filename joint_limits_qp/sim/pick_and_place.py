@@ -30,8 +30,9 @@ Outputs in ``--out DIR``:
   ``q_min``, ``q_max``, ``max_violation_rad``, ``closest_to_upper_rad``,
   ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``), ``goals`` (the
   tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
-  ``max``), and the run's ``limits_enforced``, ``simulated_time_s``, ``wall_time_s`` and
-  ``real_time_factor``.
+  ``max``), and the run's ``path_error`` (largest distance between the reference and the
+  commanded tool pose: the tracking cost of the limits and of the regularisation),
+  ``limits_enforced``, ``simulated_time_s``, ``wall_time_s`` and ``real_time_factor``.
 
 ``--ignore-task-limits`` enforces only the robot's own limits (+-2 pi, elbow +-pi) while the
 summary still measures against the task limits: how far the same task would go past them.
@@ -112,6 +113,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     """
     import json
 
+    import numpy as np
+
     from .closed_loop import Simulator
     from ..config import load_config, load_fake_hardware_config, load_task_config
     from ..control_loop import ControlLoop
@@ -166,6 +169,9 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
             'name': o.name, 'reached': o.reached, 'sent_s': o.sent,
             'reached_s': o.reached_at, 'position_error_m': o.position_error,
             'orientation_error_rad': o.orientation_error} for o in outcomes],
+        'path_error': {
+            'position_max_m': float(np.nanmax(trace.position_error)),
+            'orientation_max_rad': float(np.nanmax(trace.orientation_error))},
         'step_time_us': _percentiles(trace.step_time_us),
         'qp_solve_time_us': _percentiles(trace.solve_time_us),
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
@@ -222,7 +228,8 @@ def plot_figure(trace, config, outcomes, path, title=''):
     for outcome in outcomes:
         axes[0, 0].annotate(outcome.name, (outcome.sent, 1.0), xycoords=('data', 'axes fraction'),
                             fontsize=7, color='0.4', va='top', ha='left', rotation=90)
-    fig.suptitle(title + '\n(dashed: the enforced joint limits)' if title else '')
+    fig.suptitle(title + "\n(dashed: the task's conservative joint limits; grey: goals sent)"
+                 if title else '')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -241,7 +248,9 @@ def run(args) -> int:
               f'{joint["closest_to_upper_rad"]:.3g} rad, max violation '
               f'{joint["max_violation_rad"]:.3g} rad')
     worst = max(j['max_violation_rad'] for j in summary['joints'].values())
-    print(f'  largest limit violation over all joints: {worst:.3g} rad')
+    print(f'  largest limit violation over all joints: {worst:.3g} rad; largest path error '
+          f'{summary["path_error"]["position_max_m"] * 1e3:.3g} mm, '
+          f'{summary["path_error"]["orientation_max_rad"]:.3g} rad')
     steps = summary['step_time_us']
     print(f'  controller step: p50 {steps["p50"]:.0f} us, p99 {steps["p99"]:.0f} us, max '
           f'{steps["max"]:.0f} us; {summary["simulated_time_s"]:.1f} s simulated in '
