@@ -67,7 +67,7 @@ class BoxQP:
 
     Args:
         n: number of variables.
-        eps_abs: proxsuite's absolute tolerance, on the residuals and on the duality gap.
+        eps_abs: proxsuite's absolute tolerance on the residuals (the duality gap's is 10x).
         max_iter: iteration cap per solve.
     """
 
@@ -84,11 +84,13 @@ class BoxQP:
         # the bound is inactive (x off the optimum by 0.05 on the Section 3 kind of sequence,
         # by up to 0.6 on random box QPs). Checking the duality gap too keeps x within 1e-9
         # of the exact solution wherever the unconstrained optimum is at least 0.1 from a
-        # bound; nearer, the problem is degenerate and x is only good to ~1e-11 / distance
-        # (a few 1e-6 at worst; see test/test_qp.py).
+        # bound; nearer, the problem is degenerate and x is only good to ~1e-10 / distance
+        # (a few 1e-6 at worst; see test/test_qp.py). The gap cannot be computed to better
+        # than ~2e-11 for references of ~1e4 (Section 3, CBF): a tighter gap tolerance makes
+        # such solves end at max_iter, hence 10 eps_abs plus a relative 1e-13.
         settings.check_duality_gap = True
-        settings.eps_duality_gap_abs = eps_abs
-        settings.eps_duality_gap_rel = 0.0
+        settings.eps_duality_gap_abs = 10.0 * eps_abs
+        settings.eps_duality_gap_rel = 1e-13
         settings.max_iter = max_iter
         settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         settings.verbose = False

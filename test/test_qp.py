@@ -28,11 +28,12 @@ import numpy as np
 import pytest
 
 TOL = 1e-9
-#: Where the unconstrained optimum lies this close to a bound the QP is degenerate: the KKT
-#: residuals shrink with the square of the distance to the optimum, so a residual-based solver
-#: stops with x good to ~eps / distance only (eps = 1e-11 in BoxQP).
+#: Where the unconstrained optimum lies this close to a bound the QP is degenerate: the
+#: duality gap shrinks with the square of the distance to the optimum, so a solver that stops
+#: at a gap tolerance eps (1e-10 in BoxQP) has x good to ~eps / distance only, and to
+#: ~sqrt(eps) = 1e-5 with the optimum exactly on a bound.
 DEGENERATE_MARGIN = 0.1
-DEGENERATE_TOL = 1e-5
+DEGENERATE_TOL = 5e-5
 
 
 def check_against_clip(solution, reference, lower, upper):
