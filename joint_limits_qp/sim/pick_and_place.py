@@ -134,7 +134,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         ignore_task_limits) else config
     loop = ControlLoop.from_config(enforced)
     hardware = FakeHardware(hardware_config.joint_names, hardware_config.initial_positions,
-                            config.dt, noise_std=hardware_config.noise_std,
+                            hardware_config.dt, noise_std=hardware_config.noise_std,
                             latency_steps=hardware_config.latency_steps,
                             seed=hardware_config.seed)
     goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
