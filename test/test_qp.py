@@ -181,3 +181,17 @@ def test_joint_space_reference_is_eq_29():
 def test_box_qp_rejects_bad_sizes(n):
     with pytest.raises(InvalidParameterError, match=str(n)):
         BoxQP(n)
+
+
+def test_large_references_do_not_run_to_the_iteration_cap():
+    # Section 3's CBF cases ask for ~1e4 rad/s^2 against a bound near 0: the duality gap
+    # cannot be computed to better than ~2e-11 there, so a purely absolute gap tolerance
+    # below that ended such solves at max_iter (PROXQP_MAX_ITER_REACHED).
+    qp = JointSpaceQP(1)
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        lower = np.array([rng.uniform(0.0, 1e-3)])
+        reference = np.array([rng.uniform(-2e4, -5e3)])
+        solution = qp.solve(reference, lower, np.array([20.0]))
+        assert solution.solved and solution.iterations < 100
+        assert abs(solution.x[0] - lower[0]) <= TOL
