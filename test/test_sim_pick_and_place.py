@@ -159,3 +159,34 @@ def test_the_bag_holds_every_tick(default_run):
     assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
     assert [g.header.frame_id for g in goals] == ['base_link'] * 4
     assert goals[0].pose.position.z == pytest.approx(-0.35)
+
+
+def test_measurement_noise_does_not_reach_the_command(runs):
+    """The bounds use the integrated command, not the noisy measurement.
+
+    With 0.5 mrad of position noise (below the re-synchronisation threshold) the command
+    differs from the noise-free run only by the first measurement's noise, from which the
+    integrated command starts, and the limits hold as without noise.
+    """
+    _, clean, _ = run_pick_and_place(method='viability', figure=False)
+    summary, noisy, _ = run_pick_and_place(
+        method='viability', figure=False, overrides=['fake_hardware:noise_std=0.0005'])
+    assert summary['goals_reached'] == 4
+    assert 'error' not in noisy.status
+    offset = noisy.q[0] - clean.q[0]
+    assert 0.0 < abs(offset).max() < 0.003
+    assert abs(noisy.q - clean.q).max() < 0.005
+    assert worst_violation(summary) <= 1e-6
+
+
+def test_simulator_refuses_mismatched_hardware():
+    from joint_limits_qp.control_loop import ControlLoop
+    from joint_limits_qp.errors import InvalidParameterError
+    from joint_limits_qp.fake_hardware import FakeHardware
+    from joint_limits_qp.sim.closed_loop import Simulator
+    loop = ControlLoop.from_config(CONFIG)
+    names = CONFIG.joint_names
+    with pytest.raises(InvalidParameterError, match='dt'):
+        Simulator(loop, FakeHardware(names, [0.0] * 6, 0.008))
+    with pytest.raises(InvalidParameterError, match='joints'):
+        Simulator(loop, FakeHardware(tuple(reversed(names)), [0.0] * 6, CONFIG.dt))
