@@ -58,8 +58,12 @@ Where the printed paper differs from what is implemented:
   :func:`~joint_limits_qp.limits.base.prioritized_bounds`).
 
 With ``p = 1`` every acceleration within the bounds keeps a viable state viable at the end of
-the step; the limits may still be crossed *inside* a long step (the Appendix), which
-:mod:`~joint_limits_qp.limits.viability` prevents.
+the step (for limits that fit the control period, ``dt |ddq| <= |dq|``: see
+:mod:`~joint_limits_qp.limits.viability`); the limits may still be crossed *inside* the step,
+by up to ``|ddq_m| dt^2 / 32`` (the Appendix; 6.3e-7 rad at 1 ms, 6.4e-4 rad at 32 ms), which
+:mod:`~joint_limits_qp.limits.viability` prevents. With ``p > 1`` the state after one step
+may leave the viable set: by up to ``|ddq_m| dt^2 / 8`` beyond the limit for ``p = 2``
+(2.5e-6 rad at 1 ms; test/test_limits_invariance.py).
 """
 
 import numpy as np

@@ -40,8 +40,14 @@ al.), whose larger root bounds the acceleration, with ``-dq / dt`` (stopping wit
 always admissible. The velocity limits are (3); the acceleration limits bound the rest.
 
 Together these keep a viable state viable, and the position inside its limits at every instant,
-for any ``dt`` (tested up to 32 ms). Conflicts, possible only outside the viable set, are
-resolved by priority (acceleration, velocity, position; see
+for any ``dt`` (tested up to 32 ms), provided the limits fit the control period: one step of
+full braking must fit in the velocity range, ``dt |ddq| <= |dq|``, and the position range must
+hold one step's parabola, ``q_M - q_m >= dt^2 max|ddq|^2 / min|ddq|`` (the paper's joint at
+32 ms: 0.64 <= 3.14 rad/s). Otherwise the continuous viable set is not invariant in discrete
+time: on its boundary the full braking that stopping needs would overrun the velocity limit
+within the step, no acceleration keeps both limits, and the bounds conflict even there (found
+by the property tests, test/test_limits_viability.py). Conflicts, otherwise possible only
+outside the viable set, are resolved by priority (acceleration, velocity, position; see
 :func:`~joint_limits_qp.limits.base.prioritized_bounds`).
 """
 
