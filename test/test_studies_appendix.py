@@ -42,6 +42,15 @@ def test_dominated_states_grow_with_dt(study):
     np.testing.assert_allclose(areas[1:] / areas[:-1], 8.0, rtol=0.05)
 
 
+def test_region_is_the_in_step_peak_set_of_the_viable_boundary(study):
+    # Inside the viable set the dominated states are exactly those whose peak falls inside
+    # the step, 2 (q_M - q) < dt dq (so dq < |ddq_m| dt), between the viability boundary
+    # q_M - q = dq^2 / (2 |ddq_m|) and that line: an area of |ddq_m|^2 dt^3 / 12 per limit.
+    for row in study['dt']:
+        dt = row['dt_ms'] * 1e-3
+        assert row['region_area_viable'] == pytest.approx(2 * 400.0 * dt ** 3 / 12, rel=0.02)
+
+
 def test_counts_match_the_area_of_the_region(study):
     # Poisson: the sampled count is the expected one within a few standard deviations.
     for row in study['dt']:
