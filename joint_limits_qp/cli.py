@@ -62,17 +62,23 @@ def build_parser():
         try:
             importlib.import_module(module).add_arguments(sub)
         except ModuleNotFoundError as error:
-            if error.name != module:
-                raise
-            sub.set_defaults(_missing=True)
+            # Only the command's own module (or its package) missing makes it unavailable; a
+            # missing dependency inside it is a real error, reported when the command runs.
+            if not (error.name == module or module.startswith(f'{error.name}.')):
+                sub.set_defaults(_missing=f'{module} needs {error.name!r}, which is missing')
+            else:
+                sub.set_defaults(_missing=f'{module} is not part of this build')
+        except Exception as error:  # noqa: B902 - one broken command must not break the rest
+            sub.set_defaults(_missing=f'{module} failed to load: {error!r}')
     return parser
 
 
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, '_missing', False):
-        parser.error(f'this command is not available in this build ({args._module})')
+    missing = getattr(args, '_missing', None)
+    if missing:
+        parser.error(f'this command is not available: {missing}')
     try:
         return importlib.import_module(args._module).run(args)
     except JointLimitsQPError as error:

@@ -205,7 +205,8 @@ def test_appendix_invariance_crosses_inside_the_step_more_as_dt_grows():
 def test_psap_aided_invariance_worst_one_step_case(p, record_property):
     # The horizon p dt makes the quadratic look at the state after p steps; the state after
     # one step can then lie beyond the viable set (the parabola peaks between dt and p dt).
-    # Found by search: at dt = 1 ms the next state exceeds q_M by up to ~1e-6 rad (p = 2).
+    # Found by search: at dt = 1 ms the next state can be non-viable; before (26) was also
+    # applied over the real dt it even exceeded q_M, by up to ~1e-6 rad (p = 2).
     q, dq = viable_states(PAPER_LIMITS, np.random.default_rng(4), 40000)
     stacked = replicate(PAPER_LIMITS, q.shape[0])
     worst = worst_step_from(stacked, make('invariance', stacked, 0.001, p=p), q, dq, 0.001)
@@ -213,4 +214,4 @@ def test_psap_aided_invariance_worst_one_step_case(p, record_property):
           f'excursion {worst["excursion"]:.3e} rad, {worst["non_viable"]} non-viable next states')
     record_property('worst_excursion_rad', worst['excursion'])
     assert worst['non_viable'] > 0              # no guarantee ...
-    assert 0.0 < worst['excursion'] < 1e-4      # ... but within the paper's 1e-4 rad
+    assert worst['excursion'] <= 1e-12          # ... but (26) over dt keeps the next position

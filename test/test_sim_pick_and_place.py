@@ -89,22 +89,12 @@ def test_invariance_reaches_every_goal_and_the_upper_limits(default_run):
         assert summary['joints'][name]['closest_to_upper_rad'] < 1e-4, name
 
 
-def test_invariance_stays_within_half_a_step_of_braking(default_run):
-    """PSAP-aided invariance (p = 2) as implemented passes a limit by at most ddq_max dt^2 / 8.
-
-    Its end-of-step position (26) is predicted over 2 dt, so a joint hovering at its limit may
-    pass it by up to ddq_max dt^2 / 8 (2.5e-6 rad here); see docs/ur5e.md.
-    """
-    _, summary = default_run
-    for i, name in enumerate(CONFIG.joint_names):
-        allowance = CONFIG.limits.ddq_max[i] * CONFIG.dt ** 2 / 8.0
-        assert summary['joints'][name]['max_violation_rad'] <= allowance * (1 + 1e-6), name
-
-
-@pytest.mark.xfail(reason='limits/invariance.py applies (26) over p dt only, not over the real '
-                          'step dt: up to ddq_max dt^2 / 8 past the limit with p = 2 (reported)',
-                   strict=False)
 def test_invariance_holds_the_limits_to_a_micro_radian(default_run):
+    """PSAP-aided invariance (p = 2), the default: the issue's 1e-6 rad at every step.
+
+    Before (26) was also applied over the real step (limits/invariance.py) this run passed the
+    elbow's limit by 2.5e-6 rad (ddq_max dt^2 / 8).
+    """
     _, summary = default_run
     assert worst_violation(summary) <= 1e-6
 

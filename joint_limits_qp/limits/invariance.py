@@ -36,7 +36,10 @@ The velocity limits are (3), and Algorithm 5 combines them with the acceleration
 
 ``p > 1`` is the *PSAP-aided invariance* of Section 3 (the paper's choice, ``p = 2``): the
 prediction horizon ``dt`` of (25)-(27) is replaced by ``p dt``, as OpenSoT does, which brakes a
-little earlier and removes the chattering at the limit. The velocity bound (3) keeps ``dt``.
+little earlier and removes the chattering at the limit. The velocity bound (3) keeps ``dt``, and
+(26) is applied over the real step ``dt`` as well as over ``p dt``: over ``p dt`` alone a joint
+resting at its limit could end the step past it by up to ``ddq_max dt^2 / 8`` (2.5e-6 rad seen
+in the UR5e pick-and-place), since the prediction assumes the acceleration held for ``p`` steps.
 
 Where the printed paper differs from what is implemented:
 
@@ -156,6 +159,9 @@ class InvarianceBounds(BoundMethod):
         self._stopping = StoppingBounds(lim.ddq_min, lim.ddq_max, self._horizon)
         self._end_scale = np.full(self._n, 2.0 / (self._horizon * self._horizon))
         self._horizon_vec = np.full(self._n, self._horizon)
+        # (26) over the real step too when the horizon is longer (see the module docstring).
+        self._step_scale = np.full(self._n, 2.0 / (self.dt * self.dt)) if self.p != 1.0 else None
+        self._dt_vec = np.full(self._n, self.dt)
         self._inv_dt = np.full(self._n, 1.0 / self.dt)
         self._acc = (lim.ddq_min, lim.ddq_max)
         self._dq_min_term = lim.dq_min / self.dt
@@ -168,6 +174,10 @@ class InvarianceBounds(BoundMethod):
         travel = self._horizon_vec * dq
         upper = np.minimum(upper, self._end_scale * (lim.q_max - q - travel))     # (26)
         lower = np.maximum(lower, self._end_scale * (lim.q_min - q - travel))
+        if self._step_scale is not None:
+            step = self._dt_vec * dq
+            upper = np.minimum(upper, self._step_scale * (lim.q_max - q - step))
+            lower = np.maximum(lower, self._step_scale * (lim.q_min - q - step))
         vel_step = self._inv_dt * dq
         vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
         return prioritized_bounds(self._acc, vel, (lower, upper))
