@@ -16,6 +16,8 @@
 
 import argparse
 import json
+import subprocess
+import sys
 
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.integration import extreme_in_step
@@ -129,3 +131,12 @@ def test_command_writes_json_and_figures(tmp_path, capsys):
     assert 'dominated' in capsys.readouterr().out
     with pytest.raises(InvalidParameterError, match='--samples must be positive'):
         appendix.run(parser.parse_args(['--out', str(tmp_path), '--samples', '0']))
+
+
+def test_documented_command_line(tmp_path):
+    result = subprocess.run(
+        [sys.executable, '-m', 'joint_limits_qp', 'reproduce', 'appendix', '--out',
+         str(tmp_path), '--samples', '2000', '--no-figures'],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert len(json.loads((tmp_path / 'appendix.json').read_text())['dt']) == 6

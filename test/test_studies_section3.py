@@ -16,6 +16,8 @@
 
 import argparse
 import json
+import subprocess
+import sys
 
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.studies import section3
@@ -188,3 +190,16 @@ def test_command_subset_without_figures(tmp_path):
     data = json.loads((tmp_path / 'section3.json').read_text())
     assert list(data['cases']) == ['psap_p100', 'naive']
     assert data['figures'] == [] and not list(tmp_path.glob('*.png'))
+
+
+def test_documented_command_line(tmp_path):
+    result = subprocess.run(
+        [sys.executable, '-m', 'joint_limits_qp', 'reproduce', 'section3', '--out',
+         str(tmp_path), '--duration', '0.3', '--cases', 'psap_p100', '--no-figures'],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'psap_p100' in json.loads((tmp_path / 'section3.json').read_text())['cases']
+    bad = subprocess.run(
+        [sys.executable, '-m', 'joint_limits_qp', 'reproduce', 'section3', '--out',
+         str(tmp_path), '--cases', 'psap_p7'], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown case 'psap_p7'" in bad.stderr
