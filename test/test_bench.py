@@ -1,0 +1,230 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``bench``: a smoke run with tiny counts (the JSON schema, the table, the plot), and the parts.
+
+These are not timed tests: no assertion is made on a duration. The numbers the command prints
+are checked for shape and consistency only (percentiles in order, targets evaluated).
+"""
+
+import json
+import math
+import sys
+from types import SimpleNamespace
+
+from joint_limits_qp import cli
+from joint_limits_qp.bench import peers, stats
+from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
+from joint_limits_qp.bench.workload import joint_state_message
+from joint_limits_qp.limits import JointLimits
+from joint_limits_qp.messages import joint_state_from_msg
+from joint_limits_qp.state import JointStateSample
+import numpy as np
+import pytest
+
+DIST_KEYS = {'count', 'p50_us', 'p99_us', 'p999_us', 'max_us', 'mean_us'}
+
+
+def check_dist(dist, count=None):
+    assert set(dist) == DIST_KEYS
+    assert dist['count'] > 0
+    if count is not None:
+        assert dist['count'] == count
+    assert 0.0 < dist['p50_us'] <= dist['p99_us'] <= dist['p999_us'] <= dist['max_us']
+
+
+@pytest.fixture(scope='module')
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('bench')
+    argv = ['bench', '--out', str(out), '--quick', '--steps', '150', '--growth-steps', '40',
+            '--sizes', '1,6,12', '--chains', '7', '--skip', 'tsid']
+    assert cli.main(argv) == 0
+    return out, json.loads((out / 'bench.json').read_text())
+
+
+def test_quick_run_writes_json_and_plot(quick_run, capsys):
+    out, result = quick_run
+    assert result['schema'] == SCHEMA
+    assert result['quick'] is True and result['steps'] == 150
+    png = (out / 'bench.png').read_bytes()
+    assert png.startswith(b'\x89PNG') and len(png) > 10_000
+
+
+def test_machine_is_described(quick_run):
+    machine = quick_run[1]['machine']
+    for key in ('cpu', 'cores', 'python', 'numpy', 'pinocchio', 'proxsuite', 'environment',
+                'load_average_start', 'load_average_end'):
+        assert key in machine, key
+    assert machine['cpu'] and machine['numpy'] == np.__version__
+    assert 'OPENBLAS_CORETYPE' in machine['environment']
+
+
+def test_ur5e_section(quick_run):
+    ur5e = quick_run[1]['ur5e']
+    check_dist(ur5e['loop']['step'], 150)
+    check_dist(ur5e['loop']['step_cpu'], 150)
+    for key in ('joint_state_from_msg', 'bounds', 'RobotModel.kinematics', 'BoxQP.solve',
+                'CartesianController.solve', 'cartesian_step'):
+        check_dist(ur5e['parts'][key], 150)
+    for key in ('pinocchio_kinematics', 'proxsuite_update_solve'):
+        check_dist(ur5e['library'][key], 150)
+    library = ur5e['library']
+    assert library['floor_p50_us'] == pytest.approx(
+        library['pinocchio_kinematics']['p50_us'] + library['proxsuite_update_solve']['p50_us'])
+    assert set(ur5e['bounds']) == {'naive', 'psap', 'cbf', 'invariance', 'viability'}
+    for dist in ur5e['bounds'].values():
+        check_dist(dist, 150)
+    # The parts were timed on the states the loop used: its bounds are reproduced exactly.
+    assert ur5e['replay_inputs_max_bound_difference'] == 0.0
+
+
+def test_growth_section(quick_run):
+    growth = quick_run[1]['growth']
+    entries = list(growth['bounds'].values()) + [growth['joint_space_qp'], growth['clip']]
+    for entry in entries:
+        assert entry['n'] == [1, 6, 12]
+        assert len(entry['p50_us']) == 3 and all(v > 0 for v in entry['p50_us'])
+        assert math.isfinite(entry['exponent']) and math.isfinite(entry['exponent_largest'])
+    # proxsuite solves the box QP (28) to the closed form's solution.
+    assert max(growth['qp_vs_clip_max_abs_difference']) < 1e-6
+    robots = growth['cartesian']['robots']
+    assert [r['robot'] for r in robots] == ['ur5e', 'chain7']
+    assert [r['n'] for r in robots] == [6, 7]
+    for robot in robots:
+        check_dist(robot['cartesian_step'])
+        check_dist(robot['loop_step'])
+
+
+def test_throughput_section(quick_run):
+    through = quick_run[1]['throughput']
+    sim = through['simulator']
+    assert sim['goals'] == ['pick'] and sim['goals_reached'] == 1
+    assert sim['real_time_factor'] == pytest.approx(sim['simulated_s'] / sim['wall_s'])
+    replay = through['replay']
+    assert replay['messages'] > sim['ticks'] and replay['messages_per_s'] > 0
+    assert replay['steps'] == sim['ticks']
+
+
+def test_peers_section(quick_run):
+    section = quick_run[1]['peers']
+    ours = section['ours']
+    assert ours['goals_reached'] == ours['goals_sent'] == 1
+    report = ours['limits_report']
+    # Our loop keeps every limit (the invariance bounds with p = 2, at 500 Hz).
+    assert report['position_excursion_rad'] <= 1e-6
+    assert report['velocity_excursion_rad_s'] <= 1e-9
+    assert report['acceleration_excursion_rad_s2'] <= 1e-9
+    pink = section['pink']
+    if 'skipped' in pink:
+        assert 'pink' in pink['skipped']
+    else:
+        check_dist(pink['step'])
+        assert set(pink['limits_report']) == set(report)
+        assert 'pink_velocity_limits_only' in section
+    assert section['clipping']['n'] == [1, 6, 12]
+
+
+def test_targets_are_evaluated(quick_run, capsys):
+    targets = quick_run[1]['targets']
+    assert [t['key'] for t in targets] == [t[0] for t in TARGETS]
+    for target in targets:
+        if target['key'] == 'bounds_100_p50':   # n = 100 was not in this run's sizes
+            assert target['value'] is None and target['met'] is None
+        else:
+            assert target['value'] > 0 and isinstance(target['met'], bool)
+
+
+def test_table_is_printed(tmp_path, capsys):
+    argv = ['bench', '--out', str(tmp_path), '--steps', '30', '--growth-steps', '20',
+            '--sizes', '2', '--skip', 'chains', '--skip', 'sim', '--skip', 'pink',
+            '--skip', 'tsid', '--skip', 'growth']
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    assert 'control-loop step' in text and 'targets (issue 6' in text
+    assert 'Intel' in text or 'machine:' in text
+    result = json.loads((tmp_path / 'bench.json').read_text())
+    assert 'growth' in result and 'bounds' not in result['growth']   # only the Cartesian
+    assert result['throughput'] == {}
+
+
+def test_distribution_percentiles():
+    dist = stats.Distribution.of(np.arange(1, 1001) * 1000)   # 1 ... 1000 us
+    assert dist.count == 1000 and dist.max == 1000.0
+    assert dist.p50 == pytest.approx(500.5)
+    assert dist.p99 == pytest.approx(990.01)
+    assert stats.Distribution.of([]).count == 0
+
+
+def test_exponent_of_a_power_law():
+    sizes = [1, 6, 12, 30, 100]
+    exponent = stats.fit_exponent(sizes, [3.0 * n ** 1.5 for n in sizes])
+    assert exponent.overall == pytest.approx(1.5) and exponent.largest == pytest.approx(1.5)
+    flat = stats.fit_exponent(sizes, [10.0 + 0.01 * n for n in sizes])
+    assert flat.overall < 0.1
+
+
+def test_time_calls_cycles_inputs_in_order():
+    seen = []
+    samples = stats.time_calls(seen.append, [(1,), (2,), (3,)], steps=5, warmup=0)
+    assert seen == [1, 2, 3, 1, 2] and samples.shape == (5,) and (samples > 0).all()
+
+
+def test_message_object_is_what_the_conversion_takes():
+    sample = JointStateSample(12.25, ('b', 'a'), np.array([0.5, -1.0]), np.array([0.1, 0.2]))
+    converted = joint_state_from_msg(joint_state_message(sample))
+    assert converted.names == ('b', 'a') and converted.stamp == pytest.approx(12.25)
+    np.testing.assert_array_equal(converted.position, sample.position)
+    np.testing.assert_array_equal(converted.velocity, sample.velocity)
+
+
+def test_limits_report_measures_excursions_and_chattering():
+    limits = JointLimits(q_min=-1.0, q_max=1.0, dq_max=2.0, ddq_max=10.0, names=['j'])
+    q = np.array([[0.0], [0.5], [1.25], [0.9]])
+    dq = np.array([[0.0], [2.5], [-1.0], [-2.0]])
+    ddq = np.array([[0.0], [4.0], [-12.0], [4.0]])
+    report = peers.limits_report(q, dq, ddq, limits, dt=0.5)
+    assert report['position_excursion_rad'] == pytest.approx(0.25)
+    assert report['velocity_excursion_rad_s'] == pytest.approx(0.5)
+    assert report['acceleration_excursion_rad_s2'] == pytest.approx(2.0)
+    assert report['chattering_index'] == pytest.approx(4.0 + 16.0 + 16.0)
+    assert report['chattering_per_s'] == pytest.approx(36.0 / 2.0)
+    inside = peers.limits_report(q * 0.5, dq * 0.5, ddq * 0.5, limits, dt=0.5)
+    assert inside['position_excursion_rad'] == inside['velocity_excursion_rad_s'] == 0.0
+
+
+def test_tsid_without_an_environment_is_skipped_or_fails_clearly(tmp_path):
+    limits = JointLimits(q_min=-1.0, q_max=1.0, dq_max=2.0, ddq_max=10.0)
+    states = np.zeros((3, 1))
+    skipped = peers.run_tsid(None, states, states, limits, 0.002, 'robot.urdf', None)
+    assert 'skipped' in skipped
+    missing = str(tmp_path / 'no-such-python')
+    failed = peers.run_tsid(missing, states, states, limits, 0.002, 'robot.urdf', None)
+    assert 'failed' in failed and 'no-such-python' in failed['failed']
+
+
+def test_pink_missing_is_skipped_with_a_note(monkeypatch):
+    monkeypatch.setitem(sys.modules, 'pink', None)
+    outcome = peers.run_pink(SimpleNamespace(), SimpleNamespace(), 10)
+    assert 'skipped' in outcome and 'requirements-bench.txt' in outcome['skipped']
+
+
+def test_bad_sizes_are_refused(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(['bench', '--sizes', '0,6'])
+    assert 'sizes must be >= 1' in capsys.readouterr().err
+
+
+def test_evaluate_targets_without_sections():
+    targets = evaluate_targets({})
+    assert all(t['value'] is None and t['met'] is None for t in targets)
