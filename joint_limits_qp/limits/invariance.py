@@ -65,8 +65,9 @@ the step (for limits that fit the control period, ``dt |ddq| <= |dq|``: see
 :mod:`~joint_limits_qp.limits.viability`); the limits may still be crossed *inside* the step,
 by up to ``|ddq_m| dt^2 / 32`` (the Appendix; 6.3e-7 rad at 1 ms, 6.4e-4 rad at 32 ms), which
 :mod:`~joint_limits_qp.limits.viability` prevents. With ``p > 1`` the state after one step
-may leave the viable set: by up to ``|ddq_m| dt^2 / 8`` beyond the limit for ``p = 2``
-(2.5e-6 rad at 1 ms; test/test_limits_invariance.py).
+may leave the viable set (its position stays inside, by (26) over ``dt``), so later steps can
+cross the limit: pushed into it at 1 ms, ``p = 2`` crossed it only inside steps (9e-7 rad),
+``p = 5`` by 9e-6 rad at the end of a step (test/test_limits_all_methods.py).
 """
 
 import numpy as np
