@@ -1,0 +1,170 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""rclpy messages from the core's message dicts and back, QoS profiles, topic names.
+
+The contents of every message come from :mod:`joint_limits_qp.messages` (``*_to_dict``), the
+code the simulator's recorder uses: :func:`msg_from_dict` only copies such a dict into an rclpy
+message, field by field, and :func:`msg_to_dict` turns a received message into the plain dict
+that :class:`~joint_limits_qp.recording.McapRecorder` writes. Sequence fields are assigned as
+lists (``tolist()``), which rclpy takes with ``ROS_PYTHON_CHECK_FIELDS=1`` too. The 500 Hz
+messages (the command, the bounds, the joint state) are filled directly, reusing one message
+and a precomputed layout.
+
+QoS:
+
+- ``/joint_states`` is subscribed best effort, keep last 1: it matches the reliable publisher of
+  the UR driver's joint_state_broadcaster (SystemDefaults) and any sensor-data publisher, and
+  only the newest state matters. The fake hardware publishes it like the broadcaster (reliable,
+  depth 10).
+- the command is published reliable, depth 10, as the forward_position_controller subscribes
+  (SystemDefaults). The fake hardware subscribes with depth 100, so that a stall of its
+  process (tens of ms on a loaded laptop) delays commands instead of dropping them: each one is
+  integrated and recorded;
+- ``~/status`` is latched: reliable, transient local, depth 1, so a late subscriber (the goal
+  sender, ``ros2 topic echo``) gets the current status at once;
+- goals, diagnostics and bounds are reliable, depth 10.
+"""
+
+import importlib
+from typing import Any, Dict
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosidl_parser.definition import AbstractNestedType, NamespacedType
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+from ..messages import bounds_to_dict
+
+JOINT_STATES_TOPIC = '/joint_states'
+COMMAND_TOPIC = '/forward_position_controller/commands'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+#: The controller's own topics, relative to its node name (``/controller/goal_pose``, ...).
+GOAL_TOPIC = '~/goal_pose'
+BOUNDS_TOPIC = '~/bounds'
+STATUS_TOPIC = '~/status'
+
+JOINT_STATE_SUBSCRIPTION_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE)
+JOINT_STATE_PUBLISHER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+GOAL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+#: The fake hardware's (and its recorder's) subscriptions to the 500 Hz topics: 0.2 s of backlog.
+BACKLOG_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+STATUS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+BOUNDS_QOS = DIAGNOSTICS_QOS
+
+
+def _message_class(namespaced: NamespacedType):
+    module = importlib.import_module('.'.join(namespaced.namespaces))
+    return getattr(module, namespaced.name)
+
+
+def _fields(msg_class):
+    return zip(msg_class.get_fields_and_field_types().items(), msg_class.SLOT_TYPES,
+               strict=True)
+
+
+def fill_msg(msg, data: Dict[str, Any]):
+    """Copy a dict of fields (as :mod:`joint_limits_qp.messages` builds them) into ``msg``.
+
+    Nested messages and sequences of messages recurse; ``byte`` fields take an integer (the
+    dicts' convention, mcap_ros2's too) and become the ``bytes`` rclpy wants. Fields missing
+    from ``data`` keep their defaults.
+
+    Returns:
+        ``msg``.
+    """
+    for (name, type_name), slot in _fields(type(msg)):
+        if name not in data:
+            continue
+        value = data[name]
+        if isinstance(slot, NamespacedType):
+            fill_msg(getattr(msg, name), value)
+        elif isinstance(slot, AbstractNestedType) and isinstance(slot.value_type,
+                                                                 NamespacedType):
+            item_class = _message_class(slot.value_type)
+            setattr(msg, name, [fill_msg(item_class(), item) for item in value])
+        elif type_name == 'octet' and isinstance(value, int):
+            setattr(msg, name, bytes((value,)))
+        else:
+            setattr(msg, name, list(value) if isinstance(value, tuple) else value)
+    return msg
+
+
+def msg_from_dict(msg_class, data: Dict[str, Any]):
+    """A new ``msg_class`` message filled from ``data`` (see :func:`fill_msg`)."""
+    return fill_msg(msg_class(), data)
+
+
+def msg_to_dict(msg) -> Dict[str, Any]:
+    """The fields of an rclpy message as plain Python (for the MCAP recorder).
+
+    Sequences become lists, nested messages dicts, ``byte`` fields integers.
+    """
+    out: Dict[str, Any] = {}
+    for (name, type_name), slot in _fields(type(msg)):
+        value = getattr(msg, name)
+        if isinstance(slot, NamespacedType):
+            out[name] = msg_to_dict(value)
+        elif isinstance(slot, AbstractNestedType) and isinstance(slot.value_type,
+                                                                 NamespacedType):
+            out[name] = [msg_to_dict(item) for item in value]
+        elif type_name == 'octet':
+            out[name] = value[0] if isinstance(value, bytes) else int(value)
+        elif isinstance(slot, AbstractNestedType):
+            out[name] = value.tolist() if hasattr(value, 'tolist') else list(value)
+        else:
+            out[name] = value
+    return out
+
+
+def bounds_layout(count: int) -> MultiArrayLayout:
+    """The ``bound`` x ``joint`` layout of :func:`~joint_limits_qp.messages.bounds_to_dict`."""
+    layout = bounds_to_dict([0.0] * count, [0.0] * count)['layout']
+    return MultiArrayLayout(
+        dim=[MultiArrayDimension(label=d['label'], size=d['size'], stride=d['stride'])
+             for d in layout['dim']],
+        data_offset=layout['data_offset'])
+
+
+def bounds_msg(count: int) -> Float64MultiArray:
+    """A bounds message with its layout, to be reused: set ``data`` to lower + upper."""
+    return Float64MultiArray(layout=bounds_layout(count))
+
+
+def time_msg_fields(nanoseconds: int) -> Dict[str, int]:
+    """``builtin_interfaces/msg/Time`` fields of a time in nanoseconds."""
+    sec, nanosec = divmod(int(nanoseconds), 1_000_000_000)
+    return {'sec': sec, 'nanosec': nanosec}
+
+
+__all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_TOPIC',
+           'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
+           'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
+           'STATUS_QOS', 'STATUS_TOPIC', 'bounds_layout', 'bounds_msg', 'fill_msg',
+           'msg_from_dict', 'msg_to_dict', 'time_msg_fields']

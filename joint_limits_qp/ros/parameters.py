@@ -1,0 +1,293 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""ROS 2 parameters declared from the core's parameter tables, and validated by the core.
+
+Every parameter of :data:`~joint_limits_qp.config.CONTROLLER_PARAMETERS` (and of the fake
+hardware's and the task's tables) is declared with a ``ParameterDescriptor``: the table's type
+and description, ``read_only`` where a change at run time makes no sense (the robot, its frames,
+the rate, the limits) and a ``FloatingPointRange`` for the scalars with a natural range. rclpy
+checks types, ``read_only`` and ranges before any callback runs; everything else is checked by
+building the configuration with :mod:`joint_limits_qp.config`, the same code that validates the
+parameter file, so a value the simulator would refuse the node refuses too, with the same
+message.
+
+Defaults are the values of the package's ``config/ur5e.yaml`` (so ``ros2 run joint_limits_qp
+controller`` alone runs the UR5e set-up); ``--params-file`` and ``-p`` override them.
+"""
+
+import math
+from pathlib import Path
+import tempfile
+from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.parameter import Parameter as RosParameter
+import yaml
+
+from .. import config as core_config
+from ..config import (
+    CONTROLLER_PARAMETERS,
+    ControllerConfig,
+    FAKE_HARDWARE_PARAMETERS,
+    FakeHardwareConfig,
+    load_config,
+    load_fake_hardware_config,
+    load_task_config,
+    Parameter,
+    TASK_PARAMETERS,
+    TaskConfig,
+)
+from ..errors import ConfigError, JointLimitsQPError
+
+#: The table's type names -> rclpy parameter types.
+ROS_TYPES = {
+    'double': RosParameter.Type.DOUBLE,
+    'double[]': RosParameter.Type.DOUBLE_ARRAY,
+    'integer': RosParameter.Type.INTEGER,
+    'string': RosParameter.Type.STRING,
+    'string[]': RosParameter.Type.STRING_ARRAY,
+    'bool': RosParameter.Type.BOOL,
+}
+
+#: Controller parameters fixed at start-up: the robot, its frames, the rate and the limits
+#: (the bounds, the model and the timer are built for them).
+CONTROLLER_READ_ONLY = frozenset((
+    'joint_names', 'urdf', 'base_frame', 'tool_frame', 'rate', 'limits.q_min', 'limits.q_max',
+    'limits.dq_max', 'limits.ddq_max', 'robot_limits.q_min', 'robot_limits.q_max'))
+
+#: Closed ranges of scalar controller parameters, checked by rclpy before the callbacks (NaN
+#: fails them too). Lower ends are the natural bounds where they are closed (``p >= 1``);
+#: where the core needs a strict inequality (``alpha > 0``) the range starts at 0 and the core
+#: refuses 0 with its own message. Upper ends are generous sanity limits.
+CONTROLLER_RANGES: Dict[str, Tuple[float, float]] = {
+    'rate': (1.0, 10000.0),
+    'psap.p': (1.0, 1.0e6),
+    'cbf.alpha': (0.0, 1.0e6),
+    'invariance.p': (1.0, 1.0e6),
+    'regularisation.damping': (0.0, 1.0e3),
+    'regularisation.posture_weight': (0.0, 1.0e3),
+    'regularisation.posture_damping': (0.0, 1.0e4),
+    'trajectory.linear_speed': (0.0, 10.0),
+    'trajectory.angular_speed': (0.0, 100.0),
+    'trajectory.min_duration': (0.0, 3600.0),
+    'goal.position_tolerance': (0.0, 10.0),
+    'goal.orientation_tolerance': (0.0, math.pi),
+    'state.resync_threshold': (0.0, 10.0),
+    'state.timeout': (0.0, 10.0),
+}
+
+FAKE_HARDWARE_RANGES: Dict[str, Tuple[float, float]] = {
+    'rate': (1.0, 10000.0),
+    'noise_std': (0.0, 1.0),
+    'latency_steps': (0, 10000),
+}
+
+TASK_RANGES: Dict[str, Tuple[float, float]] = {
+    'goal_timeout': (0.0, 3600.0),
+    'settle_time': (0.0, 3600.0),
+}
+
+
+def descriptor(name: str, spec: Parameter, read_only: bool = False,
+               value_range: Optional[Tuple[float, float]] = None) -> ParameterDescriptor:
+    """The ``ParameterDescriptor`` of one table entry.
+
+    Args:
+        name: the parameter's name.
+        spec: its :class:`~joint_limits_qp.config.Parameter` (type, default, description).
+        read_only: refuse changes after declaration.
+        value_range: ``(from, to)``, closed; a ``FloatingPointRange`` for doubles, an
+            ``IntegerRange`` for integers.
+    """
+    result = ParameterDescriptor(name=name, type=ROS_TYPES[spec.type].value,
+                                 description=spec.description, read_only=read_only)
+    if value_range is not None:
+        low, high = value_range
+        if spec.type == 'double':
+            result.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+        elif spec.type == 'integer':
+            result.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        else:
+            raise ConfigError(f'{name}: a range needs a double or integer, not {spec.type}')
+    return result
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as plain Python (``array.array`` and tuples become lists)."""
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    return list(value)
+
+
+class DeclaredParameters:
+    """A table's parameters declared on a node, read back as plain values.
+
+    Args:
+        node: the rclpy node.
+        table: ``{name: Parameter}`` (type, default, description).
+        defaults: values that replace the table's defaults (the package's configuration).
+        read_only: names declared read-only.
+        ranges: ``{name: (from, to)}`` for scalars.
+        extra: more ``{name: Parameter}`` of the node alone (not in the parameter file).
+        extra_read_only: which of ``extra`` are read-only.
+
+    An array whose default is empty, and a required entry without a default, are declared
+    with their type only: they stay unset unless the parameter file sets them, and the core
+    then reports the missing key.
+
+    Raises:
+        rclpy's ``InvalidParameterTypeException`` / ``InvalidParameterValueException``: an
+            override of the wrong type or out of its range (the parameter is named).
+    """
+
+    def __init__(self, node, table: Mapping[str, Parameter],
+                 defaults: Optional[Mapping[str, Any]] = None, read_only: Iterable[str] = (),
+                 ranges: Optional[Mapping[str, Tuple[float, float]]] = None,
+                 extra: Optional[Mapping[str, Parameter]] = None,
+                 extra_read_only: Iterable[str] = ()):
+        self.node = node
+        self.table = dict(table)
+        self.extra = dict(extra or {})
+        read_only = frozenset(read_only) | frozenset(extra_read_only)
+        ranges = dict(ranges or {})
+        defaults = dict(defaults or {})
+        for name, spec in list(self.table.items()) + list(self.extra.items()):
+            value = plain(defaults.get(name, spec.default))
+            desc = descriptor(name, spec, name in read_only, ranges.get(name))
+            if value is None or value == []:
+                node.declare_parameter(name, ROS_TYPES[spec.type], desc)
+            else:
+                node.declare_parameter(name, value, desc)
+
+    def values(self, changes: Iterable[RosParameter] = ()) -> Dict[str, Any]:
+        """The table's values (unset ones left out), with ``changes`` applied over them."""
+        values = {}
+        for name in self.table:
+            parameter = self.node.get_parameter_or(name, None)
+            if parameter is not None and parameter.type_ != RosParameter.Type.NOT_SET:
+                values[name] = plain(parameter.value)
+        for parameter in changes:
+            if parameter.name in self.table:
+                if parameter.type_ == RosParameter.Type.NOT_SET:
+                    values.pop(parameter.name, None)
+                else:
+                    values[parameter.name] = plain(parameter.value)
+        return values
+
+    def extra_value(self, name: str) -> Any:
+        """The value of one of the node's own parameters."""
+        return plain(self.node.get_parameter(name).value)
+
+
+# -- building the core's configurations from parameter values --------------------------------
+
+def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
+    """The validated :class:`~joint_limits_qp.config.ControllerConfig` of parameter values.
+
+    The same validation as :func:`~joint_limits_qp.config.load_config` (without reading a
+    file: this runs on every parameter change, between two control steps, in about 0.5 ms).
+
+    Raises:
+        ConfigError: an invalid value; the message names the key.
+    """
+    # config._controller is the loader's validation of one parsed document.
+    document = {'controller': {'ros__parameters': dict(values)}}
+    return core_config._controller(document, {})
+
+
+def _through_file(loader, node: str, values: Mapping[str, Any]):
+    # The fake hardware's and the task's loaders only read files: write the values as the
+    # parameter file they came from (once, at start-up) so the same validation applies.
+    with tempfile.TemporaryDirectory(prefix='joint_limits_qp_') as folder:
+        path = Path(folder) / 'parameters.yaml'
+        path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)}}))
+        return loader(path)
+
+
+def fake_hardware_config(values: Mapping[str, Any]) -> FakeHardwareConfig:
+    """The validated fake-hardware configuration of parameter values.
+
+    Raises:
+        ConfigError: an invalid value, named.
+    """
+    return _through_file(load_fake_hardware_config, 'fake_hardware', values)
+
+
+def task_config(values: Mapping[str, Any]) -> TaskConfig:
+    """The validated pick-and-place goals of parameter values.
+
+    Raises:
+        ConfigError: an invalid value, named.
+    """
+    return _through_file(load_task_config, 'pick_and_place', values)
+
+
+# -- defaults: the package's configuration ---------------------------------------------------
+
+def _package_defaults(read):
+    try:
+        return read()
+    except (JointLimitsQPError, OSError):
+        return {}
+
+
+def controller_defaults() -> Dict[str, Any]:
+    """The controller values of the package's ``config/ur5e.yaml`` (empty if unreadable)."""
+    return _package_defaults(lambda: dict(load_config().parameters))
+
+
+def fake_hardware_defaults() -> Dict[str, Any]:
+    """The fake-hardware values of the package's ``config/ur5e.yaml``."""
+    def read():
+        config = load_fake_hardware_config()
+        return {'joint_names': list(config.joint_names),
+                'initial_positions': config.initial_positions.tolist(), 'rate': config.rate,
+                'noise_std': config.noise_std, 'latency_steps': config.latency_steps,
+                'seed': config.seed}
+    return _package_defaults(read)
+
+
+def task_values(task: TaskConfig) -> Dict[str, Any]:
+    """Parameter values of a :class:`~joint_limits_qp.config.TaskConfig` (its waypoints too)."""
+    values: Dict[str, Any] = {
+        'frame_id': task.frame_id, 'waypoints': [w.name for w in task.waypoints],
+        'goal_timeout': task.goal_timeout, 'settle_time': task.settle_time}
+    for waypoint in task.waypoints:
+        values[f'{waypoint.name}.position'] = [float(v) for v in waypoint.position]
+        values[f'{waypoint.name}.orientation'] = [float(v) for v in waypoint.quaternion_xyzw]
+    return values
+
+
+def task_defaults() -> Dict[str, Any]:
+    """The pick-and-place values of the package's ``config/ur5e.yaml``."""
+    return _package_defaults(lambda: task_values(load_task_config()))
+
+
+def waypoint_parameters(names: Iterable[str]) -> Dict[str, Parameter]:
+    """The table entries ``NAME.position`` and ``NAME.orientation`` of each waypoint."""
+    table = {}
+    for name in names:
+        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
+        table[f'{name}.orientation'] = Parameter(
+            'double[]', None, f'{name}: unit quaternion x y z w')
+    return table
+
+
+__all__ = ['CONTROLLER_RANGES', 'CONTROLLER_READ_ONLY', 'DeclaredParameters',
+           'FAKE_HARDWARE_PARAMETERS', 'FAKE_HARDWARE_RANGES', 'ROS_TYPES', 'TASK_PARAMETERS',
+           'TASK_RANGES', 'controller_config', 'controller_defaults', 'descriptor',
+           'fake_hardware_config', 'fake_hardware_defaults', 'plain', 'task_config',
+           'task_defaults', 'task_values', 'waypoint_parameters', 'CONTROLLER_PARAMETERS']
