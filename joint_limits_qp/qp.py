@@ -95,6 +95,9 @@ class BoxQP:
         settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         settings.verbose = False
         self._initialized = False
+        # The bytes of the H last sent: comparing them costs ~0.1 us where np.array_equal
+        # costs ~1.5 us, and equal bytes mean an equal matrix (the converse fails only for
+        # -0.0 against 0.0, where sending H again changes nothing).
         self._last_H = None
         # The warm start also inherits the previous solve's proximal parameter, which ends
         # near its minimum (1e-8); restarting from there with the duality-gap check can take
@@ -110,15 +113,16 @@ class BoxQP:
         """
         start = time.perf_counter()
         solver = self._solver
+        H_bytes = np.asarray(H, dtype=float).tobytes()
         if not self._initialized:
             solver.init(H, g, None, None, None, None, None, lower, upper, mu_in=self._mu_in)
             self._initialized = True
-            self._last_H = np.array(H, dtype=float)
-        elif H is self._last_H or np.array_equal(H, self._last_H):
+            self._last_H = H_bytes
+        elif H_bytes == self._last_H:
             solver.update(g=g, l_box=lower, u_box=upper, mu_in=self._mu_in)
         else:
             solver.update(H=H, g=g, l_box=lower, u_box=upper, mu_in=self._mu_in)
-            self._last_H = np.array(H, dtype=float)
+            self._last_H = H_bytes
         solver.solve()
         elapsed = (time.perf_counter() - start) * 1e6
         results = solver.results
