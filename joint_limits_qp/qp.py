@@ -124,11 +124,31 @@ class BoxQP:
             solver.update(H=H, g=g, l_box=lower, u_box=upper, mu_in=self._mu_in)
             self._last_H = H_bytes
         solver.solve()
-        elapsed = (time.perf_counter() - start) * 1e6
         results = solver.results
+        if results.info.iter == 0 and not _complementary(results.x, results.z, lower, upper):
+            # proxsuite can hand back the previous solution unchanged, in 0 iterations, after
+            # the box changed (seen with g unchanged after a first box of width 0 at 0): its
+            # duality gap then still describes the old box, and a warm re-init repeats it.
+            # Solve again from a cold start (rare: only 0-iteration solves are checked).
+            settings = solver.settings
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            solver.solve()
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            results = solver.results
+        elapsed = (time.perf_counter() - start) * 1e6
         return QPSolution(
             x=np.array(results.x), z_box=np.array(results.z), status=results.info.status.name,
             iterations=int(results.info.iter), solve_time_us=elapsed)
+
+
+def _complementary(x, z, lower, upper, tol=1e-9):
+    """Whether every bound with a non-zero multiplier is active (KKT complementarity)."""
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    slack = tol * (1.0 + np.abs(lower) + np.abs(upper))
+    inactive_upper = (z > tol) & (x < upper - slack)
+    inactive_lower = (z < -tol) & (x > lower + slack)
+    return not (inactive_upper.any() or inactive_lower.any())
 
 
 def joint_space_reference(q_desired, q, dq, stiffness, damping):

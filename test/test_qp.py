@@ -195,3 +195,15 @@ def test_large_references_do_not_run_to_the_iteration_cap():
         solution = qp.solve(reference, lower, np.array([20.0]))
         assert solution.solved and solution.iterations < 100
         assert abs(solution.x[0] - lower[0]) <= TOL
+
+
+def test_a_changed_box_with_the_same_gradient_is_solved_again():
+    # Found by hypothesis: after a first box of width 0 at 0, proxsuite returned the old
+    # solution in 0 iterations for the same g and a wider box (x = 0 instead of 1).
+    qp = JointSpaceQP(1)
+    reference = np.array([1.0])
+    assert abs(qp.solve(reference, np.zeros(1), np.zeros(1)).x[0]) <= TOL
+    for upper, expected in ((2.0, 1.0), (2.0, 1.0), (0.5, 0.5), (0.0, 0.0), (1.0, 1.0)):
+        solution = qp.solve(reference, np.zeros(1), np.array([upper]))
+        assert solution.solved
+        assert abs(solution.x[0] - expected) <= TOL, (upper, solution)
