@@ -374,9 +374,12 @@ class JointOrder:
         q = sample.position[perm]
         dq = None if sample.velocity is None else sample.velocity[perm]
         if check_finite:
-            if not np.isfinite(q).all():
+            # A finite dot product proves every value finite for ~0.3 us (np.isfinite().all()
+            # costs ~2 us); only when it is not (a NaN or inf, or squares that overflow) is
+            # each value checked.
+            if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
                 self._raise_non_finite('position', q)
-            if dq is not None and not np.isfinite(dq).all():
+            if dq is not None and not math.isfinite(dq.dot(dq)) and not np.isfinite(dq).all():
                 self._raise_non_finite('velocity', dq)
         return q, dq
 
