@@ -340,8 +340,14 @@ class ControlLoop:
                 self._reference = CartesianReference(self.model.pose(self._q), self.spline, t)
             else:
                 difference = q_meas - self._q
-                drift = max(difference.max(), -difference.min())
-                if drift > self.resync_threshold:
+                # The largest drift exceeds the threshold only if the sum of squares does:
+                # one dot product (~0.3 us) instead of two reductions (~3 us) in the common
+                # case.
+                threshold = self.resync_threshold
+                drift = 0.0
+                if difference.dot(difference) > threshold * threshold:
+                    drift = max(difference.max(), -difference.min())
+                if drift > threshold:
                     self._resynchronise(t, q_meas, dq_meas)
                     resynchronised = True
                     warnings.append(
