@@ -70,7 +70,7 @@ def extreme_in_step(q, dq, ddq, dt):
     q_end = position_in_step(q, dq, ddq, dt)
     highest = np.maximum(q, q_end)
     lowest = np.minimum(q, q_end)
-    with np.errstate(divide='ignore', invalid='ignore'):
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         t_extreme = np.where(ddq != 0.0, -dq / np.where(ddq != 0.0, ddq, 1.0), -1.0)
     inside = (t_extreme > 0.0) & (t_extreme < dt)
     q_extreme = position_in_step(q, dq, ddq, np.where(inside, t_extreme, 0.0))

@@ -69,9 +69,9 @@ def test_extreme_in_step_hand_cases():
 
 @settings(max_examples=200, deadline=None)
 @given(value, value, value, period)
-# A subnormal ddq overflows -dq / ddq to inf (outside the step, so the result is right);
-# integration.py silences divide and invalid but not overflow.
-@pytest.mark.filterwarnings('ignore:overflow encountered in divide')
+# A subnormal ddq overflows -dq / ddq to inf (outside the step, so the result is right, and
+# extreme_in_step silences the warning): pytest's filterwarnings=error would catch a leak.
+@pytest.mark.filterwarnings('error:overflow encountered in divide')
 def test_extreme_in_step_brackets_the_whole_parabola(q, dq, ddq, dt):
     highest, lowest = extreme_in_step(np.array([q]), np.array([dq]), np.array([ddq]), dt)
     t = np.linspace(0.0, dt, 1001)
