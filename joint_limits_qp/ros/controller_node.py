@@ -41,6 +41,8 @@ building the configuration with the core (a refusal carries its message as the r
 take effect at the next step; the commanded state carries over, so the command does not jump.
 """
 
+import math
+import re
 import sys
 import time
 from typing import List, Optional
@@ -99,6 +101,7 @@ _METHOD_KEYS = frozenset(['method'] + [key for key in CONTROLLER_PARAMETERS
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
+_NUMBERS = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf')
 
 
 class ControllerNode(Node):
@@ -136,6 +139,7 @@ class ControllerNode(Node):
         self.goals_refused = 0
         self.joint_states_refused = 0
         self._last_warning = ''
+        self._warned = {}
 
         self._command = Float64MultiArray()
         self._bounds = bounds_msg(self.loop.n)
@@ -207,16 +211,28 @@ class ControllerNode(Node):
         if result.status != self.status:
             self.status = result.status
             self._status_pub.publish(String(data=result.status))
-            self.get_logger().info(f'status: {result.status}')
+            text = f'status: {result.status}'
+            if not self._throttled(text):   # a state that is bad every other step flaps
+                self.get_logger().info(text)
         self.last_result = result
         self.timing.record(start, time.perf_counter())
 
     def _warn(self, text: str, throttle: bool = False):
         self._last_warning = text
-        if throttle:
-            self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
-        else:
-            self.get_logger().warning(text)
+        if throttle and self._throttled(text):
+            return
+        self.get_logger().warning(text)
+
+    def _throttled(self, text: str) -> bool:
+        # One message of each kind (its text without the numbers) per WARN_PERIOD.
+        kind = _NUMBERS.sub('#', text)
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) < WARN_PERIOD:
+            return True
+        if len(self._warned) > 64:
+            self._warned.clear()
+        self._warned[kind] = now
+        return False
 
     # -- diagnostics -------------------------------------------------------------------------
 

@@ -1,0 +1,407 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller and fake-hardware nodes in one process, with real rclpy, over real topics.
+
+Both nodes run in a SingleThreadedExecutor on a background thread, on a DDS domain of their
+own. They run at 125 Hz (the UR CB3's rate; ``rate`` of both nodes) so that one Python process
+carries both nodes, a relay and the observers on a shared laptop; test_ros_launch.py runs the
+launch file at 500 Hz. The controller's ``/joint_states`` is remapped to a relay that forwards
+the fake hardware's states, so a test can stop them or corrupt them. The tests share the
+running nodes and run in file order; each leaves the arm at rest.
+"""
+
+import math
+import random
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from joint_limits_qp.config import (  # noqa: E402
+    default_config_path,
+    load_config,
+    load_task_config,
+)
+from joint_limits_qp.model import RobotModel  # noqa: E402
+from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
+from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402
+from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+RATE = 125.0
+DT = 1.0 / RATE
+CONFIG = load_config()
+LIMITS = CONFIG.limits
+TASK = {w.name: w for w in load_task_config().waypoints}
+HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+RELAY = '/test_relay/joint_states'
+
+
+class Relay:
+    """Forwards ``/joint_states`` to the controller; can stop or corrupt them."""
+
+    def __init__(self, node):
+        self.mode = 'forward'
+        self._pub = node.create_publisher(JointState, RELAY, 10)
+        node.create_subscription(JointState, '/joint_states', self._forward, 10)
+
+    def _forward(self, msg):
+        if self.mode == 'block':
+            return
+        if self.mode == 'nan':
+            msg.position = [math.nan] + list(msg.position)[1:]
+        elif self.mode == 'incomplete':
+            msg.name, msg.position, msg.velocity = (list(msg.name)[1:], list(msg.position)[1:],
+                                                    list(msg.velocity)[1:])
+        self._pub.publish(msg)
+
+
+class Observer:
+    """Everything the controller publishes, as received, with arrival times."""
+
+    def __init__(self, node):
+        self.node = node
+        self.lock = threading.Lock()
+        self.commands = []
+        self.statuses = []
+        self.logs = []
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(Float64MultiArray, '/forward_position_controller/commands',
+                                 self._on_command, deep)
+        node.create_subscription(String, '/controller/status', self._on_status, latched)
+        node.create_subscription(Log, '/rosout', self._on_log, deep)
+        self.goal_pub = node.create_publisher(PoseStamped, '/controller/goal_pose', 10)
+        self.set_client = node.create_client(SetParameters, '/controller/set_parameters')
+
+    def _on_command(self, msg):
+        with self.lock:
+            self.commands.append((time.monotonic(), np.array(msg.data)))
+
+    def _on_status(self, msg):
+        with self.lock:
+            self.statuses.append((time.monotonic(), msg.data))
+
+    def _on_log(self, msg):
+        if msg.name == 'controller':
+            with self.lock:
+                self.logs.append((time.monotonic(), msg.level, msg.msg))
+
+    @property
+    def status(self):
+        with self.lock:
+            return self.statuses[-1][1] if self.statuses else None
+
+    def commands_since(self, t0):
+        with self.lock:
+            return np.array([q for t, q in self.commands if t >= t0]).reshape(-1, 6)
+
+    def logs_since(self, t0, needle):
+        with self.lock:
+            return [text for t, _, text in self.logs if t >= t0 and needle in text]
+
+    def wait_status(self, wanted, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.status in wanted:
+                return self.status
+            time.sleep(0.01)
+        raise AssertionError(f'status {self.status!r} after {timeout} s, expected {wanted}')
+
+    def seen_status(self, wanted, since, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                if any(t >= since and s == wanted for t, s in self.statuses):
+                    return
+            time.sleep(0.01)
+        raise AssertionError(f'no status {wanted!r} within {timeout} s')
+
+    def send_goal(self, position, quaternion, frame='base_link'):
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
+            float(v) for v in position)
+        (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
+         msg.pose.orientation.w) = (float(v) for v in quaternion)
+        self.goal_pub.publish(msg)
+
+    def set_parameter(self, name, value):
+        """``ros2 param set``: the SetParameters service; returns the SetParametersResult."""
+        if isinstance(value, str):
+            parameter_value = ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                             string_value=value)
+        elif isinstance(value, list):
+            parameter_value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                             double_array_value=value)
+        else:
+            parameter_value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                             double_value=value)
+        assert self.set_client.wait_for_service(timeout_sec=5.0)
+        future = self.set_client.call_async(SetParameters.Request(
+            parameters=[Parameter(name=name, value=parameter_value)]))
+        end = time.monotonic() + 5.0
+        while not future.done() and time.monotonic() < end:
+            time.sleep(0.005)
+        assert future.done(), f'no answer to setting {name}'
+        return future.result().results[0]
+
+
+@pytest.fixture(scope='module')
+def system():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=random.randint(100, 200))
+    params = ['--ros-args', '--params-file', str(default_config_path()),
+              '-p', f'rate:={RATE}']
+    controller = ControllerNode(context=context,
+                                cli_args=params + ['-r', f'/joint_states:={RELAY}'])
+    hardware = FakeHardwareNode(context=context, cli_args=params)
+    helper = rclpy.create_node('test_helper', context=context)
+    relay = Relay(helper)
+    relay.mode = 'block'
+    observer = Observer(helper)
+    executor = SingleThreadedExecutor(context=context)
+    for node in (controller, hardware, helper):
+        executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield controller, hardware, relay, observer
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        for node in (controller, hardware, helper):
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+        thread.join(timeout=2.0)
+
+
+def check_commands(q, dt=DT, tol=1e-6, positions=True):
+    """Commands within the position limits, their differences within dq_max and ddq_max."""
+    assert q.shape[1] == 6
+    assert np.isfinite(q).all()
+    if positions:
+        excess = np.maximum(LIMITS.q_min - q, q - LIMITS.q_max).max(axis=0)
+        assert (excess <= 1e-9).all(), f'position limits exceeded by {excess.tolist()} rad'
+
+    velocity = np.diff(q, axis=0) / dt
+    assert (np.abs(velocity) <= LIMITS.dq_max * (1 + tol)).all()
+    # Eqs. (1)-(2): q_{k+1} - 2 q_k + q_{k-1} = dt^2 (ddq_k + ddq_{k-1}) / 2.
+    second = np.abs(np.diff(q, 2, axis=0)) / dt**2
+    worst = float((second / LIMITS.ddq_max).max()) if len(second) else 0.0
+    assert worst <= 1 + tol, f'a command jumps: {worst:.4g} x ddq_max dt^2'
+    return worst
+
+
+def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
+    controller, hardware, relay, observer = system
+    time.sleep(0.5)
+    assert observer.status == 'waiting'
+    assert observer.commands_since(0.0).size == 0
+    relay.mode = 'incomplete'          # five of six joints
+    time.sleep(0.3)
+    assert observer.commands_since(0.0).size == 0
+    assert observer.logs_since(0.0, 'lacks joint')
+    relay.mode = 'nan'
+    time.sleep(0.3)
+    assert observer.commands_since(0.0).size == 0
+    relay.mode = 'forward'
+    observer.wait_status(('holding',), 5.0)
+    t0 = time.monotonic()
+    time.sleep(0.5)
+    q = observer.commands_since(t0)
+    assert len(q) > 0.5 * 0.5 * RATE
+    # The hold is the measured (initial) pose; the command goes in the driver's order.
+    np.testing.assert_allclose(q, np.tile(HOME, (len(q), 1)), atol=1e-9)
+
+
+def test_goal_is_reached_within_the_limits(system):
+    controller, hardware, relay, observer = system
+    pick = TASK['pick']
+    t0 = time.monotonic()
+    observer.send_goal(pick.position, pick.quaternion_xyzw)
+    observer.wait_status(('tracking',), 2.0)
+    observer.wait_status(('reached',), 40.0)
+    q = observer.commands_since(t0)
+    check_commands(q)
+    assert np.abs(q[-1] - q[0]).max() > 0.5          # the joints moved
+    # On the way to the pick pose the elbow reaches its upper limit (Fig. 3) and stays there.
+    assert LIMITS.q_max[2] - q[:, 2].max() < 1e-3
+    model = RobotModel.from_urdf()
+    reached = model.pose(hardware.hardware.position)
+    assert np.linalg.norm(reached.translation - pick.position) < 2e-3
+    np.testing.assert_allclose(hardware.hardware.position, q[-1], atol=1e-6)
+
+
+def test_method_switches_at_run_time_without_a_jump(system):
+    controller, hardware, relay, observer = system
+    home = TASK['home']
+    t0 = time.monotonic()
+    observer.send_goal(home.position, home.quaternion_xyzw)
+    observer.wait_status(('tracking',), 2.0)
+    # Between the guaranteed methods, on the way back from the limits of the pick pose.
+    switched = []
+    for name, value in (('method', 'viability'), ('method', 'invariance'),
+                        ('invariance.p', 1.5), ('method', 'viability'),
+                        ('gains.stiffness', [20.0] * 6), ('method', 'invariance')):
+        time.sleep(0.5)
+        result = observer.set_parameter(name, value)
+        assert result.successful, result.reason
+        switched.append((controller.loop.method, controller.loop.method_params))
+    assert switched == [('viability', {}), ('invariance', {'p': 2.0}), ('invariance', {'p': 1.5}),
+                        ('viability', {}), ('viability', {}), ('invariance', {'p': 1.5})]
+    np.testing.assert_allclose(controller.loop.gains.stiffness, 20.0)
+    observer.wait_status(('reached',), 40.0)
+    q = observer.commands_since(t0)
+    assert len(q) > 2.5 * RATE
+    check_commands(q)
+    assert controller.get_parameter('method').value == 'invariance'
+    diagnostics = dict(controller.diagnostics_values())
+    assert diagnostics['method'] == 'invariance'
+    assert diagnostics['method_parameters'] == repr({'p': 1.5})
+
+
+def test_every_method_can_be_switched_to_while_moving(system):
+    # naive, psap and cbf do not guarantee the position limits (the paper's point), so this
+    # runs away from them, 10 cm around home; the command stays continuous whatever is active.
+    controller, hardware, relay, observer = system
+    home = TASK['home']
+    t0 = time.monotonic()
+    observer.send_goal(home.position - np.array([0.0, 0.0, 0.1]), home.quaternion_xyzw)
+    observer.wait_status(('tracking',), 2.0)
+    for method in ('psap', 'cbf', 'naive', 'viability', 'invariance'):
+        time.sleep(0.2)
+        result = observer.set_parameter('method', method)
+        assert result.successful, result.reason
+        assert controller.loop.method == method
+    observer.wait_status(('reached',), 20.0)
+    q = observer.commands_since(t0)
+    assert np.abs(q[-1] - q[0]).max() > 0.05
+    check_commands(q)
+
+
+@pytest.mark.parametrize('name, value, needle', [
+    ('method', 'bogus', 'bogus'),
+    ('psap.p', 0.5, 'psap.p'),
+    ('invariance.p', math.nan, 'invariance.p'),
+    ('cbf.alpha', 0.0, 'alpha'),
+    ('gains.stiffness', [-1.0] * 6, 'gains.stiffness'),
+    ('gains.damping', [math.nan] * 6, 'gains.damping'),
+    ('gains.stiffness', [1.0] * 5, 'gains.stiffness'),
+    ('state.timeout', -1.0, 'state.timeout'),
+    ('rate', 100.0, 'read-only'),
+    ('limits.q_max', [1.0] * 6, 'read-only'),
+])
+def test_invalid_parameters_are_refused_and_the_node_keeps_running(system, name, value,
+                                                                    needle):
+    controller, hardware, relay, observer = system
+    before = controller.get_parameter(name).value
+    method = controller.loop.method
+    result = observer.set_parameter(name, value)
+    assert not result.successful
+    assert needle in result.reason
+    after = controller.get_parameter(name).value
+    assert np.array_equal(np.asarray(after), np.asarray(before))
+    assert controller.loop.method == method
+    t0 = time.monotonic()
+    time.sleep(0.2)
+    assert len(observer.commands_since(t0)) > 0.5 * 0.2 * RATE
+    assert observer.status in ('holding', 'reached')
+
+
+def test_parameters_have_descriptors():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=random.randint(100, 200))
+    try:
+        # Another name: a second 'controller' would take over the first one's /rosout logger.
+        node = ControllerNode('descriptor_test', context=context)
+        described = {d.name: d for d in node.describe_parameters(
+            ['rate', 'joint_names', 'limits.q_min', 'method', 'psap.p', 'cbf.alpha',
+             'gains.stiffness'])}
+        assert described['rate'].read_only and described['joint_names'].read_only
+        assert described['limits.q_min'].read_only
+        assert not described['method'].read_only
+        assert 'invariance' in described['method'].description
+        assert described['psap.p'].floating_point_range[0].from_value == 1.0
+        assert described['cbf.alpha'].floating_point_range[0].from_value == 0.0
+        assert not described['gains.stiffness'].read_only
+        # Defaults are the package's config/ur5e.yaml.
+        assert list(node.get_parameter('limits.q_max').value) == CONFIG.limits.q_max.tolist()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('frame, position, needle', [
+    ('world', None, "frame 'world'"),
+    ('base_link', (math.nan, 0.0, 0.3), 'non-finite'),
+    ('base_link', (3.0, 0.0, 0.3), 'out of reach'),
+])
+def test_bad_goals_are_refused_with_a_warning(system, frame, position, needle):
+    controller, hardware, relay, observer = system
+    goal = TASK['pick']
+    t0 = time.monotonic()
+    observer.send_goal(goal.position if position is None else position,
+                       goal.quaternion_xyzw, frame=frame)
+    time.sleep(1.0)
+    assert observer.status in ('holding', 'reached')
+    assert observer.logs_since(t0, needle), observer.logs_since(t0, '')
+    q = observer.commands_since(t0)
+    assert np.abs(q - q[0]).max() < 1e-4     # holding (settling by microradians), not moving
+
+
+def test_stale_joint_states_brake_and_hold_then_resume(system):
+    controller, hardware, relay, observer = system
+    intermediate = TASK['intermediate']
+    t0 = time.monotonic()
+    observer.send_goal(intermediate.position, intermediate.quaternion_xyzw)
+    observer.wait_status(('tracking',), 2.0)
+    time.sleep(2.0)
+    q = observer.commands_since(t0)
+    moving = np.abs(q[-1] - q[-2]).max() / DT
+    assert moving > 0.1                                  # rad/s: the arm is moving
+    t_block = time.monotonic()
+    relay.mode = 'block'
+    observer.wait_status(('stopping',), 1.0)
+    time.sleep(1.5)
+    q = observer.commands_since(t0)
+    check_commands(q)                                    # braked within ddq_max
+    held = observer.commands_since(time.monotonic() - 0.5)
+    assert len(held) > 0.5 * 0.5 * RATE
+    assert np.abs(held - held[0]).max() == 0.0           # and holds
+    warnings = observer.logs_since(t_block, 'no valid joint state')
+    assert 1 <= len(warnings) <= 3                       # throttled (1 s)
+    relay.mode = 'forward'
+    observer.wait_status(('holding',), 2.0)
+    assert controller.loop.goal_active is False          # the goal was dropped
+    t1 = time.monotonic()
+    relay.mode = 'nan'
+    observer.seen_status('error', t1, 1.0)
+    time.sleep(0.3)
+    relay.mode = 'forward'
+    observer.wait_status(('holding',), 2.0)
+    check_commands(observer.commands_since(t0))
+    assert observer.logs_since(t1, 'non-finite position')
