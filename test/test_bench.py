@@ -23,11 +23,16 @@ import math
 import sys
 from types import SimpleNamespace
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from joint_limits_qp import cli
 from joint_limits_qp.bench import peers, stats
 from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
 from joint_limits_qp.bench.workload import joint_state_message
-from joint_limits_qp.limits import JointLimits
+from joint_limits_qp.limits import JointLimits, make, prioritized_bounds
+from joint_limits_qp.limits.base import mirrored, prioritized_mirrored
+from joint_limits_qp.limits.invariance import invariance_position_bounds
+from joint_limits_qp.limits.viability import position_bounds_within_step, viability_bounds
 from joint_limits_qp.messages import joint_state_from_msg
 from joint_limits_qp.state import JointStateSample
 import numpy as np
@@ -228,3 +233,73 @@ def test_bad_sizes_are_refused(capsys):
 def test_evaluate_targets_without_sections():
     targets = evaluate_targets({})
     assert all(t['value'] is None and t['met'] is None for t in targets)
+
+
+# -- the hot-path optimisations made with the benchmarks keep the bounds bit for bit ----------
+
+@st.composite
+def limits_and_states(draw):
+    n = draw(st.integers(1, 7))
+    floats = st.floats(0.05, 5.0)
+    q_max = np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    q_min = -np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    dq_max = np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    ddq_max = 5.0 * np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    limits = JointLimits(q_min=q_min, q_max=q_max, dq_max=dq_max, ddq_max=ddq_max,
+                         dq_min=-0.7 * dq_max, ddq_min=-1.3 * ddq_max)
+    # Inside, at and beyond the limits, moving either way at up to twice the speed limit.
+    q = np.array(draw(st.lists(st.floats(-1.2, 1.2), min_size=n, max_size=n)))
+    q = np.where(q >= 0.0, q * q_max, -q * q_min)
+    dq = 2.0 * dq_max * np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
+    dt = draw(st.sampled_from([0.001, 0.002, 0.01, 0.032]))
+    return limits, q, dq, dt
+
+
+def _velocity_box(limits, dq, dt):
+    step = np.full(limits.n, 1.0 / dt) * dq
+    return limits.dq_min / dt - step, limits.dq_max / dt - step
+
+
+@settings(max_examples=300, deadline=None)
+@given(limits_and_states(), st.sampled_from([1.0, 2.0, 3.5]))
+def test_invariance_class_equals_its_reference_functions(case, p):
+    limits, q, dq, dt = case
+    lower, upper = make('invariance', limits, dt, p=p).bounds(q, dq)
+    pos_low, pos_high = invariance_position_bounds(q, dq, limits.q_min, limits.q_max,
+                                                   limits.ddq_min, limits.ddq_max, p * dt)
+    if p != 1.0:     # (26) over the real step too
+        step = dt * dq
+        pos_high = np.minimum(pos_high, 2.0 / (dt * dt) * (limits.q_max - q - step))
+        pos_low = np.maximum(pos_low, 2.0 / (dt * dt) * (limits.q_min - q - step))
+    expected = prioritized_bounds((limits.ddq_min, limits.ddq_max),
+                                  _velocity_box(limits, dq, dt), (pos_low, pos_high))
+    np.testing.assert_array_equal(lower, expected.lower)
+    np.testing.assert_array_equal(upper, expected.upper)
+
+
+@settings(max_examples=300, deadline=None)
+@given(limits_and_states())
+def test_viability_class_equals_its_reference_functions(case):
+    limits, q, dq, dt = case
+    lower, upper = make('viability', limits, dt).bounds(q, dq)
+    in_low, in_high = position_bounds_within_step(q, dq, limits.q_min, limits.q_max, dt)
+    via_low, via_high = viability_bounds(q, dq, limits.q_min, limits.q_max, limits.ddq_min,
+                                         limits.ddq_max, dt)
+    expected = prioritized_bounds(
+        (limits.ddq_min, limits.ddq_max), _velocity_box(limits, dq, dt),
+        (np.maximum(in_low, via_low), np.minimum(in_high, via_high)))
+    np.testing.assert_array_equal(lower, expected.lower)
+    np.testing.assert_array_equal(upper, expected.upper)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-50.0, 50.0)] * 4), min_size=1, max_size=6))
+def test_prioritized_mirrored_equals_prioritized_bounds(values):
+    vel_low, vel_high, pos_low, pos_high = (np.array(v) for v in zip(*values, strict=True))
+    vel_low, vel_high = np.minimum(vel_low, vel_high), np.maximum(vel_low, vel_high)
+    acc = (np.full(len(values), -20.0), np.full(len(values), 30.0))
+    got = prioritized_mirrored(acc, mirrored(acc[1], acc[0]), mirrored(acc[0], acc[1]),
+                               mirrored(vel_high, vel_low), mirrored(pos_high, pos_low))
+    expected = prioritized_bounds(acc, (vel_low, vel_high), (pos_low, pos_high))
+    np.testing.assert_array_equal(got.lower, expected.lower)
+    np.testing.assert_array_equal(got.upper, expected.upper)

@@ -200,6 +200,39 @@ def prioritized_bounds(acc, vel, pos):
     return AccelerationBounds(new_low, new_high)
 
 
+#: Multiplies an ``(n,)`` vector into the ``(2, n)`` mirrored layout ``[x; -x]``.
+MIRROR = np.array([[1.0], [-1.0]])
+
+
+def mirrored(upper, lower) -> np.ndarray:
+    """Upper-side values and lower-side ones in the mirrored layout: ``[upper; -lower]``."""
+    return np.vstack((np.asarray(upper, dtype=float), -np.asarray(lower, dtype=float)))
+
+
+def prioritized_mirrored(acc, acc_box, acc_floor, vel, pos) -> AccelerationBounds:
+    r""":func:`prioritized_bounds` for both sides of every joint at once, bit for bit.
+
+    The methods near a limit are symmetric: the lower limit of ``q`` is the upper limit of
+    ``-q``. In the *mirrored* layout a ``(2, n)`` array holds the upper bounds in row 0 and
+    the negated lower bounds in row 1, so that both rows are upper bounds and one numpy call
+    does the work of two (each costs ~0.4 us at n = 6 whatever the size: the bounds are
+    dominated by the number of calls). Negation is exact, so the result is the same to the
+    last bit as with separate lower and upper arrays.
+
+    Args:
+        acc: ``(ddq_min, ddq_max)``, for the rare case of crossed position bounds.
+        acc_box: ``[ddq_max; -ddq_min]``.
+        acc_floor: ``[ddq_min; -ddq_max]`` (``acc_box`` with its rows swapped, negated).
+        vel: the velocity bounds (3), mirrored.
+        pos: the method's position bounds, mirrored.
+    """
+    box = np.maximum(np.minimum(vel, acc_box), acc_floor)
+    if np.count_nonzero(pos[1] < -pos[0]):      # crossed: pos_low > pos_high
+        return prioritized_bounds(acc, (-vel[1], vel[0]), (-pos[1], pos[0]))
+    bounds = np.maximum(np.minimum(pos, box), -box[::-1])
+    return AccelerationBounds(-bounds[1], bounds[0])
+
+
 class BoundMethod(ABC):
     """A way to turn joint limits into acceleration bounds: the interface of every method.
 

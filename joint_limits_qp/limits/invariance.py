@@ -72,7 +72,7 @@ cross the limit: pushed into it at 1 ms, ``p = 2`` crossed it only inside steps 
 
 import numpy as np
 
-from .base import BoundMethod, check_positive, prioritized_bounds
+from .base import BoundMethod, check_positive, MIRROR, mirrored, prioritized_mirrored
 
 
 class StoppingBounds:
@@ -155,30 +155,43 @@ class InvarianceBounds(BoundMethod):
         super().__init__(limits, dt)
         self.p = check_positive('p', p, minimum=1.0, inclusive=True)
         self.guarantees_limits = self.p == 1.0
-        self._horizon = self.p * self.dt
+        self._horizon = h = self.p * self.dt
         lim = self.limits
-        self._stopping = StoppingBounds(lim.ddq_min, lim.ddq_max, self._horizon)
-        self._end_scale = np.full(self._n, 2.0 / (self._horizon * self._horizon))
-        self._horizon_vec = np.full(self._n, self._horizon)
+        # invariance_position_bounds() and (3) with the constants precomputed, both sides of
+        # each joint in one (2, n) array, the lower side mirrored (see prioritized_mirrored):
+        # the upper limit's formulas applied to [q; -q] give [upper; -lower], bit for bit.
+        # This runs at 500 Hz.
+        shape = (2, self._n)
+        ones = np.ones(shape)
+        brake = mirrored(-lim.ddq_min, -lim.ddq_max)      # [-ddq_min; ddq_max]
+        self._limit = mirrored(lim.q_max, lim.q_min)
+        self._half_h = 0.5 * h * ones
+        self._inv_h = ones / h
+        self._inv_2h = 0.5 * ones / h
+        self._brake_h2 = (brake * h) ** 2 * ones
+        self._brake_8 = 8.0 * brake * ones
+        self._brake_half = 0.5 * brake * ones
+        self._zero = np.zeros(shape)
+        self._end_scale = np.full(shape, 2.0 / (h * h))
+        self._horizon_vec = np.full(shape, h)
         # (26) over the real step too when the horizon is longer (see the module docstring).
-        self._step_scale = np.full(self._n, 2.0 / (self.dt * self.dt)) if self.p != 1.0 else None
-        self._dt_vec = np.full(self._n, self.dt)
-        self._inv_dt = np.full(self._n, 1.0 / self.dt)
+        self._step_scale = np.full(shape, 2.0 / (self.dt * self.dt)) if self.p != 1.0 else None
+        self._dt_vec = np.full(shape, self.dt)
+        self._inv_dt = np.full(shape, 1.0 / self.dt)
         self._acc = (lim.ddq_min, lim.ddq_max)
-        self._dq_min_term = lim.dq_min / self.dt
-        self._dq_max_term = lim.dq_max / self.dt
+        self._acc_box = mirrored(lim.ddq_max, lim.ddq_min)
+        self._acc_floor = mirrored(lim.ddq_min, lim.ddq_max)
+        self._vel_term = mirrored(lim.dq_max / self.dt, lim.dq_min / self.dt)
 
     def _bounds(self, q, dq):
-        # invariance_position_bounds() with the constants precomputed: this runs at 500 Hz.
-        lim = self.limits
-        lower, upper = self._stopping(q, dq, lim.q_min, lim.q_max)
-        travel = self._horizon_vec * dq
-        upper = np.minimum(upper, self._end_scale * (lim.q_max - q - travel))     # (26)
-        lower = np.maximum(lower, self._end_scale * (lim.q_min - q - travel))
+        x = MIRROR * q
+        v = MIRROR * dq
+        gap = self._limit - x
+        disc = self._brake_8 * (gap - self._half_h * v) + self._brake_h2
+        stop = np.sqrt(np.maximum(disc, self._zero)) * self._inv_2h - (      # (25), (27)
+            self._brake_half + self._inv_h * v)
+        pos = np.minimum(stop, self._end_scale * (gap - self._horizon_vec * v))   # (26)
         if self._step_scale is not None:
-            step = self._dt_vec * dq
-            upper = np.minimum(upper, self._step_scale * (lim.q_max - q - step))
-            lower = np.maximum(lower, self._step_scale * (lim.q_min - q - step))
-        vel_step = self._inv_dt * dq
-        vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
-        return prioritized_bounds(self._acc, vel, (lower, upper))
+            pos = np.minimum(pos, self._step_scale * (gap - self._dt_vec * v))
+        vel = self._vel_term - self._inv_dt * v                               # (3)
+        return prioritized_mirrored(self._acc, self._acc_box, self._acc_floor, vel, pos)

@@ -53,8 +53,14 @@ outside the viable set, are resolved by priority (acceleration, velocity, positi
 
 import numpy as np
 
-from .base import AccelerationBounds, BoundMethod, prioritized_bounds
-from .invariance import stopping_bounds, StoppingBounds
+from .base import (
+    AccelerationBounds,
+    BoundMethod,
+    MIRROR,
+    mirrored,
+    prioritized_mirrored,
+)
+from .invariance import stopping_bounds
 
 
 class InStepPositionBounds:
@@ -125,25 +131,47 @@ class ViabilityBounds(BoundMethod):
     def __init__(self, limits, dt):
         super().__init__(limits, dt)
         lim = self.limits
-        self._stopping = StoppingBounds(lim.ddq_min, lim.ddq_max, self.dt)
-        self._in_step = InStepPositionBounds(self.dt, self._n)
-        self._inv_dt = np.full(self._n, 1.0 / self.dt)
+        dt = self.dt
+        # position_bounds_within_step() and viability_bounds() with the constants precomputed,
+        # both sides of each joint in one (2, n) array, the lower side mirrored (see
+        # prioritized_mirrored): the upper limit's formulas applied to [q; -q] give
+        # [upper; -lower], bit for bit. This runs at 500 Hz.
+        shape = (2, self._n)
+        ones = np.ones(shape)
+        brake = mirrored(-lim.ddq_min, -lim.ddq_max)      # [-ddq_min; ddq_max]
+        self._limit = mirrored(lim.q_max, lim.q_min)
+        self._dt_vec = np.full(shape, dt)
+        self._half_dt = np.full(shape, 0.5 * dt)
+        self._scale = np.full(shape, 2.0 / (dt * dt))
+        self._inv_2dt = 0.5 * ones / dt
+        self._brake_h2 = (brake * dt) ** 2 * ones
+        self._brake_8 = 8.0 * brake * ones
+        self._brake_half = 0.5 * brake * ones
+        self._zero = np.zeros(shape)
+        self._inv_dt = np.full(shape, 1.0 / dt)
         self._acc = (lim.ddq_min, lim.ddq_max)
-        self._dq_min_term = lim.dq_min / self.dt
-        self._dq_max_term = lim.dq_max / self.dt
+        self._acc_box = mirrored(lim.ddq_max, lim.ddq_min)
+        self._acc_floor = mirrored(lim.ddq_min, lim.ddq_max)
+        self._vel_term = mirrored(lim.dq_max / dt, lim.dq_min / dt)
 
     def _bounds(self, q, dq):
-        lim = self.limits
-        # position_bounds_within_step() and viability_bounds() with the constants precomputed:
-        # this runs at 500 Hz.
-        pos_low, pos_high = self._in_step(q, dq, lim.q_min, lim.q_max)
-        via_low, via_high = self._stopping(q, dq, lim.q_min, lim.q_max)
-        vel_step = self._inv_dt * dq
-        stop = -vel_step
-        pos = (np.maximum(pos_low, np.minimum(via_low, stop)),
-               np.minimum(pos_high, np.maximum(via_high, stop)))
-        vel = (self._dq_min_term - vel_step, self._dq_max_term - vel_step)   # (3)
-        return prioritized_bounds(self._acc, vel, pos)
+        x = MIRROR * q
+        v = MIRROR * dq
+        gap = self._limit - x
+        half_travel = self._half_dt * v
+        in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
+        peak = (gap > 0.0) & (gap < half_travel)
+        # (35) matters only within dt dq / 2 of a limit: skip it in the common case.
+        if np.count_nonzero(peak):
+            # np.maximum keeps the unused branch finite where the gap is not positive.
+            in_step = np.where(peak, (v * v) / (-2.0 * np.maximum(gap, 1e-300)), in_step)
+        vel_step = self._inv_dt * v          # also the viability root's dq / dt
+        disc = self._brake_8 * (gap - half_travel) + self._brake_h2
+        via = np.sqrt(np.maximum(disc, self._zero)) * self._inv_2dt - (
+            self._brake_half + vel_step)                                      # Algorithm 2
+        pos = np.minimum(in_step, np.maximum(via, -vel_step))   # stopping within the step
+        vel = self._vel_term - vel_step                                       # (3)
+        return prioritized_mirrored(self._acc, self._acc_box, self._acc_floor, vel, pos)
 
 
 __all__ = ['AccelerationBounds', 'InStepPositionBounds', 'ViabilityBounds',
