@@ -315,8 +315,8 @@ def test_every_method_can_be_switched_to_while_moving(system):
     ('rate', 100.0, 'read-only'),
     ('limits.q_max', [1.0] * 6, 'read-only'),
 ])
-def test_invalid_parameters_are_refused_and_the_node_keeps_running(system, name, value,
-                                                                    needle):
+def test_invalid_parameters_are_refused_and_the_node_keeps_running(
+        system, name, value, needle):
     controller, hardware, relay, observer = system
     before = controller.get_parameter(name).value
     method = controller.loop.method

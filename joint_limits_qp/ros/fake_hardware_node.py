@@ -235,3 +235,6 @@ def main(args=None):
 
 
 __all__ = ['FakeHardwareNode', 'main']
+
+if __name__ == '__main__':
+    main()

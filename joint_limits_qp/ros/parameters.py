@@ -173,7 +173,7 @@ class DeclaredParameters:
                 node.declare_parameter(name, value, desc)
 
     def values(self, changes: Iterable[RosParameter] = ()) -> Dict[str, Any]:
-        """The table's values (unset ones left out), with ``changes`` applied over them."""
+        """The current value of each set parameter of the table, with ``changes`` applied."""
         values = {}
         for name in self.table:
             parameter = self.node.get_parameter_or(name, None)
