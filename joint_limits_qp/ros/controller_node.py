@@ -188,6 +188,7 @@ class ControllerNode(Node):
 
     def _step(self):
         start = time.perf_counter()
+        cpu_start = time.thread_time()
         measured, self._measured = self._measured, None
         goal, self._goal = self._goal, None
         result = self.loop.step(start, measured, goal)
@@ -215,7 +216,7 @@ class ControllerNode(Node):
             if not self._throttled(text):   # a state that is bad every other step flaps
                 self.get_logger().info(text)
         self.last_result = result
-        self.timing.record(start, time.perf_counter())
+        self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
 
     def _warn(self, text: str, throttle: bool = False):
         self._last_warning = text
@@ -251,7 +252,7 @@ class ControllerNode(Node):
                            ('upper', repr(result.upper.tolist()))]
         values += [('deadline_misses', timing.deadline_misses)]
         values += [(f'timer_{key}' if key.startswith(('period', 'jitter')) else
-                    f'callback_{key}' if key.startswith('duration') else key, value)
+                    f'callback_{key}' if key.startswith(('duration', 'cpu')) else key, value)
                    for key, value in timing.as_dict().items() if key != 'deadline_misses']
         values += [('rate_hz', self.config.rate),
                    ('goals_accepted', self.goals_accepted),

@@ -37,6 +37,7 @@ allow and never reported reached.
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InvalidStateError
 from ..model import RobotModel
@@ -63,13 +64,16 @@ class ReachCheck:
         if not chain or not revolute:
             self.radius = math.inf
             self.center = np.zeros(3)
+            self.first_joint = ''
             return
         self.radius = float(sum(np.linalg.norm(pin_model.jointPlacements[j].translation)
                                 for j in chain[1:])
                             + np.linalg.norm(frame.placement.translation))
-        first = pin_model.names[chain[0]]
-        self.center = model.frame_pose(np.zeros(model.n), first).translation.copy()
-        self.first_joint = first
+        self.first_joint = pin_model.names[chain[0]]
+        data = pin_model.createData()
+        pin.framesForwardKinematics(pin_model, data, pin.neutral(pin_model))
+        # The first joint's origin, fixed whatever q, in the base frame.
+        self.center = np.array(data.oMf[model.base_id].actInv(data.oMi[chain[0]].translation))
 
     def distance(self, position) -> float:
         """Distance (m) of a position in the base frame from the first joint's origin."""

@@ -41,6 +41,9 @@ class TimingSummary(NamedTuple):
         duration_p50_us: median callback duration.
         duration_p99_us: its 99th percentile.
         duration_max_us: its maximum.
+        cpu_p50_us: median CPU time of the callback's thread during a callback (where given):
+            the work itself, without the time the thread waited for a core.
+        cpu_p99_us: its 99th percentile.
     """
 
     steps: int
@@ -53,6 +56,8 @@ class TimingSummary(NamedTuple):
     duration_p50_us: float
     duration_p99_us: float
     duration_max_us: float
+    cpu_p50_us: float = float('nan')
+    cpu_p99_us: float = float('nan')
 
     def as_dict(self) -> Dict[str, float]:
         return self._asdict()
@@ -77,17 +82,25 @@ class TimingStats:
         self.period = float(period)
         self._periods = np.full(window, np.nan)
         self._durations = np.full(window, np.nan)
+        self._cpu = np.full(window, np.nan)
         self._window = int(window)
         self._last_start = None
         self.steps = 0
         self.deadline_misses = 0
         self.late_ticks = 0
 
-    def record(self, start: float, end: float):
-        """One callback that ran from ``start`` to ``end`` (s, a monotonic clock)."""
+    def record(self, start: float, end: float, cpu: float = float('nan')):
+        """One callback that ran from ``start`` to ``end`` (s, a monotonic clock).
+
+        Args:
+            start: its start, s (``time.perf_counter()``).
+            end: its end, s.
+            cpu: the thread's CPU time during it, s (``time.thread_time()`` difference).
+        """
         i = self.steps % self._window
         duration = end - start
         self._durations[i] = duration
+        self._cpu[i] = cpu
         if duration > self.period:
             self.deadline_misses += 1
         if self._last_start is not None:
@@ -113,9 +126,11 @@ class TimingStats:
         jitter = (1e6 * float(np.percentile(np.abs(periods - self.period), 99.0))
                   if periods.size else np.nan)
         duration = stats(durations)
+        cpu = stats(self._cpu[np.isfinite(self._cpu)])
         return TimingSummary(self.steps, self.deadline_misses, self.late_ticks,
                              float(period[0]), float(period[1]), float(period[2]), jitter,
-                             float(duration[0]), float(duration[1]), float(duration[2]))
+                             float(duration[0]), float(duration[1]), float(duration[2]),
+                             float(cpu[0]), float(cpu[1]))
 
 
 __all__ = ['TimingStats', 'TimingSummary']
