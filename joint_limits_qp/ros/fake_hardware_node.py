@@ -227,7 +227,11 @@ class FakeHardwareNode(Node):
             recorder.close()
             counts = ', '.join(f'{topic} {count}' for topic, count in
                                sorted(recorder.counts.items()))
-            self.get_logger().info(f'recorded {recorder.path}: {counts}')
+            text = f'recorded {recorder.path}: {counts}'
+            if self.context.ok():
+                self.get_logger().info(text)
+            else:   # after Ctrl-C or SIGTERM the logger can no longer reach /rosout
+                print(f'[fake_hardware] {text}', file=sys.stderr, flush=True)
 
 
 def main(args=None):

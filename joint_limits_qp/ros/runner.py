@@ -65,6 +65,7 @@ def run_node(factory, args=None) -> int:
         print(f'{factory.__name__}: {exc}', file=sys.stderr)
         code = 1
     finally:
+        gc.unfreeze()   # let the interpreter's shutdown free the frozen objects
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
