@@ -288,8 +288,10 @@ def test_viability_class_equals_its_reference_functions(case):
     expected = prioritized_bounds(
         (limits.ddq_min, limits.ddq_max), _velocity_box(limits, dq, dt),
         (np.maximum(in_low, via_low), np.minimum(in_high, via_high)))
-    np.testing.assert_array_equal(lower, expected.lower)
-    np.testing.assert_array_equal(upper, expected.upper)
+    # viability_bounds() stops within the step with dq / -dt, the class with dq * (1 / dt):
+    # the two may differ in the last bit.
+    np.testing.assert_allclose(lower, expected.lower, rtol=1e-15, atol=0.0)
+    np.testing.assert_allclose(upper, expected.upper, rtol=1e-15, atol=0.0)
 
 
 @settings(max_examples=300, deadline=None)

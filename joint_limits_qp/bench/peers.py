@@ -97,7 +97,13 @@ def pink_version() -> Optional[str]:
         return None
 
 
-def run_pink(config, task, max_steps: int, acceleration_limit: bool = True) -> dict:
+#: proxsuite's tolerance for pink, near ours (BoxQP: 1e-11): with qpsolvers' default the
+#: solver's residual alone makes pink's velocities chatter ~20 times more.
+PINK_SOLVER_OPTIONS = {'eps_abs': 1e-9, 'eps_rel': 0.0}
+
+
+def run_pink(config, task, max_steps: int, acceleration_limit: bool = True,
+             solver_options: Optional[dict] = None) -> dict:
     """Pink's differential IK on the pick-and-place; ``{'skipped': why}`` without pink.
 
     Each 500 Hz step: the goal spline's pose at ``t`` is the target of a ``FrameTask`` on
@@ -111,7 +117,7 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True) -> d
     When the QP with the acceleration limit has no solution (pink raises ``NoSolutionFound``),
     the step is solved again without it, as a user would have to (counted in ``fallbacks``,
     and timed: the user pays for both solves); when that fails too the velocity is set to zero
-    (``failures``).
+    (``failures``). ``solver_options`` go to proxsuite (default :data:`PINK_SOLVER_OPTIONS`).
     """
     try:
         import pink
@@ -147,6 +153,7 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True) -> d
     accel = AccelerationLimit(model, np.array(limits.ddq_max)) if acceleration_limit else None
     pink_limits = basic_limits + ([accel] if accel is not None else [])
     dt = config.dt
+    options = dict(PINK_SOLVER_OPTIONS if solver_options is None else solver_options)
     reference = CartesianReference(robot.pose(q0), config.spline, 0.0)
     goals = [goal_pose(goal) for goal in _goals(task)]
     names = [w.name for w in task.waypoints]
@@ -174,13 +181,14 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True) -> d
                 frame_task.set_target(reference.sample(t).pose)
                 try:
                     velocity = pink.solve_ik(configuration, [frame_task], dt, solver='proxqp',
-                                             limits=pink_limits, safety_break=False)
+                                             limits=pink_limits, safety_break=False,
+                                             **options)
                 except NoSolutionFound:
                     fallbacks += 1
                     try:
                         velocity = pink.solve_ik(configuration, [frame_task], dt,
                                                  solver='proxqp', limits=basic_limits,
-                                                 safety_break=False)
+                                                 safety_break=False, **options)
                     except NoSolutionFound:
                         failures += 1
                         velocity = np.zeros(model.nv)
@@ -219,6 +227,7 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True) -> d
     return {
         'version': pink_version(),
         'solver': 'proxqp (qpsolvers)',
+        'solver_options': options,
         'limits': ['ConfigurationLimit', 'VelocityLimit']
         + (['AccelerationLimit'] if accel is not None else []),
         'steps': int(steps),

@@ -255,9 +255,11 @@ def plot(result: dict, path: Path):
     peers = result.get('peers', {})
     if ur5e:
         lines.append(('ours, loop step', ur5e['loop']['step']))
-    pink = peers.get('pink', {})
-    if 'step' in pink:
-        lines.append((f'pink {pink.get("version")}, step', pink['step']))
+    for key in ('pink', 'pink_velocity_limits_only'):
+        pink = peers.get(key, {})
+        if 'step' in pink:
+            limits = '+'.join(name.replace('Limit', '') for name in pink['limits'])
+            lines.append((f'pink {pink.get("version")} ({limits}), step', pink['step']))
     if lines:
         labels = ['p50', 'p99', 'p99.9', 'max']
         keys = ['p50_us', 'p99_us', 'p999_us', 'max_us']

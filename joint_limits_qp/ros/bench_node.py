@@ -59,11 +59,26 @@ class EmptyNode(Node):
     def __init__(self, window: int, **kwargs):
         super().__init__('bench_empty', **kwargs)
         self.timing = TimingStats(PERIOD, window)
+        self.callback_cpu_ns = []
         self._timer = self.create_timer(PERIOD, self._tick)
 
     def _tick(self):
+        cpu = time.thread_time_ns()
         start = time.perf_counter()
         self.timing.record(start, time.perf_counter())
+        self.callback_cpu_ns.append(time.thread_time_ns() - cpu)
+
+
+def _callback_cpu(samples) -> dict:
+    """p50/p99/max of the callbacks' CPU time (the duration less the preemption), us."""
+    import numpy as np
+
+    if not samples:
+        return {}
+    values = np.asarray(samples, dtype=float) * 1e-3
+    p50, p99 = np.percentile(values, (50.0, 99.0))
+    return {'callback_cpu_p50_us': float(p50), 'callback_cpu_p99_us': float(p99),
+            'callback_cpu_max_us': float(values.max())}
 
 
 def _spin(node, context, seconds, done=lambda: False) -> dict:
@@ -85,6 +100,7 @@ def _spin(node, context, seconds, done=lambda: False) -> dict:
         gc.unfreeze()
     summary = node.timing.summary().as_dict()
     summary.update({'wall_s': wall, 'cpu_s': cpu, 'cpu_share_percent': 100.0 * cpu / wall})
+    summary.update(_callback_cpu(node.callback_cpu_ns))
     return summary
 
 
@@ -112,6 +128,18 @@ def _child(module: str, env: dict, config: Path) -> subprocess.Popen:
 def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
     from .controller_node import ControllerNode
 
+    class MeasuredController(ControllerNode):
+        """The controller, its timer callback's CPU time noted too."""
+
+        def __init__(self, **kwargs):
+            self.callback_cpu_ns = []
+            super().__init__(**kwargs)
+
+        def _step(self):
+            cpu = time.thread_time_ns()
+            super()._step()
+            self.callback_cpu_ns.append(time.thread_time_ns() - cpu)
+
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     context = rclpy.Context()
@@ -119,7 +147,7 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
                args=['--ros-args', '--params-file', str(config), '--log-level', 'warn'])
     hardware = sender = None
     try:
-        node = ControllerNode(context=context)
+        node = MeasuredController(context=context)
         node.timing = TimingStats(node.period, window=int(seconds / node.period) + 1000)
         hardware = _child('fake_hardware_node', env, config)
         sender = _child('pick_and_place_node', env, config)
@@ -152,7 +180,8 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
 ROWS = (('period_p50_us', 'period p50'), ('period_p99_us', 'period p99'),
         ('period_max_us', 'period max'), ('jitter_p99_us', 'jitter p99'),
         ('duration_p50_us', 'callback p50'), ('duration_p99_us', 'callback p99'),
-        ('duration_max_us', 'callback max'), ('deadline_misses', 'deadline misses'),
+        ('duration_max_us', 'callback max'), ('callback_cpu_p50_us', 'callback CPU p50'),
+        ('callback_cpu_p99_us', 'callback CPU p99'), ('deadline_misses', 'deadline misses'),
         ('late_ticks', 'late ticks'), ('steps', 'callbacks'),
         ('cpu_share_percent', 'CPU share, % of a core'))
 
