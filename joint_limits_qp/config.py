@@ -52,7 +52,7 @@ class Parameter(NamedTuple):
     Types: ``double``, ``double[]``, ``integer``, ``string``, ``string[]``, ``bool``.
     """
 
-    type: str
+    type: str  # noqa: A003 (a field of this NamedTuple, not a shadowed builtin)
     default: Any
     description: str
 

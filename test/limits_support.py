@@ -155,8 +155,9 @@ def step_outcome(limits, q, dq, ddq, dt):
         q_next - limits.q_max, limits.q_min - q_next, dq_next - limits.dq_max,
         limits.dq_min - dq_next, zero])
     in_step = np.maximum.reduce([highest - limits.q_max, limits.q_min - lowest, zero])
+    viable = limits.is_viable(q_next, dq_next, tol=TOL)
     return {'excursion': excursion, 'in_step': in_step, 'q': q_next, 'dq': dq_next,
-                'viable': limits.is_viable(q_next, dq_next, tol=TOL)}
+            'viable': viable}
 
 
 def worst_step_from(limits, method, q, dq, dt):

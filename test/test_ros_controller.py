@@ -32,7 +32,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
-from geometry_msgs.msg import PoseStamped  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402, I100 (after the importorskip)
 from joint_limits_qp.config import (  # noqa: E402
     default_config_path,
     load_config,

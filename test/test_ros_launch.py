@@ -36,7 +36,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
 
-from ament_index_python.packages import (  # noqa: E402
+from ament_index_python.packages import (  # noqa: E402, I100 (after the importorskip)
     get_package_share_directory,
     PackageNotFoundError,
 )

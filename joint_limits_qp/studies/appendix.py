@@ -80,7 +80,7 @@ class Dominance(NamedTuple):
     by_36: np.ndarray
 
     @property
-    def any(self):
+    def any(self):  # noqa: A003 (mirrors numpy's any(); not the builtin)
         return self.upper | self.lower
 
 
