@@ -33,12 +33,21 @@ are evaluated at that integrated command ``(q_cmd, dq_cmd)``, not at the measure
 measured positions of a position-controlled arm lag the command and carry noise, and bounds at
 a noisy state would chatter; the command is what the limits must hold for, since the robot
 follows it. The integrated command starts from the first valid measurement (with its velocity,
-or at rest when none is measured). It is *re-synchronised* to the measurement (position, and
-the measured velocity or zero) when they drift apart by more than ``resync_threshold`` (rad)
-in any joint: the robot did not follow (a protective stop, a controller switch, an external
-push), and commanding from a state the robot is not in would make the next command jump by
-the whole drift. Then the reference restarts from the measured pose: the active goal gets a
-new spline from there, or the measured pose is held.
+or at rest when none is measured). It is *re-synchronised* to the measurement (its position,
+at rest) when they drift apart by more than ``resync_threshold`` (rad) in any joint, in
+``resync_samples`` consecutive joint states: the robot did not follow (a protective stop, a
+controller switch, an external push), and commanding from a state the robot is not in would
+make the next command jump by the whole drift. Then the reference restarts from the measured
+pose: the active goal gets a new spline from there, or the measured pose is held. A single
+joint state beyond the threshold (an encoder glitch) is ignored with a warning: re-synchronising
+to it would command the arm to the glitch, past a limit if the glitch is. The re-synchronised
+state is at rest: a robot that did not follow (stopped, switched) is at rest, and after a
+discrepancy the measured velocity is suspect (a late joint state, a glitch, a velocity spike
+after a jump): adopting it could make the state non-viable, or start a spline at that speed
+(``sim faults``: late joint states then threw the arm about for seconds). The initial velocity
+is the measured one clipped into the velocity limits: beyond them it is a glitch, or a state
+the bounds could only slowly bring back (at the acceleration limits), commanding the arm
+onwards meanwhile.
 
 Safety. A joint state that lacks one of our joints or has a non-finite value in one, and no
 valid joint state for ``joint_state_timeout`` s, are errors: the goal is dropped and the arm is
@@ -170,6 +179,7 @@ class ControlLoop:
         position_tolerance: a goal is reached within this distance (m) once its spline ended.
         orientation_tolerance: ... and this angle (rad).
         resync_threshold: drift (rad) between measurement and command that re-synchronises.
+        resync_samples: ... when it is seen in this many consecutive valid joint states.
         joint_state_timeout: s without a valid joint state before the arm is stopped.
 
     Raises:
@@ -182,7 +192,7 @@ class ControlLoop:
                  regularisation: Optional[Regularisation] = None,
                  spline: Optional[SplineParameters] = None, position_tolerance: float = 1e-3,
                  orientation_tolerance: float = 1e-2, resync_threshold: float = 0.05,
-                 joint_state_timeout: float = 0.1):
+                 joint_state_timeout: float = 0.1, resync_samples: int = 3):
         if limits.n != model.n:
             raise InvalidParameterError(f'{limits.n} joint limits for a {model.n}-joint model')
         if limits.names is not None and tuple(limits.names) != model.joint_names:
@@ -203,6 +213,13 @@ class ControlLoop:
         self.orientation_tolerance = _positive('orientation_tolerance', orientation_tolerance)
         self.resync_threshold = _positive('resync_threshold', resync_threshold)
         self.joint_state_timeout = _positive('joint_state_timeout', joint_state_timeout)
+        if isinstance(resync_samples, bool) or not isinstance(resync_samples, int) or (
+                resync_samples < 1):
+            raise InvalidParameterError(
+                f'resync_samples must be an integer >= 1, got {resync_samples!r}')
+        self.resync_samples = resync_samples
+        self._drift_count = 0
+        self._dq_limits = (limits.dq_min, limits.dq_max)
         self._acc_limits = (limits.ddq_min, limits.ddq_max)
         self._q = None            # commanded state (q_cmd, dq_cmd)
         self._dq = None
@@ -295,16 +312,20 @@ class ControlLoop:
             goal_active=self.goal_active, goal_reached=self.goal_reached,
             step_time_us=(time.perf_counter() - start) * 1e6, **fields)
 
-    def _resynchronise(self, t, q, dq):
+    def _measured_velocity(self, dq):
+        if dq is None:
+            return np.zeros(self.n)
+        return np.minimum(np.maximum(dq, self._dq_limits[0]), self._dq_limits[1])
+
+    def _resynchronise(self, t, q):
         self._q = q.copy()
-        self._dq = np.zeros(self.n) if dq is None else dq.copy()
+        self._dq = np.zeros(self.n)
         self.resync_count += 1
-        kinematics = self.model.kinematics(self._q, self._dq)
+        pose = self.model.pose(self._q)
         if not self.goal_active:
-            self._reference.hold(kinematics.pose)
+            self._reference.hold(pose)
         else:
-            # From the measured pose, moving as the measured velocity moves the tool.
-            self._reference.restart(t, kinematics.pose, kinematics.jacobian @ self._dq)
+            self._reference.restart(t, pose)
 
     def step(self, t: float, measured: Optional[JointStateSample] = None,
              goal: Optional[PoseGoal] = None) -> StepResult:
@@ -336,7 +357,7 @@ class ControlLoop:
             self._last_valid = t
             if self._q is None:
                 self._q = q_meas.copy()
-                self._dq = np.zeros(self.n) if dq_meas is None else dq_meas.copy()
+                self._dq = self._measured_velocity(dq_meas)
                 self._reference = CartesianReference(self.model.pose(self._q), self.spline, t)
             else:
                 difference = q_meas - self._q
@@ -347,11 +368,20 @@ class ControlLoop:
                 drift = 0.0
                 if difference.dot(difference) > threshold * threshold:
                     drift = max(difference.max(), -difference.min())
-                if drift > threshold:
-                    self._resynchronise(t, q_meas, dq_meas)
+                if drift <= threshold:
+                    self._drift_count = 0
+                elif self._drift_count + 1 < self.resync_samples:
+                    self._drift_count += 1
+                    warnings.append(
+                        f'joint state {drift:.4g} rad from the command (> {threshold:g}): '
+                        f'ignored unless it persists ({self._drift_count}/'
+                        f'{self.resync_samples})')
+                else:
+                    self._drift_count = 0
+                    self._resynchronise(t, q_meas)
                     resynchronised = True
                     warnings.append(
-                        f'commanded state re-synchronised to the measurement (drift '
+                        f'commanded state re-synchronised to the measurement at rest (drift '
                         f'{drift:.4g} rad > {self.resync_threshold:g})')
         if self._q is None:
             if goal is not None:

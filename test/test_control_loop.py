@@ -318,10 +318,12 @@ def test_small_drift_is_ignored_large_drift_resynchronises(model):
     result = run.step(measured=sample(run.t, measured, np.zeros(6)))
     assert not result.resynchronised
     assert np.allclose(result.command, HOME, atol=1e-9)
-    # 0.08 rad off (e.g. the arm was pushed): the command restarts from the measurement.
+    # 0.08 rad off (e.g. the arm was pushed), in resync_samples joint states in a row: the
+    # command restarts from the measurement.
     measured = run.q.copy()
     measured[3] += 0.08
-    result = run.step(measured=sample(run.t, measured, np.zeros(6)))
+    for _ in range(run.loop.resync_samples):
+        result = run.step(measured=sample(run.t, measured, np.zeros(6)))
     assert result.resynchronised and run.loop.resync_count == 1
     assert any('re-synchronised' in w for w in result.warnings)
     assert np.allclose(result.command, measured, atol=1e-6)
@@ -339,12 +341,14 @@ def test_resynchronisation_keeps_the_goal(model):
         run.step()
     measured = run.q.copy()
     measured[0] -= 0.1
-    result = run.step(measured=sample(run.t, measured, run.dq))
+    for _ in range(run.loop.resync_samples):
+        result = run.step(measured=sample(run.t, measured, run.dq))
     assert result.resynchronised and result.goal_active
+    resynchronised_at = len(run.results) - 1
     assert run.until_reached()
     assert np.linalg.norm(model.pose(run.q).translation - goal.position) < 1e-3
     # From the re-synchronised state on, the command is smooth again.
-    after = run.commands()[302:]
+    after = run.commands()[resynchronised_at + 1:]
     ok, worst = second_difference_ok(after, CONFIG.limits.ddq_max)
     assert ok, worst
 
