@@ -436,6 +436,18 @@ def _controller(document, overrides) -> ControllerConfig:
         parameters=v)
 
 
+def config_from_parameters(parameters: Dict[str, Any]) -> ControllerConfig:
+    """Validate a ``controller`` parameter dictionary (the keys of the file's section).
+
+    What the ROS node uses to check a whole parameter set, e.g. after ``ros2 param set``,
+    without a file.
+
+    Raises:
+        ConfigError: as :func:`load_config`, naming the key.
+    """
+    return _controller({'controller': {'ros__parameters': dict(parameters)}}, {})
+
+
 def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:
     """Read and validate the ``controller`` section of a parameter file.
 

@@ -203,9 +203,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     Raises:
         ConfigError: an invalid value; the message names the key.
     """
-    # config._controller is the loader's validation of one parsed document.
-    document = {'controller': {'ros__parameters': dict(values)}}
-    return core_config._controller(document, {})
+    return core_config.config_from_parameters(values)
 
 
 def _through_file(loader, node: str, values: Mapping[str, Any]):
