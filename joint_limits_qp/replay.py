@@ -1,0 +1,710 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Offline replay of ROS 2 MCAP bags (issue 5, sections 1-3): the controller on a recording.
+
+``python -m joint_limits_qp replay BAG --method NAME|all --out DIR`` reads a bag (a bare
+``.mcap`` or a rosbag2 folder with ``metadata.yaml``, :class:`~joint_limits_qp.recording.
+BagReader`) and runs :class:`~joint_limits_qp.control_loop.ControlLoop` on it, in one of two
+modes:
+
+- ``open-loop`` (default): the recorded joint states and goals are fed to the loop at their
+  recorded times. The loop steps at the controller's rate on the grid ``t_k = k dt`` from the
+  first joint state; each step gets the newest joint state and goal logged since the previous
+  step (``None`` when none arrived), as the ROS node's timer does. What the loop commands does
+  not change what the robot did, so this replays what the controller *would have commanded*
+  (re-synchronising when the recording drifts away from its command).
+- ``closed-loop``: the recorded goals, at their recorded times, drive
+  :class:`~joint_limits_qp.fake_hardware.FakeHardware` started at the first recorded joint
+  state, through :class:`~joint_limits_qp.sim.closed_loop.Simulator`, as the simulator does.
+
+Both modes run for the recording's duration (first to last joint state). The report
+(``DIR/replay.json``, :func:`summarise`) gives per joint the largest violation, the closest
+approach to each limit and the peak ``|dq|`` and ``|ddq|`` of the replayed trajectory (the
+command in open loop, the fake hardware in closed loop), the number of steps, the step time,
+what the bag reader got and lost, and, when the bag holds commands, the largest difference
+between the recorded and the replayed command at matching times (the replayed command of the
+last step at or before the recorded command's log time). ``--method all`` replays every method
+of :data:`~joint_limits_qp.limits.METHODS` on the same bag and prints a table.
+
+Replay is deterministic: the same bag, method and parameters give bit-identical commands (the
+loop, the QP and the fake hardware have no hidden state across runs). Replaying a bag of the
+simulator with the method and parameters that produced it reproduces its commands exactly, in
+both modes: positions and velocities are float64 in the bag, times are exact nanoseconds.
+
+Bad input gets a one-line :class:`~joint_limits_qp.errors.BagError` naming the problem: a
+missing path, an empty or non-MCAP file (from the reader), no joint states or no goals on the
+topics, a topic with messages of another type, joint states without names, lacking one of the
+controller's joints or holding non-finite values, non-finite goals. A truncated or corrupt bag
+is replayed with what could be read, and the report's ``bag_read`` says what was lost.
+"""
+
+import argparse
+from dataclasses import dataclass, field
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import BagError, InvalidStateError, JointLimitsQPError
+from .recording import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
+
+MODES = ('open-loop', 'closed-loop')
+REPORT_NAME = 'replay.json'
+FIGURE_NAME = 'replay.png'
+
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
+COMMAND_TYPE = 'std_msgs/msg/Float64MultiArray'
+
+
+@dataclass(frozen=True)
+class Topics:
+    """The topics a replay reads."""
+
+    joint_states: str = JOINT_STATES_TOPIC
+    goal: str = GOAL_TOPIC
+    commands: str = COMMAND_TOPIC
+
+
+@dataclass
+class Session:
+    """What a replay uses from a bag, checked, times in ns relative to the first joint state.
+
+    Attributes:
+        bag: the bag's path.
+        topics: the topics read.
+        t0_ns: log time of the first joint state (absolute), ns.
+        state_times: log times of the joint states, relative, ns (sorted).
+        states: the joint states (a ``None`` for a message that could not be converted,
+            kept only with ``allow_bad``).
+        goal_times: log times of the goals, relative, ns (sorted).
+        goals: the goals.
+        command_times: log times of the recorded commands, relative, ns.
+        commands: the recorded commands, ``(count, n)``, controller order (``None`` if none).
+        report: the :class:`~joint_limits_qp.recording.BagReadReport` of the read.
+        bad_messages: messages refused (when ``allow_bad``), one line each.
+        notes: remarks for the report.
+    """
+
+    bag: str
+    topics: Topics
+    t0_ns: int
+    state_times: np.ndarray
+    states: List[Any]
+    goal_times: np.ndarray
+    goals: List[Any]
+    command_times: np.ndarray
+    commands: Optional[np.ndarray]
+    report: Any
+    bad_messages: List[str] = field(default_factory=list)
+    notes: List[str] = field(default_factory=list)
+
+    @property
+    def duration_ns(self) -> int:
+        return int(self.state_times[-1]) if self.state_times.size else 0
+
+
+def _bad(topic: str, index: int, total: int, log_ns: int, t0_ns: int, problem: str,
+         count: int) -> BagError:
+    others = f' ({count} of {total} messages on {topic} are unusable)' if count > 1 else ''
+    return BagError(f'{topic}: message {index} (log time {(log_ns - t0_ns) * 1e-9:.3f} s '
+                    f'into the bag) unusable: {problem}{others}')
+
+
+def load_session(bag, joint_names: Sequence[str], topics: Topics = Topics(),
+                 allow_bad: bool = False) -> Session:
+    """Read and check the joint states, goals and commands of ``bag``.
+
+    Args:
+        bag: a ``.mcap`` file or a rosbag2 folder.
+        joint_names: the controller's joints (every joint state must have them).
+        topics: the topics to read.
+        allow_bad: keep going past unusable joint states and goals (they reach the loop as the
+            ROS node would pass them: a state lacking a joint or non-finite is given to the
+            loop, which brakes; an unconvertible one or a bad goal is dropped) instead of
+            raising.
+
+    Raises:
+        BagError: the bag cannot be read, lacks the topics, or holds unusable messages (named).
+    """
+    from .messages import command_from_msg, joint_state_from_msg, JointOrder, pose_goal_from_msg
+    from .recording import BagReader
+
+    wanted = (topics.joint_states, topics.goal, topics.commands)
+    reader = BagReader(bag, wanted)
+    expected_types = {topics.joint_states: JOINT_STATE_TYPE, topics.goal: GOAL_TYPE,
+                      topics.commands: COMMAND_TYPE}
+    raw: Dict[str, List[Tuple[int, Any]]] = {topic: [] for topic in wanted}
+    for topic, msgtype, log_ns, message in reader:
+        expected = expected_types[topic]
+        if msgtype != expected:
+            raise BagError(f'{topic} carries {msgtype} messages, expected {expected}')
+        raw[topic].append((log_ns, message))
+    report = reader.report
+    if not raw[topics.joint_states]:
+        raise BagError(_missing_topic(bag, topics.joint_states, 'joint states',
+                                      '--joint-states-topic', report))
+    if not raw[topics.goal]:
+        raise BagError(_missing_topic(bag, topics.goal, 'goals', '--goal-topic', report))
+
+    order = JointOrder(joint_names)
+    bad_messages: List[str] = []
+
+    def sort(entries):
+        # Stable: messages logged in the same nanosecond keep their file order.
+        return sorted(entries, key=lambda entry: entry[0])
+
+    state_entries = sort(raw[topics.joint_states])
+    t0_ns = state_entries[0][0]
+    states: List[Any] = []
+    state_times: List[int] = []
+    failures: List[Tuple[int, int, str]] = []
+    for index, (log_ns, message) in enumerate(state_entries):
+        sample = None
+        try:
+            sample = joint_state_from_msg(message)
+            order.order(sample)
+        except InvalidStateError as exc:
+            failures.append((index, log_ns, str(exc)))
+            if not allow_bad:
+                continue
+        states.append(sample)
+        state_times.append(log_ns - t0_ns)
+    if failures and not allow_bad:
+        index, log_ns, problem = failures[0]
+        raise _bad(topics.joint_states, index, len(state_entries), log_ns, t0_ns, problem,
+                   len(failures))
+    bad_messages.extend(f'{topics.joint_states} message {i} at {(n - t0_ns) * 1e-9:.3f} s: {p}'
+                        for i, n, p in failures)
+
+    goals: List[Any] = []
+    goal_times: List[int] = []
+    goal_entries = sort(raw[topics.goal])
+    for index, (log_ns, message) in enumerate(goal_entries):
+        try:
+            goal = pose_goal_from_msg(message)
+        except InvalidStateError as exc:
+            if not allow_bad:
+                raise _bad(topics.goal, index, len(goal_entries), log_ns, t0_ns, str(exc),
+                           1) from None
+            bad_messages.append(f'{topics.goal} message {index} at '
+                                f'{(log_ns - t0_ns) * 1e-9:.3f} s: {exc} (dropped)')
+            continue
+        goals.append(goal)
+        goal_times.append(log_ns - t0_ns)
+
+    notes: List[str] = []
+    command_times: List[int] = []
+    commands: List[np.ndarray] = []
+    skipped = 0
+    for log_ns, message in sort(raw[topics.commands]):
+        try:
+            values = command_from_msg(message)
+        except InvalidStateError:
+            values = None
+        if values is None or values.shape != (len(order),) or not np.isfinite(values).all():
+            skipped += 1
+            continue
+        command_times.append(log_ns - t0_ns)
+        commands.append(values)
+    if skipped:
+        notes.append(f'{skipped} recorded commands on {topics.commands} not compared (not '
+                     f'{len(order)} finite values)')
+    if not raw[topics.commands]:
+        notes.append(f'no recorded commands on {topics.commands}: nothing to compare')
+    return Session(
+        bag=str(bag), topics=topics, t0_ns=t0_ns,
+        state_times=np.array(state_times, dtype=np.int64), states=states,
+        goal_times=np.array(goal_times, dtype=np.int64), goals=goals,
+        command_times=np.array(command_times, dtype=np.int64),
+        commands=np.array(commands) if commands else None, report=report,
+        bad_messages=bad_messages, notes=notes)
+
+
+def _missing_topic(bag, topic, what, option, report) -> str:
+    from .recording import BagReader
+
+    try:
+        everything = BagReader(bag)
+        for _ in everything:
+            pass
+        found = sorted(everything.report.topics)
+    except JointLimitsQPError:
+        found = []
+    listed = ', '.join(f'{t} ({everything.report.topics[t][0]})' for t in found) or 'none'
+    lost = '' if report.complete else f' (the bag is damaged: {report.describe()})'
+    return f'{bag}: no {what} on {topic}{lost}; topics in the bag: {listed}; see {option}'
+
+
+@dataclass
+class ReplayRun:
+    """The per-step arrays of one replay (controller joint order).
+
+    ``command``, ``velocity`` and ``acceleration`` are the loop's (NaN while it waits for a
+    joint state); ``q`` and ``dq`` the replayed trajectory that the report measures: the
+    command in open loop, the fake hardware's state in closed loop.
+    """
+
+    method: str
+    params: Dict[str, float]
+    mode: str
+    t: np.ndarray
+    command: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    step_time_us: np.ndarray
+    solve_time_us: np.ndarray
+    status: List[str]
+    goals_sent: int
+    goals_accepted: int
+    goals_reached: int
+    warnings: Dict[str, int]
+    resync_count: int
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.shape[0])
+
+
+def _grid(session: Session, dt: float) -> np.ndarray:
+    """Step times in ns relative to the first joint state: ``round(k dt 1e9)``."""
+    dt_ns = dt * 1e9
+    count = int(math.floor(session.duration_ns / dt_ns + 1e-9)) + 1
+    return np.round(np.arange(count) * dt * 1e9).astype(np.int64)
+
+
+def _delivery(times: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """For each step, the index of the newest message logged at or before it (-1: none)."""
+    return np.searchsorted(times, grid, side='right') - 1
+
+
+def replay(session: Session, config, mode: str = 'open-loop', model=None) -> ReplayRun:
+    """Run the control loop of ``config`` on ``session``.
+
+    Args:
+        session: from :func:`load_session`.
+        config: a :class:`~joint_limits_qp.config.ControllerConfig` (its method and
+            parameters are replayed).
+        mode: ``open-loop`` or ``closed-loop``.
+        model: the robot (default: loaded from the config; pass one to save the loading).
+
+    Raises:
+        InvalidParameterError: an unknown mode.
+    """
+    from .control_loop import ControlLoop
+    from .errors import InvalidParameterError
+    from .fake_hardware import FakeHardware
+    from .messages import JointOrder
+    from .sim.closed_loop import Simulator
+
+    if mode not in MODES:
+        raise InvalidParameterError(f'mode {mode!r}: choose one of {", ".join(MODES)}')
+    loop = ControlLoop.from_config(config, model)
+    dt = loop.dt
+    grid = _grid(session, dt)
+    count = grid.shape[0]
+    n = loop.n
+    state_at = _delivery(session.state_times, grid)
+    goal_at = _delivery(session.goal_times, grid)
+    command = np.full((count, n), math.nan)
+    velocity = np.full((count, n), math.nan)
+    acceleration = np.full((count, n), math.nan)
+    step_time = np.zeros(count)
+    solve_time = np.zeros(count)
+    status: List[str] = []
+    warnings: Dict[str, int] = {}
+    goals_sent = goals_accepted = goals_reached = 0
+    last_state = last_goal = -1
+    simulator = None
+    if mode == 'closed-loop':
+        first = next((s for s in session.states if s is not None), None)
+        q0, dq0 = JointOrder(loop.joint_names).order(first)
+        hardware = FakeHardware(loop.joint_names, q0, dt, initial_velocities=dq0)
+        simulator = Simulator(loop, hardware, None, capacity=count)
+    reached = False
+    for k in range(count):
+        goal = None
+        if goal_at[k] > last_goal:
+            last_goal = goal_at[k]
+            goal = session.goals[last_goal]
+            goals_sent += 1
+        if simulator is not None:
+            result = simulator.tick(goal)
+        else:
+            measured = None
+            if state_at[k] > last_state:
+                last_state = state_at[k]
+                measured = session.states[last_state]
+            result = loop.step(k * dt, measured, goal)
+        if goal is not None and result.goal_active:
+            goals_accepted += 1
+        if result.goal_reached and not reached:
+            goals_reached += 1
+        reached = result.goal_reached
+        if result.command is not None:
+            command[k] = result.command
+            velocity[k] = result.velocity
+            acceleration[k] = result.acceleration
+        step_time[k] = result.step_time_us
+        solve_time[k] = result.solve_time_us
+        status.append(result.status)
+        for warning in result.warnings:
+            warnings[warning] = warnings.get(warning, 0) + 1
+    if simulator is not None:
+        trace = simulator.trace()
+        q, dq = trace.q, trace.dq
+    else:
+        q, dq = command, velocity
+    return ReplayRun(
+        method=loop.method, params=dict(loop.method_params), mode=mode, t=grid * 1e-9,
+        command=command, velocity=velocity, acceleration=acceleration, q=q, dq=dq,
+        step_time_us=step_time, solve_time_us=solve_time, status=status,
+        goals_sent=goals_sent, goals_accepted=goals_accepted, goals_reached=goals_reached,
+        warnings=warnings, resync_count=loop.resync_count)
+
+
+def command_difference(session: Session, run: ReplayRun,
+                       joint_names: Sequence[str] = ()) -> Optional[Dict[str, Any]]:
+    """Recorded against replayed commands at matching times; ``None`` without commands.
+
+    A recorded command logged at ``L`` is compared with the replayed command of the last step
+    at or before ``L`` (the command in force then); recorded commands before the first step
+    with a command are not compared.
+    """
+    if session.commands is None:
+        return None
+    step = np.searchsorted(np.round(run.t * 1e9).astype(np.int64), session.command_times,
+                           side='right') - 1
+    usable = step >= 0
+    step = step[usable]
+    recorded = session.commands[usable]
+    replayed = run.command[step]
+    has = np.isfinite(replayed).all(axis=1)
+    recorded, replayed, step = recorded[has], replayed[has], step[has]
+    names = list(joint_names)
+    if recorded.shape[0] == 0:
+        return {'recorded': int(session.commands.shape[0]), 'compared': 0,
+                'max_abs_difference_rad': None, 'identical': False}
+    difference = np.abs(replayed - recorded)
+    worst = np.unravel_index(int(np.argmax(difference)), difference.shape)
+    return {
+        'recorded': int(session.commands.shape[0]),
+        'compared': int(recorded.shape[0]),
+        'max_abs_difference_rad': float(difference[worst]),
+        'at_t_s': float(run.t[step[worst[0]]]),
+        'joint': names[worst[1]] if names else int(worst[1]),
+        'identical': bool(np.array_equal(replayed, recorded)),
+        'steps_differing': int(np.count_nonzero((difference > 0.0).any(axis=1))),
+    }
+
+
+def _read_report(session: Session) -> Dict[str, Any]:
+    report = session.report
+    lost_range = None
+    if report.lost_time_range_ns is not None:
+        first, last = report.lost_time_range_ns
+        lost_range = [(first - session.t0_ns) * 1e-9, (last - session.t0_ns) * 1e-9]
+    return {
+        'description': report.describe(),
+        'complete': report.complete,
+        'messages_read': report.messages_read,
+        'messages_expected': report.messages_expected,
+        'messages_lost': report.messages_lost,
+        'topics': {topic: {'type': kind, 'messages': count}
+                   for topic, (kind, count) in sorted(report.topics.items())},
+        'bytes_total': report.bytes_total,
+        'bytes_unread': report.bytes_unread,
+        'truncated': report.truncated,
+        'summary_missing': report.summary_missing,
+        'lost_time_range_s': lost_range,
+        'undecodable': report.undecodable,
+        'out_of_order': report.out_of_order,
+        'errors': list(report.errors),
+        'notes': list(report.notes) + list(session.notes),
+        'bad_messages': list(session.bad_messages),
+        'joint_states': len(session.states),
+        'goals': len(session.goals),
+        'commands': 0 if session.commands is None else int(session.commands.shape[0]),
+        'largest_joint_state_gap_s': float(np.max(np.diff(session.state_times))) * 1e-9
+        if session.state_times.size > 1 else 0.0,
+    }
+
+
+def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
+    """The report of one replay (the ``replay.json`` of a single method)."""
+    from .bench.peers import limits_report
+    from .sim.pick_and_place import _percentiles, joint_summary
+
+    limits = config.limits
+    keep = np.isfinite(run.q).all(axis=1) & np.isfinite(run.acceleration).all(axis=1)
+    q, dq, ddq = run.q[keep], run.dq[keep], run.acceleration[keep]
+    if q.shape[0] == 0:
+        raise BagError(f'{session.bag}: the controller never got a valid joint state')
+    joints = joint_summary(config.joint_names, q, dq, ddq, limits.q_min, limits.q_max)
+    chatter = limits_report(q, dq, ddq, limits, config.dt)
+    commands = command_difference(session, run, config.joint_names)
+    statuses: Dict[str, int] = {}
+    for status in run.status:
+        statuses[status] = statuses.get(status, 0) + 1
+    return {
+        'method': run.method,
+        'params': run.params,
+        'mode': run.mode,
+        'bag': session.bag,
+        'topics': {'joint_states': session.topics.joint_states, 'goal': session.topics.goal,
+                   'commands': session.topics.commands},
+        'rate_hz': config.rate,
+        'steps': run.steps,
+        'steps_with_command': int(keep.sum()),
+        'duration_s': float(run.t[-1]),
+        'joints': joints,
+        'max_violation_rad': max(j['max_violation_rad'] for j in joints.values()),
+        'closest_approach_rad': min(min(j['closest_to_upper_rad'], j['closest_to_lower_rad'])
+                                    for j in joints.values()),
+        'max_abs_velocity': max(j['max_abs_velocity'] for j in joints.values()),
+        'max_abs_acceleration': max(j['max_abs_acceleration'] for j in joints.values()),
+        'velocity_excursion_rad_s': chatter['velocity_excursion_rad_s'],
+        'acceleration_excursion_rad_s2': chatter['acceleration_excursion_rad_s2'],
+        'chattering_index': chatter['chattering_index'],
+        'chattering_per_s': chatter['chattering_per_s'],
+        'step_time_us': _percentiles(run.step_time_us),
+        'qp_solve_time_us': _percentiles(run.solve_time_us),
+        'goals_sent': run.goals_sent,
+        'goals_accepted': run.goals_accepted,
+        'goals_reached': run.goals_reached,
+        'status_steps': statuses,
+        'resynchronisations': run.resync_count,
+        'warnings': {'total': sum(run.warnings.values()),
+                     'first': sorted(run.warnings, key=run.warnings.get, reverse=True)[:5]},
+        'recorded_commands': commands,
+        'bag_read': _read_report(session),
+    }
+
+
+@dataclass
+class ReplayResult:
+    """What :func:`replay_bag` returns: the report (dict) and the runs, per method."""
+
+    report: Dict[str, Any]
+    runs: Dict[str, ReplayRun]
+    session: Session
+
+    @property
+    def messages_read(self) -> int:
+        return int(self.session.report.messages_read)
+
+    @property
+    def steps(self) -> int:
+        return sum(run.steps for run in self.runs.values())
+
+
+def _method_config(config_path, overrides, method):
+    from .config import load_config
+
+    overrides = list(overrides)
+    if method is not None:
+        overrides.append(('controller', 'method', method))
+    return load_config(config_path, overrides)
+
+
+def replay_bag(bag, method: Optional[str] = None, config_path=None,
+               overrides: Sequence = (), mode: str = 'open-loop',
+               topics: Topics = Topics(), allow_bad: bool = False) -> ReplayResult:
+    """Replay ``bag`` with one method (``None``: the configured one) or ``'all'``.
+
+    Args:
+        bag: a ``.mcap`` file or a rosbag2 folder.
+        method: a name of :data:`~joint_limits_qp.limits.METHODS`, ``'all'`` or ``None``.
+        config_path: the parameter file (default ``config/ur5e.yaml``).
+        overrides: ``KEY=VALUE`` strings or ``(section, key, value)`` tuples.
+        mode: ``open-loop`` or ``closed-loop``.
+        topics: the topics to read.
+        allow_bad: see :func:`load_session`.
+
+    Raises:
+        BagError, ConfigError, InvalidParameterError: bad input, named.
+    """
+    from .errors import InvalidParameterError
+    from .limits import METHODS
+    from .model import RobotModel
+
+    if mode not in MODES:
+        raise InvalidParameterError(f'mode {mode!r}: choose one of {", ".join(MODES)}')
+    if method == 'all':
+        names = list(METHODS)
+    else:
+        names = [method]
+    configs = {}
+    for name in names:
+        config = _method_config(config_path, overrides, name)
+        configs[config.method] = config
+    base = next(iter(configs.values()))
+    session = load_session(bag, base.joint_names, topics, allow_bad)
+    model = RobotModel.from_urdf(base.urdf or None, joint_names=base.joint_names,
+                                 base_frame=base.base_frame, tool_frame=base.tool_frame)
+    runs, reports = {}, {}
+    for name, config in configs.items():
+        runs[name] = replay(session, config, mode, model)
+        reports[name] = summarise(session, runs[name], config)
+    if method == 'all':
+        report = {'method': 'all', 'mode': mode, 'bag': session.bag,
+                  'table': table_rows(reports), 'methods': reports,
+                  'bag_read': _read_report(session)}
+    else:
+        report = reports[base.method]
+    return ReplayResult(report, runs, session)
+
+
+def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """One row per method: the numbers of the ``--method all`` table."""
+    rows = []
+    for name, rep in reports.items():
+        commands = rep['recorded_commands']
+        rows.append({
+            'method': name,
+            'max_violation_rad': rep['max_violation_rad'],
+            'closest_approach_rad': rep['closest_approach_rad'],
+            'max_abs_velocity': rep['max_abs_velocity'],
+            'max_abs_acceleration': rep['max_abs_acceleration'],
+            'chattering_index': rep['chattering_index'],
+            'step_p50_us': rep['step_time_us']['p50'],
+            'step_p99_us': rep['step_time_us']['p99'],
+            'goals_reached': rep['goals_reached'],
+            'goals_sent': rep['goals_sent'],
+            'command_difference_rad': None if commands is None
+            else commands['max_abs_difference_rad'],
+        })
+    return rows
+
+
+def format_table(rows: List[Dict[str, Any]]) -> str:
+    """The rows of :func:`table_rows` as aligned text."""
+    header = (f'{"method":<11}{"violation":>11}{"closest":>10}{"max|dq|":>9}{"max|ddq|":>10}'
+              f'{"chatter":>10}{"p50 us":>8}{"p99 us":>8}{"goals":>7}{"cmd diff":>10}')
+    units = (f'{"":<11}{"rad":>11}{"rad":>10}{"rad/s":>9}{"rad/s2":>10}{"rad/s2":>10}'
+             f'{"":>8}{"":>8}{"":>7}{"rad":>10}')
+    lines = [header, units]
+    for row in rows:
+        diff = row['command_difference_rad']
+        lines.append(
+            f'{row["method"]:<11}{row["max_violation_rad"]:>11.3g}'
+            f'{row["closest_approach_rad"]:>10.3g}{row["max_abs_velocity"]:>9.3g}'
+            f'{row["max_abs_acceleration"]:>10.3g}{row["chattering_index"]:>10.4g}'
+            f'{row["step_p50_us"]:>8.0f}{row["step_p99_us"]:>8.0f}'
+            f'{row["goals_reached"]:>4}/{row["goals_sent"]:<2}'
+            f'{"-" if diff is None else format(diff, ".3g"):>10}')
+    return '\n'.join(lines)
+
+
+def plot(result: ReplayResult, config, path):
+    """Each joint's replayed position against its limits (dashed), one line per method."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    limits = config.limits
+    names = config.joint_names
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    session = result.session
+    for i, (ax, name) in enumerate(zip(axes.ravel(), names, strict=False)):
+        if result.report.get('mode', 'open-loop') == 'open-loop':
+            from .messages import JointOrder
+            order = JointOrder(names)
+            recorded = [order.order(s, check_finite=False)[0][i] if s is not None else math.nan
+                        for s in session.states]
+            ax.plot(session.state_times * 1e-9, recorded, color='0.6', lw=2.5,
+                    label='recorded', zorder=1)
+        for method, run in result.runs.items():
+            ax.plot(run.t, run.q[:, i], lw=1.0, label=method, zorder=2)
+        for bound in (limits.q_min[i], limits.q_max[i]):
+            ax.axhline(bound, ls='--', lw=1.0, color='tab:red')
+        ax.set_title(f'joint {i + 1}: {name}', fontsize=9)
+        ax.set_ylabel('q [rad]')
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel('t [s] from the first joint state')
+    axes[0, 0].legend(fontsize=7, loc='best')
+    mode = result.report.get('mode')
+    fig.suptitle(f'replay of {Path(session.bag).name} ({mode}): joints against their '
+                 'limits (dashed)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    parser.add_argument('bag', type=Path, help='a ROS 2 MCAP bag: a .mcap file or a rosbag2 '
+                        'folder with metadata.yaml')
+    parser.add_argument('--method', default=None,
+                        help="bound method (naive, psap, cbf, invariance, viability) or 'all'; "
+                             "default: the configuration's")
+    parser.add_argument('--config', type=Path, default=None,
+                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='KEY=VALUE',
+                        help='override a controller parameter, e.g. gains.stiffness='
+                             '[20.0,20.0,20.0,10.0,10.0,10.0] (repeatable)')
+    parser.add_argument('--mode', choices=MODES, default='open-loop',
+                        help='open-loop: the recorded joint states; closed-loop: the recorded '
+                             'goals drive the fake hardware (default: open-loop)')
+    parser.add_argument('--joint-states-topic', default=JOINT_STATES_TOPIC)
+    parser.add_argument('--goal-topic', default=GOAL_TOPIC)
+    parser.add_argument('--commands-topic', default=COMMAND_TOPIC)
+    parser.add_argument('--allow-bad-messages', action='store_true',
+                        help='replay past unusable joint states and goals, as the controller '
+                             'node would receive them, instead of refusing the bag')
+    parser.add_argument('--out', type=Path, default=Path('out/replay'),
+                        help='output folder (default: out/replay)')
+    parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
+
+
+def run(args) -> int:
+    topics = Topics(args.joint_states_topic, args.goal_topic, args.commands_topic)
+    result = replay_bag(args.bag, args.method, args.config, args.overrides, args.mode,
+                        topics, args.allow_bad_messages)
+    out = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BagError(f'{out}: cannot create the output folder ({error.strerror})') from None
+    report = result.report
+    config = _method_config(args.config, args.overrides,
+                            None if args.method == 'all' else args.method)
+    if not args.no_figure:
+        plot(result, config, out / FIGURE_NAME)
+        report['figure'] = FIGURE_NAME
+    (out / REPORT_NAME).write_text(json.dumps(report, indent=2) + '\n')
+    read = report['bag_read']
+    print(f'replay of {result.session.bag} ({args.mode}): {read["description"]}')
+    if not read['complete']:
+        print(f'warning: the bag is incomplete: {read["description"]}', file=sys.stderr)
+    if args.method == 'all':
+        print(format_table(report['table']))
+    else:
+        rows = table_rows({report['method']: report})
+        print(format_table(rows))
+        commands = report['recorded_commands']
+        if commands is not None and commands['compared']:
+            print(f'recorded commands: {commands["compared"]} compared, largest difference '
+                  f'{commands["max_abs_difference_rad"]:.3g} rad'
+                  + (' (identical)' if commands['identical'] else ''))
+    print(f'report: {out / REPORT_NAME}' + ('' if args.no_figure else
+                                             f'; figure: {out / FIGURE_NAME}'))
+    return 0
