@@ -123,3 +123,158 @@ def test_the_initial_velocity_is_clipped_into_the_velocity_limits(model):
     velocity[3] = 40.0   # a glitch: 13 times wrist_1's limit
     result = loop.step(0.0, JointStateSample(0.0, names, HOME.copy(), velocity))
     assert np.all(np.abs(result.velocity) <= CONFIG.limits.dq_max + 1e-12)
+
+
+# -- the fault-injection runs (sim faults) ----------------------------------------------------
+
+GUARANTEED = (('invariance', {'p': 1.0}), ('viability', {}))
+
+
+@pytest.fixture(scope='module')
+def report(tmp_path_factory):
+    from joint_limits_qp.sim.faults import run_faults
+    out = tmp_path_factory.mktemp('faults')
+    report = run_faults(methods=GUARANTEED, out=out)
+    report['out'] = out
+    return report
+
+
+def results_of(report, case):
+    found = [r for r in report['results'] if r['case'] == case]
+    assert [r['method'] for r in found] == ['invariance(p=1)', 'viability']
+    return found
+
+
+def test_every_case_ran_and_was_written(report):
+    import json
+
+    from joint_limits_qp.sim.faults import CASES
+    written = json.loads((report['out'] / 'faults.json').read_text())
+    assert written['results'] == report['results']
+    assert [r['case'] for r in written['results']] == [c for c in CASES for _ in GUARANTEED]
+    for r in written['results']:
+        assert r['guarantees_limits'], r['method']
+        assert r['recovered'], (r['case'], r['method'], r['recovery'])
+        assert r['passed'], (r['case'], r['method'])
+
+
+VIABLE_CASES = ('stale', 'late', 'jump', 'nan', 'missing_joint', 'goal_unreachable',
+                'goal_wrong_frame', 'goal_every_step', 'switch_method', 'switch_gains',
+                'commands_dropped')
+
+
+@pytest.mark.parametrize('case', VIABLE_CASES)
+def test_limits_held_from_a_viable_start(report, case):
+    for r in results_of(report, case):
+        assert r['viable_start']
+        assert r['max_violation_rad'] <= 1e-6, r['method']
+        # The commanded velocity and acceleration stay within their limits too.
+        assert r['max_velocity_ratio'] <= 1.0 + 1e-9
+        assert r['max_acceleration_ratio'] <= 1.0 + 1e-9
+        assert r['fault_at_s'] is not None or case.startswith('goal_')
+
+
+@pytest.mark.parametrize('case', ['start_outside', 'start_at_limit_moving',
+                                  'start_outside_moving_out'])
+def test_from_outside_back_inside_within_the_limits(report, case):
+    for r in results_of(report, case):
+        assert not r['viable_start']
+        assert r['returned_inside_s'] is not None and r['returned_inside_s'] < 1.0
+        assert r['max_velocity_ratio'] <= 1.0 + 1e-9
+        assert r['max_acceleration_ratio'] <= 1.0 + 1e-9
+        # The command itself never jumps: its finite differences keep the limits as well.
+        assert r['command_velocity_ratio'] <= 1.0 + 1e-9
+        assert r['command_acceleration_ratio'] <= 1.0 + 1e-6
+        # No further out than braking at the acceleration limit must go, and no less.
+        assert r['unavoidable_violation_rad'] - 1e-4 <= r['max_violation_rad']
+        assert r['max_violation_rad'] <= r['unavoidable_violation_rad'] + 1e-6
+
+
+def test_start_cases_are_what_they_say(report):
+    assert results_of(report, 'start_outside')[0]['initial_violation_rad'] == pytest.approx(0.1)
+    moving = results_of(report, 'start_at_limit_moving')[0]
+    assert moving['initial_violation_rad'] == 0.0
+    assert moving['unavoidable_violation_rad'] == pytest.approx(0.5 ** 2 / (2 * 5.0))
+
+
+def kinds(result, text):
+    return sum(count for kind, count in result['warnings'].items() if text in kind)
+
+
+def test_stale_states_stop_the_arm_and_say_so(report):
+    for r in results_of(report, 'stale'):
+        path = [status for _, status in r['statuses']]
+        assert path[:3] == ['tracking', 'stopping', 'holding']
+        # 0.3 s without joint states, the first 0.1 s within the timeout.
+        assert kinds(r, 'no valid joint state') == pytest.approx(0.2 / CONFIG.dt, abs=2)
+
+
+def test_a_glitch_is_ignored_once_and_not_followed(report):
+    for r in results_of(report, 'jump'):
+        assert r['resyncs'] == 0
+        assert kinds(r, 'ignored unless it persists') == 1
+        assert r['command_velocity_ratio'] <= 1.0
+
+
+def test_late_states_resynchronise_with_jumps_but_inside_the_limits(report):
+    """60 ms late at 2.3 rad/s: drift 0.14 rad > 0.05; the loop re-synchronises to the past.
+
+    The positions are ones the arm has been at, so the limits hold; the commands jump (the
+    re-synchronisation's purpose); the arm recovers once the states are on time again.
+    """
+    for r in results_of(report, 'late'):
+        assert r['resyncs'] > 0 and kinds(r, 're-synchronised') == r['resyncs']
+        assert r['command_velocity_ratio'] > 1.0
+        assert r['max_violation_rad'] <= 1e-6
+
+
+@pytest.mark.parametrize('case, joint', [('nan', 'shoulder_lift_joint'),
+                                         ('missing_joint', 'elbow_joint')])
+def test_bad_states_are_refused_naming_the_joint(report, case, joint):
+    for r in results_of(report, case):
+        assert 'error' in [status for _, status in r['statuses']]
+        assert kinds(r, 'joint state refused') == 10
+        assert any(joint in message for message in r['first_warnings'].values())
+
+
+def test_wrong_frame_goal_is_refused(report):
+    for r in results_of(report, 'goal_wrong_frame'):
+        assert kinds(r, "frame 'tool0' is not the base frame") == 1
+
+
+def test_dropped_commands_are_not_seen_by_the_controller(report):
+    """The controller keeps a smooth command; the hardware catches up missed steps at once."""
+    for r in results_of(report, 'commands_dropped'):
+        assert r['commands_dropped'] > 10
+        assert r['warnings'] == {}
+        assert r['command_velocity_ratio'] <= 1.0
+        assert r['hardware_velocity_ratio'] > 1.0
+
+
+def test_the_command_prints_a_table_and_fails_on_bad_input(tmp_path, capsys):
+    from joint_limits_qp.cli import main
+    code = main(['sim', 'faults', '--out', str(tmp_path), '--case', 'jump',
+                 '--method', 'viability'])
+    out = capsys.readouterr().out
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[0].split()[:4] == ['case', 'method', 'start', 'max']
+    assert lines[2].split()[:3] == ['jump', 'viability', 'viable']
+    assert (tmp_path / 'faults.json').is_file()
+    assert main(['sim', 'faults', '--out', str(tmp_path), '--case', 'nope']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and "unknown fault case 'nope'" in err
+    assert main(['sim', 'faults', '--out', str(tmp_path), '--method', 'viability:q']) == 2
+    assert 'KEY=NUMBER' in capsys.readouterr().err
+    assert main(['sim', 'faults', '--out', str(tmp_path), '--method', 'invariance:p=0.5']) == 2
+    assert 'p must be >= 1' in capsys.readouterr().err
+
+
+def test_warning_kinds_drop_the_numbers_only():
+    from joint_limits_qp.sim.faults import parse_method, warning_kind
+    assert warning_kind("goal ignored: frame 'tool0' is not 'base_link'") == (
+        "goal ignored: frame 'tool0' is not 'base_link'")
+    assert warning_kind('no valid joint state for 0.102 s (> 0.1): stopping') == (
+        'no valid joint state for # s (> #): stopping')
+    assert parse_method('invariance:p=1') == ('invariance', {'p': 1.0})
+    assert parse_method('viability') == ('viability', {})
