@@ -47,7 +47,10 @@ Bad input gets a one-line :class:`~joint_limits_qp.errors.BagError` naming the p
 missing path, an empty or non-MCAP file (from the reader), no joint states or no goals on the
 topics, a topic with messages of another type, joint states without names, lacking one of the
 controller's joints or holding non-finite values, non-finite goals. A truncated or corrupt bag
-is replayed with what could be read, and the report's ``bag_read`` says what was lost.
+is replayed with what could be read, and the report's ``bag_read`` says what was lost; the
+command then ends with a one-line error on stderr and exit code 1 (0 with ``--allow-damaged``),
+so that a CI job notices. A file without summary whose data are complete (a recorder that was
+not finalised after its last chunk) is not damaged.
 """
 
 import argparse
@@ -424,6 +427,7 @@ def _read_report(session: Session) -> Dict[str, Any]:
     return {
         'description': report.describe(),
         'complete': report.complete,
+        'damaged': damaged(report),
         'messages_read': report.messages_read,
         'messages_expected': report.messages_expected,
         'messages_lost': report.messages_lost,
@@ -670,6 +674,9 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--allow-bad-messages', action='store_true',
                         help='replay past unusable joint states and goals, as the controller '
                              'node would receive them, instead of refusing the bag')
+    parser.add_argument('--allow-damaged', action='store_true',
+                        help='exit 0 on a truncated or corrupt bag (it is replayed with what '
+                             'could be read either way; the report says what was lost)')
     parser.add_argument('--out', type=Path, default=Path('out/replay'),
                         help='output folder (default: out/replay)')
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
@@ -693,8 +700,6 @@ def run(args) -> int:
     (out / REPORT_NAME).write_text(json.dumps(report, indent=2) + '\n')
     read = report['bag_read']
     print(f'replay of {result.session.bag} ({args.mode}): {read["description"]}')
-    if not read['complete']:
-        print(f'warning: the bag is incomplete: {read["description"]}', file=sys.stderr)
     if args.method == 'all':
         print(format_table(report['table']))
     else:
@@ -707,4 +712,17 @@ def run(args) -> int:
                   + (' (identical)' if commands['identical'] else ''))
     print(f'report: {out / REPORT_NAME}' + ('' if args.no_figure else
                                              f'; figure: {out / FIGURE_NAME}'))
+    if damaged(result.session.report):
+        states = result.session.state_times
+        print(f'{"warning" if args.allow_damaged else "error"}: {result.session.bag} is '
+              f'damaged ({read["description"]}); replayed the {states.size} joint states that '
+              f'could be read (0-{states[-1] * 1e-9:.3f} s); see {out / REPORT_NAME}',
+              file=sys.stderr)
+        return 0 if args.allow_damaged else 1
     return 0
+
+
+def damaged(report) -> bool:
+    """Whether a read lost data (a file without summary but with all its data is not)."""
+    return bool(report.truncated or report.bytes_unread or report.errors or report.undecodable
+                or report.messages_lost)

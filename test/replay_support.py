@@ -75,3 +75,39 @@ def as_rosbag2_folder(bag, folder):
           compression_mode: ''
         """))
     return folder
+
+
+JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+          'wrist_2_joint', 'wrist_3_joint')
+HOME = (0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966,
+        -1.5707963267948966, 0.0)
+
+
+def pick_goal(t=0.0, frame_id='base_link'):
+    """The pick pose of the task as a goal sent at ``t``."""
+    pick = {w.name: w for w in load_task_config().waypoints}['pick']
+    return PoseGoal(t, frame_id, pick.position, pick.quaternion_xyzw)
+
+
+def write_bag(path, steps=200, dt=0.002, goal_topic='/controller/goal_pose', state=None,
+              goal_at=(0,), states_topic='/joint_states'):
+    """A hand-made bag: joint states at home every ``dt`` s and the pick goal at ``goal_at``.
+
+    ``state(k, sample)`` may change the joint states: it returns a sample, a message dict for
+    ``McapRecorder.write`` or ``None`` to leave the step's joint state out.
+    """
+    from joint_limits_qp.messages import joint_state_to_dict
+    from joint_limits_qp.state import JointStateSample
+
+    with McapRecorder(path, goal_topic=goal_topic) as bag:
+        for k in range(steps):
+            t = k * dt
+            sample = JointStateSample(t, JOINTS, np.array(HOME), np.zeros(6))
+            message = sample if state is None else state(k, sample)
+            if isinstance(message, JointStateSample):
+                message = joint_state_to_dict(message)
+            if message is not None:
+                bag.write(states_topic, 'sensor_msgs/msg/JointState', message, t)
+            if k in goal_at:
+                bag.write_goal(t, pick_goal(t))
+    return path

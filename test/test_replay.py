@@ -1,0 +1,177 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``replay``: modes, timing, topics, report fields, figure, ``--method all``, determinism."""
+
+import json
+
+from joint_limits_qp.cli import main
+from joint_limits_qp.config import load_config
+from joint_limits_qp.errors import BagError
+from joint_limits_qp.limits import METHODS
+from joint_limits_qp.replay import load_session, replay, replay_bag, Topics
+from joint_limits_qp.state import JointStateSample
+import numpy as np
+import pytest
+from replay_support import as_rosbag2_folder, HOME, record_bag, write_bag
+
+CONFIG = load_config()
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('replay') / 'invariance.mcap'
+    record_bag(path, 'invariance', duration=1.2)
+    return path
+
+
+@pytest.mark.parametrize('mode', ['open-loop', 'closed-loop'])
+def test_deterministic_bit_identical_commands(bag, mode):
+    session = load_session(bag, CONFIG.joint_names)
+    for method in ('viability', 'psap'):
+        config = load_config(overrides=[f'method={method}'])
+        first, second = replay(session, config, mode), replay(session, config, mode)
+        for name in ('command', 'velocity', 'acceleration', 'q', 'dq'):
+            assert np.array_equal(getattr(first, name), getattr(second, name)), name
+        assert first.status == second.status
+    # From a fresh read too (another Session, other arrays).
+    again = replay_bag(bag, 'psap', mode=mode).runs['psap']
+    assert np.array_equal(again.command, second.command)
+
+
+def test_report_fields_and_figure(bag, tmp_path, capsys):
+    out = tmp_path / 'out'
+    assert main(['replay', str(bag), '--method', 'cbf', '--set', 'cbf.alpha=20.0',
+                 '--out', str(out)]) == 0
+    report = json.loads((out / 'replay.json').read_text())
+    assert (report['method'], report['params'], report['mode']) == (
+        'cbf', {'alpha1': 20.0, 'alpha2': 20.0, 'alpha3': 20.0}, 'open-loop')
+    assert report['bag'] == str(bag)
+    assert set(report['joints']) == set(CONFIG.joint_names)
+    for joint in report['joints'].values():
+        assert set(joint) >= {'max_violation_rad', 'closest_to_upper_rad', 'closest_to_lower_rad',
+                              'max_abs_velocity', 'max_abs_acceleration'}
+    assert report['steps'] == 600 and report['duration_s'] == pytest.approx(1.198)
+    assert 0 < report['step_time_us']['p50'] <= report['step_time_us']['p99'] <= (
+        report['step_time_us']['max'])
+    read = report['bag_read']
+    assert read['complete'] and read['messages_lost'] == 0 and not read['damaged']
+    assert read['messages_read'] == read['joint_states'] + read['goals'] + read['commands']
+    assert read['joint_states'] == read['commands'] == 600 and read['goals'] == 1
+    commands = report['recorded_commands']
+    # No bound is active in the bag's first 1.2 s: every method commands the same.
+    assert commands['compared'] == 600 and commands['max_abs_difference_rad'] == 0.0
+    assert report['goals_sent'] == report['goals_accepted'] == 1
+    assert (out / 'replay.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    text = capsys.readouterr().out
+    assert 'cbf' in text and 'replay.json' in text
+
+
+def test_method_all_table(bag, tmp_path, capsys):
+    assert main(['replay', str(bag), '--method', 'all', '--mode', 'closed-loop', '--out',
+                 str(tmp_path), '--no-figure']) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith('method'))
+    rows = lines[header + 2:header + 2 + len(METHODS)]
+    assert [row.split()[0] for row in rows] == list(METHODS)
+    for word in ('violation', 'closest', 'max|dq|', 'max|ddq|', 'chatter', 'p50', 'p99',
+                 'goals'):
+        assert word in lines[header]
+    report = json.loads((tmp_path / 'replay.json').read_text())
+    assert report['method'] == 'all' and list(report['methods']) == list(METHODS)
+    invariance = next(r for r in report['table'] if r['method'] == 'invariance')
+    assert invariance['command_difference_rad'] == 0.0     # the method that recorded the bag
+    assert invariance['max_violation_rad'] == report['methods']['invariance'][
+        'max_violation_rad']
+
+
+def test_rosbag2_folder_replays_like_the_file(bag, tmp_path):
+    single = replay_bag(bag, 'invariance').runs['invariance']
+    copy = tmp_path / 'copy.mcap'
+    copy.write_bytes(bag.read_bytes())
+    folder = as_rosbag2_folder(copy, tmp_path / 'rosbag2')
+    for path in (folder, folder / 'metadata.yaml'):
+        result = replay_bag(path, 'invariance')
+        assert np.array_equal(result.runs['invariance'].command, single.command)
+        assert result.report['recorded_commands']['identical']
+
+
+def test_open_loop_uses_the_recorded_states_closed_loop_the_goals(tmp_path):
+    # The recorded arm stays at home while a goal is sent: open loop, the controller drifts
+    # away from the recording and re-synchronises to it; closed loop it goes to the goal.
+    path = write_bag(tmp_path / 'still.mcap', steps=500)
+    threshold = ['state.resync_threshold=0.01']
+    open_loop = replay_bag(path, 'invariance', overrides=threshold)
+    closed = replay_bag(path, 'invariance', overrides=threshold, mode='closed-loop')
+    assert open_loop.report['resynchronisations'] > 0
+    assert closed.report['resynchronisations'] == 0
+    travel = np.abs(closed.runs['invariance'].q[-1] - closed.runs['invariance'].q[0]).max()
+    assert travel > 0.03
+    assert open_loop.runs['invariance'].steps == closed.runs['invariance'].steps == 500
+    assert np.abs(open_loop.runs['invariance'].command - HOME).max() < 0.011
+
+
+def test_the_loop_steps_at_its_rate_and_notices_a_gap(tmp_path):
+    # Joint states at 250 Hz: 500 Hz steps, every other one without a new state; a 0.2 s gap
+    # (longer than state.timeout = 0.1 s) stops the arm.
+    slow = write_bag(tmp_path / 'slow.mcap', steps=250, dt=0.004)
+    run = replay_bag(slow, 'invariance').runs['invariance']
+    assert run.steps == 499 and 'stopping' not in run.status
+
+    def gap(k, sample):
+        return None if 100 <= k < 200 else sample
+    run = replay_bag(write_bag(tmp_path / 'gap.mcap', steps=400, state=gap),
+                     'invariance').runs['invariance']
+    stopping = [k for k, status in enumerate(run.status) if status == 'stopping']
+    assert stopping and 150 <= stopping[0] <= 152 and stopping[-1] < 200
+
+
+def test_topics_are_configurable(tmp_path, capsys):
+    path = write_bag(tmp_path / 'other.mcap', steps=100, goal_topic='/my/goal')
+    assert main(['replay', str(path), '--out', str(tmp_path), '--no-figure']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'no goals on /controller/goal_pose' in err
+    assert '/my/goal' in err and '--goal-topic' in err
+    assert main(['replay', str(path), '--goal-topic', '/my/goal', '--out', str(tmp_path),
+                 '--no-figure']) == 0
+    report = json.loads((tmp_path / 'replay.json').read_text())
+    assert report['topics']['goal'] == '/my/goal' and report['goals_sent'] == 1
+    assert report['recorded_commands'] is None     # the bag has none
+
+
+def test_joint_states_in_another_order_with_extra_joints(tmp_path):
+    def shuffled(k, sample):
+        names = tuple(reversed(sample.names)) + ('gripper_joint',)
+        position = np.append(sample.position[::-1], 0.01)
+        return JointStateSample(sample.stamp, names, position, None)
+    path = write_bag(tmp_path / 'shuffled.mcap', steps=100, state=shuffled)
+    plain = write_bag(tmp_path / 'plain.mcap', steps=100)
+    a = replay_bag(path, 'invariance').runs['invariance']
+    b = replay_bag(plain, 'invariance').runs['invariance']
+    assert np.array_equal(a.command, b.command)
+
+
+def test_replay_bag_api_counts_for_the_bench(bag):
+    result = replay_bag(bag)
+    assert result.messages_read == result.session.report.messages_read > 0
+    assert result.steps == 600 and list(result.runs) == [CONFIG.method]
+    assert isinstance(result.report, dict) and result.report['method'] == CONFIG.method
+
+
+def test_joint_states_topic_is_configurable(tmp_path):
+    path = write_bag(tmp_path / 'robot.mcap', steps=20, states_topic='/robot/joint_states')
+    with pytest.raises(BagError, match='no joint states on /joint_states.*/robot/joint_states'):
+        load_session(path, CONFIG.joint_names)
+    session = load_session(path, CONFIG.joint_names, Topics(joint_states='/robot/joint_states'))
+    assert len(session.states) == 20 and session.commands is None
