@@ -337,8 +337,7 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
     last_state = last_goal = -1
     simulator = None
     if mode == 'closed-loop':
-        first = next((s for s in session.states if s is not None), None)
-        q0, dq0 = JointOrder(loop.joint_names).order(first)
+        q0, dq0 = _first_state(session, JointOrder(loop.joint_names))
         hardware = FakeHardware(loop.joint_names, q0, dt, initial_velocities=dq0)
         simulator = Simulator(loop, hardware, None, capacity=count)
     reached = False
@@ -381,6 +380,23 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
         step_time_us=step_time, solve_time_us=solve_time, status=status,
         goals_sent=goals_sent, goals_accepted=goals_accepted, goals_reached=goals_reached,
         warnings=warnings, resync_count=loop.resync_count)
+
+
+def _first_state(session: Session, order) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+    for sample in session.states:
+        if sample is not None:
+            try:
+                return order.order(sample)
+            except InvalidStateError:
+                continue
+    raise BagError(f'{session.bag}: no usable joint state to start the fake hardware from')
+
+
+def _peak_ratio(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """Largest ``value / limit`` over the joints, each side against its own limit."""
+    if values.size == 0:
+        return 0.0
+    return float(np.max(np.maximum(values / high, values / low)))
 
 
 def command_difference(session: Session, run: ReplayRun,
@@ -475,6 +491,8 @@ def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
         'topics': {'joint_states': session.topics.joint_states, 'goal': session.topics.goal,
                    'commands': session.topics.commands},
         'rate_hz': config.rate,
+        'measured': 'the commanded trajectory' if run.mode == 'open-loop'
+        else 'the fake hardware driven by the commands',
         'steps': run.steps,
         'steps_with_command': int(keep.sum()),
         'duration_s': float(run.t[-1]),
@@ -484,6 +502,8 @@ def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
                                     for j in joints.values()),
         'max_abs_velocity': max(j['max_abs_velocity'] for j in joints.values()),
         'max_abs_acceleration': max(j['max_abs_acceleration'] for j in joints.values()),
+        'velocity_limit_ratio': _peak_ratio(dq, limits.dq_min, limits.dq_max),
+        'acceleration_limit_ratio': _peak_ratio(ddq, limits.ddq_min, limits.ddq_max),
         'velocity_excursion_rad_s': chatter['velocity_excursion_rad_s'],
         'acceleration_excursion_rad_s2': chatter['acceleration_excursion_rad_s2'],
         'chattering_index': chatter['chattering_index'],
@@ -587,6 +607,8 @@ def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
             'closest_approach_rad': rep['closest_approach_rad'],
             'max_abs_velocity': rep['max_abs_velocity'],
             'max_abs_acceleration': rep['max_abs_acceleration'],
+            'velocity_limit_ratio': rep['velocity_limit_ratio'],
+            'acceleration_limit_ratio': rep['acceleration_limit_ratio'],
             'chattering_index': rep['chattering_index'],
             'step_p50_us': rep['step_time_us']['p50'],
             'step_p99_us': rep['step_time_us']['p99'],
@@ -599,22 +621,43 @@ def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
 
 
 def format_table(rows: List[Dict[str, Any]]) -> str:
-    """The rows of :func:`table_rows` as aligned text."""
-    header = (f'{"method":<11}{"violation":>11}{"closest":>10}{"max|dq|":>9}{"max|ddq|":>10}'
-              f'{"chatter":>10}{"p50 us":>8}{"p99 us":>8}{"goals":>7}{"cmd diff":>10}')
-    units = (f'{"":<11}{"rad":>11}{"rad":>10}{"rad/s":>9}{"rad/s2":>10}{"rad/s2":>10}'
-             f'{"":>8}{"":>8}{"":>7}{"rad":>10}')
+    """The rows of :func:`table_rows` as aligned text.
+
+    ``max|dq|`` and ``max|ddq|`` are the peaks over the joints, with in brackets the largest
+    share of its own limit that any joint used (the joints' limits differ).
+    """
+    header = (f'{"method":<11}{"violation":>10}{"closest":>10}{"max|dq|":>13}'
+              f'{"max|ddq|":>13}{"chatter":>10}{"p50":>6}{"p99":>6}{"goals":>7}'
+              f'{"cmd diff":>10}')
+    units = (f'{"":<11}{"rad":>10}{"rad":>10}{"rad/s (lim)":>13}{"rad/s2 (lim)":>13}'
+             f'{"rad/s2":>10}{"us":>6}{"us":>6}{"":>7}{"rad":>10}')
     lines = [header, units]
     for row in rows:
         diff = row['command_difference_rad']
+        velocity = f'{row["max_abs_velocity"]:.3g} ({row["velocity_limit_ratio"]:.0%})'
+        acceleration = (f'{row["max_abs_acceleration"]:.3g} '
+                        f'({row["acceleration_limit_ratio"]:.0%})')
+        goals = f'{row["goals_reached"]}/{row["goals_sent"]}'
         lines.append(
-            f'{row["method"]:<11}{row["max_violation_rad"]:>11.3g}'
-            f'{row["closest_approach_rad"]:>10.3g}{row["max_abs_velocity"]:>9.3g}'
-            f'{row["max_abs_acceleration"]:>10.3g}{row["chattering_index"]:>10.4g}'
-            f'{row["step_p50_us"]:>8.0f}{row["step_p99_us"]:>8.0f}'
-            f'{row["goals_reached"]:>4}/{row["goals_sent"]:<2}'
+            f'{row["method"]:<11}{row["max_violation_rad"]:>10.3g}'
+            f'{row["closest_approach_rad"]:>10.3g}{velocity:>13}{acceleration:>13}'
+            f'{row["chattering_index"]:>10.4g}{row["step_p50_us"]:>6.0f}'
+            f'{row["step_p99_us"]:>6.0f}{goals:>7}'
             f'{"-" if diff is None else format(diff, ".3g"):>10}')
     return '\n'.join(lines)
+
+
+def _recorded_positions(session: Session, names) -> np.ndarray:
+    from .messages import JointOrder
+
+    order = JointOrder(names)
+    rows = np.full((len(session.states), len(names)), math.nan)
+    for k, sample in enumerate(session.states):
+        try:
+            rows[k] = order.order(sample, check_finite=False)[0]
+        except (InvalidStateError, AttributeError):
+            pass  # an unusable state kept by allow_bad: a gap in the line
+    return rows
 
 
 def plot(result: ReplayResult, config, path):
@@ -627,18 +670,17 @@ def plot(result: ReplayResult, config, path):
     names = config.joint_names
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
     session = result.session
+    recorded = None
+    if result.report.get('mode') == 'open-loop':
+        recorded = _recorded_positions(session, names)
     for i, (ax, name) in enumerate(zip(axes.ravel(), names, strict=False)):
-        if result.report.get('mode', 'open-loop') == 'open-loop':
-            from .messages import JointOrder
-            order = JointOrder(names)
-            recorded = [order.order(s, check_finite=False)[0][i] if s is not None else math.nan
-                        for s in session.states]
-            ax.plot(session.state_times * 1e-9, recorded, color='0.6', lw=2.5,
+        if recorded is not None:
+            ax.plot(session.state_times * 1e-9, recorded[:, i], color='0.6', lw=2.5,
                     label='recorded', zorder=1)
         for method, run in result.runs.items():
             ax.plot(run.t, run.q[:, i], lw=1.0, label=method, zorder=2)
         for bound in (limits.q_min[i], limits.q_max[i]):
-            ax.axhline(bound, ls='--', lw=1.0, color='tab:red')
+            ax.axhline(bound, ls='--', lw=1.0, color='black')
         ax.set_title(f'joint {i + 1}: {name}', fontsize=9)
         ax.set_ylabel('q [rad]')
         ax.grid(alpha=0.3)
