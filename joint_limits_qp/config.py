@@ -22,9 +22,12 @@ validated, typed :class:`ControllerConfig`. Every key, its type, default and mea
 Validation happens at load and names the key: unknown keys (with the closest known one
 suggested), missing required keys (the limits), wrong types, wrong array lengths, ``q_min >=
 q_max``, task limits outside the robot's, non-positive rates, gains or thresholds, and method
-parameters that the method refuses. Types are those of ROS parameters: a ``double`` must be
-written with a decimal point (``500.0``, not ``500``), as rclpy would refuse an integer for a
-declared double; command-line overrides (:func:`parse_override`) are converted instead.
+parameters that the method refuses; against the URDF (loaded with ``joint_names``,
+``base_frame`` and ``tool_frame``, which must exist in it): robot limits beyond its position
+limits and velocity limits above its own (the signs of degrees where radians are meant), and a
+rate below 1 Hz (a period given for the rate). Types are those of ROS parameters: a ``double``
+must be written with a decimal point (``500.0``, not ``500``), as rclpy would refuse an integer
+for a declared double; command-line overrides (:func:`parse_override`) are converted instead.
 
 Sections: ``controller`` (:class:`ControllerConfig`), ``fake_hardware``
 (:class:`FakeHardwareConfig`) and ``pick_and_place`` (:class:`TaskConfig`, the goals of the
@@ -368,6 +371,41 @@ def _group_overrides(overrides) -> Dict[str, Dict[str, Any]]:
     return grouped
 
 
+def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits):
+    """The URDF loads with these joints and frames, and its limits bound the configured ones.
+
+    Limits in degrees (or deg/s) where radians are meant exceed the URDF's by a factor of 57.
+    """
+    from .model import RobotModel
+    try:
+        model = RobotModel.from_urdf(v['urdf'] or None, joint_names=names,
+                                     base_frame=v['base_frame'], tool_frame=v['tool_frame'])
+    except JointLimitsQPError as error:
+        text = str(error)
+        key = 'urdf' if 'URDF' in text else 'joint_names' if 'frame' not in text else (
+            'base_frame' if f"frame {v['base_frame']!r}" in text else 'tool_frame')
+        raise ConfigError(f'{node}: {key}: {text}') from None
+
+    def hint(value, bound):
+        return ' (in degrees? limits are in rad and rad/s)' if abs(value) > 10.0 * abs(
+            bound) else ''
+    for i, name in enumerate(names):
+        low, high = float(model.q_min[i]), float(model.q_max[i])
+        if math.isfinite(low) and math.isfinite(high) and low < high:
+            for key, value, bound, outside in (
+                    ('robot_limits.q_min', robot.q_min[i], low, robot.q_min[i] < low - 1e-9),
+                    ('robot_limits.q_max', robot.q_max[i], high, robot.q_max[i] > high + 1e-9)):
+                if outside:
+                    raise ConfigError(
+                        f"{node}: {key} of {name!r} is {value:g} rad, beyond the URDF's "
+                        f'position limits [{low:g}, {high:g}]{hint(value, bound)}')
+        speed = float(model.dq_max[i])
+        if math.isfinite(speed) and speed > 0.0 and limits.dq_max[i] > speed * (1.0 + 1e-9):
+            raise ConfigError(
+                f"{node}: limits.dq_max of {name!r} is {limits.dq_max[i]:g} rad/s, above the "
+                f"URDF's velocity limit {speed:g}{hint(limits.dq_max[i], speed)}")
+
+
 def _controller(document, overrides) -> ControllerConfig:
     node = 'controller'
     raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
@@ -378,6 +416,9 @@ def _controller(document, overrides) -> ControllerConfig:
     n = len(names)
     v = _fill(node, raw, CONTROLLER_PARAMETERS, n)
     rate = _positive(node, 'rate', v['rate'])
+    if rate < 1.0:
+        raise ConfigError(f'{node}: rate must be >= 1 Hz, got {rate!r} (the rate is in Hz, '
+                          'not the period in s)')
     if v['method'] not in METHODS:
         raise ConfigError(
             f'{node}: method {v["method"]!r} is not one of {", ".join(METHODS)}'
@@ -398,6 +439,7 @@ def _controller(document, overrides) -> ControllerConfig:
                 f'{node}: limits.q_min/limits.q_max of {name!r} '
                 f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within robot_limits '
                 f'[{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
+    _check_against_urdf(node, v, names, robot, limits)
     dt = 1.0 / rate
     method_parameters = {}
     for method in METHODS:
