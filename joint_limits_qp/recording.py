@@ -50,7 +50,19 @@ from pathlib import Path
 import signal
 import struct
 import threading
-from typing import Any, Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple, Union
+from typing import (
+    Any,
+    Callable,
+    Dict,
+    Iterable,
+    Iterator,
+    List,
+    NamedTuple,
+    Optional,
+    Sequence,
+    Tuple,
+    Union,
+)
 import weakref
 import zlib
 
@@ -61,6 +73,7 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
+import numpy as np
 
 from .errors import BagError, InvalidStateError
 from .messages import (
@@ -70,6 +83,7 @@ from .messages import (
     diagnostics_to_dict,
     joint_state_to_dict,
     pose_goal_to_dict,
+    stamp_to_dict,
 )
 from .msg_definitions import full_text, MSG_DEFINITIONS, normalize_type
 from .state import JointStateSample, PoseGoal
@@ -139,6 +153,93 @@ def _finish_quietly(writer: Ros2Writer, stream: io.BufferedWriter):
         _finish(writer, stream)
 
 
+_STAMP = struct.Struct('<II')  # builtin_interfaces/Time as mcap_ros2 writes it (sec, nanosec)
+_F64 = np.dtype('<f8')
+#: Layouts kept per message type; a session has one or two (more would be a new frame id or
+#: joint set each message, which then take the generic path).
+_MAX_TEMPLATES = 8
+
+
+class _Template:
+    r"""mcap_ros2's CDR encoding of one fixed message layout, and where its numbers go in it.
+
+    The session's periodic messages keep one layout for the whole run: the same frame id, joint
+    names and array lengths; only the stamp and the float64 values change. In CDR, where each
+    field lands (and the padding before it) depends only on the lengths of what precedes it, so
+    a message of the same layout is mcap_ros2's encoding of any message of that layout with the
+    stamp and the float64 sequences overwritten in place: the same bytes (tested against
+    mcap_ros2 in test/test_recording.py), in ~1 us instead of mcap_ros2's ~10-25 us of pure
+    Python per message.
+
+    The offsets are found, not computed: the template is encoded by mcap_ros2 with sentinel
+    values, each of which must occur exactly once; a probe with other values is then encoded
+    both ways and must come out identical, else the layout is not used (``build`` returns
+    ``None``) and its messages take the generic path.
+    """
+
+    __slots__ = ('_data', '_stamp', '_slots')
+
+    def __init__(self, data: bytes, stamp: Optional[int], slots: Sequence[Tuple[int, int]]):
+        self._data = data
+        self._stamp = stamp
+        self._slots = tuple(slots)
+
+    @classmethod
+    def build(cls, encode: Callable[[Any], bytes],
+              make: Callable[[Optional[Dict[str, int]], List[List[float]]], Any],
+              stamped: bool, sizes: Sequence[int]) -> Optional['_Template']:
+        """The template of the layout that ``make(stamp, arrays)`` builds, or ``None``.
+
+        Args:
+            encode: mcap_ros2's encoder of the type.
+            make: the message (as the generic path builds it) for a stamp dict (``None`` when
+                not ``stamped``) and one list of floats per variable float64 sequence.
+            stamped: whether the message has a header stamp to patch.
+            sizes: the lengths of the variable float64 sequences.
+        """
+        def sentinels(offset):
+            # Distinct doubles no real field holds (exponent -900), one per value.
+            return [[math.ldexp(1.0 + (offset + 64 * j + i) * 2.0 ** -30, -900)
+                     for i in range(size)] for j, size in enumerate(sizes)]
+
+        stamp = {'sec': 0x5A3C5A3C, 'nanosec': 987654321} if stamped else None
+        arrays = sentinels(1)
+        try:
+            data = encode(make(stamp, arrays))
+        except Exception:  # the generic path raises the proper error for this message
+            return None
+
+        def where(pattern):
+            at = data.find(pattern)
+            return at if at >= 0 and data.find(pattern, at + 1) < 0 else None
+
+        stamp_at = where(_STAMP.pack(stamp['sec'], stamp['nanosec'])) if stamped else None
+        slots = [(where(struct.pack(f'<{len(values)}d', *values)) if values else 0, len(values))
+                 for values in arrays]
+        if (stamped and stamp_at is None) or any(at is None for at, _ in slots):
+            return None
+        template = cls(data, stamp_at, slots)
+        probe_stamp = {'sec': 1234567, 'nanosec': 89} if stamped else None
+        probe = [[(-1.0) ** i * (i + 1.5) * math.pi for i in range(size)] for size in sizes]
+        expected = encode(make(probe_stamp, probe))
+        got = template.encode(probe_stamp, [np.array(values, dtype=_F64) for values in probe])
+        return template if got == expected else None
+
+    def encode(self, stamp: Optional[Dict[str, int]], arrays: Sequence[np.ndarray]) -> bytes:
+        """The message for ``stamp`` and the float64 sequences (``'<f8'`` arrays of the sizes).
+
+        The callers guarantee the sizes (they are part of the layout's key): a wrong one would
+        change the message's length.
+        """
+        data = bytearray(self._data)
+        if self._stamp is not None:
+            _STAMP.pack_into(data, self._stamp, stamp['sec'], stamp['nanosec'])
+        for (at, size), values in zip(self._slots, arrays, strict=True):
+            if size:
+                data[at:at + 8 * size] = values.tobytes()
+        return bytes(data)
+
+
 def _log_time_ns(t: float) -> int:
     if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0.0):
         raise InvalidStateError(f'log time {t!r} s: must be finite and >= 0')
@@ -198,6 +299,16 @@ class McapRecorder:
         self._extra_definitions: Dict[str, str] = {}
         self._counts: Dict[str, int] = {}
         self._closed = False
+        # mcap_ros2's writer has no call that takes bytes already encoded: its mcap writer,
+        # channel ids and encoders are used for the fixed layouts (_Template). Should a later
+        # mcap_ros2 rename them, every message takes the generic path.
+        self._mcap = getattr(self._writer, '_writer', None)
+        self._ros2_channels = getattr(self._writer, '_channel_ids', None)
+        self._ros2_encoders = getattr(self._writer, '_encoders', None)
+        if not (hasattr(self._mcap, 'add_message') and isinstance(self._ros2_channels, dict)
+                and isinstance(self._ros2_encoders, dict)):
+            self._ros2_channels = None
+        self._templates: Dict[tuple, Optional[_Template]] = {}
         for name, data in (metadata or {}).items():
             self.add_metadata(name, data)
 
@@ -297,14 +408,77 @@ class McapRecorder:
             raise BagError(f'{self.path}: recorder closed, cannot add metadata {name!r}')
         self._writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
 
+    # -- fixed layouts -------------------------------------------------------------------------
+
+    def _template(self, topic: str, msgtype: str, key: tuple, make, stamped: bool,
+                  sizes: Sequence[int]) -> Optional[_Template]:
+        """The template of a layout, once the topic's first message went the generic way.
+
+        That first message registers the schema, the channel and mcap_ros2's encoder, and
+        checks the topic's type; ``None`` means: take the generic path.
+        """
+        channels = self._ros2_channels
+        if channels is None or topic not in channels or self._topic_types.get(topic) != msgtype:
+            return None
+        try:
+            return self._templates[key]
+        except KeyError:
+            pass
+        if len(self._templates) >= _MAX_TEMPLATES:
+            return None
+        encoder = self._ros2_encoders.get(self._schemas[msgtype].id)
+        template = None if encoder is None else _Template.build(encoder, make, stamped, sizes)
+        self._templates[key] = template
+        return template
+
+    def _write_encoded(self, topic: str, data: bytes, t: float):
+        """Write a message already encoded for a topic that has its channel."""
+        if self._closed:
+            raise BagError(f'{self.path}: recorder closed, cannot write {topic}')
+        log_time = _log_time_ns(t)
+        self._mcap.add_message(channel_id=self._ros2_channels[topic], log_time=log_time,
+                               data=data, publish_time=log_time, sequence=0)
+        self._counts[topic] += 1
+
     # -- the session's topics -------------------------------------------------------------------
 
     def write_joint_state(self, t: float, sample: JointStateSample, frame_id: str = ''):
         """``/joint_states`` (sensor_msgs/msg/JointState), stamped with ``sample.stamp``."""
+        try:
+            position = np.asarray(sample.position, dtype=_F64)
+            velocity = None if sample.velocity is None else np.asarray(sample.velocity,
+                                                                       dtype=_F64)
+            names = tuple(sample.names)
+        except (TypeError, ValueError):
+            position = velocity = names = None
+        if position is not None and position.ndim == 1 and (
+                velocity is None or velocity.ndim == 1):
+            sizes = (position.size, 0 if velocity is None else velocity.size)
+
+            def make(stamp, arrays):
+                msg = joint_state_to_dict(sample, frame_id)
+                msg['header']['stamp'] = stamp
+                msg['position'], msg['velocity'] = arrays
+                return msg
+
+            template = self._template(JOINT_STATES_TOPIC, JOINT_STATE_TYPE,
+                                      ('joint_state', frame_id, names, sizes), make, True, sizes)
+            if template is not None:
+                self._write_encoded(JOINT_STATES_TOPIC, template.encode(
+                    stamp_to_dict(sample.stamp), (position, velocity)), t)
+                return
         self.write(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, joint_state_to_dict(sample, frame_id), t)
 
     def write_command(self, t: float, positions):
         """``/forward_position_controller/commands`` (std_msgs/msg/Float64MultiArray)."""
+        values = np.asarray(positions, dtype=_F64)
+        if values.ndim == 1:
+            template = self._template(
+                COMMAND_TOPIC, COMMAND_TYPE, ('command', values.size),
+                lambda stamp, arrays: command_to_dict(arrays[0]), False, (values.size,))
+            if template is not None:
+                self._write_encoded(COMMAND_TOPIC, template.encode(None, (values,)), t)
+                return
         self.write(COMMAND_TOPIC, COMMAND_TYPE, command_to_dict(positions), t)
 
     def write_goal(self, t: float, goal: PoseGoal):
@@ -354,6 +528,17 @@ class McapRecorder:
         ROS convention publishes ``/diagnostics`` at about 1 Hz (diagnostic_aggregator); the
         bounds change every step.
         """
+        lower_values = np.asarray(lower, dtype=_F64)
+        upper_values = np.asarray(upper, dtype=_F64)
+        size = lower_values.size
+        if lower_values.ndim == 1 and upper_values.shape == (size,) and size:
+            template = self._template(
+                BOUNDS_TOPIC, BOUNDS_TYPE, ('bounds', size),
+                lambda stamp, arrays: bounds_to_dict(*arrays), False, (size, size))
+            if template is not None:
+                self._write_encoded(BOUNDS_TOPIC, template.encode(
+                    None, (lower_values, upper_values)), t)
+                return
         self.write(BOUNDS_TOPIC, BOUNDS_TYPE, bounds_to_dict(lower, upper), t)
 
 

@@ -1,0 +1,122 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The recorder's fixed-layout encoding writes exactly the bytes mcap_ros2's encoder writes.
+
+``McapRecorder`` encodes the joint states, commands and bounds of a known layout by patching
+mcap_ros2's encoding of that layout (``recording._Template``). The same messages written with
+that path switched off (every message through mcap_ros2's ``write_message``) must give the same
+message records, byte for byte, whatever the values (NaN, infinities, -0.0, subnormals), names,
+frame ids, lengths and stamps, also when the layout changes during the run.
+"""
+
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+from joint_limits_qp.recording import McapRecorder
+from joint_limits_qp.state import JointStateSample
+from mcap.reader import make_reader
+import numpy as np
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True, width=64)
+NAMES = st.lists(st.text(min_size=1, max_size=12), min_size=1, max_size=8, unique=True)
+STAMPS = st.floats(min_value=0.0, max_value=2.0e9, allow_nan=False)
+
+
+def _raw(path):
+    with open(path, 'rb') as stream:
+        return [(channel.topic, message.log_time, message.publish_time, message.sequence,
+                 bytes(message.data))
+                for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)]
+
+
+def _write_both(tmp_path, write):
+    """Run ``write(bag)`` on a recorder with the fixed layouts and one without; both raw lists."""
+    fast, generic = tmp_path / 'fast.mcap', tmp_path / 'generic.mcap'
+    with McapRecorder(fast) as bag:
+        write(bag)
+        used = [template for template in bag._templates.values() if template is not None]
+    with McapRecorder(generic) as bag:
+        bag._ros2_channels = None   # every message through mcap_ros2's write_message
+        write(bag)
+        assert not bag._templates
+    return _raw(fast), _raw(generic), used
+
+
+@st.composite
+def joint_states(draw):
+    names = draw(NAMES)
+    n = len(names)
+    samples = []
+    for _ in range(draw(st.integers(2, 4))):
+        position = draw(st.lists(FLOATS, min_size=n, max_size=n))
+        velocity = draw(st.none() | st.lists(FLOATS, min_size=n, max_size=n))
+        samples.append(JointStateSample(draw(STAMPS), tuple(names), np.array(position),
+                                        None if velocity is None else np.array(velocity)))
+    return draw(st.text(max_size=10)), samples
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(case=joint_states())
+def test_joint_states_byte_for_byte(tmp_path, case):
+    frame_id, samples = case
+
+    def write(bag):
+        for k, sample in enumerate(samples):
+            bag.write_joint_state(0.002 * k, sample, frame_id)
+
+    fast, generic, used = _write_both(tmp_path, write)
+    assert fast == generic
+    # The layout path was taken (the first message of a topic always goes the generic way).
+    assert used
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(n=st.integers(1, 13), data=st.data())
+def test_commands_and_bounds_byte_for_byte(tmp_path, n, data):
+    vectors = st.lists(FLOATS, min_size=n, max_size=n).map(np.array)
+    steps = [(data.draw(vectors), data.draw(vectors), data.draw(vectors)) for _ in range(3)]
+
+    def write(bag):
+        for k, (command, lower, upper) in enumerate(steps):
+            bag.write_command(0.002 * k, command)
+            bag.write_bounds(0.002 * k, lower, upper)
+
+    fast, generic, used = _write_both(tmp_path, write)
+    assert fast == generic
+    assert len(used) == 2
+
+
+def test_layout_changes_during_a_run_byte_for_byte(tmp_path):
+    layouts = [(('b', 'a', 'c'), True, ''), (('b', 'a', 'c'), False, ''),
+               (('b', 'a', 'c'), True, 'base_link'), (('x', 'yy', 'zzz', 'w'), True, 'world')]
+
+    def write(bag):
+        rng = np.random.default_rng(3)   # the same messages for both recorders
+        for k in range(40):
+            names, with_velocity, frame_id = layouts[k % len(layouts)]
+            n = len(names)
+            velocity = rng.normal(size=n) if with_velocity else None
+            bag.write_joint_state(0.002 * k, JointStateSample(0.002 * k, names,
+                                                              rng.normal(size=n), velocity),
+                                  frame_id)
+            size = 6 if k % 3 else 7
+            bag.write_command(0.002 * k, rng.normal(size=size))
+            bag.write_bounds(0.002 * k, -rng.uniform(1, 9, size), rng.uniform(1, 9, size))
+            bag.write_diagnostics(0.002 * k, 'naive', 1.0, -np.ones(size), np.ones(size))
+
+    fast, generic, used = _write_both(tmp_path, write)
+    assert fast == generic
+    assert len(used) == 8   # 4 joint-state layouts, 2 commands, 2 bounds
