@@ -67,6 +67,7 @@ from .errors import BagError, InvalidStateError, JointLimitsQPError
 from .recording import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
 
 MODES = ('open-loop', 'closed-loop')
+TIMINGS = ('rate', 'commands')
 REPORT_NAME = 'replay.json'
 FIGURE_NAME = 'replay.png'
 
@@ -258,7 +259,9 @@ def _missing_topic(bag, topic, what, option, report) -> str:
 class ReplayRun:
     """The per-step arrays of one replay (controller joint order).
 
-    ``command``, ``velocity`` and ``acceleration`` are the loop's (NaN while it waits for a
+    ``t`` is the loop's time (s from the first joint state), ``t_ns`` the same in integer ns
+    (what the bag's log times are compared with). ``command``, ``velocity`` and
+    ``acceleration`` are the loop's (NaN while it waits for a
     joint state); ``q`` and ``dq`` the replayed trajectory that the report measures: the
     command in open loop, the fake hardware's state in closed loop.
     """
@@ -266,7 +269,9 @@ class ReplayRun:
     method: str
     params: Dict[str, float]
     mode: str
+    timing: str
     t: np.ndarray
+    t_ns: np.ndarray
     command: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
@@ -293,12 +298,27 @@ def _grid(session: Session, dt: float) -> np.ndarray:
     return np.round(np.arange(count) * dt * 1e9).astype(np.int64)
 
 
+def _check_timing(timing: str, mode: str, session: Session):
+    from .errors import InvalidParameterError
+
+    if timing not in TIMINGS:
+        raise InvalidParameterError(f'timing {timing!r}: choose one of {", ".join(TIMINGS)}')
+    if timing == 'commands':
+        if mode != 'open-loop':
+            raise InvalidParameterError('--timing commands replays open loop only (closed '
+                                        'loop the fake hardware steps at the rate)')
+        if session.commands is None:
+            raise BagError(f'{session.bag}: --timing commands needs recorded commands on '
+                           f'{session.topics.commands}, and there are none')
+
+
 def _delivery(times: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """For each step, the index of the newest message logged at or before it (-1: none)."""
     return np.searchsorted(times, grid, side='right') - 1
 
 
-def replay(session: Session, config, mode: str = 'open-loop', model=None) -> ReplayRun:
+def replay(session: Session, config, mode: str = 'open-loop', model=None,
+           timing: str = 'rate') -> ReplayRun:
     """Run the control loop of ``config`` on ``session``.
 
     Args:
@@ -307,9 +327,13 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
             parameters are replayed).
         mode: ``open-loop`` or ``closed-loop``.
         model: the robot (default: loaded from the config; pass one to save the loading).
+        timing: ``rate``: steps at the controller's rate from the first joint state;
+            ``commands`` (open loop only): one step at each recorded command's log time, as
+            the recording controller stepped (its timer's jitter and missed ticks included).
 
     Raises:
-        InvalidParameterError: an unknown mode.
+        InvalidParameterError: an unknown mode or timing, or ``commands`` timing without
+            recorded commands or in closed loop.
     """
     from .control_loop import ControlLoop
     from .errors import InvalidParameterError
@@ -319,9 +343,19 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
 
     if mode not in MODES:
         raise InvalidParameterError(f'mode {mode!r}: choose one of {", ".join(MODES)}')
+    _check_timing(timing, mode, session)
     loop = ControlLoop.from_config(config, model)
     dt = loop.dt
-    grid = _grid(session, dt)
+    if timing == 'commands':
+        grid = session.command_times
+        # A log time on the rate's grid (a simulator's bag) is the simulator's k dt, to the
+        # last bit; others are what they are.
+        k = np.rint(grid / (dt * 1e9))
+        on_grid = np.round(k * dt * 1e9).astype(np.int64) == grid
+        times = np.where(on_grid, k * dt, grid * 1e-9)
+    else:
+        grid = _grid(session, dt)
+        times = np.arange(grid.shape[0]) * dt    # k dt exactly, as the simulator's clock
     count = grid.shape[0]
     n = loop.n
     state_at = _delivery(session.state_times, grid)
@@ -354,7 +388,7 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
             if state_at[k] > last_state:
                 last_state = state_at[k]
                 measured = session.states[last_state]
-            result = loop.step(k * dt, measured, goal)
+            result = loop.step(times[k], measured, goal)
         if goal is not None and result.goal_active:
             goals_accepted += 1
         if result.goal_reached and not reached:
@@ -375,7 +409,8 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None) -> Rep
     else:
         q, dq = command, velocity
     return ReplayRun(
-        method=loop.method, params=dict(loop.method_params), mode=mode, t=grid * 1e-9,
+        method=loop.method, params=dict(loop.method_params), mode=mode, timing=timing,
+        t=times, t_ns=grid,
         command=command, velocity=velocity, acceleration=acceleration, q=q, dq=dq,
         step_time_us=step_time, solve_time_us=solve_time, status=status,
         goals_sent=goals_sent, goals_accepted=goals_accepted, goals_reached=goals_reached,
@@ -409,8 +444,7 @@ def command_difference(session: Session, run: ReplayRun,
     """
     if session.commands is None:
         return None
-    step = np.searchsorted(np.round(run.t * 1e9).astype(np.int64), session.command_times,
-                           side='right') - 1
+    step = np.searchsorted(run.t_ns, session.command_times, side='right') - 1
     usable = step >= 0
     step = step[usable]
     recorded = session.commands[usable]
@@ -487,6 +521,7 @@ def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
         'method': run.method,
         'params': run.params,
         'mode': run.mode,
+        'timing': run.timing,
         'bag': session.bag,
         'topics': {'joint_states': session.topics.joint_states, 'goal': session.topics.goal,
                    'commands': session.topics.commands},
@@ -550,7 +585,8 @@ def _method_config(config_path, overrides, method):
 
 def replay_bag(bag, method: Optional[str] = None, config_path=None,
                overrides: Sequence = (), mode: str = 'open-loop',
-               topics: Topics = Topics(), allow_bad: bool = False) -> ReplayResult:
+               topics: Topics = Topics(), allow_bad: bool = False,
+               timing: str = 'rate') -> ReplayResult:
     """Replay ``bag`` with one method (``None``: the configured one) or ``'all'``.
 
     Args:
@@ -561,6 +597,7 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
         mode: ``open-loop`` or ``closed-loop``.
         topics: the topics to read.
         allow_bad: see :func:`load_session`.
+        timing: ``rate`` or ``commands``, see :func:`replay`.
 
     Raises:
         BagError, ConfigError, InvalidParameterError: bad input, named.
@@ -585,10 +622,10 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
                                  base_frame=base.base_frame, tool_frame=base.tool_frame)
     runs, reports = {}, {}
     for name, config in configs.items():
-        runs[name] = replay(session, config, mode, model)
+        runs[name] = replay(session, config, mode, model, timing)
         reports[name] = summarise(session, runs[name], config)
     if method == 'all':
-        report = {'method': 'all', 'mode': mode, 'bag': session.bag,
+        report = {'method': 'all', 'mode': mode, 'timing': timing, 'bag': session.bag,
                   'table': table_rows(reports), 'methods': reports,
                   'bag_read': _read_report(session)}
     else:
@@ -710,6 +747,10 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--mode', choices=MODES, default='open-loop',
                         help='open-loop: the recorded joint states; closed-loop: the recorded '
                              'goals drive the fake hardware (default: open-loop)')
+    parser.add_argument('--timing', choices=TIMINGS, default='rate',
+                        help="open loop: step at the controller's rate from the first joint "
+                             "state (rate, default) or at each recorded command's log time, "
+                             'as the recording controller stepped (commands)')
     parser.add_argument('--joint-states-topic', default=JOINT_STATES_TOPIC)
     parser.add_argument('--goal-topic', default=GOAL_TOPIC)
     parser.add_argument('--commands-topic', default=COMMAND_TOPIC)
@@ -727,7 +768,7 @@ def add_arguments(parser: argparse.ArgumentParser):
 def run(args) -> int:
     topics = Topics(args.joint_states_topic, args.goal_topic, args.commands_topic)
     result = replay_bag(args.bag, args.method, args.config, args.overrides, args.mode,
-                        topics, args.allow_bad_messages)
+                        topics, args.allow_bad_messages, args.timing)
     out = args.out
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -175,3 +175,17 @@ def test_joint_states_topic_is_configurable(tmp_path):
         load_session(path, CONFIG.joint_names)
     session = load_session(path, CONFIG.joint_names, Topics(joint_states='/robot/joint_states'))
     assert len(session.states) == 20 and session.commands is None
+
+
+def test_timing_from_the_recorded_commands(bag, tmp_path, capsys):
+    # The simulator commands on the rate's grid: both timings give its commands.
+    result = replay_bag(bag, 'invariance', timing='commands')
+    assert result.report['timing'] == 'commands'
+    assert result.report['recorded_commands']['identical']
+    assert np.array_equal(result.runs['invariance'].t_ns, result.session.command_times)
+    path = write_bag(tmp_path / 'irregular.mcap', steps=50)
+    with pytest.raises(BagError, match='--timing commands needs recorded commands'):
+        replay_bag(path, 'invariance', timing='commands')
+    assert main(['replay', str(bag), '--timing', 'commands', '--mode', 'closed-loop',
+                 '--out', str(tmp_path), '--no-figure']) == 2
+    assert 'open loop only' in capsys.readouterr().err
