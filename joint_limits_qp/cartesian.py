@@ -67,6 +67,17 @@ from .model import RobotModel, TaskKinematics
 from .qp import BoxQP, QPSolution
 from .trajectory import TrajectoryPoint
 
+try:
+    # np.linalg.det's own LAPACK kernel without its ~2 us of argument checks and type
+    # dispatch (the manipulability is one 6x6 determinant per step): the same result, bit for
+    # bit (tested). numpy 1.26 and 2.x both have it; otherwise np.linalg.det.
+    from numpy.linalg import _umath_linalg
+
+    def _det(matrix):
+        return _umath_linalg.det(matrix, signature='d->d')
+except (ImportError, AttributeError):  # pragma: no cover
+    _det = np.linalg.det
+
 
 def _vector(name, value, n, positive=False):
     try:
@@ -215,6 +226,10 @@ class CartesianController:
         self.model = model
         self.n = model.n
         self._qp = BoxQP(self.n, **solver_options)
+        # H is built in place each solve (BoxQP keeps its own copy of what it was sent, nothing
+        # else keeps H), with its diagonal as a view: one add for the regularisation.
+        self._H = np.empty((self.n, self.n))
+        self._H_diagonal = self._H.reshape(-1)[::self.n + 1]
         self.set_gains(gains if gains is not None else CartesianGains())
         self.set_regularisation(regularisation if regularisation is not None
                                 else Regularisation())
@@ -255,9 +270,10 @@ class CartesianController:
         manipulability = self.manipulability(J)
         damping, posture_weight = self.regularisation.weights(manipulability)
         WJ = J if self._W_column is None else self._W_column * J
-        H = J.T @ WJ
-        H.flat[::self.n + 1] += damping + posture_weight
-        g = -(WJ.T @ (ddx_r - kinematics.drift))
+        H = np.matmul(J.T, WJ, out=self._H)
+        self._H_diagonal += damping + posture_weight
+        # -(A b) = A (-b) exactly (rounding is symmetric): one negation less.
+        g = WJ.T @ (kinematics.drift - ddx_r)
         if posture_weight:
             g += (posture_weight * self._posture_damping) * dq   # -w ddq_p, ddq_p = -D_p dq
         qp = self._qp.solve(H, g, lower, upper)
@@ -268,8 +284,8 @@ class CartesianController:
     def manipulability(self, J) -> float:
         """Yoshikawa's ``sqrt(det(J J^T))`` (``|det J|`` when ``J`` is square)."""
         if J.shape[1] == J.shape[0]:
-            return abs(float(np.linalg.det(J)))
-        return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
+            return abs(float(_det(J)))
+        return math.sqrt(max(float(_det(J @ J.T)), 0.0))
 
 
 __all__ = ['CartesianController', 'CartesianGains', 'CartesianSolution', 'Regularisation',

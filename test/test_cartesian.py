@@ -257,3 +257,18 @@ def test_null_space_motion_is_damped(model):
             solution = controller.solve(q, dq, at_rest(goal), *bounds.bounds(q, dq))
             q, dq = integrate(q, dq, solution.ddq, DT)
         assert (np.max(np.abs(dq)) < 1e-2) == settles
+
+
+def test_manipulability_determinant_is_numpys_bit_for_bit(model):
+    from joint_limits_qp.cartesian import _det
+    rng = np.random.default_rng(7)
+    matrices = [rng.normal(size=(6, 6)) * 10.0 ** rng.integers(-6, 6) for _ in range(300)]
+    matrices += [np.asfortranarray(m) for m in matrices[:50]]
+    matrices += [model.kinematics(q, np.zeros(6)).jacobian
+                 for q in rng.uniform(-3, 3, size=(100, 6))]
+    matrices.append(np.zeros((6, 6)))
+    for matrix in matrices:
+        assert np.asarray(_det(matrix)).tobytes() == np.linalg.det(matrix).tobytes()
+    controller = CartesianController(model)
+    wide = rng.normal(size=(6, 7))
+    assert controller.manipulability(wide) == math.sqrt(np.linalg.det(wide @ wide.T))
