@@ -24,7 +24,9 @@ modes:
   first joint state; each step gets the newest joint state and goal logged since the previous
   step (``None`` when none arrived), as the ROS node's timer does. What the loop commands does
   not change what the robot did, so this replays what the controller *would have commanded*
-  (re-synchronising when the recording drifts away from its command).
+  (re-synchronising when the recording drifts away from its command). ``--timing commands``
+  steps instead at each recorded command's log time, as the recording controller stepped
+  (its timer's jitter and missed ticks included): the closer reproduction of a live bag.
 - ``closed-loop``: the recorded goals, at their recorded times, drive
   :class:`~joint_limits_qp.fake_hardware.FakeHardware` started at the first recorded joint
   state, through :class:`~joint_limits_qp.sim.closed_loop.Simulator`, as the simulator does.
