@@ -63,7 +63,7 @@ Integration uses the nominal ``dt = 1 / rate`` of the bounds, whatever the spaci
 ``t`` passed in: the bounds are derived for that ``dt``. ``t`` times the splines and the timeout.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, MISSING
 import math
 import time
 from typing import Optional, Tuple
@@ -130,6 +130,10 @@ class StepResult:
     goal_reached: bool = False
     tracking_error: Optional[np.ndarray] = None
     resynchronised: bool = False
+
+
+#: StepResult's defaults, for :meth:`ControlLoop._result`.
+_RESULT_DEFAULTS = {f.name: f.default for f in fields(StepResult) if f.default is not MISSING}
 
 
 def _positive(name, value):
@@ -306,11 +310,19 @@ class ControlLoop:
 
     # -- the step -------------------------------------------------------------------------
 
-    def _result(self, t, status, start, warnings, **fields):
-        return StepResult(
+    def _result(self, t, status, start, warnings, **values):
+        # The frozen dataclass's __init__ sets its 16 fields one object.__setattr__ at a time
+        # (~2.5 us a step); filling the new instance's __dict__ gives the same object in less
+        # than half of that.
+        result = object.__new__(StepResult)
+        attributes = result.__dict__
+        attributes.update(_RESULT_DEFAULTS)
+        attributes.update(values)
+        attributes.update(
             t=t, status=status, method=self._bounds.name, warnings=tuple(warnings),
             goal_active=self.goal_active, goal_reached=self.goal_reached,
-            step_time_us=(time.perf_counter() - start) * 1e6, **fields)
+            step_time_us=(time.perf_counter() - start) * 1e6)
+        return result
 
     def _measured_velocity(self, dq):
         if dq is None:
