@@ -7,9 +7,12 @@ out="${1:-$repo/out}"
 cd "$repo"
 "$VENV_PY" -m joint_limits_qp reproduce section3 --out "$out/section3"
 "$VENV_PY" -m joint_limits_qp reproduce appendix --out "$out/appendix"
-if "$VENV_PY" -m joint_limits_qp sim pick-and-place --help >/dev/null 2>&1; then
-  "$VENV_PY" -m joint_limits_qp sim pick-and-place --method invariance --out "$out/pick_and_place"
-fi
+"$VENV_PY" -m joint_limits_qp sim pick-and-place --method invariance --out "$out/pick_and_place"
+# The bag just recorded, replayed offline with every method.
+"$VENV_PY" -m joint_limits_qp replay "$out/pick_and_place/pick_and_place.mcap" --method all \
+  --out "$out/replay"
+"$VENV_PY" -m joint_limits_qp sim faults --out "$out/faults"
 echo
-echo "Results are in $out/ (JSON summaries and PNG figures; the bag opens with"
-echo "'ros2 bag info $out/pick_and_place/pick_and_place.mcap' or in Foxglove)."
+echo "Results are in $out/: section3/ and appendix/ (the paper's studies), pick_and_place/ (the"
+echo "UR5e simulation: summary.json, pick_and_place.png, and pick_and_place.mcap, which opens with"
+echo "'ros2 bag info' or in Foxglove), replay/ (that bag replayed with every method), faults/."
