@@ -208,7 +208,7 @@ class CartesianSolution(NamedTuple):
 def pose_error(desired: pin.SE3, actual: pin.SE3) -> np.ndarray:
     r"""``x_d \ominus x`` of (32): ``[p_d - p; log3(R_d R^T)]``, in base-frame axes."""
     return np.concatenate((desired.translation - actual.translation,
-                           pin.log3(desired.rotation @ actual.rotation.T)))
+                           pin.log3(desired.rotation.dot(actual.rotation.T))))
 
 
 class CartesianController:
@@ -255,7 +255,7 @@ class CartesianController:
     def reference_acceleration(self, kinematics: TaskKinematics, dq, reference: TrajectoryPoint):
         r"""``\ddot x_r`` of (32) and the pose error, at the state of ``kinematics``."""
         error = pose_error(reference.pose, kinematics.pose)
-        velocity = kinematics.jacobian @ dq
+        velocity = kinematics.jacobian.dot(dq)
         ddx_r = reference.acceleration + self._K * error + self._D * (reference.twist - velocity)
         return ddx_r, error
 
@@ -270,10 +270,12 @@ class CartesianController:
         manipulability = self.manipulability(J)
         damping, posture_weight = self.regularisation.weights(manipulability)
         WJ = J if self._W_column is None else self._W_column * J
-        H = np.matmul(J.T, WJ, out=self._H)
+        # np.dot / ndarray.dot throughout: the same BLAS calls as @, bit for bit, without the
+        # matmul ufunc's ~0.3-0.5 us of dispatch each.
+        H = np.dot(J.T, WJ, out=self._H)
         self._H_diagonal += damping + posture_weight
         # -(A b) = A (-b) exactly (rounding is symmetric): one negation less.
-        g = WJ.T @ (kinematics.drift - ddx_r)
+        g = WJ.T.dot(kinematics.drift - ddx_r)
         if posture_weight:
             g += (posture_weight * self._posture_damping) * dq   # -w ddq_p, ddq_p = -D_p dq
         qp = self._qp.solve(H, g, lower, upper)
