@@ -402,7 +402,7 @@ def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits)
         speed = float(model.dq_max[i])
         if math.isfinite(speed) and speed > 0.0 and limits.dq_max[i] > speed * (1.0 + 1e-9):
             raise ConfigError(
-                f"{node}: limits.dq_max of {name!r} is {limits.dq_max[i]:g} rad/s, above the "
+                f'{node}: limits.dq_max of {name!r} is {limits.dq_max[i]:g} rad/s, above the '
                 f"URDF's velocity limit {speed:g}{hint(limits.dq_max[i], speed)}")
 
 

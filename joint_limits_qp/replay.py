@@ -820,8 +820,8 @@ def run(args) -> int:
             print(f'recorded commands: {commands["compared"]} compared, largest difference '
                   f'{commands["max_abs_difference_rad"]:.3g} rad'
                   + (' (identical)' if commands['identical'] else ''))
-    print(f'report: {out / REPORT_NAME}' + ('' if args.no_figure else
-                                             f'; figure: {out / FIGURE_NAME}'))
+    figure = '' if args.no_figure else f'; figure: {out / FIGURE_NAME}'
+    print(f'report: {out / REPORT_NAME}{figure}')
     if damaged(result.session.report):
         states = result.session.state_times
         print(f'{"warning" if args.allow_damaged else "error"}: {result.session.bag} is '

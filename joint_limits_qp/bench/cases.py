@@ -171,8 +171,8 @@ def joint_space_growth(sizes, steps, record_steps, dt=0.002):
         worst = 0.0
         for reference, lower, upper in problems[:500]:
             x = check.solve(reference, lower, upper).x
-            worst = max(worst, float(np.max(np.abs(x - clip_solution(reference, lower,
-                                                                      upper)))))
+            closed_form = clip_solution(reference, lower, upper)
+            worst = max(worst, float(np.max(np.abs(x - closed_form))))
         agreement.append(worst)
     return {
         'bounds': {name: _growth_entry(sizes, dists) for name, dists in bounds.items()},

@@ -257,7 +257,7 @@ def default_tsid_python() -> Optional[str]:
 
 def run_tsid(python: Optional[str], states_q, states_dq, limits, dt, urdf, ours,
              timeout: float = 600.0) -> dict:
-    """TSID's ``TaskJointPosVelAccBounds`` on the states, in its own interpreter ``python``.
+    """Run TSID's ``TaskJointPosVelAccBounds`` on the states, in its own interpreter ``python``.
 
     ``ours`` is a :class:`~joint_limits_qp.limits.BoundMethod` (``viability``) evaluated on
     the same states for the comparison. The robot is built from the URDF first and, if that

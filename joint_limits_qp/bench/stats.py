@@ -38,7 +38,7 @@ class Distribution(NamedTuple):
     p50: float
     p99: float
     p999: float
-    max: float
+    max: float  # noqa: A003 (a field, named as in the JSON report)
     mean: float
 
     @classmethod
