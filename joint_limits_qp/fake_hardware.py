@@ -111,6 +111,18 @@ class FakeHardware:
         InvalidStateError: initial positions or velocities of the wrong length or non-finite.
     """
 
+    @classmethod
+    def from_config(cls, config, dt: Optional[float] = None) -> 'FakeHardware':
+        """The fake hardware of a :class:`~joint_limits_qp.config.FakeHardwareConfig`.
+
+        Args:
+            config: the ``fake_hardware`` section, validated.
+            dt: the step, by default the section's own ``1 / rate``.
+        """
+        return cls(config.joint_names, config.initial_positions,
+                   config.dt if dt is None else dt, noise_std=config.noise_std,
+                   latency_steps=config.latency_steps, seed=config.seed)
+
     def __init__(self, joint_names: Sequence[str], initial_positions, dt: float,
                  noise_std: float = 0.0, latency_steps: int = 0, seed: int = 0, *,
                  initial_velocities=None, velocity_noise_std: float = 0.0,

@@ -212,10 +212,7 @@ def ur5e_setup(config_path=None, method=None):
     hardware_config = load_fake_hardware_config(config_path)
     task = load_task_config(config_path)
     loop = ControlLoop.from_config(config)
-    hardware = FakeHardware(hardware_config.joint_names, hardware_config.initial_positions,
-                            config.dt, noise_std=hardware_config.noise_std,
-                            latency_steps=hardware_config.latency_steps,
-                            seed=hardware_config.seed)
+    hardware = FakeHardware.from_config(hardware_config, dt=config.dt)
     goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
              for w in task.waypoints]
     return config, loop, hardware, goals, task

@@ -129,8 +129,7 @@ class FakeHardwareNode(Node):
             extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
         config = fake_hardware_config(self._declared.values())
         self.config = config
-        self.hardware = FakeHardware(config.joint_names, config.initial_positions, config.dt,
-                                     config.noise_std, config.latency_steps, config.seed)
+        self.hardware = FakeHardware.from_config(config)
         self.period = config.dt
         self._hold_after = float(self._declared.extra_value('hold_timeout'))
         if not self._hold_after > 0.0:

@@ -133,10 +133,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     enforced = config.with_limits(config.robot_q_min, config.robot_q_max) if (
         ignore_task_limits) else config
     loop = ControlLoop.from_config(enforced)
-    hardware = FakeHardware(hardware_config.joint_names, hardware_config.initial_positions,
-                            hardware_config.dt, noise_std=hardware_config.noise_std,
-                            latency_steps=hardware_config.latency_steps,
-                            seed=hardware_config.seed)
+    hardware = FakeHardware.from_config(hardware_config)
     goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
              for w in task.waypoints]
     names = [w.name for w in task.waypoints]
