@@ -80,6 +80,7 @@ from .model import RobotModel
 from .qp import QPSolution
 from .state import JointStateSample, PoseGoal
 from .trajectory import CartesianReference, SplineParameters
+from .validation import positive_number
 
 #: Status values of :class:`StepResult`.
 WAITING = 'waiting'      # no valid joint state yet: no command
@@ -134,16 +135,6 @@ class StepResult:
 
 #: StepResult's defaults, for :meth:`ControlLoop._result`.
 _RESULT_DEFAULTS = {f.name: f.default for f in fields(StepResult) if f.default is not MISSING}
-
-
-def _positive(name, value):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
-    if not (math.isfinite(number) and number > 0.0):
-        raise InvalidParameterError(f'{name} must be positive and finite, got {value!r}')
-    return number
 
 
 def goal_pose(goal: PoseGoal) -> pin.SE3:
@@ -205,7 +196,7 @@ class ControlLoop:
                 f'{list(model.joint_names)}')
         self.model = model
         self.limits = limits
-        self.dt = _positive('dt', dt)
+        self.dt = positive_number('dt', dt)
         self.n = model.n
         self.joint_names = model.joint_names
         self.base_frame = model.base_frame
@@ -213,10 +204,11 @@ class ControlLoop:
         self._controller = CartesianController(model, gains, regularisation)
         self._bounds = make(method, limits, self.dt, **(method_params or {}))
         self.spline = spline if spline is not None else SplineParameters()
-        self.position_tolerance = _positive('position_tolerance', position_tolerance)
-        self.orientation_tolerance = _positive('orientation_tolerance', orientation_tolerance)
-        self.resync_threshold = _positive('resync_threshold', resync_threshold)
-        self.joint_state_timeout = _positive('joint_state_timeout', joint_state_timeout)
+        self.position_tolerance = positive_number('position_tolerance', position_tolerance)
+        self.orientation_tolerance = positive_number('orientation_tolerance',
+                                                     orientation_tolerance)
+        self.resync_threshold = positive_number('resync_threshold', resync_threshold)
+        self.joint_state_timeout = positive_number('joint_state_timeout', joint_state_timeout)
         if isinstance(resync_samples, bool) or not isinstance(resync_samples, int) or (
                 resync_samples < 1):
             raise InvalidParameterError(

@@ -51,7 +51,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 import pinocchio as pin
 
-from .errors import InvalidParameterError
+from .validation import positive_number
 
 #: Peak speed of a rest-to-rest quintic, as a multiple of the mean speed ``h / T``.
 QUINTIC_PEAK = 15.0 / 8.0
@@ -74,14 +74,7 @@ class SplineParameters:
 
     def __post_init__(self):
         for name in ('linear_speed', 'angular_speed', 'min_duration'):
-            value = getattr(self, name)
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
-            if not (math.isfinite(number) and number > 0.0):
-                raise InvalidParameterError(f'{name} must be positive and finite, got {value!r}')
-            object.__setattr__(self, name, number)
+            object.__setattr__(self, name, positive_number(name, getattr(self, name)))
 
 
 class TrajectoryPoint(NamedTuple):
