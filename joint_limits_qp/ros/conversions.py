@@ -54,28 +54,23 @@ GOAL_TOPIC = '~/goal_pose'
 BOUNDS_TOPIC = '~/bounds'
 STATUS_TOPIC = '~/status'
 
-JOINT_STATE_SUBSCRIPTION_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE)
-JOINT_STATE_PUBLISHER_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
-GOAL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
+
+def _qos(depth, reliable=True, latched=False):
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+#: Best effort, depth 1: matches joint_state_broadcaster's reliable publisher and sensor-data ones.
+JOINT_STATE_SUBSCRIPTION_QOS = _qos(1, reliable=False)
+JOINT_STATE_PUBLISHER_QOS = _qos(10)
+COMMAND_QOS = _qos(10)
+GOAL_QOS = _qos(10)
 #: The fake hardware's (and its recorder's) subscriptions to the 500 Hz topics: 0.2 s of backlog.
-BACKLOG_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
-STATUS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
+BACKLOG_QOS = _qos(100)
+STATUS_QOS = _qos(1, latched=True)
+DIAGNOSTICS_QOS = _qos(10)
 BOUNDS_QOS = DIAGNOSTICS_QOS
 
 
