@@ -219,12 +219,23 @@ class CartesianController:
         gains: ``K`` and ``D`` of (32).
         regularisation: ``\lambda^2``, the joint damping task and the task weights.
         **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
+            The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
+            iterations: at most 220 per solve, ~1 ms at worst, where the UR5e's solves take
+            1-7 (``sim pick-and-place``, every method).
     """
+
+    #: proxsuite's outer and inner iteration caps for the 500 Hz path.
+    MAX_ITER = 20
+    MAX_ITER_IN = 10
 
     def __init__(self, model: RobotModel, gains: CartesianGains = None,
                  regularisation: Regularisation = None, **solver_options):
         self.model = model
         self.n = model.n
+        solver_options.setdefault('max_iter', self.MAX_ITER)
+        solver_options.setdefault('max_iter_in', self.MAX_ITER_IN)
+        #: The most iterations one solve can take.
+        self.max_iterations = solver_options['max_iter'] * (solver_options['max_iter_in'] + 1)
         self._qp = BoxQP(self.n, **solver_options)
         # H is built in place each solve (BoxQP keeps its own copy of what it was sent, nothing
         # else keeps H), with its diagonal as a view: one add for the regularisation.

@@ -27,9 +27,20 @@ Both problems have the form
 
 One :class:`BoxQP` holds one proxsuite dense solver with box constraints for the whole run, and
 warm-starts each solve from the previous solution.
+
+Bounded time. proxsuite counts two loops: an outer (proximal) loop capped by ``max_iter`` and,
+inside each outer iteration, a semi-smooth Newton loop capped by ``max_iter_in`` (1500 by
+default). With only the outer cap, one solve of a badly scaled problem ran 1,501,000 inner
+iterations (seconds). :class:`BoxQP` sets both, so one solve costs at most
+``max_iter * (max_iter_in + 1)`` iterations, a fixed budget; the UR5e's solves take 1-7.
+Inputs that are not finite are not sent to the solver at all (status ``NON_FINITE_INPUT``). After
+a solve that did not succeed the next one starts cold: a warm start from a failed solve (or
+from a proximal parameter driven to its floor) made ordinary solves take thousands of
+iterations.
 """
 
 from dataclasses import dataclass
+import math
 import time
 
 import numpy as np
@@ -46,7 +57,8 @@ class QPSolution:
         x: the optimal accelerations.
         z_box: the box constraints' duals (positive where the upper bound is active,
             negative where the lower bound is).
-        status: proxsuite's status name, ``'PROXQP_SOLVED'`` on success.
+        status: proxsuite's status name, ``'PROXQP_SOLVED'`` on success; ``'NON_FINITE_INPUT'``
+            when ``H``, ``g`` or the bounds were not finite (the solver was not called).
         iterations: the solver's iteration count.
         solve_time_us: wall time of the update and solve, in microseconds.
     """
@@ -68,12 +80,19 @@ class BoxQP:
     Args:
         n: number of variables.
         eps_abs: proxsuite's absolute tolerance on the residuals (the duality gap's is 10x).
-        max_iter: iteration cap per solve.
+        max_iter: cap on proxsuite's outer iterations per solve.
+        max_iter_in: cap on its inner iterations per outer iteration (see the module).
     """
 
-    def __init__(self, n, eps_abs=1e-11, max_iter=1000):
+    #: Status of a solve whose inputs were not finite.
+    NON_FINITE_INPUT = 'NON_FINITE_INPUT'
+
+    def __init__(self, n, eps_abs=1e-11, max_iter=100, max_iter_in=20):
         if int(n) != n or n < 1:
             raise InvalidParameterError(f'a QP needs n >= 1 variables, got {n}')
+        for name, value in (('max_iter', max_iter), ('max_iter_in', max_iter_in)):
+            if isinstance(value, bool) or int(value) != value or value < 1:
+                raise InvalidParameterError(f'{name} must be an integer >= 1, got {value!r}')
         self.n = int(n)
         self._solver = proxsuite.proxqp.dense.QP(self.n, 0, 0, True)
         settings = self._solver.settings
@@ -91,7 +110,8 @@ class BoxQP:
         settings.check_duality_gap = True
         settings.eps_duality_gap_abs = 10.0 * eps_abs
         settings.eps_duality_gap_rel = 1e-13
-        settings.max_iter = max_iter
+        settings.max_iter = int(max_iter)
+        settings.max_iter_in = int(max_iter_in)
         settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         settings.verbose = False
         self._initialized = False
@@ -112,6 +132,11 @@ class BoxQP:
         QP keeps ``H = I``), which saves proxsuite's refactorisation.
         """
         start = time.perf_counter()
+        if not _finite(H, g, lower, upper):
+            self._initialized = False   # whatever was sent before, start afresh
+            return QPSolution(x=np.full(self.n, np.nan), z_box=np.zeros(self.n),
+                              status=self.NON_FINITE_INPUT, iterations=0,
+                              solve_time_us=(time.perf_counter() - start) * 1e6)
         solver = self._solver
         H_bytes = np.asarray(H, dtype=float).tobytes()
         if not self._initialized:
@@ -135,10 +160,25 @@ class BoxQP:
             solver.solve()
             settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             results = solver.results
+        status = results.info.status.name
+        x = np.array(results.x)
+        if status != 'PROXQP_SOLVED' or not math.isfinite(x.dot(x)):
+            # Capped, infeasible or worse: the next solve re-initialises (cold start).
+            self._initialized = False
         elapsed = (time.perf_counter() - start) * 1e6
-        return QPSolution(
-            x=np.array(results.x), z_box=np.array(results.z), status=results.info.status.name,
-            iterations=int(results.info.iter), solve_time_us=elapsed)
+        return QPSolution(x=x, z_box=np.array(results.z), status=status,
+                          iterations=int(results.info.iter), solve_time_us=elapsed)
+
+
+def _finite(H, g, lower, upper) -> bool:
+    """Whether every input is finite (sums of squares: ~1 us, and they overflow to inf too)."""
+    g = np.asarray(g, dtype=float)
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    H = np.asarray(H, dtype=float).reshape(-1)
+    with np.errstate(over='ignore', invalid='ignore'):
+        return (math.isfinite(g.dot(g)) and math.isfinite(lower.dot(lower))
+                and math.isfinite(upper.dot(upper)) and math.isfinite(H.dot(H)))
 
 
 def _complementary(x, z, lower, upper, tol=1e-9):
