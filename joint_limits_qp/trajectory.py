@@ -40,7 +40,24 @@ rotation is the geodesic, as for a single time-scaled slerp.
 Duration: a rest-to-rest quintic over distance :math:`h` peaks at :math:`\tfrac{15}{8} h / T`,
 so :math:`T = \max(T_{min}, \tfrac{15}{8} \|\Delta p\| / v_{max},
 \tfrac{15}{8} \theta / \omega_{max})`; when the spline starts in motion it is lengthened (by
-10 % at a time) until the sampled speeds respect :math:`v_{max}` and :math:`\omega_{max}`.
+10 % at a time, at most 40 times) until the sampled speeds respect :math:`v_{max}` and
+:math:`\omega_{max}`; if none does, the candidate whose largest speed is the least over its
+limit is taken (with a start acceleration the longest spline is not the slowest: the quintic
+then overshoots by :math:`a_0 T C(u)`). The search costs the same for every goal (a step that
+carries a goal must cost what any step costs): with :math:`u = s / T`, the quintic's velocity
+is
+
+.. math::
+
+    \dot p(uT) = \frac{h}{T} A(u) + v_0 B(u) + a_0 T\, C(u), \quad
+    A = 30u^2 - 60u^3 + 30u^4,\ B = 1 - 18u^2 + 32u^3 - 15u^4,\
+    C = u - \tfrac92 u^2 + 6u^3 - \tfrac52 u^4,
+
+so all 40 candidate durations are checked at 64 samples each in one vectorised evaluation. For
+the rotation the bound is on :math:`\|\dot r\|`, which bounds :math:`\|\omega\| = \|J_l(r)\dot
+r\|` from above (the singular values of :math:`J_l` are 1 and :math:`|\mathrm{sinc}(\theta/2)|
+\le 1`). A goal whose duration is not a finite number of seconds below :data:`MAX_DURATION`
+(speeds of ~1e-300, distances of ~1e300) is refused with :class:`InvalidParameterError`.
 Twists and accelerations are ``[linear; angular]``, like the rows of the Jacobian.
 """
 
@@ -51,10 +68,24 @@ from typing import NamedTuple, Optional
 import numpy as np
 import pinocchio as pin
 
+from .errors import InvalidParameterError
 from .validation import positive_number
 
 #: Peak speed of a rest-to-rest quintic, as a multiple of the mean speed ``h / T``.
 QUINTIC_PEAK = 15.0 / 8.0
+
+#: Longest spline accepted, s (a day: far beyond any task, far below where time loses digits).
+MAX_DURATION = 86400.0
+
+#: Candidate durations ``T0 * 1.1**k`` tried for a spline that starts in motion.
+_GROWTH = 1.1 ** np.arange(40)
+#: The samples ``u = s / T`` at which speeds are checked, and the velocity basis there.
+_U = np.linspace(0.0, 1.0, 64)
+_BASIS_H = 30.0 * _U**2 - 60.0 * _U**3 + 30.0 * _U**4
+_BASIS_V = 1.0 - 18.0 * _U**2 + 32.0 * _U**3 - 15.0 * _U**4
+_BASIS_A = _U - 4.5 * _U**2 + 6.0 * _U**3 - 2.5 * _U**4
+_HH, _VV, _AA = _BASIS_H * _BASIS_H, _BASIS_V * _BASIS_V, _BASIS_A * _BASIS_A
+_HV, _HA, _VA = _BASIS_H * _BASIS_V, _BASIS_H * _BASIS_A, _BASIS_V * _BASIS_A
 
 
 @dataclass(frozen=True)
@@ -170,13 +201,56 @@ class GoalSpline:
         T = max(parameters.min_duration,
                 QUINTIC_PEAK * float(np.linalg.norm(h[:3])) / parameters.linear_speed,
                 QUINTIC_PEAK * float(np.linalg.norm(h[3:])) / parameters.angular_speed)
-        moving = bool(np.any(v0) or np.any(a0))
-        for _ in range(40):
-            self._set_duration(h, v0, a0, T)
-            if not moving or self._respects_speeds():
-                break
-            T *= 1.1
-        self.duration = T
+        if not (np.isfinite(v0).all() and np.isfinite(a0).all()):
+            raise InvalidParameterError(
+                f'spline start not finite: twist {v0.tolist()}, acceleration {a0.tolist()}')
+        if np.any(v0) or np.any(a0):
+            T = self._shortest_duration(h, v0, a0, T, parameters)
+        if not T <= MAX_DURATION:
+            raise InvalidParameterError(
+                f'spline duration {T:.4g} s exceeds {MAX_DURATION:g} s (distance '
+                f'{float(np.linalg.norm(h[:3])):.4g} m, {float(np.linalg.norm(h[3:])):.4g} rad at '
+                f'{parameters.linear_speed:g} m/s, {parameters.angular_speed:g} rad/s)')
+        self._set_duration(h, v0, a0, T)
+
+    @staticmethod
+    def _shortest_duration(h, v0, a0, T0, parameters):
+        r"""The first of ``T0 * 1.1**k`` whose sampled speeds respect the limits (see module).
+
+        :math:`\|\dot p\|^2` expands into six products of the start vectors (``h.h``,
+        ``v0.v0``, ...) times products of the basis polynomials, so all candidates cost two
+        (40, 64) sums of six outer products: ~20 us, whatever the goal.
+        """
+        # The first candidate alone first: most goals from motion pass at once (~5 us).
+        if GoalSpline._worst_speed_ratio(h, v0, a0, np.array([T0]), parameters)[0] <= 1.0:
+            return float(T0)
+        T = T0 * _GROWTH
+        worst = GoalSpline._worst_speed_ratio(h, v0, a0, T, parameters)
+        passing = np.flatnonzero(worst <= 1.0)
+        if passing.size:
+            return float(T[passing[0]])
+        # None does: a start acceleration makes long splines overshoot (the a0 T C(u) term
+        # grows with T), so the longest is not the slowest. Take the least fast.
+        return float(T[int(np.argmin(worst))])
+
+    @staticmethod
+    def _worst_speed_ratio(h, v0, a0, T, parameters):
+        """Per duration in ``T``, the largest sampled speed over its limit, squared (tolerant)."""
+        inverse = 1.0 / T
+        worst = np.zeros(T.shape)         # the largest speed over its limit, squared
+        with np.errstate(over='ignore', invalid='ignore'):   # an overflow fails the check
+            for part, limit in ((slice(0, 3), parameters.linear_speed),
+                                (slice(3, 6), parameters.angular_speed)):
+                hp, vp, ap = h[part], v0[part], a0[part]
+                speed2 = (np.multiply.outer(hp.dot(hp) * inverse * inverse, _HH)
+                          + vp.dot(vp) * _VV
+                          + np.multiply.outer(ap.dot(ap) * T * T, _AA)
+                          + np.multiply.outer(2.0 * hp.dot(vp) * inverse, _HV)
+                          + 2.0 * hp.dot(ap) * _HA
+                          + np.multiply.outer(2.0 * vp.dot(ap) * T, _VA))
+                worst = np.fmax(worst, speed2.max(axis=1) / (limit * limit))
+        worst[~np.isfinite(worst)] = np.inf
+        return worst / (1.0 + 1e-9) ** 2
 
     def _set_duration(self, h, v0, a0, T):
         self.duration = T
@@ -188,16 +262,6 @@ class GoalSpline:
         # Started at rest in rotation, r(t) stays on the axis of log3(R_1 R_0^T): then
         # J_l(r) r' = r' and the rate term vanishes (the geodesic), which saves their cost.
         self._on_axis = not (np.any(v0[3:]) or np.any(a0[3:]))
-
-    def _respects_speeds(self, samples=64):
-        tolerance = 1.0 + 1e-9
-        limits = self.parameters
-        for s in np.linspace(0.0, self.duration, samples):
-            twist = self._evaluate(s).twist
-            if (np.linalg.norm(twist[:3]) > limits.linear_speed * tolerance
-                    or np.linalg.norm(twist[3:]) > limits.angular_speed * tolerance):
-                return False
-        return True
 
     def finished(self, t) -> bool:
         return t >= self.t_end
@@ -289,5 +353,5 @@ class CartesianReference:
         return self.spline.evaluate(t)
 
 
-__all__ = ['CartesianReference', 'GoalSpline', 'QUINTIC_PEAK', 'SplineParameters',
+__all__ = ['CartesianReference', 'GoalSpline', 'MAX_DURATION', 'QUINTIC_PEAK', 'SplineParameters',
            'TrajectoryPoint', 'left_jacobian_rate']
