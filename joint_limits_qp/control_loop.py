@@ -32,38 +32,55 @@ Which state the bounds use. As in the paper's experiment, the QP's accelerations
 are evaluated at that integrated command ``(q_cmd, dq_cmd)``, not at the measurement: the
 measured positions of a position-controlled arm lag the command and carry noise, and bounds at
 a noisy state would chatter; the command is what the limits must hold for, since the robot
-follows it. The integrated command starts from the first valid measurement (with its velocity,
-or at rest when none is measured). It is *re-synchronised* to the measurement (its position,
-at rest) when they drift apart by more than ``resync_threshold`` (rad) in any joint, in
-``resync_samples`` consecutive joint states: the robot did not follow (a protective stop, a
-controller switch, an external push), and commanding from a state the robot is not in would
-make the next command jump by the whole drift. Then the reference restarts from the measured
-pose: the active goal gets a new spline from there, or the measured pose is held. A single
-joint state beyond the threshold (an encoder glitch) is ignored with a warning: re-synchronising
-to it would command the arm to the glitch, past a limit if the glitch is. The re-synchronised
-state is at rest: a robot that did not follow (stopped, switched) is at rest, and after a
-discrepancy the measured velocity is suspect (a late joint state, a glitch, a velocity spike
-after a jump): adopting it could make the state non-viable, or start a spline at that speed
-(``sim faults``: late joint states then threw the arm about for seconds). The initial velocity
-is the measured one clipped into the velocity limits: beyond them it is a glitch, or a state
-the bounds could only slowly bring back (at the acceleration limits), commanding the arm
-onwards meanwhile.
+follows it. The integrated command starts from the first valid measurement (with its velocity
+clipped into the velocity limits, or at rest when none is measured).
 
-Safety. A joint state that lacks one of our joints or has a non-finite value in one, and no
-valid joint state for ``joint_state_timeout`` s, are errors: the goal is dropped and the arm is
-brought to rest as fast as the bounds allow (``ddq = clip(-dq/dt, b_l, b_u)``), so it moves
-towards no limit; it then holds until a new goal. Until the first goal the loop holds the pose
-it started at.
+Lag is not drift. A measurement is compared with the commands *at its stamp* (the commands of
+``[stamp - resync_lag, stamp]``, :mod:`joint_limits_qp.command_history`), not with the newest
+command: a moving arm's joint state is behind the newest command by its speed times the
+latency, which used to be taken for a disagreement. A real disagreement - more than
+``resync_threshold`` (rad) in any joint, in ``resync_samples`` consecutive joint states (the
+robot did not follow: a protective stop, a controller switch, a push) - makes the command
+*converge* to the measurement (status ``resynchronising``): a braking curve per joint within the
+method's bounds, so the command stays continuous and inside the limits all along (it used to
+jump to the measurement and reset the velocity, a step of up to 8x ``dq_max dt``). Converged,
+the reference restarts from the commanded pose: the active goal gets a new spline from there,
+or the pose is held. A single joint state beyond the threshold is ignored with a warning.
+
+Safety. Every input is judged before it is used, and every command before it leaves:
+
+- joint states: a joint missing, a non-finite value, or arrays of another length than the names
+  are errors (status ``error``: the goal is dropped and the arm brakes); a state outside the
+  robot's URDF limits by more than a margin, or implying a velocity no joint can reach
+  (:mod:`joint_limits_qp.plausibility`), is refused, counted (:attr:`ControlLoop.states_refused`)
+  and not used; no valid joint state for ``joint_state_timeout`` s stops the arm (``stopping``);
+- goals: in another frame, non-finite, out of reach (:mod:`joint_limits_qp.reach`) or with a
+  spline that cannot be timed are refused with a warning;
+- the step is bounded: the QP's iterations are capped (:class:`~joint_limits_qp.qp.BoxQP`), and a
+  QP that fails, is capped or returns a non-finite value, bounds that fail, or any exception,
+  give the braking command (each joint decelerates within the bounds, ``ddq = clip(-dq/dt, b_l,
+  b_u)``: the stop the bounds plan for), counted (:attr:`ControlLoop.fallback_count`) and
+  reported in :attr:`StepResult.fallback`;
+- every command passes :class:`~joint_limits_qp.command_gate.CommandGate` (finite, within the
+  acceleration and velocity limits, inside the robot's position limits); one that does not is
+  replaced by braking within the acceleration limits.
+
+Until the first goal the loop holds the pose it started at; after an error it holds where the arm
+came to rest. :meth:`ControlLoop.brake` is the braking step for a caller whose step raised.
 
 Switching. :meth:`ControlLoop.set_method`, :meth:`ControlLoop.set_gains` and the other setters
 take effect at the next step; the commanded state carries over, so the command continues
 smoothly: its second difference stays within ``dt^2 ddq_max`` (tested), whatever is switched.
 
-Integration uses the nominal ``dt = 1 / rate`` of the bounds, whatever the spacing of the
-``t`` passed in: the bounds are derived for that ``dt``. ``t`` times the splines and the timeout.
+Late ticks. Integration uses the nominal ``dt = 1 / rate`` of the bounds, whatever the spacing
+of the ``t`` passed in: the bounds are derived for that ``dt``, and a late step never catches up
+by more than one nominal step, so consecutive commands never differ by more than ``dq_max dt``
+whatever the timing. A step more than 1.5 periods after the previous one is counted
+(:attr:`ControlLoop.late_steps`, :attr:`StepResult.late`). ``t`` times the splines and the
+timeout; it must be on the clock of the joint states' stamps.
 """
 
-from dataclasses import dataclass, fields, MISSING
+from dataclasses import dataclass
 import math
 import time
 from typing import Optional, Tuple
@@ -72,12 +89,16 @@ import numpy as np
 import pinocchio as pin
 
 from .cartesian import CartesianController, CartesianGains, Regularisation
+from .command_gate import CommandGate
+from .command_history import CommandHistory
 from .errors import InvalidParameterError, InvalidStateError
 from .integration import integrate
 from .limits import JointLimits, make
 from .messages import JointOrder
 from .model import RobotModel
+from .plausibility import StatePlausibility
 from .qp import QPSolution
+from .reach import ReachCheck
 from .state import JointStateSample, PoseGoal
 from .trajectory import CartesianReference, SplineParameters
 from .validation import positive_number
@@ -89,6 +110,12 @@ TRACKING = 'tracking'    # following a goal's spline
 REACHED = 'reached'      # the latest goal was reached; holding it
 STOPPING = 'stopping'    # joint states timed out: coming to rest
 ERROR = 'error'          # the joint state this step was unusable: coming to rest
+RESYNCHRONISING = 'resynchronising'  # the command converges to a disagreeing measurement
+
+#: Gain (1/s) of the convergence to the measurement after a real disagreement, near it.
+CONVERGENCE_GAIN = 10.0
+#: Share of the acceleration limit that convergence plans its braking with.
+CONVERGENCE_ACCELERATION = 0.5
 
 
 @dataclass(frozen=True)
@@ -112,7 +139,11 @@ class StepResult:
         goal_active: a goal is being tracked and not yet reached.
         goal_reached: the latest goal was reached (until a new goal is accepted).
         tracking_error: ``x_ref \ominus x`` (6) of the reference and the commanded pose.
-        resynchronised: the commanded state was re-synchronised to the measurement this step.
+        resynchronised: the command finished converging to the measurement this step.
+        fallback: ``''``, or why this step's command is the braking command instead of the
+            QP's (the QP failed or was capped, a non-finite value, a command the gate refused,
+            an exception).
+        late: the step came more than 1.5 periods after the previous one.
     """
 
     t: float
@@ -131,10 +162,8 @@ class StepResult:
     goal_reached: bool = False
     tracking_error: Optional[np.ndarray] = None
     resynchronised: bool = False
-
-
-#: StepResult's defaults, for :meth:`ControlLoop._result`.
-_RESULT_DEFAULTS = {f.name: f.default for f in fields(StepResult) if f.default is not MISSING}
+    fallback: str = ''
+    late: bool = False
 
 
 def goal_pose(goal: PoseGoal) -> pin.SE3:
@@ -176,6 +205,10 @@ class ControlLoop:
         resync_threshold: drift (rad) between measurement and command that re-synchronises.
         resync_samples: ... when it is seen in this many consecutive valid joint states.
         joint_state_timeout: s without a valid joint state before the arm is stopped.
+        resync_lag: s of commands before a joint state's stamp that it may lag (see
+            :mod:`joint_limits_qp.command_history`).
+        plausibility: the physics checks of joint states (default: the model's URDF limits,
+            see :mod:`joint_limits_qp.plausibility`).
 
     Raises:
         InvalidParameterError, InvalidLimitsError: an invalid argument (named).
@@ -187,7 +220,8 @@ class ControlLoop:
                  regularisation: Optional[Regularisation] = None,
                  spline: Optional[SplineParameters] = None, position_tolerance: float = 1e-3,
                  orientation_tolerance: float = 1e-2, resync_threshold: float = 0.05,
-                 joint_state_timeout: float = 0.1, resync_samples: int = 3):
+                 joint_state_timeout: float = 0.1, resync_samples: int = 3,
+                 resync_lag: float = 0.05, plausibility: Optional[StatePlausibility] = None):
         if limits.n != model.n:
             raise InvalidParameterError(f'{limits.n} joint limits for a {model.n}-joint model')
         if limits.names is not None and tuple(limits.names) != model.joint_names:
@@ -214,16 +248,35 @@ class ControlLoop:
             raise InvalidParameterError(
                 f'resync_samples must be an integer >= 1, got {resync_samples!r}')
         self.resync_samples = resync_samples
+        self.resync_lag = positive_number('resync_lag', resync_lag)
         self._drift_count = 0
         self._dq_limits = (limits.dq_min, limits.dq_max)
         self._acc_limits = (limits.ddq_min, limits.ddq_max)
-        self._q = None            # commanded state (q_cmd, dq_cmd)
+        self._plausibility = (plausibility if plausibility is not None
+                              else StatePlausibility.for_model(model))
+        self._gate = CommandGate.for_loop(model, limits)
+        self._reach = ReachCheck(model)
+        # Longer than the lag allowed and than the joint-state timeout: a late state is
+        # compared with the commands of its own time.
+        self._history = CommandHistory(
+            self.n, self.dt, max(0.5, 2.0 * self.resync_lag, 2.0 * self.joint_state_timeout))
+        self._q = None            # commanded state (q_cmd, dq_cmd) and the last acceleration
         self._dq = None
+        self._ddq = None
+        self._converging: Optional[np.ndarray] = None   # the measurement being converged to
         self._reference: Optional[CartesianReference] = None
         self._last_valid = -math.inf
+        self._t_last = -math.inf
         self.goal_active = False
         self.goal_reached = False
+        #: Real disagreements with the measurement (each followed by a convergence).
         self.resync_count = 0
+        #: Steps whose command is the braking fallback (QP failure, gate, exception).
+        self.fallback_count = 0
+        #: Joint states refused as implausible (outside the robot's limits, too fast).
+        self.states_refused = 0
+        #: Steps that came more than 1.5 periods after the previous one.
+        self.late_steps = 0
 
     @classmethod
     def from_config(cls, config, model: Optional[RobotModel] = None) -> 'ControlLoop':
@@ -302,41 +355,142 @@ class ControlLoop:
 
     # -- the step -------------------------------------------------------------------------
 
-    def _result(self, t, status, start, warnings, **values):
-        # The frozen dataclass's __init__ sets its 16 fields one object.__setattr__ at a time
-        # (~2.5 us a step); filling the new instance's __dict__ gives the same object in less
-        # than half of that.
-        result = object.__new__(StepResult)
-        attributes = result.__dict__
-        attributes.update(_RESULT_DEFAULTS)
-        attributes.update(values)
-        attributes.update(
+    def _result(self, t, status, start, warnings, **values) -> StepResult:
+        return StepResult(
             t=t, status=status, method=self._bounds.name, warnings=tuple(warnings),
             goal_active=self.goal_active, goal_reached=self.goal_reached,
-            step_time_us=(time.perf_counter() - start) * 1e6)
-        return result
+            step_time_us=(time.perf_counter() - start) * 1e6, **values)
 
     def _measured_velocity(self, dq):
         if dq is None:
             return np.zeros(self.n)
         return np.minimum(np.maximum(dq, self._dq_limits[0]), self._dq_limits[1])
 
-    def _resynchronise(self, t, q):
+    def _start(self, t, q, dq):
+        """The commanded state starts at the first usable measurement."""
         self._q = q.copy()
-        self._dq = np.zeros(self.n)
-        self.resync_count += 1
-        pose = self.model.pose(self._q)
-        if not self.goal_active:
-            self._reference.hold(pose)
-        else:
-            self._reference.restart(t, pose)
+        self._dq = self._measured_velocity(dq)
+        self._ddq = np.zeros(self.n)
+        self._history.clear()
+        self._reference = CartesianReference(self.model.pose(self._q), self.spline, t)
+
+    def _measurement(self, t, measured, warnings):
+        """``(q, dq, error)`` of a joint state: ordered, finite and plausible, or refused."""
+        try:
+            q, dq = self._order.order(measured)
+        except InvalidStateError as exc:
+            error = f'joint state refused: {exc}'
+            warnings.append(error)
+            return None, None, error
+        except (AttributeError, TypeError, IndexError, ValueError) as exc:
+            error = f'joint state refused: malformed sample ({exc})'
+            warnings.append(error)
+            return None, None, error
+        stamp = getattr(measured, 'stamp', None)
+        stamp = float(stamp) if isinstance(stamp, (int, float)) and math.isfinite(stamp) else t
+        reason = self._plausibility.check(q, dq, stamp, t)
+        if reason is not None:
+            # Not used, not an error: the loop carries on from its commanded state, and a
+            # stream of such states stops the arm after the joint-state timeout.
+            self.states_refused += 1
+            warnings.append(f'joint state refused: {reason}')
+            return None, None, None
+        return q, dq, None
+
+    def _drift(self, q_meas, stamp, t, warnings) -> bool:
+        """Whether the measurement disagrees with the command (see the module); counts it."""
+        difference = q_meas - self._q
+        threshold = self.resync_threshold
+        # The quick test against the newest command: the largest drift exceeds the threshold
+        # only if the sum of squares does (one dot product in the common case).
+        if difference.dot(difference) <= threshold * threshold:
+            self._drift_count = 0
+            return False
+        if not (isinstance(stamp, (int, float)) and math.isfinite(stamp)):
+            stamp = t
+        drift = self._history.drift(q_meas, stamp, self.resync_lag)
+        largest = 0.0 if drift is None else float(drift.max())
+        if largest <= threshold:
+            self._drift_count = 0      # lag, not drift: it lies on the commands' path
+            return False
+        self._drift_count += 1
+        if self._drift_count < self.resync_samples:
+            warnings.append(
+                f'joint state {largest:.4g} rad from the commands at its stamp (> '
+                f'{threshold:g}): ignored unless it persists ({self._drift_count}/'
+                f'{self.resync_samples})')
+            return False
+        self._drift_count = 0
+        warnings.append(
+            f'joint state {largest:.4g} rad from the commands at its stamp (> {threshold:g}) '
+            f'in {self.resync_samples} states: the command converges to the measurement within '
+            'the limits')
+        return True
+
+    def _converge(self, target, q, dq, lower, upper):
+        r"""The acceleration that brings the command to ``target`` within the bounds.
+
+        A braking curve per joint: the desired velocity towards the target is
+        :math:`\min(k|e|, \sqrt{2 a |e|})` (:math:`k` = :data:`CONVERGENCE_GAIN`, :math:`a` a
+        share of the acceleration limit), reached in one step if the bounds allow: fast far
+        away, exponential near the target, and always within ``[lower, upper]``, so the command
+        stays continuous and inside every limit the bounds keep.
+        """
+        error = target - q
+        magnitude = np.abs(error)
+        braking = CONVERGENCE_ACCELERATION * np.where(error >= 0.0, self._acc_limits[1],
+                                                       -self._acc_limits[0])
+        speed = np.minimum(CONVERGENCE_GAIN * magnitude, np.sqrt(2.0 * braking * magnitude))
+        desired = np.copysign(speed, error)
+        return np.minimum(np.maximum((desired - dq) / self.dt, lower), upper)
+
+    def _converged(self, target, q, dq) -> bool:
+        tolerance = 0.1 * self.resync_threshold
+        return bool(np.abs(target - q).max() <= tolerance
+                    and np.abs(dq).max() <= 2.0 * CONVERGENCE_GAIN * tolerance)
+
+    def _safe_bounds(self, q, dq, warnings):
+        """The method's bounds, or the acceleration limits if they fail (never raises)."""
+        try:
+            lower, upper = self._bounds.bounds(q, dq)
+        except Exception as exc:   # noqa: B902 - the 2 ms path must never raise
+            warnings.append(f'bounds failed ({type(exc).__name__}: {exc}): acceleration limits')
+            return self.limits.ddq_min, self.limits.ddq_max, 'bounds failed'
+        with np.errstate(over='ignore', invalid='ignore'):
+            finite = math.isfinite(float(lower.dot(lower) + upper.dot(upper)))
+        if not finite:
+            warnings.append('bounds not finite: acceleration limits')
+            return self.limits.ddq_min, self.limits.ddq_max, 'bounds not finite'
+        return lower, upper, ''
+
+    def _braking(self, q, dq, lower, upper):
+        """Each joint decelerates as fast as the bounds allow (``clip(-dq/dt, b_l, b_u)``)."""
+        return np.minimum(np.maximum(-dq / self.dt, lower), upper)
+
+    def _commit(self, q, dq, ddq, lower, upper, warnings):
+        """Integrate ``ddq``; pass the command through the gate, or brake. ``(fallback)``."""
+        q_next, dq_next = integrate(q, dq, ddq, self.dt)
+        reason = self._gate.check(q, q_next, dq_next, ddq)
+        fallback = ''
+        if reason is not None:
+            fallback = f'command refused by the gate ({reason})'
+            warnings.append(f'{fallback}: braking')
+            ddq = self._braking(q, dq, self.limits.ddq_min, self.limits.ddq_max)
+            q_next, dq_next = integrate(q, dq, ddq, self.dt)
+            with np.errstate(over='ignore', invalid='ignore'):
+                finite = math.isfinite(float(q_next.dot(q_next) + dq_next.dot(dq_next)))
+            if not finite:    # cannot happen from a finite state; hold rather than send it
+                q_next, dq_next, ddq = q.copy(), np.zeros(self.n), np.zeros(self.n)
+        self._q, self._dq, self._ddq = q_next, dq_next, ddq
+        self._history.append(self._t_last, q_next)
+        return fallback
 
     def step(self, t: float, measured: Optional[JointStateSample] = None,
              goal: Optional[PoseGoal] = None) -> StepResult:
         """One control step at time ``t`` (s): see the module's description.
 
         Args:
-            t: the loop's time, s (monotonic).
+            t: the loop's time, s (monotonic; the clock of the joint states' stamps).
             measured: the latest joint state, or ``None`` when no new one arrived.
             goal: a new goal, or ``None``.
 
@@ -345,52 +499,29 @@ class ControlLoop:
         """
         start = time.perf_counter()
         warnings = []
-        q_meas = dq_meas = None
-        error = None
+        late = (t - self._t_last) > 1.5 * self.dt
+        if late and self._t_last > -math.inf:
+            self.late_steps += 1
+        else:
+            late = False
+        self._t_last = t
+        q_meas = dq_meas = error = None
         if measured is not None:
-            try:
-                q_meas, dq_meas = self._order.order(measured)
-            except InvalidStateError as exc:
-                error = f'joint state refused: {exc}'
-                warnings.append(error)
-            except (AttributeError, TypeError, IndexError, ValueError) as exc:
-                error = f'joint state refused: malformed sample ({exc})'
-                warnings.append(error)
+            q_meas, dq_meas, error = self._measurement(t, measured, warnings)
         resynchronised = False
         if q_meas is not None:
             self._last_valid = t
             if self._q is None:
-                self._q = q_meas.copy()
-                self._dq = self._measured_velocity(dq_meas)
-                self._reference = CartesianReference(self.model.pose(self._q), self.spline, t)
-            else:
-                difference = q_meas - self._q
-                # The largest drift exceeds the threshold only if the sum of squares does:
-                # one dot product (~0.3 us) instead of two reductions (~3 us) in the common
-                # case.
-                threshold = self.resync_threshold
-                drift = 0.0
-                if difference.dot(difference) > threshold * threshold:
-                    drift = max(difference.max(), -difference.min())
-                if drift <= threshold:
-                    self._drift_count = 0
-                elif self._drift_count + 1 < self.resync_samples:
-                    self._drift_count += 1
-                    warnings.append(
-                        f'joint state {drift:.4g} rad from the command (> {threshold:g}): '
-                        f'ignored unless it persists ({self._drift_count}/'
-                        f'{self.resync_samples})')
-                else:
-                    self._drift_count = 0
-                    self._resynchronise(t, q_meas)
-                    resynchronised = True
-                    warnings.append(
-                        f'commanded state re-synchronised to the measurement at rest (drift '
-                        f'{drift:.4g} rad > {self.resync_threshold:g})')
+                self._start(t, q_meas, dq_meas)
+            elif self._converging is not None:
+                self._converging = q_meas        # follow the measurement while converging
+            elif self._drift(q_meas, getattr(measured, 'stamp', t), t, warnings):
+                self.resync_count += 1
+                self._converging = q_meas
         if self._q is None:
             if goal is not None:
                 warnings.append('goal ignored: no valid joint state yet')
-            return self._result(t, ERROR if error else WAITING, start, warnings)
+            return self._result(t, ERROR if error else WAITING, start, warnings, late=late)
 
         stale = (t - self._last_valid) > self.joint_state_timeout
         if error is None and stale:
@@ -402,53 +533,127 @@ class ControlLoop:
             error_status = ERROR if error else None
 
         if goal is not None:
-            if error_status is not None:
-                warnings.append('goal ignored: the joint state is not valid')
-            elif getattr(goal, 'frame_id', None) != self.base_frame:
-                warnings.append(
-                    f'goal ignored: frame {getattr(goal, "frame_id", None)!r} is not the base '
-                    f'frame {self.base_frame!r}')
-            else:
-                try:
-                    pose = goal_pose(goal)
-                except InvalidStateError as exc:
-                    warnings.append(f'goal ignored: {exc}')
-                else:
-                    self._reference.set_goal(t, pose)
-                    self.goal_active = True
-                    self.goal_reached = False
+            self._accept_goal(t, goal, error_status, warnings)
 
         q, dq = self._q, self._dq
-        lower, upper = self._bounds.bounds(q, dq)
+        lower, upper, fallback = self._safe_bounds(q, dq, warnings)
         if error_status is not None:
             self.goal_active = False
-            ddq = np.clip(-dq / self.dt, lower, upper)
-            self._q, self._dq = integrate(q, dq, ddq, self.dt)
+            self._converging = None
+            fallback = self._commit(q, dq, self._braking(q, dq, lower, upper), lower, upper,
+                                    warnings) or fallback
             # Hold where the arm comes to rest, not where the error began.
             self._reference.hold(self.model.pose(self._q))
-            return self._result(
-                t, error_status, start, warnings, command=self._q, velocity=self._dq,
-                acceleration=ddq, lower=lower, upper=upper, resynchronised=resynchronised)
+            return self._finish(t, error_status, start, warnings, lower, upper, fallback,
+                                late=late, resynchronised=resynchronised)
 
-        point = self._reference.sample(t)
-        solution = self._controller.solve(q, dq, point, lower, upper)
-        if not solution.qp.solved:
-            warnings.append(f'QP: {solution.qp.status} after {solution.qp.iterations} '
-                            'iterations (solution clipped into the bounds)')
-        ddq = solution.ddq
-        self._q, self._dq = integrate(q, dq, ddq, self.dt)
-        if self.goal_active and self._reference.finished(t):
+        if self._converging is not None:
+            target = self._converging
+            ddq = self._converge(target, q, dq, lower, upper)
+            fallback = self._commit(q, dq, ddq, lower, upper, warnings) or fallback
+            if self._converged(target, self._q, self._dq):
+                self._converging = None
+                resynchronised = True
+                kinematics = self.model.kinematics(self._q, self._dq)
+                self._reference.restart(t, kinematics.pose,
+                                        kinematics.jacobian.dot(self._dq))
+                warnings.append('the command has converged to the measurement')
+            return self._finish(t, RESYNCHRONISING if self._converging is not None else (
+                self._status()), start, warnings, lower, upper, fallback, late=late,
+                resynchronised=resynchronised)
+
+        solution = None
+        try:
+            point = self._reference.sample(t)
+            solution = self._controller.solve(q, dq, point, lower, upper)
+            ddq = solution.ddq
+            with np.errstate(over='ignore', invalid='ignore'):
+                finite = math.isfinite(float(ddq.dot(ddq)))
+            if not solution.qp.solved or not finite:
+                fallback = (f'QP {solution.qp.status} after {solution.qp.iterations} '
+                            'iterations' if not solution.qp.solved else 'QP solution not finite')
+        except Exception as exc:   # noqa: B902 - the 2 ms path must never raise
+            fallback = f'QP step failed ({type(exc).__name__}: {exc})'
+        if fallback:
+            warnings.append(f'{fallback}: braking')
+            ddq = self._braking(q, dq, lower, upper)
+        fallback = self._commit(q, dq, ddq, lower, upper, warnings) or fallback
+        if solution is not None and not fallback and self.goal_active and (
+                self._reference.finished(t)):
             goal_error = self._goal_error(solution.kinematics.pose)
             if (goal_error[0] <= self.position_tolerance
                     and goal_error[1] <= self.orientation_tolerance):
                 self.goal_active = False
                 self.goal_reached = True
-        status = TRACKING if self.goal_active else REACHED if self.goal_reached else HOLDING
-        return self._result(
-            t, status, start, warnings, command=self._q, velocity=self._dq, acceleration=ddq,
-            lower=lower, upper=upper, solution=solution.qp,
-            solve_time_us=solution.qp.solve_time_us, tracking_error=solution.error,
-            resynchronised=resynchronised)
+        values = {}
+        if solution is not None:
+            values = {'solution': solution.qp, 'solve_time_us': solution.qp.solve_time_us,
+                          'tracking_error': solution.error}
+        return self._finish(t, self._status(), start, warnings, lower, upper, fallback,
+                            late=late, resynchronised=resynchronised, **values)
+
+    def _status(self):
+        return TRACKING if self.goal_active else REACHED if self.goal_reached else HOLDING
+
+    def _finish(self, t, status, start, warnings, lower, upper, fallback, **values):
+        if fallback:
+            self.fallback_count += 1
+        return self._result(t, status, start, warnings, command=self._q, velocity=self._dq,
+                            acceleration=self._ddq, lower=lower, upper=upper,
+                            fallback=fallback, **values)
+
+    def _accept_goal(self, t, goal, error_status, warnings):
+        if error_status is not None:
+            warnings.append('goal ignored: the joint state is not valid')
+            return
+        if getattr(goal, 'frame_id', None) != self.base_frame:
+            warnings.append(
+                f'goal ignored: frame {getattr(goal, "frame_id", None)!r} is not the base '
+                f'frame {self.base_frame!r}')
+            return
+        try:
+            pose = goal_pose(goal)
+            self._reach.check(pose.translation)
+            current = self._reference.goal
+            if current is not None and (self.goal_active or self.goal_reached) and (
+                    np.array_equal(current.translation, pose.translation)
+                    and np.array_equal(current.rotation, pose.rotation)):
+                return    # the goal it is already tracking (a planner re-sending it)
+            self._reference.set_goal(t, pose)
+        except (InvalidStateError, InvalidParameterError) as exc:
+            warnings.append(f'goal ignored: {exc}')
+            return
+        self.goal_active = True
+        self.goal_reached = False
+
+    def brake(self, t: float, reason: str) -> StepResult:
+        """A braking step from the commanded state, for a caller whose step failed.
+
+        Each joint decelerates within the bounds (the acceleration limits if the bounds fail);
+        the goal is dropped and the reached pose held. Never raises: the caller (the ROS node's
+        timer) uses it when :meth:`step` raised. Before the first joint state it returns a
+        ``waiting`` result without a command.
+        """
+        start = time.perf_counter()
+        warnings = [f'braking: {reason}']
+        self._t_last = t
+        if self._q is None:
+            return self._result(t, WAITING, start, warnings, fallback=reason)
+        try:
+            q, dq = self._q, self._dq
+            lower, upper, _ = self._safe_bounds(q, dq, warnings)
+            self.goal_active = False
+            self._converging = None
+            self._commit(q, dq, self._braking(q, dq, lower, upper), lower, upper, warnings)
+            try:
+                self._reference.hold(self.model.pose(self._q))
+            except Exception:   # noqa: B902 - braking must not fail on the pose
+                pass
+            return self._finish(t, ERROR, start, warnings, lower, upper, reason)
+        except Exception as exc:   # noqa: B902
+            self.fallback_count += 1
+            return self._result(t, ERROR, start, warnings + [f'braking failed: {exc}'],
+                                command=self._q, velocity=self._dq, fallback=reason)
 
     def _goal_error(self, pose: pin.SE3):
         goal = self._reference.goal

@@ -368,19 +368,29 @@ class JointOrder:
                 matter).
 
         Raises:
-            InvalidStateError: a joint missing (named), or a non-finite value (joint named).
+            InvalidStateError: a joint missing (named), a non-finite value (joint named), or
+                positions or velocities of another length than the names.
         """
-        perm = self.permutation(sample.names)
+        names = sample.names
+        if len(sample.position) != len(names):
+            raise InvalidStateError(
+                f'joint state has {len(sample.position)} positions for {len(names)} names')
+        if sample.velocity is not None and len(sample.velocity) != len(names):
+            raise InvalidStateError(
+                f'joint state has {len(sample.velocity)} velocities for {len(names)} names')
+        perm = self.permutation(names)
         q = sample.position[perm]
         dq = None if sample.velocity is None else sample.velocity[perm]
         if check_finite:
             # A finite dot product proves every value finite for ~0.3 us (np.isfinite().all()
             # costs ~2 us); only when it is not (a NaN or inf, or squares that overflow) is
             # each value checked.
-            if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
-                self._raise_non_finite('position', q)
-            if dq is not None and not math.isfinite(dq.dot(dq)) and not np.isfinite(dq).all():
-                self._raise_non_finite('velocity', dq)
+            with np.errstate(over='ignore', invalid='ignore'):
+                if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
+                    self._raise_non_finite('position', q)
+                if dq is not None and not math.isfinite(dq.dot(dq)) and not (
+                        np.isfinite(dq).all()):
+                    self._raise_non_finite('velocity', dq)
         return q, dq
 
     def _raise_non_finite(self, what: str, values: np.ndarray):

@@ -12,11 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-r"""Goals the arm cannot reach: refused before they reach the control loop (no rclpy here).
+r"""Goals the arm cannot reach: refused by the control loop before they become a spline.
 
-:class:`~joint_limits_qp.control_loop.ControlLoop` refuses non-finite goals and goals in
-another frame; a finite goal out of reach it would track as far as the limits allow and never
-reach. :class:`ReachCheck` refuses those that are certainly out of reach. For a serial chain of
+A finite goal out of reach would be tracked as far as the limits allow and never reached; one
+at 1e153 m made the spline and the QP overflow. :class:`ReachCheck` refuses the goals that are
+certainly out of reach, before they become a spline. For a serial chain of
 revolute joints the origin :math:`o_1` of the first joint does not move, and the tool's position
 is :math:`o_1` plus the offsets between consecutive joint origins (and to the tool), each only
 rotated, so by the triangle inequality
@@ -39,8 +39,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidStateError
-from ..model import RobotModel
+from .errors import InvalidStateError
+from .model import RobotModel
 
 
 class ReachCheck:
@@ -77,7 +77,8 @@ class ReachCheck:
 
     def distance(self, position) -> float:
         """Distance (m) of a position in the base frame from the first joint's origin."""
-        return float(np.linalg.norm(np.asarray(position, dtype=float) - self.center))
+        with np.errstate(over='ignore', invalid='ignore'):   # 1e200 m is inf m away: refused
+            return float(np.linalg.norm(np.asarray(position, dtype=float) - self.center))
 
     def check(self, position):
         """Refuse a goal position (base frame) out of reach.
