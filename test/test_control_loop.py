@@ -17,6 +17,7 @@
 import dataclasses
 import math
 
+from command_support import assert_continuous
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import InvalidParameterError
@@ -308,8 +309,8 @@ def test_non_finite_measurement_is_an_error(model):
     assert np.all(np.isfinite(result.command))
 
 
-def test_small_drift_is_ignored_large_drift_resynchronises(model):
-    """The bounds use the integrated command; the measurement only re-synchronises it."""
+def test_small_drift_is_ignored_large_drift_converges_without_a_jump(model):
+    """The bounds use the integrated command; a real disagreement makes it converge, smoothly."""
     run = Run(make_loop(model))
     run.step()
     # 0.01 rad off in wrist_1, within the 0.05 rad threshold: the command ignores it.
@@ -318,22 +319,29 @@ def test_small_drift_is_ignored_large_drift_resynchronises(model):
     result = run.step(measured=sample(run.t, measured, np.zeros(6)))
     assert not result.resynchronised
     assert np.allclose(result.command, HOME, atol=1e-9)
-    # 0.08 rad off (e.g. the arm was pushed), in resync_samples joint states in a row: the
-    # command restarts from the measurement.
+    # 0.08 rad off (e.g. the arm was pushed) and staying there: after resync_samples joint
+    # states in a row the command converges to it, within the limits, and says so.
     measured = run.q.copy()
     measured[3] += 0.08
-    for _ in range(run.loop.resync_samples):
+    statuses = []
+    for _ in range(2000):
         result = run.step(measured=sample(run.t, measured, np.zeros(6)))
+        statuses.append(result.status)
+        if result.resynchronised:
+            break
     assert result.resynchronised and run.loop.resync_count == 1
-    assert any('re-synchronised' in w for w in result.warnings)
-    assert np.allclose(result.command, measured, atol=1e-6)
-    # Then it holds the measured pose: the arm is not pulled back.
+    assert 'resynchronising' in statuses and statuses[-1] == 'holding'
+    assert any('converged' in w for w in result.warnings)
+    assert np.abs(result.command - measured).max() <= 0.1 * run.loop.resync_threshold
+    assert_continuous(run.commands(), CONFIG.limits.dq_max, CONFIG.limits.ddq_max, DT)
+    # Then it holds there: the arm is not pulled back.
     for _ in range(200):
         run.step()
-    assert np.allclose(run.q, measured, atol=1e-6)
+    assert np.abs(run.q - measured).max() <= 0.1 * run.loop.resync_threshold
+    assert_continuous(run.commands(), CONFIG.limits.dq_max, CONFIG.limits.ddq_max, DT)
 
 
-def test_resynchronisation_keeps_the_goal(model):
+def test_resynchronisation_keeps_the_goal_and_the_command_continuous(model):
     run = Run(make_loop(model))
     goal = offset_goal(model, [0.1, 0.05, -0.1])
     run.step(goal)
@@ -341,16 +349,42 @@ def test_resynchronisation_keeps_the_goal(model):
         run.step()
     measured = run.q.copy()
     measured[0] -= 0.1
-    for _ in range(run.loop.resync_samples):
-        result = run.step(measured=sample(run.t, measured, run.dq))
+    for _ in range(2000):
+        result = run.step(measured=sample(run.t, measured, np.zeros(6)))
+        if result.resynchronised:
+            break
     assert result.resynchronised and result.goal_active
-    resynchronised_at = len(run.results) - 1
     assert run.until_reached()
     assert np.linalg.norm(model.pose(run.q).translation - goal.position) < 1e-3
-    # From the re-synchronised state on, the command is smooth again.
-    after = run.commands()[resynchronised_at + 1:]
-    ok, worst = second_difference_ok(after, CONFIG.limits.ddq_max)
-    assert ok, worst
+    # Not only from the re-synchronised state on: the whole stream is continuous.
+    assert_continuous(run.commands(), CONFIG.limits.dq_max, CONFIG.limits.ddq_max, DT)
+
+
+@pytest.mark.parametrize('restamped', [False, True])
+def test_a_late_measurement_is_judged_at_its_stamp(model, restamped):
+    """Joint states 200 ms late: stamped when taken they are lag, not drift.
+
+    The same states stamped on arrival (as if the stamp were ignored) disagree with the newest
+    command by more than the threshold while the arm moves: that is what re-synchronised on
+    lag before, and it shows the test can tell.
+    """
+    run = Run(make_loop(model))
+    run.step(offset_goal(model, [0.2, 0.2, -0.25]))
+    history = []
+    lag = round(0.2 / DT)
+    for _ in range(1500):
+        history.append(sample(run.t, run.q, run.dq))
+        old = history[-1 - lag] if len(history) > lag else history[0]
+        if restamped:
+            old = dataclasses.replace(old, stamp=run.t)
+        run.step(measured=old)
+    assert np.abs(np.array([r.velocity for r in run.results])).max() > 0.3   # it moved fast
+    assert_continuous(run.commands(), CONFIG.limits.dq_max, CONFIG.limits.ddq_max, DT)
+    if restamped:
+        assert run.loop.resync_count > 0
+    else:
+        assert run.loop.resync_count == 0
+        assert 'resynchronising' not in {r.status for r in run.results}
 
 
 def test_joint_state_timeout_stops_the_arm(model):

@@ -16,6 +16,7 @@
 
 import math
 
+from command_support import assert_continuous
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import InvalidParameterError
@@ -77,37 +78,49 @@ def glitched(at, count, value):
     return corrupt
 
 
-def test_an_encoder_glitch_past_the_limit_is_ignored(model):
+def test_an_encoder_glitch_past_the_limit_is_refused(model):
     """One joint state reading shoulder_lift 0.1 rad past its limit, at 2.3 rad/s.
 
     The loop used to re-synchronise to it: it commanded the arm to the glitch, 0.2 rad past the
-    limit (sim faults, case jump). Now the glitch is ignored with a warning, and the commands
-    are those of the run without it, to the bit.
+    limit (sim faults, case jump). Now the jump to it (0.1 rad in 2 ms: 16 times the velocity
+    limit) and the jump back are both refused as implausible, and the commands are those of
+    the run without the glitch, to the bit.
     """
     _, clean, _ = closed_loop(model, 800)
     at = 700
     loop, commands, results = closed_loop(
         model, 800, glitched(at, 1, CONFIG.limits.q_max[LIFT] + 0.1))
     assert np.array_equal(commands, clean)
-    assert loop.resync_count == 0
-    assert any('ignored unless it persists (1/3)' in w for w in results[at].warnings)
+    assert loop.resync_count == 0 and loop.states_refused == 2
+    for k in (at, at + 1):
+        assert any('joint state refused: moved farther than the robot can' in w
+                   and 'shoulder_lift_joint' in w for w in results[k].warnings)
     assert commands[:, LIFT].max() <= CONFIG.limits.q_max[LIFT] + 1e-9
 
 
-def test_a_persistent_drift_resynchronises_at_rest(model):
-    """Three joint states in a row 0.1 rad off: re-synchronised, at rest, with a warning."""
-    at, value = 300, None
-    loop, commands, results = closed_loop(model, 400, None)
+def test_a_persistent_drift_converges_without_a_jump(model):
+    """shoulder_lift measured 0.1 rad off the command for 1.2 s (the arm held back).
+
+    The first such state is a jump (refused, as is the jump back at the end); the next ones
+    persist, so after resync_samples
+    of them the command converges to the measurement, continuously and within the limits.
+    """
+    at = 300
+    _, commands, _ = closed_loop(model, 400, None)
     value = commands[at - 1, LIFT] - 0.1
-    loop, commands, results = closed_loop(model, 400, glitched(at, 3, value))
-    assert loop.resync_count == 1
-    assert not results[at].resynchronised and not results[at + 1].resynchronised
-    resync = results[at + 2]
-    assert resync.resynchronised
-    assert any('re-synchronised to the measurement at rest' in w for w in resync.warnings)
-    # From the measurement at rest: the first command is within one step's acceleration of it.
-    assert abs(resync.command[LIFT] - value) <= CONFIG.dt ** 2 * CONFIG.limits.ddq_max[LIFT]
-    assert np.all(np.abs(resync.velocity) <= CONFIG.dt * CONFIG.limits.ddq_max + 1e-12)
+    loop, commands, results = closed_loop(model, 1500, glitched(at, 600, value))
+    # Converged, the command tracks the goal again, away from the held measurement: a
+    # second disagreement follows while the hold lasts.
+    assert loop.resync_count >= 1 and loop.states_refused == 2   # the jumps in and out
+    statuses = [r.status for r in results]
+    assert statuses[at + 1 + loop.resync_samples] == 'resynchronising'
+    assert any('converges to the measurement' in w
+               for w in results[at + loop.resync_samples].warnings)
+    converged = [k for k, r in enumerate(results) if r.resynchronised]
+    assert converged and converged[0] < at + 600
+    assert abs(commands[converged[0], LIFT] - value) <= 0.1 * loop.resync_threshold
+    assert_continuous(commands, CONFIG.limits.dq_max, CONFIG.limits.ddq_max, CONFIG.dt)
+    assert commands[:, LIFT].max() <= CONFIG.limits.q_max[LIFT] + 1e-9
 
 
 def test_resync_samples_is_validated(model):
@@ -120,9 +133,18 @@ def test_the_initial_velocity_is_clipped_into_the_velocity_limits(model):
     loop = ControlLoop.from_config(CONFIG, model=model)
     names = CONFIG.joint_names
     velocity = np.zeros(6)
-    velocity[3] = 40.0   # a glitch: 13 times wrist_1's limit
+    velocity[3] = 5.0   # 1.6 times wrist_1's limit: believable as a spike, clipped
     result = loop.step(0.0, JointStateSample(0.0, names, HOME.copy(), velocity))
     assert np.all(np.abs(result.velocity) <= CONFIG.limits.dq_max + 1e-12)
+
+
+def test_an_impossible_initial_velocity_is_refused(model):
+    loop = ControlLoop.from_config(CONFIG, model=model)
+    velocity = np.zeros(6)
+    velocity[3] = 40.0   # 13 times wrist_1's limit: no UR5e turns that fast
+    result = loop.step(0.0, JointStateSample(0.0, CONFIG.joint_names, HOME.copy(), velocity))
+    assert result.command is None and loop.states_refused == 1
+    assert any('velocity beyond' in w and 'wrist_1_joint' in w for w in result.warnings)
 
 
 # -- the fault-injection runs (sim faults) ----------------------------------------------------
@@ -209,22 +231,23 @@ def test_stale_states_stop_the_arm_and_say_so(report):
         assert kinds(r, 'no valid joint state') == pytest.approx(0.2 / CONFIG.dt, abs=2)
 
 
-def test_a_glitch_is_ignored_once_and_not_followed(report):
+def test_a_glitch_is_refused_and_not_followed(report):
     for r in results_of(report, 'jump'):
         assert r['resyncs'] == 0
-        assert kinds(r, 'ignored unless it persists') == 1
+        assert kinds(r, 'joint state refused: moved farther than the robot can') == 2
         assert r['command_velocity_ratio'] <= 1.0
 
 
-def test_late_states_resynchronise_with_jumps_but_inside_the_limits(report):
-    """60 ms late at 2.3 rad/s: drift 0.14 rad > 0.05; the loop re-synchronises to the past.
+def test_late_states_are_lag_not_drift(report):
+    """60 ms late at 2.3 rad/s, stamped when taken: lag, not drift.
 
-    The positions are ones the arm has been at, so the limits hold; the commands jump (the
-    re-synchronisation's purpose); the arm recovers once the states are on time again.
+    The drift against the newest command is 0.14 rad > 0.05, but against the commands at their
+    stamps it is none: no re-synchronisation (it used to jump the command 0.14 rad in one
+    step), and the limits hold.
     """
     for r in results_of(report, 'late'):
-        assert r['resyncs'] > 0 and kinds(r, 're-synchronised') == r['resyncs']
-        assert r['command_velocity_ratio'] > 1.0
+        assert r['resyncs'] == 0 and kinds(r, 'converges') == 0
+        assert r['command_velocity_ratio'] <= 1.0
         assert r['max_violation_rad'] <= 1e-6
 
 
@@ -246,7 +269,10 @@ def test_dropped_commands_are_not_seen_by_the_controller(report):
     """The controller keeps a smooth command; the hardware catches up missed steps at once."""
     for r in results_of(report, 'commands_dropped'):
         assert r['commands_dropped'] > 10
-        assert r['warnings'] == {}
+        # The fake hardware catching up reports up to 3x the commanded velocity: refused as
+        # implausible (no UR5e joint turns at 2 pi rad/s), and nothing else to say.
+        assert set(r['warnings']) <= {k for k in r['warnings'] if 'velocity beyond' in k}
+        assert r['resyncs'] == 0
         assert r['command_velocity_ratio'] <= 1.0
         assert r['hardware_velocity_ratio'] > 1.0
 

@@ -16,6 +16,7 @@
 
 import json
 
+from command_support import assert_continuous
 from joint_limits_qp.cli import main
 from joint_limits_qp.config import load_config
 from joint_limits_qp.errors import BagError
@@ -109,7 +110,8 @@ def test_rosbag2_folder_replays_like_the_file(bag, tmp_path):
 
 def test_open_loop_uses_the_recorded_states_closed_loop_the_goals(tmp_path):
     # The recorded arm stays at home while a goal is sent: open loop, the controller drifts
-    # away from the recording and re-synchronises to it; closed loop it goes to the goal.
+    # away from the recording and converges back to it (never farther than the threshold plus
+    # what it moves while it confirms the drift and brakes); closed loop it goes to the goal.
     path = write_bag(tmp_path / 'still.mcap', steps=500)
     threshold = ['state.resync_threshold=0.01']
     open_loop = replay_bag(path, 'invariance', overrides=threshold)
@@ -119,7 +121,10 @@ def test_open_loop_uses_the_recorded_states_closed_loop_the_goals(tmp_path):
     travel = np.abs(closed.runs['invariance'].q[-1] - closed.runs['invariance'].q[0]).max()
     assert travel > 0.03
     assert open_loop.runs['invariance'].steps == closed.runs['invariance'].steps == 500
-    assert np.abs(open_loop.runs['invariance'].command - HOME).max() < 0.011
+    assert np.abs(open_loop.runs['invariance'].command - HOME).max() < 0.02
+    limits = load_config().limits
+    for run in (open_loop.runs['invariance'], closed.runs['invariance']):
+        assert_continuous(run.command, limits.dq_max, limits.ddq_max, 0.002)
 
 
 def test_the_loop_steps_at_its_rate_and_notices_a_gap(tmp_path):

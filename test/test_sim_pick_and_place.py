@@ -123,12 +123,13 @@ def test_ignoring_the_task_limits_would_exceed_them(runs):
     assert summary['joints'][ELBOW]['max_violation_rad'] > 0.2
 
 
-def test_faster_than_real_time_and_within_the_step_budget(default_run):
+def test_the_summary_reports_the_timing(default_run):
+    """Timing is reported, not asserted (a shared machine is no clock: see bench)."""
     _, summary = default_run
-    assert summary['real_time_factor'] > 1.0
     assert summary['simulated_time_s'] > 15.0
-    # Well within the 2 ms budget of a 500 Hz step (p50: robust to a loaded test machine).
-    assert summary['step_time_us']['p50'] < 1000.0
+    assert summary['real_time_factor'] > 0.0
+    times = summary['step_time_us']
+    assert 0.0 < times['p50'] <= times['p99'] <= times['max']
 
 
 def test_the_bag_holds_every_tick(default_run):
