@@ -27,6 +27,18 @@ class InvalidParameterError(JointLimitsQPError, ValueError):
     """A method parameter, gain or setting outside its valid range."""
 
 
+class PreconditionError(InvalidParameterError):
+    """Limits that do not fit the control period of a method that needs them to.
+
+    Attributes:
+        max_dt: the longest control period (s) at which every joint's limits fit.
+    """
+
+    def __init__(self, message, max_dt=None):
+        super().__init__(message)
+        self.max_dt = max_dt
+
+
 class InvalidStateError(JointLimitsQPError, ValueError):
     """A joint state (or goal) that is non-finite, incomplete or of the wrong shape."""
 

@@ -30,7 +30,7 @@ from joint_limits_qp.bench import peers, stats
 from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
 from joint_limits_qp.bench.workload import joint_state_message
 from joint_limits_qp.limits import JointLimits, make, prioritized_bounds
-from joint_limits_qp.limits.base import mirrored, prioritized_mirrored
+from joint_limits_qp.limits.base import fit_margins, mirrored, prioritized_mirrored
 from joint_limits_qp.limits.invariance import invariance_position_bounds
 from joint_limits_qp.limits.viability import position_bounds_within_step, viability_bounds
 from joint_limits_qp.messages import joint_state_from_msg
@@ -251,7 +251,10 @@ def limits_and_states(draw):
     q = np.array(draw(st.lists(st.floats(-1.2, 1.2), min_size=n, max_size=n)))
     q = np.where(q >= 0.0, q * q_max, -q * q_min)
     dq = 2.0 * dq_max * np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
-    dt = draw(st.sampled_from([0.001, 0.002, 0.01, 0.032]))
+    # Periods the limits fit (viability and invariance p = 1 refuse the others).
+    max_dt = fit_margins(limits, 0.001)[1]
+    periods = [dt for dt in (0.001, 0.002, 0.01, 0.032) if dt <= max_dt] or [0.5 * max_dt]
+    dt = draw(st.sampled_from(periods))
     return limits, q, dq, dt
 
 

@@ -150,13 +150,14 @@ def test_where_one_step_of_braking_overruns_the_velocity_range_nothing_can_help(
     # (35), which would end the step at -0.34 < -0.3. The velocity limit has priority, so the
     # position peaks beyond q_M. This is the discrete-time limit of the continuous viable set,
     # not a defect of the bounds (no acceleration keeps both limits there).
+    # Such limits are now refused when the method is built (check_fits_control_period).
     limits = JointLimits(q_min=-1.0, q_max=1.0, dq_max=0.3, ddq_max=20.0)
     dt = 0.032
     assert not fits_discrete_time(limits, dt)
+    with pytest.raises(InvalidParameterError, match=r'dt \|ddq_min\|.*0\.64 > 0\.3'):
+        make('viability', limits, dt)
     q, dq = np.array([1.0 - 0.09 / 40.0]), np.array([0.3])
     assert limits.is_viable(q, dq)[0]
-    lower, upper = make('viability', limits, dt).bounds(q, dq)
-    assert lower[0] == upper[0] == pytest.approx((-0.3 - 0.3) / dt)
     grid = np.linspace(-20.0, 20.0, 4001)    # every acceleration fails one limit or the other
     highest, _ = extreme_in_step(np.full_like(grid, q[0]), np.full_like(grid, dq[0]), grid, dt)
     dq_next = dq[0] + dt * grid

@@ -28,7 +28,12 @@ from typing import ClassVar, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from ..errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
+from ..errors import (
+    InvalidLimitsError,
+    InvalidParameterError,
+    InvalidStateError,
+    PreconditionError,
+)
 
 
 class AccelerationBounds(NamedTuple):
@@ -152,6 +157,92 @@ def check_positive(name, value, minimum=0.0, inclusive=False):
         relation = '>=' if inclusive else '>'
         raise InvalidParameterError(f'{name} must be {relation} {minimum:g}, got {number:g}')
     return number
+
+
+#: Relative slack of :func:`check_fits_control_period`: a limit exactly at its bound (up to the
+#: rounding of ``dt = 1 / rate``) fits.
+_FIT_SLACK = 1e-12
+
+
+def fit_margins(limits: JointLimits, dt: float):
+    r"""How well each joint's limits fit the control period ``dt``: the Appendix's conditions.
+
+    With the acceleration held over a step, keeping the position inside its limits at every
+    instant, (33)-(36), can ask for the full braking ``ddq_m`` next to the upper limit: from the
+    boundary of the viable set at a small speed ``dq -> 0+`` it is the only admissible
+    acceleration (35). That step ends at ``q_M - dt^2 |ddq_m| / 2`` with the velocity
+    ``-dt |ddq_m|``, which must still be viable: within the velocity limit and able to stop
+    before the *lower* limit with ``ddq_M``. Per joint, with the mirror image for the lower
+    limit:
+
+    .. math::
+
+        dt\,|\ddot q_m| \le |\dot q_m|, \qquad
+        \tfrac{dt^2}{2} |\ddot q_m| \left(1 + \tfrac{|\ddot q_m|}{\ddot q_M}\right)
+            \le q_M - q_m
+
+        dt\,\ddot q_M \le \dot q_M, \qquad
+        \tfrac{dt^2}{2} \ddot q_M \left(1 + \tfrac{\ddot q_M}{|\ddot q_m|}\right)
+            \le q_M - q_m
+
+    These are exact: each is reached by the limit ``dq -> 0+`` of boundary states, so a joint
+    just beyond one of them has viable states from which no acceleration keeps the limits
+    (tested), and together they suffice (the property tests). For symmetric limits they are
+    ``dt ddq_max <= dq_max`` and ``ddq_max dt^2 <= q_max - q_min``.
+
+    Returns:
+        ``(conditions, max_dt)``: ``conditions`` a list of ``(description, left, right,
+        bound_dt)`` per condition, arrays over the joints (``left <= right`` must hold;
+        ``bound_dt`` the longest period at which it does), and ``max_dt`` the longest period
+        at which every joint fits.
+    """
+    brake = -limits.ddq_min          # |ddq_m|: braking towards q_max
+    push = limits.ddq_max            # ddq_M: braking towards q_min
+    span = limits.q_max - limits.q_min
+    up_factor = 0.5 * brake * (1.0 + brake / push)
+    down_factor = 0.5 * push * (1.0 + push / brake)
+    conditions = [
+        ('one step of full braking towards q_max, dt |ddq_min|, must fit in the velocity '
+         'range |dq_min|', dt * brake, -limits.dq_min, -limits.dq_min / brake),
+        ('one step of full braking towards q_min, dt ddq_max, must fit in the velocity '
+         'range dq_max', dt * push, limits.dq_max, limits.dq_max / push),
+        ('the position range q_max - q_min must hold one step of full braking at q_max and '
+         'the stop before q_min, dt^2 |ddq_min| (1 + |ddq_min| / ddq_max) / 2',
+         dt * dt * up_factor, span, np.sqrt(span / up_factor)),
+        ('the position range q_max - q_min must hold one step of full braking at q_min and '
+         'the stop before q_max, dt^2 ddq_max (1 + ddq_max / |ddq_min|) / 2',
+         dt * dt * down_factor, span, np.sqrt(span / down_factor)),
+    ]
+    max_dt = float(min(np.min(c[3]) for c in conditions))
+    return conditions, max_dt
+
+
+def check_fits_control_period(limits: JointLimits, dt: float, method: str) -> None:
+    """Raise unless every joint's limits fit the control period (:func:`fit_margins`).
+
+    The precondition of the discrete-time guarantee of ``viability`` (Appendix, Del Prete
+    2018) and of ``invariance`` with ``p = 1``.
+
+    Raises:
+        PreconditionError: naming the method, the first joint and condition that fail, the
+            numbers, and the longest period (the lowest rate) at which all joints fit.
+    """
+    conditions, max_dt = fit_margins(limits, dt)
+    failing = [(i, c) for c in conditions
+               for i in np.flatnonzero(c[1] > c[2] * (1.0 + _FIT_SLACK))]
+    if not failing:
+        return
+
+    def joint(i):
+        return f"joint {i} ('{limits.names[i]}')" if limits.names else f'joint {i}'
+    i, (description, left, right, _) = failing[0]
+    others = sorted({int(j) for j, _ in failing} - {int(i)})
+    also = f'; also joint(s) {", ".join(joint(j) for j in others)}' if others else ''
+    raise PreconditionError(
+        f'{method} at dt = {dt:g} s: the limits of {joint(int(i))} do not fit the control '
+        f'period: {description} (Appendix, Del Prete 2018): {left[i]:.6g} > {right[i]:.6g}'
+        f'{also}; every joint fits at dt <= {max_dt:.6g} s (rate >= {1.0 / max_dt:.6g} Hz)',
+        max_dt=max_dt)
 
 
 def check_flipping_bounds(lower, upper, ddq_min, ddq_max):

@@ -61,8 +61,10 @@ Where the printed paper differs from what is implemented:
   :func:`~joint_limits_qp.limits.base.prioritized_bounds`).
 
 With ``p = 1`` every acceleration within the bounds keeps a viable state viable at the end of
-the step (for limits that fit the control period, ``dt |ddq| <= |dq|``: see
-:mod:`~joint_limits_qp.limits.viability`); the limits may still be crossed *inside* the step,
+the step, for limits that fit the control period (the conditions of
+:func:`~joint_limits_qp.limits.base.check_fits_control_period`, which the constructor checks
+for ``p = 1``: sufficient here too, though not all necessary, since the end of the step
+alone asks for less braking than (35); tested); the limits may still be crossed *inside* the step,
 by up to ``|ddq_m| dt^2 / 32`` (the Appendix; 6.3e-7 rad at 1 ms, 6.4e-4 rad at 32 ms), which
 :mod:`~joint_limits_qp.limits.viability` prevents. With ``p > 1`` the state after one step
 may leave the viable set (its position stays inside, by (26) over ``dt``), so later steps can
@@ -72,7 +74,14 @@ cross the limit: pushed into it at 1 ms, ``p = 2`` crossed it only inside steps 
 
 import numpy as np
 
-from .base import BoundMethod, check_positive, MIRROR, mirrored, prioritized_mirrored
+from .base import (
+    BoundMethod,
+    check_fits_control_period,
+    check_positive,
+    MIRROR,
+    mirrored,
+    prioritized_mirrored,
+)
 
 
 class StoppingBounds:
@@ -146,6 +155,9 @@ class InvarianceBounds(BoundMethod):
         dt: control period in seconds.
         p: horizon factor, ``p >= 1``: 1 is the plain method, 2 the paper's PSAP-aided
             invariance.
+
+    Raises:
+        PreconditionError: with ``p = 1`` (the guarantee), limits that do not fit ``dt``.
     """
 
     name = 'invariance'
@@ -155,6 +167,8 @@ class InvarianceBounds(BoundMethod):
         super().__init__(limits, dt)
         self.p = check_positive('p', p, minimum=1.0, inclusive=True)
         self.guarantees_limits = self.p == 1.0
+        if self.guarantees_limits:
+            check_fits_control_period(self.limits, self.dt, f'{self.name} (p = 1)')
         self._horizon = h = self.p * self.dt
         lim = self.limits
         # invariance_position_bounds() and (3) with the constants precomputed, both sides of

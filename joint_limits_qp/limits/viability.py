@@ -41,12 +41,19 @@ always admissible. The velocity limits are (3); the acceleration limits bound th
 
 Together these keep a viable state viable, and the position inside its limits at every instant,
 for any ``dt`` (tested up to 32 ms), provided the limits fit the control period: one step of
-full braking must fit in the velocity range, ``dt |ddq| <= |dq|``, and the position range must
-hold one step's parabola, ``q_M - q_m >= dt^2 max|ddq|^2 / min|ddq|`` (the paper's joint at
-32 ms: 0.64 <= 3.14 rad/s). Otherwise the continuous viable set is not invariant in discrete
-time: on its boundary the full braking that stopping needs would overrun the velocity limit
-within the step, no acceleration keeps both limits, and the bounds conflict even there (found
-by the property tests, test/test_limits_viability.py). Conflicts, otherwise possible only
+full braking must fit in the velocity range, ``dt |ddq_m| <= |dq_m|`` and ``dt ddq_M <= dq_M``,
+and the position range must hold that step and the stop that follows it,
+``q_M - q_m >= dt^2 |ddq_m| (1 + |ddq_m| / ddq_M) / 2`` and its mirror (for symmetric limits
+``ddq_max dt^2``; the paper's joint at 32 ms: 0.64 <= 3.14 rad/s, 0.02 <= 2.4 rad). Otherwise
+the continuous viable set is not invariant in discrete time: on its boundary the full braking
+that stopping needs (35) would overrun the velocity limit within the step, or leave a state
+that cannot stop before the other limit; no acceleration keeps the limits, and the bounds
+conflict even there (found by the property tests, test/test_limits_viability.py). The
+constructor checks these conditions per joint
+(:func:`~joint_limits_qp.limits.base.check_fits_control_period`, which derives them) and
+refuses limits that do not fit: at 1 Hz the UR5e's elbow (5 rad/s^2, pi rad/s, 1.7 rad) would
+otherwise pass its limit by 0.19 rad at the end of a step and 0.54 rad within one. Conflicts,
+otherwise possible only
 outside the viable set, are resolved by priority (acceleration, velocity, position; see
 :func:`~joint_limits_qp.limits.base.prioritized_bounds`).
 """
@@ -56,6 +63,7 @@ import numpy as np
 from .base import (
     AccelerationBounds,
     BoundMethod,
+    check_fits_control_period,
     MIRROR,
     mirrored,
     prioritized_mirrored,
@@ -120,8 +128,12 @@ class ViabilityBounds(BoundMethod):
     """Del Prete (2018): position within the step (33)-(36), viability, (3), acceleration limits.
 
     Args:
-        limits: the joint limits.
-        dt: control period in seconds; any ``dt > 0``.
+        limits: the joint limits; they must fit the control period (see the module).
+        dt: control period in seconds.
+
+    Raises:
+        PreconditionError: (an :class:`~joint_limits_qp.errors.InvalidParameterError`) a
+            joint whose limits do not fit ``dt``, named with the condition and the numbers.
     """
 
     name = 'viability'
@@ -130,6 +142,7 @@ class ViabilityBounds(BoundMethod):
 
     def __init__(self, limits, dt):
         super().__init__(limits, dt)
+        check_fits_control_period(self.limits, self.dt, self.name)
         lim = self.limits
         dt = self.dt
         # position_bounds_within_step() and viability_bounds() with the constants precomputed,
