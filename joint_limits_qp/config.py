@@ -44,9 +44,12 @@ import numpy as np
 import yaml
 
 from .cartesian import CartesianGains, Regularisation
-from .errors import ConfigError, JointLimitsQPError
+from .errors import ConfigError, JointLimitsQPError, PreconditionError
 from .limits import accepted_parameters, JointLimits, make, METHODS
-from .trajectory import SplineParameters
+from .trajectory import QUINTIC_PEAK, SplineParameters
+
+#: Machine epsilon of the doubles every computation uses.
+EPS = float(np.finfo(float).eps)
 
 
 class Parameter(NamedTuple):
@@ -404,6 +407,129 @@ def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits)
             raise ConfigError(
                 f'{node}: limits.dq_max of {name!r} is {limits.dq_max[i]:g} rad/s, above the '
                 f"URDF's velocity limit {speed:g}{hint(limits.dq_max[i], speed)}")
+    return model
+
+
+def _limit_keys(error, section):
+    """The keys a :class:`JointLimits` error is about (its fields, as the file spells them)."""
+    text = str(error)
+    fields = [f for f in ('q_min', 'q_max', 'dq_max', 'ddq_max', 'dq_min', 'ddq_min')
+              if f' {f} ' in f' {text.replace(":", " ").replace(",", " ")} ']
+    keys = []
+    for f in fields:
+        key = f'{section}.{f}' if f.startswith('q_') else f'limits.{f.replace("_min", "_max")}'
+        if key not in keys:
+            keys.append(key)
+    return '/'.join(keys) or section
+
+
+def _above(node, key, value, bound, why, index=None, strict=False):
+    """Refuse ``value > bound`` (``>=`` if ``strict``), naming the key, the value and the bound."""
+    if value > bound or (strict and value == bound):
+        where = key if index is None else f'{key}[{index}]'
+        raise ConfigError(f'{node}: {where} {value:g} is above {bound:.3g} ({why})')
+
+
+def _below(node, key, value, bound, why, index=None):
+    """Refuse ``value < bound``, naming the key, the value and the bound."""
+    if value < bound:
+        where = key if index is None else f'{key}[{index}]'
+        raise ConfigError(f'{node}: {where} {value:g} is below {bound:.3g} ({why})')
+
+
+def max_rate(limits: JointLimits) -> float:
+    r"""The highest control rate at which the bounds still resolve the limits, Hz.
+
+    The position bounds (26) and (36), ``2 / dt^2 (q_M - q - dt dq)``, carry the rounding of
+    the position, ``eps |q|``, amplified by ``2 / dt^2``; the fake hardware's eq. (2) solved for
+    the acceleration does the same. Once that rounding reaches the smallest acceleration limit
+    the bounds are noise: ``2 eps max|q| / dt^2 <= min |ddq|``, i.e.
+    ``rate <= sqrt(min |ddq| / (2 eps max|q|))`` (4.2e7 Hz for the UR5e's limits).
+    """
+    largest_q = float(max(np.max(np.abs(limits.q_min)), np.max(np.abs(limits.q_max)), 1.0))
+    smallest_ddq = float(min(np.min(limits.ddq_max), np.min(-limits.ddq_min)))
+    return math.sqrt(smallest_ddq / (2.0 * EPS * largest_q))
+
+
+def _check_numerics(node, v, rate, limits: JointLimits, model, gains: CartesianGains,
+                    regularisation: Regularisation, spline: SplineParameters):
+    """Refuse the values that overflow the step's arithmetic or make it meaningless.
+
+    Every bound is derived in docs/faults.md ("Values that break the control step"); each
+    message names the key, the value, the bound and the reason.
+    """
+    import inspect
+
+    from .qp import BoxQP
+    from .ros.reach import ReachCheck
+
+    dt = 1.0 / rate
+    where = f'at {rate:g} Hz'
+    # Eq. (32) closed through (1)-(2): per task direction e_{k+1} = A e_k with
+    # A = [[1 - K dt^2 / 2, dt - D dt^2 / 2], [-K dt, 1 - D dt]]; det A = 1 - D dt + K dt^2 / 2,
+    # tr A = 2 - D dt - K dt^2 / 2. Jury's conditions: D dt < 2 and K dt < 2 D (K dt^2 > 0
+    # holds); with the paper's D = 2 sqrt(K) the first is K dt^2 < 1.
+    stiffness, damping = gains.stiffness, gains.damping
+    for i in range(stiffness.shape[0]):
+        _above(node, 'gains.stiffness', stiffness[i], 1.0 / (dt * dt),
+               f'K dt^2 must stay below 1 {where} for the discrete loop to be stable', i,
+               strict=True)
+        _above(node, 'gains.damping', damping[i], 2.0 / dt,
+               f'D dt must stay below 2 {where} for the discrete loop to be stable', i,
+               strict=True)
+        if stiffness[i] > 0.0 and not damping[i] > 0.5 * stiffness[i] * dt:
+            raise ConfigError(
+                f'{node}: gains.damping[{i}] {damping[i]:g} is below '
+                f'{0.5 * stiffness[i] * dt:.3g} '
+                f'(K dt / 2 with K = {stiffness[i]:g} {where}: with less damping the discrete '
+                'loop is unstable, its error growing by K dt^2 / 2 a step)')
+    # The joint damping task ddq_p = -D_p dq: one step gives dq (1 - D_p dt); beyond D_p dt = 1
+    # it reverses the velocity instead of damping it (and diverges beyond 2).
+    _above(node, 'regularisation.posture_damping', regularisation.posture_damping, 1.0 / dt,
+           f'1/dt {where}: ddq_p = -D_p dq would reverse the velocity within one step')
+
+    reach = ReachCheck(model).radius
+    weights = regularisation.task_weights
+    # The regularisation is the small part of H = J^T W J + (lambda^2 + w) I: heavier than the
+    # lightest task weight it outweighs the task wherever sigma <= 1 (bias (lambda^2 + w) /
+    # (sigma^2 W), cartesian.py), and the arm hardly tracks.
+    extra = regularisation.damping + regularisation.posture_weight   # lambda^2 + w, at most
+    lightest = float(np.min(weights))
+    if extra > lightest:
+        raise ConfigError(
+            f'{node}: regularisation.damping + regularisation.posture_weight {extra:g} is '
+            'above the '
+            f'lightest of regularisation.task_weights, {lightest:g} (the regularisation would '
+            'outweigh the task)')
+    # The QP stops at an absolute residual eps_abs on H x + g (infinity norm). A component of
+    # H per unit acceleration sums n products of at most W_max (1 + 4 R^2) (the columns of J
+    # are [z x (p - o); z] with |p - o| <= 2 R): its rounding must stay below eps_abs or the
+    # solves stop converging (measured with the regularisation scaled alike: W = 1e4 solves
+    # every step, 1e5 hits the iteration cap in 408 of 2500 steps, 1e6 in all: 3.8 ms steps).
+    if math.isfinite(reach):
+        eps_abs = inspect.signature(BoxQP.__init__).parameters['eps_abs'].default
+        bound = eps_abs / (EPS * model.n * (1.0 + 4.0 * reach * reach))
+        for i in range(weights.shape[0]):
+            _above(node, 'regularisation.task_weights', weights[i], bound,
+                   f"the rounding of H would exceed the QP's tolerance {eps_abs:g}; the "
+                   'weights are relative: scale them, with regularisation.damping and '
+                   'posture_weight, down', i)
+
+    # Splines: the loop's time t = k dt must resolve a step until the spline ends, eps T < dt.
+    longest = dt / EPS
+    _above(node, 'trajectory.min_duration', spline.min_duration, longest,
+           f'dt / eps {where}: past it t + dt rounds to t and the spline never ends')
+    _below(node, 'trajectory.min_duration', spline.min_duration, dt,
+           f'one control period {where}: a shorter spline is a step of the reference')
+    if math.isfinite(reach):
+        _below(node, 'trajectory.linear_speed', spline.linear_speed,
+               QUINTIC_PEAK * 2.0 * reach / longest,
+               f'the speed at which a move across the workspace ({2.0 * reach:.3g} m) would '
+               f'take longer than dt / eps = {longest:.3g} s {where}')
+    _below(node, 'trajectory.angular_speed', spline.angular_speed,
+           QUINTIC_PEAK * math.pi / longest,
+           f'the speed at which a half turn would take longer than dt / eps = {longest:.3g} s '
+           f'{where}')
 
 
 def _controller(document, overrides) -> ControllerConfig:
@@ -427,19 +553,26 @@ def _controller(document, overrides) -> ControllerConfig:
         robot = JointLimits(q_min=v['robot_limits.q_min'], q_max=v['robot_limits.q_max'],
                             dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names)
     except JointLimitsQPError as error:
-        raise ConfigError(f'{node}: robot_limits / limits: {error}') from None
+        raise ConfigError(f'{node}: {_limit_keys(error, "robot_limits")}: {error}') from None
     try:
         limits = JointLimits(q_min=v['limits.q_min'], q_max=v['limits.q_max'],
                              dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names)
     except JointLimitsQPError as error:
-        raise ConfigError(f'{node}: limits: {error}') from None
+        raise ConfigError(f'{node}: {_limit_keys(error, "limits")}: {error}') from None
     for i, name in enumerate(names):
         if limits.q_min[i] < robot.q_min[i] or limits.q_max[i] > robot.q_max[i]:
             raise ConfigError(
                 f'{node}: limits.q_min/limits.q_max of {name!r} '
-                f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within robot_limits '
-                f'[{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
-    _check_against_urdf(node, v, names, robot, limits)
+                f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within '
+                f'robot_limits.q_min/robot_limits.q_max [{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
+    model = _check_against_urdf(node, v, names, robot, limits)
+    highest = max_rate(limits)
+    if rate > highest:
+        raise ConfigError(
+            f'{node}: rate {rate:g} is above {highest:.3g} Hz, the highest at which the '
+            'position bounds (26)/(36) resolve limits.ddq_max (smallest '
+            f'{min(np.min(limits.ddq_max), np.min(-limits.ddq_min)):g} rad/s^2): beyond it the '
+            'rounding of the positions, amplified by 2 / dt^2, exceeds it')
     dt = 1.0 / rate
     method_parameters = {}
     for method in METHODS:
@@ -448,11 +581,41 @@ def _controller(document, overrides) -> ControllerConfig:
             key = f'{method}.{name}'
             if key in v:
                 params[name] = v[key]
+        if params.get('p', 1.0) > 1.0 / EPS:
+            # A horizon of more than 2^52 steps: the loop's time does not resolve p dt, and
+            # the squares (ddq p dt)^2 of the bounds overflow from 1e154 on.
+            raise ConfigError(f'{node}: {method}.p {params["p"]:g} is above {1.0 / EPS:.3g} '
+                              '(1 / eps: a horizon of p dt is no longer resolved by the time)')
         try:
-            make(method, limits, dt, **params)
+            # Limits refused below (an acceleration limit that never binds) may overflow the
+            # constants of a method built here only to validate it.
+            with np.errstate(over='ignore'):
+                make(method, limits, dt, **params)
+        except PreconditionError as error:
+            # Only the configured method must fit the rate; switching to another one at run
+            # time (set_method, ros2 param set) is refused then, by its constructor.
+            if method == v['method']:
+                raise ConfigError(
+                    f'{node}: rate {rate:g} Hz is too low for method {method!r} with these '
+                    f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
+                ) from None
         except JointLimitsQPError as error:
-            raise ConfigError(f'{node}: {method}.*: {error}') from None
+            named = [f'{method}.{name}' for name in params if str(error).startswith(name)]
+            key = f' ({named[0]})' if named else ''
+            raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
         method_parameters[method] = params
+    # An acceleration limit above (dq_max - dq_min) / dt never binds (one step of it crosses
+    # the whole velocity range, and (3) is tighter), and its square overflows the constants
+    # of (25)/(27) at 1e300.
+    never_binds = (limits.dq_max - limits.dq_min) / dt
+    for i, name in enumerate(names):
+        for value in (limits.ddq_max[i], -limits.ddq_min[i]):
+            if value > never_binds[i]:
+                raise ConfigError(
+                    f'{node}: limits.ddq_max of {name!r} {value:g} is above '
+                    f'{never_binds[i]:.4g} rad/s^2 ((limits.dq_max - dq_min) / dt at {rate:g} '
+                    'Hz: one step of it would cross the whole velocity range, so it never '
+                    'binds)')
     try:
         gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
         regularisation = Regularisation(
@@ -463,7 +626,11 @@ def _controller(document, overrides) -> ControllerConfig:
         spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
                                   v['trajectory.min_duration'])
     except JointLimitsQPError as error:
-        raise ConfigError(f'{node}: {error}') from None
+        text = str(error)
+        if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
+            text = 'trajectory.' + text
+        raise ConfigError(f'{node}: {text}') from None
+    _check_numerics(node, v, rate, limits, model, gains, regularisation, spline)
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         _positive(node, key, v[key])
@@ -504,6 +671,50 @@ def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerCo
     return _controller(_read_file(path), _group_overrides(overrides))
 
 
+def _urdf_model(**frames):
+    """The package's robot model (the one the fake hardware simulates), or ``None``."""
+    from .model import RobotModel
+    try:
+        return RobotModel.from_urdf(None, **frames)
+    except JointLimitsQPError:
+        return None
+
+
+def _check_fake_hardware_against_urdf(node, names, v):
+    """The fake hardware's start, noise and rate within what the simulated arm can be.
+
+    Against the package's URDF (skipped for joints it does not have): the initial positions
+    within its position limits; the noise below the narrowest position range (noise as wide
+    as a joint's range is no measurement of it, and 1e154 rad of it overflows the bounds);
+    the rate below ``min dq_max / (2 eps max|q|)``: eq. (2) solved for the acceleration
+    recovers the velocity from one step's position change, ``2 (q_cmd - q) / dt``, whose
+    rounding ``2 eps |q| / dt`` would reach the velocity limit (1.1e15 Hz for the UR5e).
+    """
+    model = _urdf_model(joint_names=names)
+    if model is None:
+        return
+    low, high = np.asarray(model.q_min, dtype=float), np.asarray(model.q_max, dtype=float)
+    limited = np.isfinite(low) & np.isfinite(high) & (low < high)
+    q0 = np.asarray(v['initial_positions'], dtype=float)
+    for i, name in enumerate(names):
+        if limited[i] and not low[i] <= q0[i] <= high[i]:
+            raise ConfigError(
+                f"{node}: initial_positions of {name!r} is {q0[i]:g} rad, outside the URDF's "
+                f'position limits [{low[i]:g}, {high[i]:g}]')
+    if limited.any():
+        narrowest = float(np.min((high - low)[limited]))
+        _above(node, 'noise_std', v['noise_std'], narrowest,
+               "the narrowest of the URDF's position ranges: such noise is no measurement")
+        speed = np.asarray(model.dq_max, dtype=float)
+        speed = speed[np.isfinite(speed) & (speed > 0.0)]
+        largest_q = float(max(np.max(np.abs(low[limited])), np.max(np.abs(high[limited]))))
+        if speed.size:
+            highest = float(np.min(speed)) / (2.0 * EPS * largest_q)
+            _above(node, 'rate', v['rate'], highest,
+                   'beyond it the velocity eq. (2) recovers from one step, 2 (q_cmd - q) / dt, '
+                   'is rounding as large as the velocity limit')
+
+
 def load_fake_hardware_config(path=None, overrides=None) -> FakeHardwareConfig:
     """Read and validate the ``fake_hardware`` section.
 
@@ -518,11 +729,37 @@ def load_fake_hardware_config(path=None, overrides=None) -> FakeHardwareConfig:
                         FAKE_HARDWARE_PARAMETERS['joint_names'])
     v = _fill(node, raw, FAKE_HARDWARE_PARAMETERS, len(names))
     _positive(node, 'rate', v['rate'])
+    if v['rate'] < 1.0:
+        raise ConfigError(f'{node}: rate must be >= 1 Hz, got {v["rate"]!r} (the rate is in '
+                          'Hz, not the period in s)')
     _positive(node, 'noise_std', v['noise_std'], allow_zero=True)
     if v['latency_steps'] < 0:
         raise ConfigError(f'{node}: latency_steps must be >= 0, got {v["latency_steps"]}')
+    _check_fake_hardware_against_urdf(node, names, v)
     return FakeHardwareConfig(tuple(names), np.array(v['initial_positions']), v['rate'],
                               v['noise_std'], v['latency_steps'], v['seed'])
+
+
+def _check_task_reach(node, frame_id, waypoints):
+    """Every goal position within the reach of the package's arm (in ``frame_id``).
+
+    The sphere of :class:`~joint_limits_qp.ros.reach.ReachCheck` (1.04 m around the UR5e's
+    shoulder): a goal beyond it can never be reached, and one at 1e300 m makes the spline's
+    duration, and the command, overflow.
+    """
+    from .ros.reach import ReachCheck
+    model = _urdf_model(base_frame=frame_id)
+    if model is None:
+        return
+    reach = ReachCheck(model)
+    for waypoint in waypoints:
+        with np.errstate(over='ignore'):       # 1e300 m: an infinite distance, refused
+            distance = reach.distance(waypoint.position)
+        if not distance <= reach.radius:
+            raise ConfigError(
+                f'{node}: {waypoint.name}.position {waypoint.position.tolist()} is '
+                f'{distance:.4g} m from {reach.first_joint}, above the reach {reach.radius:.4g} '
+                'm of the arm')
 
 
 def load_task_config(path=None, overrides=None) -> TaskConfig:
@@ -570,6 +807,7 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
         waypoints.append(Waypoint(name, np.array(v[f'{name}.position']), quaternion / norm))
     _positive(node, 'goal_timeout', v['goal_timeout'])
     _positive(node, 'settle_time', v['settle_time'], allow_zero=True)
+    _check_task_reach(node, v['frame_id'], waypoints)
     return TaskConfig(v['frame_id'], tuple(waypoints), v['goal_timeout'], v['settle_time'])
 
 
