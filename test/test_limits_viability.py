@@ -14,11 +14,12 @@
 
 """Discrete-time viability (Del Prete 2018, the Appendix): the limits hold inside each step."""
 
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.integration import extreme_in_step
 from joint_limits_qp.limits import JointLimits, make, ViabilityBounds
+from joint_limits_qp.limits.base import fit_margins
 from joint_limits_qp.limits.viability import position_bounds_within_step, viability_bounds
 from limits_support import (
     ASYMMETRIC_LIMITS,
@@ -26,6 +27,7 @@ from limits_support import (
     fits_discrete_time,
     PAPER_LIMITS,
     replicate,
+    step_outcome,
     TOL,
     unit,
     viable_state,
@@ -162,3 +164,114 @@ def test_where_one_step_of_braking_overruns_the_velocity_range_nothing_can_help(
     highest, _ = extreme_in_step(np.full_like(grid, q[0]), np.full_like(grid, dq[0]), grid, dt)
     dq_next = dq[0] + dt * grid
     assert np.all((highest > 1.0 + TOL) | (dq_next < -0.3 - TOL))
+
+
+# --- the precondition: exact per joint and sign, checked at construction --------------------
+
+#: One case per condition of fit_margins, at dt = 0.1 s: ``(ddq_min, ddq_max, dq_min, dq_max,
+#: span)`` as functions of ``f``, the ratio of what the condition needs to what the limits give
+#: (``f <= 1`` fits). Asymmetric accelerations so that only that condition is at stake.
+PRECONDITION_DT = 0.1
+PRECONDITIONS = {
+    'velocity after braking at q_max': (
+        lambda f: (-20.0, 10.0, -2.0 / f, 5.0, 5.0), True),      # dt |ddq_min| <= |dq_min|
+    'velocity after braking at q_min': (
+        lambda f: (-10.0, 20.0, -5.0, 2.0 / f, 5.0), False),     # dt ddq_max <= dq_max
+    'range after braking at q_max': (
+        lambda f: (-20.0, 10.0, -5.0, 5.0, 0.3 / f), True),      # 0.01 * 10 * 3 = 0.3 rad
+    'range after braking at q_min': (
+        lambda f: (-10.0, 20.0, -5.0, 5.0, 0.3 / f), False),
+}
+
+
+def precondition_limits(name, f):
+    ddq_min, ddq_max, dq_min, dq_max, span = PRECONDITIONS[name][0](f)
+    return JointLimits(q_min=-0.5 * span, q_max=0.5 * span, dq_min=dq_min, dq_max=dq_max,
+                       ddq_min=ddq_min, ddq_max=ddq_max)
+
+
+@pytest.mark.parametrize('name', list(PRECONDITIONS))
+def test_just_inside_the_precondition_the_guarantee_holds(name):
+    limits = precondition_limits(name, 0.99)
+    margins, max_dt = fit_margins(limits, PRECONDITION_DT)
+    assert PRECONDITION_DT <= max_dt <= PRECONDITION_DT / 0.99 * (1.0 + 1e-9)
+    q, dq = viable_states(limits, np.random.default_rng(11), 40000)
+    stacked = replicate(limits, q.shape[0])
+    worst = worst_step_from(stacked, make('viability', stacked, PRECONDITION_DT), q, dq,
+                            PRECONDITION_DT)
+    assert worst['conflicts'] == 0 and worst['non_viable'] == 0
+    assert worst['excursion'] <= TOL and worst['in_step'] <= TOL
+
+
+@pytest.mark.parametrize('name', list(PRECONDITIONS))
+def test_just_outside_the_precondition_it_is_refused_and_nothing_could_help(name):
+    with pytest.raises(InvalidParameterError, match=r'viability at dt = 0\.1 s: the limits '
+                       r'of joint 0 do not fit the control period: .* \(Appendix, Del Prete '
+                       r'2018\): [\d.]+ > [\d.]+; every joint fits at dt <= '):
+        make('viability', precondition_limits(name, 1.01), PRECONDITION_DT)
+    with pytest.raises(InvalidParameterError, match='do not fit the control period'):
+        make('invariance', precondition_limits(name, 1.01), PRECONDITION_DT, p=1.0)
+    make('invariance', precondition_limits(name, 1.01), PRECONDITION_DT, p=2.0)  # no claim
+    # 5 % outside: a viable state close to the limit, moving slowly towards it, from which
+    # every acceleration within the limits leaves them within the step, at its end, or for a
+    # state that can no longer stop.
+    limits = precondition_limits(name, 1.05)
+    towards_upper = PRECONDITIONS[name][1]
+    v = 0.03
+    if towards_upper:
+        q, dq = limits.q_max[0] - v * v / (-2.0 * limits.ddq_min[0]), v
+    else:
+        q, dq = limits.q_min[0] + v * v / (2.0 * limits.ddq_max[0]), -v
+    assert limits.is_viable(np.array([q]), np.array([dq]))[0]
+    grid = np.concatenate([np.linspace(limits.ddq_min[0], limits.ddq_max[0], 20001),
+                           [limits.ddq_min[0], limits.ddq_max[0]]])
+    stacked = replicate(limits, grid.shape[0])
+    outcome = step_outcome(stacked, np.full_like(grid, q), np.full_like(grid, dq), grid,
+                           PRECONDITION_DT)
+    fails = (outcome['excursion'] > TOL) | (outcome['in_step'] > TOL) | ~outcome['viable']
+    assert fails.all()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(1e-3, 0.5), st.floats(0.5, 60.0), st.floats(0.3, 3.0), st.floats(0.7, 3.0),
+       st.floats(0.3, 1.5), st.floats(0.7, 3.0), st.integers(0, 2 ** 32 - 1))
+def test_whenever_the_limits_fit_the_period_the_guarantee_holds(dt, ddq_max, ddq_ratio,
+                                                                dq_fit, dq_ratio, span_fit,
+                                                                seed):
+    # Limits drawn around the precondition (velocity and range within a factor 0.7-3 of what
+    # it needs), so that many draws are close to its boundary on either side.
+    ddq_min = -ddq_ratio * ddq_max
+    dq_max = dq_fit * dt * ddq_max
+    dq_min = -dq_ratio * dq_max
+    need = 0.5 * dt * dt * max(-ddq_min * (1.0 - ddq_min / ddq_max),
+                               ddq_max * (1.0 - ddq_max / ddq_min))
+    limits = JointLimits(q_min=-0.4 * span_fit * need, q_max=0.6 * span_fit * need,
+                         dq_min=dq_min, dq_max=dq_max, ddq_min=ddq_min, ddq_max=ddq_max)
+    fits = dt <= fit_margins(limits, dt)[1] * (1.0 + 1e-12)
+    if not fits:
+        with pytest.raises(InvalidParameterError, match='do not fit the control period'):
+            make('viability', limits, dt)
+    assume(fits)
+    q, dq = viable_states(limits, np.random.default_rng(seed), 2000)
+    stacked = replicate(limits, q.shape[0])
+    worst = worst_step_from(stacked, make('viability', stacked, dt), q, dq, dt)
+    # A state at q_M moving at dq > 0 counts as viable while dq^2 / (2 |ddq_m|) rounds away
+    # against q_M (dq up to sqrt(2 |ddq_m| eps |q_M|)); (36) then lets it peak dt dq / 4
+    # beyond q_M within the step: 1.4e-7 rad at dt = 0.5 s, |q_M| = 65 rad. The rounding, not
+    # the precondition: allowed for here.
+    q_abs = float(max(-limits.q_min[0], limits.q_max[0], 1.0))
+    rounding = dt * np.sqrt(2.0 * max(-ddq_min, ddq_max) * 4.0 * np.finfo(float).eps * q_abs)
+    assert worst['conflicts'] == 0 and worst['non_viable'] == 0
+    assert worst['excursion'] <= TOL * q_abs and worst['in_step'] <= TOL * q_abs + rounding
+
+
+def test_the_ur5e_at_1_hz_is_refused_per_joint_with_the_numbers():
+    # The report's case: at 1 Hz viability passed the elbow limit by 0.195 rad.
+    from joint_limits_qp.config import load_config
+    limits = load_config().limits
+    with pytest.raises(InvalidParameterError) as raised:
+        make('viability', limits, 1.0)
+    text = str(raised.value)
+    assert "joint 0 ('shoulder_pan_joint')" in text and "joint 2 ('elbow_joint')" in text
+    assert '5 > 3.14159' in text and 'dt <= 0.314159 s (rate >= 3.1831 Hz)' in text
+    make('viability', limits, 0.314159)
