@@ -12,6 +12,12 @@ controller:
     base_frame: base_link         # goals, J and the tool pose are in this frame
     tool_frame: tool0
     rate: 500.0                   # Hz, the UR e-series control rate; dt = 2 ms
+    # The bounds below scale with it (docs/faults.md, "Values that break the control step"):
+    # at most 4.2e7 Hz (the rounding of q, amplified by 2/dt^2 in (26)/(36), would exceed the
+    # acceleration limits), and the configured method's precondition must hold: viability
+    # (and invariance with p = 1) need dt |ddq_min| <= |dq_min|, dt ddq_max <= dq_max and
+    # q_max - q_min >= dt^2 |ddq_min| (1 + |ddq_min| / ddq_max) / 2 (and its mirror) per
+    # joint, i.e. rate >= 3.18 Hz with the limits below.
 
     # Bound method (Section 2) and every method's parameters, so that `method` can be
     # switched at run time. Default: PSAP-aided invariance with p = 2, the paper's choice.
@@ -52,7 +58,8 @@ controller:
     # reaches full speed in 0.63 s, ample for a task at 0.25 m/s.
     limits.ddq_max: [5.0, 5.0, 5.0, 10.0, 10.0, 10.0]
 
-    # Eq. (32): K = 10 I, D = 2 sqrt(K) (linear x y z, then angular).
+    # Eq. (32): K = 10 I, D = 2 sqrt(K) (linear x y z, then angular). The discrete loop is
+    # stable for K dt^2 < 1 and K dt / 2 < D < 2 / dt: K < 2.5e5, D < 1000 at 500 Hz.
     gains.stiffness: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
     gains.damping: [6.324555320336759, 6.324555320336759, 6.324555320336759,
                     6.324555320336759, 6.324555320336759, 6.324555320336759]
@@ -65,11 +72,15 @@ controller:
     regularisation.damping_min: 1.0e-6
     regularisation.posture_weight: 3.0e-4
     regularisation.posture_weight_min: 1.0e-5
-    regularisation.posture_damping: 10.0
+    regularisation.posture_damping: 10.0        # 1/s, at most 1/dt (500 at 500 Hz)
     regularisation.manipulability_threshold: 0.03
+    # Relative weights, at most 1.4e3 (the QP's absolute tolerance 1e-11 against the rounding
+    # of H); damping + posture_weight must stay below the smallest of them.
     regularisation.task_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 
-    # Goal splines: peak tool speed and angular speed, shortest duration.
+    # Goal splines: peak tool speed and angular speed, shortest duration (dt <= duration <=
+    # dt / eps = 9e12 s at 500 Hz: the time must resolve a step until the spline ends, so the
+    # speeds must exceed 4.3e-13 m/s and 6.5e-13 rad/s).
     trajectory.linear_speed: 0.25
     trajectory.angular_speed: 0.5
     trajectory.min_duration: 1.0
@@ -91,8 +102,8 @@ fake_hardware:
     # Home: tool0 pointing down at (0.4919, 0.1333, 0.4879) in base_link.
     initial_positions: [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966,
                         -1.5707963267948966, 0.0]
-    rate: 500.0
-    noise_std: 0.0                # rad, Gaussian, on the published positions
+    rate: 500.0                   # the controller's rate (the simulator runs both at one)
+    noise_std: 0.0                # rad, Gaussian, on the published positions; below 2 pi
     latency_steps: 0
     seed: 0
 

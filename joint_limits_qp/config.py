@@ -25,9 +25,17 @@ q_max``, task limits outside the robot's, non-positive rates, gains or threshold
 parameters that the method refuses; against the URDF (loaded with ``joint_names``,
 ``base_frame`` and ``tool_frame``, which must exist in it): robot limits beyond its position
 limits and velocity limits above its own (the signs of degrees where radians are meant), and a
-rate below 1 Hz (a period given for the rate). Types are those of ROS parameters: a ``double``
-must be written with a decimal point (``500.0``, not ``500``), as rclpy would refuse an integer
-for a declared double; command-line overrides (:func:`parse_override`) are converted instead.
+rate below 1 Hz (a period given for the rate). Values that would overflow the step's arithmetic
+or make it meaningless are refused with the bound and its reason (:func:`_check_numerics`:
+gains against the rate, K dt^2 < 1 for the stability of (32) through (1)-(2); regularisation
+against the task weights and the QP's tolerance; spline durations the time resolves; the
+highest rate; docs/faults.md derives each), and so is a rate at which the configured method's
+precondition fails (the Appendix's viability conditions,
+:func:`~joint_limits_qp.limits.base.check_fits_control_period`). The fake hardware's start, noise
+and rate are checked against the URDF, the task's goals against the arm's reach. Types are those
+of ROS parameters: a ``double`` must be written with a decimal point (``500.0``, not ``500``),
+as rclpy would refuse an integer for a declared double; command-line overrides
+(:func:`parse_override`) are converted instead.
 
 Sections: ``controller`` (:class:`ControllerConfig`), ``fake_hardware``
 (:class:`FakeHardwareConfig`) and ``pick_and_place`` (:class:`TaskConfig`, the goals of the
