@@ -459,7 +459,7 @@ def max_rate(limits: JointLimits) -> float:
     return math.sqrt(smallest_ddq / (2.0 * EPS * largest_q))
 
 
-def _check_numerics(node, v, rate, limits: JointLimits, model, gains: CartesianGains,
+def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGains,
                     regularisation: Regularisation, spline: SplineParameters):
     """Refuse the values that overflow the step's arithmetic or make it meaningless.
 
@@ -638,7 +638,7 @@ def _controller(document, overrides) -> ControllerConfig:
         if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
             text = 'trajectory.' + text
         raise ConfigError(f'{node}: {text}') from None
-    _check_numerics(node, v, rate, limits, model, gains, regularisation, spline)
+    _check_numerics(node, rate, limits, model, gains, regularisation, spline)
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         _positive(node, key, v[key])
