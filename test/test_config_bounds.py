@@ -199,7 +199,8 @@ def closed_loop_steps(model, overrides, steps=200):
     """Load everything with ``overrides`` and run the closed loop.
 
     Returns:
-        The commands and the median step time, us.
+        The commands and the 10th percentile of the step time, us (the cost without the
+        other load of the machine: a solve at its iteration cap makes every step slow).
     """
     config = load_config(overrides=overrides)
     hardware_config = load_fake_hardware_config(overrides=overrides)
@@ -216,12 +217,13 @@ def closed_loop_steps(model, overrides, steps=200):
         result = loop.step(t, hardware.joint_state(t), goal if k == 1 else None)
         assert result.command is not None
         assert np.isfinite(result.command).all() and np.isfinite(result.velocity).all()
+        assert not any(w.startswith('QP:') for w in result.warnings), result.warnings
         hardware.command(result.command)
         hardware.step()
         commands.append(result.command)
         times.append(result.step_time_us)
         t += config.dt
-    return np.array(commands), float(np.median(times))
+    return np.array(commands), float(np.percentile(times, 10))
 
 
 CASES = ([('controller', key, v) for key in _float_keys(CONTROLLER_PARAMETERS)
@@ -249,7 +251,7 @@ def test_every_float_parameter_is_bounded_or_harmless(model, section, key, value
         assert key in str(error), f'{error} does not name {key}'
         return
     assert commands.shape == (200, SIX)
-    assert step_us < 1000.0      # ~100 us; a solve at its iteration cap takes milliseconds
+    assert step_us < 1000.0      # ~100 us; solves at their iteration cap take milliseconds
 
 
 #: Values just inside each bound: they load and the loop runs (the bounds are not needlessly
