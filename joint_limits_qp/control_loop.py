@@ -256,10 +256,12 @@ class ControlLoop:
                               else StatePlausibility.for_model(model))
         self._gate = CommandGate.for_loop(model, limits)
         self._reach = ReachCheck(model)
-        # Longer than the lag allowed and than the joint-state timeout: a late state is
-        # compared with the commands of its own time.
-        self._history = CommandHistory(
-            self.n, self.dt, max(0.5, 2.0 * self.resync_lag, 2.0 * self.joint_state_timeout))
+        # Longer than the lag allowed and than the joint-state timeout (a late state is
+        # compared with the commands of its own time), at most 2 s (a state that late says
+        # nothing of now), and at least a few periods.
+        self._history = CommandHistory(self.n, self.dt, max(
+            min(max(0.5, 2.0 * self.resync_lag, 2.0 * self.joint_state_timeout), 2.0),
+            4.0 * self.dt))
         self._q = None            # commanded state (q_cmd, dq_cmd) and the last acceleration
         self._dq = None
         self._ddq = None
