@@ -266,6 +266,7 @@ class ControlLoop:
         self._dq = None
         self._ddq = None
         self._converging: Optional[np.ndarray] = None   # the measurement being converged to
+        self._goal_values = None   # (position, quaternion) of the goal last accepted
         self._reference: Optional[CartesianReference] = None
         self._last_valid = -math.inf
         self._t_last = -math.inf
@@ -614,17 +615,20 @@ class ControlLoop:
                 f'frame {self.base_frame!r}')
             return
         try:
+            values = (tuple(goal.position), tuple(goal.quaternion_xyzw))
+        except TypeError:
+            values = None
+        tracking = self._reference.goal is not None and (self.goal_active or self.goal_reached)
+        if tracking and values is not None and values == self._goal_values:
+            return    # the goal it is already tracking (a planner re-sending it): no re-plan
+        try:
             pose = goal_pose(goal)
             self._reach.check(pose.translation)
-            current = self._reference.goal
-            if current is not None and (self.goal_active or self.goal_reached) and (
-                    np.array_equal(current.translation, pose.translation)
-                    and np.array_equal(current.rotation, pose.rotation)):
-                return    # the goal it is already tracking (a planner re-sending it)
             self._reference.set_goal(t, pose)
         except (InvalidStateError, InvalidParameterError) as exc:
             warnings.append(f'goal ignored: {exc}')
             return
+        self._goal_values = values
         self.goal_active = True
         self.goal_reached = False
 

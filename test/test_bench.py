@@ -153,10 +153,10 @@ def test_targets_are_evaluated(quick_run, capsys):
 def test_table_is_printed(tmp_path, capsys):
     argv = ['bench', '--out', str(tmp_path), '--steps', '30', '--growth-steps', '20',
             '--sizes', '2', '--skip', 'chains', '--skip', 'sim', '--skip', 'pink',
-            '--skip', 'tsid', '--skip', 'growth']
+            '--skip', 'tsid', '--skip', 'growth', '--skip', 'hostile']
     assert cli.main(argv) == 0
     text = capsys.readouterr().out
-    assert 'control-loop step' in text and 'targets (issue 6' in text
+    assert 'control-loop step' in text and 'targets (docs/bench.md)' in text
     assert 'Intel' in text or 'machine:' in text
     result = json.loads((tmp_path / 'bench.json').read_text())
     assert 'growth' in result and 'bounds' not in result['growth']   # only the Cartesian
@@ -308,3 +308,28 @@ def test_prioritized_mirrored_equals_prioritized_bounds(values):
     expected = prioritized_bounds(acc, (vel_low, vel_high), (pos_low, pos_high))
     np.testing.assert_array_equal(got.lower, expected.lower)
     np.testing.assert_array_equal(got.upper, expected.upper)
+
+
+def test_the_hostile_section_replays_every_scenario(tmp_path, capsys):
+    """``--only hostile``: each scenario timed, with what the loop counted; nothing else run."""
+    from joint_limits_qp.bench.hostile import scenarios
+    argv = ['bench', '--out', str(tmp_path), '--steps', '300', '--only', 'hostile']
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    result = json.loads((tmp_path / 'bench.json').read_text())
+    assert 'ur5e' not in result and 'growth' not in result
+    section = result['hostile']
+    from joint_limits_qp.model import RobotModel
+    names = set(scenarios(RobotModel.from_urdf(), [], 300))
+    assert names < set(section)
+    for name in names:
+        entry = section[name]
+        assert entry['count'] > 0 and entry['max_us'] >= entry['p50_us'] > 0
+        assert entry['non_finite_commands'] == 0
+        assert entry['step_ratio'] <= 1.0 + 1e-6
+        assert entry['second_difference_ratio'] <= 1.0 + 1e-6
+        assert name in text
+    assert section['joint_at_1e155_rad']['states_refused'] > 0
+    assert section['cartesian_qp_at_1e6']['max_iterations'] <= (
+        section['cartesian_qp_at_1e6']['iteration_cap'])
+    assert section['worst_step_us'] == max(section[n]['max_us'] for n in names)

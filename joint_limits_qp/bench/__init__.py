@@ -49,7 +49,7 @@ def _positive(text):
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    from_sections = ('ur5e', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
+    from_sections = ('ur5e', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
     parser.add_argument('--out', type=Path, default=Path('out/bench'),
                         help='output folder for bench.json and bench.png (default: out/bench)')
     parser.add_argument('--quick', action='store_true',
@@ -65,22 +65,24 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='serial chains for the Cartesian growth (default 7,12)')
     parser.add_argument('--skip', action='append', default=[], choices=from_sections,
                         help='leave a section out (repeatable)')
+    parser.add_argument('--only', action='append', default=[], choices=from_sections,
+                        help='run only this section (repeatable; the others are skipped)')
     parser.add_argument('--config', type=Path, default=None,
                         help='ROS 2 parameter file (default: config/ur5e.yaml)')
     parser.add_argument('--tsid-python', default=None,
-                        help='interpreter of the TSID environment (default: $JLQP_TSID_PYTHON '
-                             'or /work/tsid_venv/bin/python when it exists)')
+                        help='interpreter of the TSID environment (default: $JLQP_TSID_PYTHON)')
 
 
 def run(args) -> int:
     from . import report
-    from .runner import CHAINS, run_benchmarks, SIZES
+    from .runner import CHAINS, run_benchmarks, SECTIONS, SIZES
 
     command = 'python -m joint_limits_qp bench ' + ' '.join(
         shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ['bench'] else ''
     result = run_benchmarks(
         args.out, quick=args.quick, steps=args.steps, growth_steps=args.growth_steps,
-        sizes=args.sizes or SIZES, chains=args.chains or CHAINS, skip=args.skip,
+        sizes=args.sizes or SIZES, chains=args.chains or CHAINS,
+        skip=args.skip if not args.only else [s for s in SECTIONS if s not in args.only],
         config_path=args.config, tsid_python=args.tsid_python, command=command,
         log=lambda text: print(text, file=sys.stderr, flush=True))
     print('\n'.join(report.table(result)))

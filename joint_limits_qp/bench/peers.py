@@ -247,12 +247,8 @@ def _goals(task):
 
 
 def default_tsid_python() -> Optional[str]:
-    """``$JLQP_TSID_PYTHON``, else ``/work/tsid_venv/bin/python`` if it exists."""
-    candidate = os.environ.get('JLQP_TSID_PYTHON')
-    if candidate:
-        return candidate
-    default = Path('/work/tsid_venv/bin/python')
-    return str(default) if default.exists() else None
+    """``$JLQP_TSID_PYTHON`` (the interpreter of an environment with ``tsid``), or ``None``."""
+    return os.environ.get('JLQP_TSID_PYTHON') or None
 
 
 def run_tsid(python: Optional[str], states_q, states_dq, limits, dt, urdf, ours,
@@ -266,8 +262,8 @@ def run_tsid(python: Optional[str], states_q, states_dq, limits, dt, urdf, ours,
     """
     if python is None:
         return {'skipped': 'no TSID environment (create one outside the repository, e.g. '
-                           'python3 -m venv /work/tsid_venv && /work/tsid_venv/bin/pip '
-                           'install tsid, or set JLQP_TSID_PYTHON)'}
+                           'python3 -m venv TSID_VENV && TSID_VENV/bin/pip install tsid, '
+                           'then set JLQP_TSID_PYTHON=TSID_VENV/bin/python)'}
     script = Path(__file__).with_name('tsid_peer.py')
     attempts = []
     with tempfile.TemporaryDirectory() as folder:

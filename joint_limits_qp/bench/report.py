@@ -110,6 +110,24 @@ def table(result: dict) -> List[str]:
                               robot['cartesian_step']))
             lines.append(_row(f'  {robot["robot"]} (n = {robot["n"]}) loop step',
                               robot['loop_step']))
+    hostile = result.get('hostile')
+    if hostile:
+        lines += ['', 'hostile input: the step (us), the fallbacks and refusals it counted, and '
+                  'the continuity of its commands', header + '  fallbk refused  step  ddq']
+        for name, entry in hostile.items():
+            if not isinstance(entry, dict):
+                continue
+            extra = ''
+            if 'step_ratio' in entry:
+                extra = (f'{entry["fallbacks"]:>8}{entry["states_refused"]:>8}'
+                         f'{_fmt(entry["step_ratio"], 2):>6}'
+                         f'{_fmt(entry["second_difference_ratio"], 2):>6}')
+            elif 'max_iterations' in entry:
+                extra = f'  iterations <= {entry["max_iterations"]} (cap {entry["iteration_cap"]})'
+            lines.append(_row(f'  {name}', entry) + extra)
+        lines.append(f'  worst step {_fmt(hostile["worst_step_us"])} us; commands: step '
+                     f'{_fmt(hostile["worst_step_ratio"], 3)} x dq_max dt, second difference '
+                     f'{_fmt(hostile["worst_second_difference_ratio"], 3)} x ddq_max dt^2')
     through = result.get('throughput', {})
     if through:
         lines.append('')
@@ -129,7 +147,7 @@ def table(result: dict) -> List[str]:
     lines += _peer_lines(result.get('peers', {}), header)
     targets = result.get('targets', [])
     if targets:
-        lines += ['', 'targets (issue 6, section 3)']
+        lines += ['', 'targets (docs/bench.md)']
         for target in targets:
             state = {True: 'met', False: 'MISSED', None: 'not measured'}[target['met']]
             lines.append(f'  {target["description"]:<48} {_fmt(target["value"]):>8} '

@@ -28,16 +28,18 @@ from typing import Callable, Iterable, Optional
 
 import numpy as np
 
-from . import cases, machine, peers, throughput, workload
+from . import cases, hostile, machine, peers, throughput, workload
 from .stats import Distribution, fit_exponent, time_calls
 
 SCHEMA = 'joint_limits_qp.bench/1'
 SIZES = (1, 6, 12, 30, 100)
 CHAINS = (7, 12)
-SECTIONS = ('ur5e', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
+SECTIONS = ('ur5e', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
 
-#: The targets of issue 6, section 3: (key, description, limit, unit).
+#: The targets (docs/bench.md says where each comes from): (key, description, limit, unit).
 TARGETS = (
+    ('hostile_max', 'worst step over every hostile input', 1000.0, 'us'),
+    ('goal_stream_p999', 'step p99.9, a new goal every 3rd step', 300.0, 'us'),
     ('loop_p50', 'UR5e control-loop step p50', 60.0, 'us'),
     ('loop_p99', 'UR5e control-loop step p99', 150.0, 'us'),
     ('loop_over_floor', 'UR5e loop step p50 / library floor p50', 2.0, 'x'),
@@ -164,6 +166,10 @@ def evaluate_targets(result: dict) -> list:
     if 100 in sizes:
         index = sizes.index(100)
         values['bounds_100_p50'] = max(e['p50_us'][index] for e in bounds.values())
+    hostile_section = result.get('hostile')
+    if hostile_section:
+        values['hostile_max'] = hostile_section['worst_step_us']
+        values['goal_stream_p999'] = hostile_section['goal_every_3rd_step']['p999_us']
     sim = result.get('throughput', {}).get('simulator')
     if sim and 'real_time_factor' in sim:
         values['sim_rtf'] = sim['real_time_factor']
@@ -199,6 +205,19 @@ def run_benchmarks(out: Path, quick: bool = False, steps: Optional[int] = None,
     config = task = None
     if 'ur5e' not in skip:
         result['ur5e'], config, task = bench_ur5e(steps, config_path, log)
+    if 'hostile' not in skip:
+        from ..config import load_config, load_task_config
+        from ..model import RobotModel
+        from ..state import PoseGoal
+        config_h = load_config(config_path)
+        task_h = load_task_config(config_path)
+        goals_h = [PoseGoal(0.0, task_h.frame_id, w.position, w.quaternion_xyzw)
+                   for w in task_h.waypoints]
+        model_h = RobotModel.from_urdf(config_h.urdf or None, joint_names=config_h.joint_names,
+                                       base_frame=config_h.base_frame,
+                                       tool_frame=config_h.tool_frame)
+        result['hostile'] = hostile.bench_hostile(config_h, model_h, goals_h,
+                                                  min(steps, 15_000), log)
     if 'growth' not in skip:
         log(f'growth with n = {", ".join(map(str, sizes))}: bounds, joint-space QP, clipping')
         result['growth'] = cases.joint_space_growth(sizes, growth_steps, record_steps)
