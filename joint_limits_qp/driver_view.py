@@ -320,7 +320,7 @@ class DriverViewMonitor:
             self._non_finite += 1
         previous, before = self._previous, self._before
         if previous is not None:
-            with np.errstate(over='ignore', invalid='ignore'):
+            with np.errstate(over='ignore', invalid='ignore', under='ignore'):
                 step = np.abs(q - previous) / self._step_scale
             ok = finite & self._previous_finite
             step = np.where(ok, step, 0.0)
@@ -328,7 +328,7 @@ class DriverViewMonitor:
             if (step > self._threshold).any():
                 self._steps_over += 1
             if before is not None:
-                with np.errstate(over='ignore', invalid='ignore'):
+                with np.errstate(over='ignore', invalid='ignore', under='ignore'):
                     second = np.abs(q - 2.0 * previous + before) / self._second_scale
                 second = np.where(ok & self._before_finite, second, 0.0)
                 np.maximum(self._max_second, second, out=self._max_second)
@@ -383,7 +383,7 @@ def driver_view(positions, dq_max, ddq_max, dt: float, tolerance: float = 1e-6) 
     second_scale = np.broadcast_to(_limit(ddq_max, 'ddq_max', n) * (dt * dt), (n,))
     threshold = 1.0 + float(tolerance)
     finite = np.isfinite(q)
-    with np.errstate(over='ignore', invalid='ignore'):
+    with np.errstate(over='ignore', invalid='ignore', under='ignore'):
         step = np.abs(q[1:] - q[:-1]) / step_scale
         second = np.abs(q[2:] - 2.0 * q[1:-1] + q[:-2]) / second_scale
     step = np.where(finite[1:] & finite[:-1], step, 0.0)

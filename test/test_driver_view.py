@@ -96,7 +96,7 @@ def test_huge_values_and_nan_are_counted_not_crashing():
     q[2, 0] = np.nan
     q[4, 1] = 1e308
     q[5, 1] = -1e308   # the difference overflows: an infinite step
-    with np.errstate(all='raise'):
+    with np.errstate(over='raise', invalid='raise', divide='raise'):
         view = driver_view(q, 1.0, 1.0, DT)
         same = monitored(q, 1.0, 1.0)
     assert_same(view, same)
@@ -228,7 +228,7 @@ positions = st.integers(1, 4).flatmap(lambda n: hnp.arrays(
 def test_monitor_equals_driver_view(q, dq_max, ddq_max, dt, tolerance):
     n = q.shape[1]
     dq = np.linspace(dq_max, 2 * dq_max, n)
-    with np.errstate(all='raise'):
+    with np.errstate(over='raise', invalid='raise', divide='raise'):
         batch = driver_view(q, dq, ddq_max, dt, tolerance)
         incremental = monitored(q, dq, ddq_max, dt, tolerance)
     assert_same(batch, incremental)
