@@ -51,23 +51,54 @@ Rejected commands, as the Jazzy forward_position_controller (forward_command_con
   the default, the driver's behaviour) and the controller stays active;
   ``non_finite='deactivate'`` deactivates instead, for a stricter test set-up.
 
+The driver's clock. Like the controller manager, the fake hardware applies commands at its
+own updates, not when they arrive: :meth:`FakeHardware.command` only keeps the newest accepted
+command (a queue of depth 1; a second command before the next update replaces the first, and
+``commands_overwritten`` counts it), and each :meth:`FakeHardware.step` (one update, every
+``dt`` on its own clock) applies that command, or holds the previous one when none new arrived.
+A caller that steps once per command (the simulator's lockstep) sees no difference; a caller
+whose commands arrive out of phase with the updates (a ROS node with its own timer) sees what the
+robot would: one update that holds and the next that jumps two commands ahead. Before this, the
+ROS node integrated every command as it arrived, from a queue of 100, which hid exactly that.
+
 Measurements: :meth:`FakeHardware.joint_state` gives the names in alphabetical order (the UR
 driver's ``/joint_states`` order, whatever the command order), optionally with seeded Gaussian
-noise and a latency of whole steps. Like the driver's joint_state_broadcaster, which stamps a
-state with the time it publishes it, the latency does not show in the stamp.
+noise and a latency of whole steps. It is stamped, by default, with the sampling time: the time
+of the update that produced it (:attr:`FakeHardware.sample_time`, ``start_time + steps * dt``
+or the instant passed to :meth:`FakeHardware.step`), as the driver's joint_state_broadcaster
+stamps a state with the update that read it. The latency is the sensor's and, as on the
+driver, does not show in the stamp.
+
+The driver's view. With ``dq_max`` and ``ddq_max`` given (``from_config`` passes the enforced
+limits), a :class:`~joint_limits_qp.driver_view.DriverViewMonitor` watches every position the
+hardware applied, the initial one included (the position interface holds it at activation):
+:attr:`FakeHardware.driver_view` counts the updates whose step exceeds ``dq_max dt`` (a UR's
+protective stop) and whose second difference exceeds ``ddq_max dt^2``.
 """
 
 from collections import deque
 import math
-from typing import NamedTuple, Optional, Sequence
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import InvalidParameterError, InvalidStateError
+from .driver_view import DriverView, DriverViewMonitor
+from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
 from .integration import integrate
 from .state import JointStateSample
 
 NON_FINITE_POLICIES = ('drop', 'deactivate')
+
+
+def symmetric_limits(limits) -> Tuple[np.ndarray, np.ndarray]:
+    """``(dq_max, ddq_max)`` of a driver's view: per joint the larger magnitude of each pair.
+
+    Args:
+        limits: a :class:`~joint_limits_qp.limits.base.JointLimits` (``dq_min``, ``dq_max``,
+            ``ddq_min``, ``ddq_max``).
+    """
+    return (np.maximum(np.abs(limits.dq_min), np.abs(limits.dq_max)),
+            np.maximum(np.abs(limits.ddq_min), np.abs(limits.ddq_max)))
 
 
 class FakeHardwareStats(NamedTuple):
@@ -105,28 +136,44 @@ class FakeHardware:
         velocity_noise_std: standard deviation of the noise on measured velocities, rad/s.
         non_finite: ``'drop'`` (the driver's behaviour) or ``'deactivate'``: what a command
             with NaN or inf does.
+        dq_max: velocity limits (rad/s, scalar or per joint, command order) of the driver's
+            view; ``None`` (with ``ddq_max``): not monitored.
+        ddq_max: acceleration limits (rad/s^2) of the driver's view.
+        start_time: the hardware clock at start (the stamp of the initial state), s.
 
     Raises:
-        InvalidParameterError: bad names, ``dt``, noise, latency or policy.
+        InvalidParameterError: bad names, ``dt``, noise, latency, policy or start time; only
+            one of ``dq_max`` and ``ddq_max``.
+        InvalidLimitsError: limits of the driver's view not positive, or not one per joint.
         InvalidStateError: initial positions or velocities of the wrong length or non-finite.
     """
 
     @classmethod
-    def from_config(cls, config, dt: Optional[float] = None) -> 'FakeHardware':
+    def from_config(cls, config, dt: Optional[float] = None,
+                    limits=None) -> 'FakeHardware':
         """The fake hardware of a :class:`~joint_limits_qp.config.FakeHardwareConfig`.
 
         Args:
             config: the ``fake_hardware`` section, validated.
             dt: the step, by default the section's own ``1 / rate``.
+            limits: the :class:`~joint_limits_qp.limits.base.JointLimits` of the driver's view
+                (the controller's, in its joint order, which is the command order); their
+                velocity and acceleration limits are made symmetric with
+                :func:`symmetric_limits`. ``None``: not monitored.
         """
+        dq_max = ddq_max = None
+        if limits is not None:
+            dq_max, ddq_max = symmetric_limits(limits)
         return cls(config.joint_names, config.initial_positions,
                    config.dt if dt is None else dt, noise_std=config.noise_std,
-                   latency_steps=config.latency_steps, seed=config.seed)
+                   latency_steps=config.latency_steps, seed=config.seed,
+                   dq_max=dq_max, ddq_max=ddq_max)
 
     def __init__(self, joint_names: Sequence[str], initial_positions, dt: float,
                  noise_std: float = 0.0, latency_steps: int = 0, seed: int = 0, *,
                  initial_velocities=None, velocity_noise_std: float = 0.0,
-                 non_finite: str = 'drop'):
+                 non_finite: str = 'drop', dq_max=None, ddq_max=None,
+                 start_time: float = 0.0):
         names = tuple(joint_names)
         if not names or any(not isinstance(n, str) or not n for n in names):
             raise InvalidParameterError(f'FakeHardware: joint names {list(names)!r} invalid')
@@ -144,6 +191,11 @@ class FakeHardware:
         if non_finite not in NON_FINITE_POLICIES:
             raise InvalidParameterError(
                 f'FakeHardware: non_finite={non_finite!r}, expected one of {NON_FINITE_POLICIES}')
+        if not (isinstance(start_time, (int, float)) and math.isfinite(start_time)):
+            raise InvalidParameterError(f'FakeHardware: start_time={start_time!r} not finite')
+        if (dq_max is None) != (ddq_max is None):
+            raise InvalidParameterError(
+                'FakeHardware: give both dq_max and ddq_max for the driver view, or neither')
         count = len(names)
         q = self._initial(initial_positions, count, 'initial_positions')
         dq = np.zeros(count) if initial_velocities is None else self._initial(
@@ -175,6 +227,16 @@ class FakeHardware:
         self._rejected = 0
         self._overwritten = 0
         self._deactivations = 0
+        self._start_time = float(start_time)
+        self._sample_time = self._start_time
+        self._monitor: Optional[DriverViewMonitor] = None
+        if dq_max is not None:
+            for what, value in (('dq_max', dq_max), ('ddq_max', ddq_max)):
+                if np.ndim(value) != 0 and np.size(value) != count:
+                    raise InvalidLimitsError(
+                        f'FakeHardware: {what} has {np.size(value)} values for {count} joints')
+            self._monitor = DriverViewMonitor(dq_max, ddq_max, self._dt)
+            self._monitor.update(q)
 
     @staticmethod
     def _initial(values, count: int, what: str) -> np.ndarray:
@@ -192,8 +254,10 @@ class FakeHardware:
     def command(self, positions) -> bool:
         """Send positions to the controller, in the command order; ``True`` when accepted.
 
-        The latest accepted command of a step is the one :meth:`step` integrates. See the
-        module for what happens to commands of the wrong length, empty or non-finite ones.
+        The newest accepted command before an update is the one :meth:`step` applies (depth
+        1: an earlier one not yet applied is replaced, counted in ``commands_overwritten``).
+        See the module for what happens to commands of the wrong length, empty or non-finite
+        ones.
 
         Raises:
             InvalidStateError: values that are not numbers at all (no ROS message can carry
@@ -250,11 +314,16 @@ class FakeHardware:
 
     # -- time ---------------------------------------------------------------------------------
 
-    def step(self) -> bool:
-        """Advance one ``dt``; ``True`` when a new command was integrated.
+    def step(self, at: Optional[float] = None) -> bool:
+        """One update of the driver, ``dt`` after the previous; ``True`` when it applied a command.
 
         With a command, eq. (2) solved for the acceleration and (1)-(2) integrated; without one
-        (or inactive), the position is held and the velocity is zero (see the module).
+        (or inactive), the position is held and the velocity is zero (see the module). The
+        applied position goes to the driver's view.
+
+        Args:
+            at: the sampling time of this update (the stamp of the states it produces), s;
+                default ``start_time + steps * dt`` (the hardware's own clock).
         """
         cmd = self._pending
         self._pending = None
@@ -272,16 +341,26 @@ class FakeHardware:
             dq.setflags(write=False)
         self._q, self._dq = q, dq
         self._history.append((q, dq))
+        self._sample_time = (self._start_time + self._steps * self._dt if at is None
+                             else float(at))
+        if self._monitor is not None:
+            self._monitor.update(q)
         return cmd is not None
 
     # -- the measurement ----------------------------------------------------------------------
 
-    def joint_state(self, stamp: float) -> JointStateSample:
-        """The measured joint state, names in alphabetical order, stamped ``stamp`` seconds.
+    def joint_state(self, stamp: Optional[float] = None) -> JointStateSample:
+        """The measured joint state, names in alphabetical order.
 
         The state is ``latency_steps`` steps old (the initial state until that many steps have
         passed), with the configured noise drawn from the seeded generator.
+
+        Args:
+            stamp: its stamp, s; default the sampling time of the latest update
+                (:attr:`sample_time`).
         """
+        if stamp is None:
+            stamp = self._sample_time
         q, dq = self._history[0]
         q = q[self._to_state_order]
         dq = dq[self._to_state_order]
@@ -338,6 +417,16 @@ class FakeHardware:
     def time(self) -> float:
         """Simulated time since the start, ``steps * dt`` seconds."""
         return self._steps * self._dt
+
+    @property
+    def sample_time(self) -> float:
+        """The sampling time of the latest update (``start_time`` before the first), s."""
+        return self._sample_time
+
+    @property
+    def driver_view(self) -> Optional[DriverView]:
+        """The driver's view of the positions applied so far; ``None`` when not monitored."""
+        return None if self._monitor is None else self._monitor.view
 
     @property
     def stats(self) -> FakeHardwareStats:

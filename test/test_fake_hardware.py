@@ -16,8 +16,10 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
-from joint_limits_qp.fake_hardware import FakeHardware
+from joint_limits_qp.config import load_config, load_fake_hardware_config
+from joint_limits_qp.driver_view import driver_view
+from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
+from joint_limits_qp.fake_hardware import FakeHardware, symmetric_limits
 from joint_limits_qp.integration import integrate
 import numpy as np
 import pytest
@@ -185,6 +187,9 @@ def test_noise_is_seeded_gaussian_on_the_measurement_only():
     ({'non_finite': 'ignore'}, InvalidParameterError, "non_finite='ignore'"),
     ({'initial_positions': np.zeros(5)}, InvalidStateError, '5 values for 6 joints'),
     ({'initial_positions': np.full(6, np.nan)}, InvalidStateError, 'not finite'),
+    ({'dq_max': np.pi}, InvalidParameterError, 'both dq_max and ddq_max'),
+    ({'dq_max': np.pi, 'ddq_max': [1.0] * 5}, InvalidLimitsError, 'ddq_max'),
+    ({'start_time': float('inf')}, InvalidParameterError, 'start_time=inf'),
 ])
 def test_constructor_validates(kwargs, error, needle):
     args = {'joint_names': UR, 'initial_positions': HOME, 'dt': DT, **kwargs}
@@ -198,3 +203,77 @@ def test_time_and_stats():
         hw.step()
     assert hw.time == pytest.approx(5 * DT) and hw.stats.steps == 5
     assert hw.joint_names == UR and hw.dt == DT
+
+
+# -- the driver's clock and view -------------------------------------------------------------
+
+DQ_MAX, DDQ_MAX = np.pi, 20.0
+
+
+def test_updates_apply_the_newest_command_and_hold_when_none_arrived():
+    hw = FakeHardware(UR, HOME, DT, dq_max=DQ_MAX, ddq_max=DDQ_MAX)
+    commands = [q for q, _ in controller_commands(HOME, [np.full(6, 15.0)] * 40)]
+    applied = [HOME]
+    k = 0
+    # Out of phase: the controller's commands 3 and 4 arrive within one update period and
+    # none arrives in the next: the update holds, then jumps two commands ahead.
+    while k < len(commands):
+        if k == 3:
+            assert hw.command(commands[3]) and hw.command(commands[4])
+            assert hw.step()
+            assert not hw.step()       # nothing new: the previous command holds
+            applied += [commands[4], commands[4]]
+            k = 5
+            continue
+        hw.command(commands[k])
+        hw.step()
+        applied.append(commands[k])
+        k += 1
+    np.testing.assert_allclose(hw.position, commands[-1], atol=1e-12)
+    assert hw.stats.commands_overwritten == 1 and hw.stats.steps_without_command == 1
+    view = hw.driver_view
+    assert view.samples == len(applied) == hw.stats.steps + 1   # the initial state too
+    # The batch function on the applied positions agrees; the jump is what the driver sees.
+    batch = driver_view(np.array(applied), DQ_MAX, DDQ_MAX, DT)
+    np.testing.assert_allclose(view.max_second_difference_ratio,
+                               batch.max_second_difference_ratio, rtol=1e-6)
+    assert view.second_differences_over >= 2     # the hold and the jump
+    lockstep = FakeHardware(UR, HOME, DT, dq_max=DQ_MAX, ddq_max=DDQ_MAX)
+    for q_cmd in commands:
+        lockstep.command(q_cmd)
+        lockstep.step()
+    assert lockstep.driver_view.second_differences_over == 0
+    assert lockstep.driver_view.steps_over == 0
+    assert lockstep.driver_view.worst_second_difference_ratio == pytest.approx(15.0 / 20.0)
+
+
+def test_a_jump_to_a_far_command_is_a_step_over_dq_max_dt():
+    hw = FakeHardware(UR, HOME, DT, dq_max=DQ_MAX, ddq_max=DDQ_MAX)
+    target = HOME.copy()
+    target[1] += 0.1          # 0.1 rad in 2 ms: 50 rad/s, 15.9 times pi rad/s
+    hw.command(target)
+    hw.step()
+    view = hw.driver_view
+    assert view.steps_over == 1 and view.worst_step_ratio == pytest.approx(0.1 / (np.pi * DT))
+    assert FakeHardware(UR, HOME, DT).driver_view is None
+
+
+def test_joint_states_are_stamped_with_the_sampling_time():
+    hw = FakeHardware(UR, HOME, DT, start_time=10.0, latency_steps=2)
+    assert hw.sample_time == 10.0 and hw.joint_state().stamp == 10.0
+    for _ in range(3):
+        hw.step()
+    assert hw.joint_state().stamp == pytest.approx(10.0 + 3 * DT)
+    hw.step(at=12.5)          # an update at an instant of a caller's clock (a ROS timer)
+    assert hw.sample_time == 12.5 and hw.joint_state().stamp == 12.5
+    assert hw.joint_state(1.0).stamp == 1.0      # an explicit stamp still wins
+    assert hw.time == pytest.approx(4 * DT)
+
+
+def test_from_config_monitors_the_configured_limits():
+    config = load_config()
+    hardware = FakeHardware.from_config(load_fake_hardware_config(), limits=config.limits)
+    dq_max, ddq_max = symmetric_limits(config.limits)
+    np.testing.assert_array_equal(dq_max, np.abs(config.limits.dq_max))
+    assert hardware.driver_view.samples == 1 and hardware.driver_view.steps_over == 0
+    assert FakeHardware.from_config(load_fake_hardware_config()).driver_view is None
