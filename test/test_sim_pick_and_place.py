@@ -180,3 +180,19 @@ def test_simulator_refuses_mismatched_hardware():
         Simulator(loop, FakeHardware(names, [0.0] * 6, 0.008))
     with pytest.raises(InvalidParameterError, match='joints'):
         Simulator(loop, FakeHardware(tuple(reversed(names)), [0.0] * 6, CONFIG.dt))
+
+
+def test_the_driver_sees_no_step_or_acceleration_over_the_limits(default_run, runs):
+    """The driver's view: steps within dq_max dt, second differences within ddq_max dt^2.
+
+    Every 2 ms position the fake hardware applied, against the task's limits (relative
+    tolerance 1e-6); the acceleration limit is reached (the joints brake at it).
+    """
+    _, summary = default_run
+    for label, run in (('invariance', summary), ('viability', runs['viability'])):
+        view = run['driver_view']
+        assert view['tolerance'] == 1e-6
+        assert view['samples'] == round(run['simulated_time_s'] / CONFIG.dt) + 1, label
+        assert view['steps_over'] == 0 and view['second_differences_over'] == 0, label
+        assert view['non_finite'] == 0 and view['worst_step_ratio'] <= 1.0 + 1e-6, label
+        assert 0.5 < view['worst_second_difference_ratio'] <= 1.0 + 1e-6, label

@@ -32,7 +32,12 @@ Outputs in ``--out DIR``:
   tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
   ``max``), and the run's ``path_error`` (largest distance between the reference and the
   commanded tool pose: the tracking cost of the limits and of the regularisation),
-  ``limits_enforced``, ``simulated_time_s``, ``wall_time_s`` and ``real_time_factor``.
+  ``driver_view`` (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict` of the positions the
+  fake hardware applied at its 500 Hz updates, against the task's velocity and acceleration
+  limits: ``steps_over`` counts updates whose step exceeds ``dq_max dt``, a UR's protective
+  stop, ``second_differences_over`` those whose second difference exceeds ``ddq_max dt^2``;
+  tolerance ``driver_view.tolerance``), ``limits_enforced``, ``simulated_time_s``,
+  ``wall_time_s`` and ``real_time_factor``.
 
 ``--ignore-task-limits`` enforces only the robot's own limits (+-2 pi, elbow +-pi) while the
 summary still measures against the task limits: how far the same task would go past them.
@@ -46,6 +51,10 @@ FIGURE_JOINTS = ('shoulder_lift_joint', 'elbow_joint')
 BAG_NAME = 'pick_and_place.mcap'
 FIGURE_NAME = 'pick_and_place.png'
 SUMMARY_NAME = 'summary.json'
+
+#: Relative tolerance of the driver's view (a ratio counts as over above 1 + it): the default
+#: of :class:`~joint_limits_qp.driver_view.DriverViewMonitor`, far above the rounding.
+DRIVER_VIEW_TOLERANCE = 1e-6
 
 
 def add_arguments(parser: argparse.ArgumentParser):
@@ -133,7 +142,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     enforced = config.with_limits(config.robot_q_min, config.robot_q_max) if (
         ignore_task_limits) else config
     loop = ControlLoop.from_config(enforced)
-    hardware = FakeHardware.from_config(hardware_config)
+    hardware = FakeHardware.from_config(hardware_config, limits=config.limits)
     goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
              for w in task.waypoints]
     names = [w.name for w in task.waypoints]
@@ -171,6 +180,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
             'orientation_max_rad': float(np.nanmax(trace.orientation_error))},
         'step_time_us': _percentiles(trace.step_time_us),
         'qp_solve_time_us': _percentiles(trace.solve_time_us),
+        'driver_view': {**hardware.driver_view.as_dict(),
+                        'tolerance': DRIVER_VIEW_TOLERANCE},
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
         'simulated_time_s': simulated,
         'wall_time_s': simulator.wall_time,
@@ -248,6 +259,12 @@ def run(args) -> int:
     print(f'  largest limit violation over all joints: {worst:.3g} rad; largest path error '
           f'{summary["path_error"]["position_max_m"] * 1e3:.3g} mm, '
           f'{summary["path_error"]["orientation_max_rad"]:.3g} rad')
+    view = summary['driver_view']
+    print(f"  driver's view ({view['samples']} updates at 500 Hz): worst step "
+          f"{view['worst_step_ratio']:.6g} x dq_max dt, {view['steps_over']} over; worst "
+          f"second difference {view['worst_second_difference_ratio']:.6g} x ddq_max dt^2, "
+          f"{view['second_differences_over']} over "
+          f"({view['share_second_differences_over']:.2%})")
     steps = summary['step_time_us']
     print(f'  controller step: p50 {steps["p50"]:.0f} us, p99 {steps["p99"]:.0f} us, max '
           f'{steps["max"]:.0f} us; {summary["simulated_time_s"]:.1f} s simulated in '
