@@ -251,6 +251,22 @@ def test_dropped_commands_are_not_seen_by_the_controller(report):
         assert r['hardware_velocity_ratio'] > 1.0
 
 
+def test_every_case_reports_the_drivers_view(report):
+    for r in report['results']:
+        view = r['driver_view']
+        assert view['samples'] == round(r['duration_s'] / 0.002) + 1, (r['case'], r['method'])
+        assert view['non_finite'] == 0
+    # Dropped commands: the hardware holds, then jumps: the driver sees the jumps.
+    for r in results_of(report, 'commands_dropped'):
+        view = r['driver_view']
+        assert view['steps_over'] > 0 and view['second_differences_over'] > 0
+        assert view['worst_step_ratio'] == pytest.approx(r['hardware_velocity_ratio'])
+    # A case without a fault on the wires to the hardware: inside the limits at every update.
+    for r in results_of(report, 'goal_wrong_frame'):
+        assert r['driver_view']['steps_over'] == 0
+        assert r['driver_view']['second_differences_over'] == 0
+
+
 def test_the_command_prints_a_table_and_fails_on_bad_input(tmp_path, capsys):
     from joint_limits_qp.cli import main
     code = main(['sim', 'faults', '--out', str(tmp_path), '--case', 'jump',

@@ -197,6 +197,9 @@ class CaseResult:
         statuses: ``[t, status]`` at each change of the loop's status.
         passed: the guarantee held (``None`` for methods that do not guarantee it).
         duration_s: simulated time.
+        driver_view: the driver's view of the positions the fake hardware applied at its
+            updates (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict`; against the
+            velocity and acceleration limits, relative tolerance 1e-6).
     """
 
     case: str
@@ -223,6 +226,7 @@ class CaseResult:
     statuses: List[Tuple[float, str]] = field(default_factory=list)
     passed: Optional[bool] = None
     duration_s: float = 0.0
+    driver_view: Dict = field(default_factory=dict)
 
 
 _NUMBER = re.compile(r'(?<![\w.])[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(?![\w.])|\bnan\b|\binf\b',
@@ -243,13 +247,15 @@ class _Run:
 
         from .closed_loop import Simulator
         from ..control_loop import ControlLoop
-        from ..fake_hardware import FakeHardware
+        from ..fake_hardware import FakeHardware, symmetric_limits
 
         config = scenario.config_for(method)
         self.config = config
         self.limits = config.limits
         self.loop = ControlLoop.from_config(config, model=scenario.model)
-        hardware = FakeHardware(config.joint_names, q0, config.dt, initial_velocities=dq0)
+        dq_max, ddq_max = symmetric_limits(config.limits)
+        hardware = FakeHardware(config.joint_names, q0, config.dt, initial_velocities=dq0,
+                                dq_max=dq_max, ddq_max=ddq_max)
         self.link = FaultyLink(hardware)
         self.simulator = Simulator(self.loop, self.link)
         self.dt = config.dt
@@ -597,7 +603,7 @@ class FaultScenario:
             commands_dropped=run.link.dropped, recovered=took is not None, recovery=recovery,
             warnings=dict(run.warnings), first_warnings=dict(run.first_warnings),
             statuses=[list(s) for s in run.statuses], passed=passed,
-            duration_s=round(run.t, 6))
+            duration_s=round(run.t, 6), driver_view=run.link.hardware.driver_view.as_dict())
 
 
 #: Case name -> what it injects.
@@ -692,10 +698,19 @@ def _saw(result: Dict) -> str:
     return f'{text}; {shown}'
 
 
+def _driver_cells(result: Dict) -> Tuple[str, str]:
+    view = result.get('driver_view') or {}
+    if not view:
+        return '-', '-'
+    return (f'{view["worst_step_ratio"]:.2f}',
+            f'{100.0 * view["share_second_differences_over"]:.2f} %')
+
+
 def format_table(report: Dict) -> str:
     """The results as a fixed-width table, one row per case and method."""
     header = ('case', 'method', 'start', 'max viol. rad', 'inside at s', '|dq|/max',
-              '|ddq|/max', 'cmd jump', 'hw |dq|/max', 'resync', 'recovered', 'pass',
+              '|ddq|/max', 'cmd jump', 'hw |dq|/max', 'driver step', 'driver ddq>1', 'resync',
+              'recovered', 'pass',
               'what the user saw (warnings; status)')
     rows = []
     for r in report['results']:
@@ -706,7 +721,7 @@ def format_table(report: Dict) -> str:
             r['case'], r['method'], 'viable' if r['viable_start'] else 'not viable',
             f'{r["max_violation_rad"]:.2e}', inside, f'{r["max_velocity_ratio"]:.2f}',
             f'{r["max_acceleration_ratio"]:.2f}', f'{r["command_velocity_ratio"]:.2f}',
-            f'{r["hardware_velocity_ratio"]:.2f}', str(r['resyncs']),
+            f'{r["hardware_velocity_ratio"]:.2f}', *_driver_cells(r), str(r['resyncs']),
             'yes' if r['recovered'] else 'no', passed, _saw(r)))
     widths = [max(len(row[i]) for row in rows + [header]) for i in range(len(header))]
     lines = ['  '.join(cell.ljust(w) for cell, w in zip(header, widths, strict=True))]
@@ -726,6 +741,9 @@ LEGEND = (
     'largest commanded velocity and acceleration over their limits; cmd jump: largest '
     '|q_k - q_(k-1)| / (dt dq_max) of the commands (> 1: a jump, from re-synchronising); hw '
     '|dq|/max: the same of the hardware positions (> cmd jump: it caught up missed commands); '
+    "driver step, driver ddq>1: the driver's view of the positions the hardware applied at "
+    'its 500 Hz updates, the largest |q_k - q_(k-1)| / (dt dq_max) (> 1: a protective stop on '
+    'a UR) and the share of updates whose |q_k - 2 q_(k-1) + q_(k-2)| / (dt^2 ddq_max) > 1; '
     f'pass: viable start within {POSITION_TOLERANCE:g} rad, or back inside from a start that '
     'was not viable within the velocity and acceleration limits, no further than braking at '
     'the acceleration limit must go (methods that guarantee the limits only)')
