@@ -37,8 +37,14 @@ approach to each limit and the peak ``|dq|`` and ``|ddq|`` of the replayed traje
 command in open loop, the fake hardware in closed loop), the number of steps, the step time,
 what the bag reader got and lost, and, when the bag holds commands, the largest difference
 between the recorded and the replayed command at matching times (the replayed command of the
-last step at or before the recorded command's log time). ``--method all`` replays every method
-of :data:`~joint_limits_qp.limits.METHODS` on the same bag and prints a table.
+last step at or before the recorded command's log time). It also gives the driver's view
+(``driver_view``, :func:`commands_driver_view`): the recorded commands and the replayed loop's
+commands resampled at the controller's rate the way the UR driver's 500 Hz controller manager
+applies them (the newest command by log time at each update, the previous one held when none
+arrived), with the updates whose step exceeds ``dq_max dt`` (a protective stop on a UR) and
+whose second difference exceeds ``ddq_max dt^2``. ``--method all`` replays every method of
+:data:`~joint_limits_qp.limits.METHODS` on the same bag and prints a table (``drv step``,
+``drv ddq>1``: the replayed commands' driver's view) and a line on the recorded commands'.
 
 Replay is deterministic: the same bag, method and parameters give bit-identical commands (the
 loop, the QP and the fake hardware have no hidden state across runs). Replaying a bag of the
@@ -470,6 +476,34 @@ def command_difference(session: Session, run: ReplayRun,
     }
 
 
+def commands_driver_view(times_ns: np.ndarray, commands: Optional[np.ndarray], config,
+                         ) -> Optional[Dict[str, Any]]:
+    """The driver's view of timed commands: resampled at the controller's rate, then judged.
+
+    The commands are resampled with :func:`~joint_limits_qp.driver_view.resample_newest` at
+    updates every ``dt`` from the first command (in integer nanoseconds, so that commands
+    logged on the grid land on it exactly), as a 500 Hz controller manager applies them; rows
+    with a non-finite value are dropped first (the driver drops them). The figures are
+    :func:`~joint_limits_qp.driver_view.driver_view` against the configured velocity and
+    acceleration limits (made symmetric). ``None`` without commands.
+    """
+    from .driver_view import driver_view, resample_newest
+    from .fake_hardware import symmetric_limits
+
+    if commands is None or commands.shape[0] == 0:
+        return None
+    finite = np.isfinite(commands).all(axis=1)
+    if not finite.any():
+        return None
+    period_ns = round(config.dt * 1e9)
+    _, applied = resample_newest(np.asarray(times_ns, dtype=float)[finite], commands[finite],
+                                 float(period_ns))
+    dq_max, ddq_max = symmetric_limits(config.limits)
+    view = driver_view(applied, dq_max, ddq_max, period_ns * 1e-9)
+    return {**view.as_dict(), 'commands': int(finite.sum()),
+            'dropped_non_finite': int((~finite).sum())}
+
+
 def _read_report(session: Session) -> Dict[str, Any]:
     report = session.report
     lost_range = None
@@ -555,6 +589,11 @@ def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
         'warnings': {'total': sum(run.warnings.values()),
                      'first': sorted(run.warnings, key=run.warnings.get, reverse=True)[:5]},
         'recorded_commands': commands,
+        'driver_view': {
+            'replayed_commands': commands_driver_view(run.t_ns, run.command, config),
+            'recorded_commands': commands_driver_view(session.command_times,
+                                                      session.commands, config),
+        },
         'bag_read': _read_report(session),
     }
 
@@ -635,6 +674,25 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
     return ReplayResult(report, runs, session)
 
 
+def _view_figure(report: Dict[str, Any], key: str) -> Optional[float]:
+    view = report['driver_view']['replayed_commands']
+    return None if view is None else view[key]
+
+
+def recorded_driver_view_line(report: Dict[str, Any]) -> Optional[str]:
+    """One line on the bag's own commands as the driver applied them, or ``None``."""
+    if 'driver_view' not in report:   # --method all: the first method's (the same bag)
+        report = next(iter(report['methods'].values()))
+    view = report['driver_view']['recorded_commands']
+    if view is None:
+        return None
+    return (f"recorded commands, driver's view ({view['samples']} updates at "
+            f"{report['rate_hz']:g} Hz, newest by log time): worst step "
+            f"{view['worst_step_ratio']:.3g} x dq_max dt, {view['steps_over']} over; worst "
+            f"second difference {view['worst_second_difference_ratio']:.3g} x ddq_max dt^2, "
+            f"{view['share_second_differences_over']:.2%} over")
+
+
 def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
     """One row per method: the numbers of the ``--method all`` table."""
     rows = []
@@ -655,6 +713,8 @@ def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
             'goals_sent': rep['goals_sent'],
             'command_difference_rad': None if commands is None
             else commands['max_abs_difference_rad'],
+            'driver_step_ratio': _view_figure(rep, 'worst_step_ratio'),
+            'driver_share_over': _view_figure(rep, 'share_second_differences_over'),
         })
     return rows
 
@@ -663,13 +723,17 @@ def format_table(rows: List[Dict[str, Any]]) -> str:
     """The rows of :func:`table_rows` as aligned text.
 
     ``max|dq|`` and ``max|ddq|`` are the peaks over the joints, with in brackets the largest
-    share of its own limit that any joint used (the joints' limits differ).
+    share of its own limit that any joint used (the joints' limits differ). ``drv step`` and
+    ``drv ddq>1`` are the driver's view of the replayed commands (resampled at the rate): the
+    largest step over ``dq_max dt`` and the share of updates whose second difference exceeds
+    ``ddq_max dt^2``.
     """
     header = (f'{"method":<11}{"violation":>10}{"closest":>10}{"max|dq|":>13}'
               f'{"max|ddq|":>13}{"chatter":>10}{"p50":>6}{"p99":>6}{"goals":>7}'
-              f'{"cmd diff":>10}')
+              f'{"cmd diff":>10}{"drv step":>10}{"drv ddq>1":>11}')
     units = (f'{"":<11}{"rad":>10}{"rad":>10}{"rad/s (lim)":>13}{"rad/s2 (lim)":>13}'
-             f'{"rad/s2":>10}{"us":>6}{"us":>6}{"":>7}{"rad":>10}')
+             f'{"rad/s2":>10}{"us":>6}{"us":>6}{"":>7}{"rad":>10}{"x dq dt":>10}'
+             f'{"updates":>11}')
     lines = [header, units]
     for row in rows:
         diff = row['command_difference_rad']
@@ -682,8 +746,14 @@ def format_table(rows: List[Dict[str, Any]]) -> str:
             f'{row["closest_approach_rad"]:>10.3g}{velocity:>13}{acceleration:>13}'
             f'{row["chattering_index"]:>10.4g}{row["step_p50_us"]:>6.0f}'
             f'{row["step_p99_us"]:>6.0f}{goals:>7}'
-            f'{"-" if diff is None else format(diff, ".3g"):>10}')
+            f'{"-" if diff is None else format(diff, ".3g"):>10}'
+            f'{_cell(row.get("driver_step_ratio"), ".3g"):>10}'
+            f'{_cell(row.get("driver_share_over"), ".2%"):>11}')
     return '\n'.join(lines)
+
+
+def _cell(value, spec: str) -> str:
+    return '-' if value is None else format(value, spec)
 
 
 def _recorded_positions(session: Session, names) -> np.ndarray:
@@ -820,6 +890,9 @@ def run(args) -> int:
             print(f'recorded commands: {commands["compared"]} compared, largest difference '
                   f'{commands["max_abs_difference_rad"]:.3g} rad'
                   + (' (identical)' if commands['identical'] else ''))
+    line = recorded_driver_view_line(report)
+    if line is not None:
+        print(line)
     figure = '' if args.no_figure else f'; figure: {out / FIGURE_NAME}'
     print(f'report: {out / REPORT_NAME}{figure}')
     if damaged(result.session.report):

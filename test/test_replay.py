@@ -189,3 +189,47 @@ def test_timing_from_the_recorded_commands(bag, tmp_path, capsys):
     assert main(['replay', str(bag), '--timing', 'commands', '--mode', 'closed-loop',
                  '--out', str(tmp_path), '--no-figure']) == 2
     assert 'open loop only' in capsys.readouterr().err
+
+
+def test_drivers_view_of_recorded_and_replayed_commands(bag, tmp_path, capsys):
+    """The simulator's bag: its commands, resampled at 500 Hz by log time, stay in the limits."""
+    assert main(['replay', str(bag), '--method', 'all', '--out', str(tmp_path),
+                 '--no-figure']) == 0
+    out = capsys.readouterr().out
+    assert 'drv step' in out and "recorded commands, driver's view" in out
+    report = json.loads((tmp_path / 'replay.json').read_text())
+    for name, rep in report['methods'].items():
+        recorded = rep['driver_view']['recorded_commands']
+        replayed = rep['driver_view']['replayed_commands']
+        assert recorded['samples'] == recorded['commands'] > 500
+        assert recorded['steps_over'] == 0 and recorded['second_differences_over'] == 0
+        assert replayed['steps_over'] == 0, name
+        row = next(r for r in report['table'] if r['method'] == name)
+        assert row['driver_step_ratio'] == replayed['worst_step_ratio']
+    invariance = report['methods']['invariance']['driver_view']
+    assert invariance['replayed_commands'] == invariance['recorded_commands']
+
+
+def test_drivers_view_of_commands_logged_out_of_phase(tmp_path):
+    """Commands of a smooth ramp logged with a jitter: the driver holds and jumps."""
+    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.replay import commands_driver_view
+    from replay_support import pick_goal
+
+    rng = np.random.default_rng(1)
+    dt, count = 0.002, 1000
+    ramp = np.array(HOME) + np.outer(0.6 * np.pi * dt * np.arange(count), np.eye(6)[0])
+    with McapRecorder(tmp_path / 'jitter.mcap') as recorder:
+        recorder.write_goal(0.0, pick_goal())
+        for k in range(count):
+            recorder.write_joint_state(k * dt, JointStateSample(
+                k * dt, CONFIG.joint_names, ramp[k], np.zeros(6)))
+            recorder.write_command(k * dt + 0.001 + rng.uniform(-0.0012, 0.0012), ramp[k])
+    session = load_session(tmp_path / 'jitter.mcap', CONFIG.joint_names)
+    view = commands_driver_view(session.command_times, session.commands, CONFIG)
+    assert view['commands'] == count and view['steps_over'] > 0
+    assert view['worst_step_ratio'] >= 1.2 - 1e-9          # two commands in one update
+    assert view['share_second_differences_over'] > 0.2
+    on_time = commands_driver_view(np.arange(count) * 2_000_000, ramp, CONFIG)
+    assert on_time['steps_over'] == 0 and on_time['second_differences_over'] == 0
+    assert commands_driver_view(np.arange(2), None, CONFIG) is None
