@@ -12,12 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The fake_hardware node as its own process (real rclpy): integration, rejection, the bag.
+"""The fake_hardware node as its own process (real rclpy): updates, rejection, driver's view, bag.
 
 The node runs with ``python -m joint_limits_qp.ros.fake_hardware_node`` on a DDS domain of its
-own and records to a temporary MCAP file; the test publishes the commands, a goal, the
-diagnostics, the bounds and the status as the controller would, stops the node with SIGINT
-(Ctrl-C) or SIGTERM, and reads the bag back with rosbags, an independent reader.
+own (``ROS_DOMAIN_ID`` when set, else a random one) and records to a temporary MCAP file; the
+test publishes the commands, a goal, the diagnostics, the bounds and the status as the
+controller would, stops the node with SIGINT (Ctrl-C) or SIGTERM, and reads the bag back with
+rosbags, an independent reader.
 """
 
 import os
@@ -36,13 +37,18 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100 (after the importorskip)
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from joint_limits_qp.config import load_fake_hardware_config  # noqa: E402
-from joint_limits_qp.messages import diagnostics_to_dict  # noqa: E402
+from joint_limits_qp.messages import diagnostics_from_msg, diagnostics_to_dict  # noqa: E402
 from joint_limits_qp.ros.conversions import (  # noqa: E402
     bounds_msg,
     msg_from_dict,
     STATUS_QOS,
 )
+from joint_limits_qp.ros.fake_hardware_node import (  # noqa: E402
+    COMMAND_SUBSCRIPTION_QOS,
+    DRIVER_VIEW_STATUS,
+)
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import HistoryPolicy, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -55,6 +61,12 @@ RATE = 100.0
 HARDWARE = load_fake_hardware_config()
 NAMES = HARDWARE.joint_names
 HOME = HARDWARE.initial_positions
+
+
+def _domain_id() -> int:
+    """The run's ``ROS_DOMAIN_ID`` when set (runs side by side pick their own), else random."""
+    given = os.environ.get('ROS_DOMAIN_ID', '')
+    return int(given) if given.isdigit() else random.randint(100, 200)
 
 
 def _default_sigint():
@@ -71,14 +83,21 @@ class Peer:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.states = []
+        self.driver_views = []
         node = self.node
         node.create_subscription(JointState, '/joint_states', self.states.append, 100)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
         self.command = node.create_publisher(Float64MultiArray,
                                              '/forward_position_controller/commands', 100)
         self.goal = node.create_publisher(PoseStamped, '/controller/goal_pose', 10)
         self.diagnostics = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.bounds = node.create_publisher(Float64MultiArray, '/controller/bounds', 100)
         self.status = node.create_publisher(String, '/controller/status', STATUS_QOS)
+
+    def _on_diagnostics(self, msg):
+        view = diagnostics_from_msg(msg).get(DRIVER_VIEW_STATUS)
+        if view is not None:
+            self.driver_views.append(view)
 
     def spin(self, seconds):
         end = time.monotonic() + seconds
@@ -105,17 +124,41 @@ def _positions(state):
     return np.array(state.position)[index]
 
 
-@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
-def test_integrates_commands_and_records_a_complete_bag(tmp_path, stop_signal):
-    domain_id = random.randint(100, 200)
-    bag = tmp_path / 'session.mcap'
+def _start(domain_id, *parameters):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONPATH=str(ROOT) + os.pathsep
                + os.environ.get('PYTHONPATH', ''))
-    process = subprocess.Popen(
+    arguments = []
+    for parameter in parameters:
+        arguments += ['-p', parameter]
+    return subprocess.Popen(
         [sys.executable, '-m', 'joint_limits_qp.ros.fake_hardware_node', '--ros-args',
-         '-p', f'rate:={RATE}', '-p', f'record_path:={bag}'],
+         '-p', f'rate:={RATE}', *arguments],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         preexec_fn=_default_sigint)
+
+
+def _stop(process, stop_signal=signal.SIGINT) -> str:
+    process.send_signal(stop_signal)
+    try:
+        output, _ = process.communicate(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    assert process.returncode == 0, output
+    return output
+
+
+def test_command_subscription_keeps_the_newest_command_reliably():
+    assert COMMAND_SUBSCRIPTION_QOS.depth == 1
+    assert COMMAND_SUBSCRIPTION_QOS.history == HistoryPolicy.KEEP_LAST
+    assert COMMAND_SUBSCRIPTION_QOS.reliability == ReliabilityPolicy.RELIABLE
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
+def test_applies_commands_at_its_updates_and_records_a_complete_bag(tmp_path, stop_signal):
+    domain_id = _domain_id()
+    bag = tmp_path / 'session.mcap'
+    process = _start(domain_id, f'record_path:={bag}', 'diagnostics_period:=0.2')
     peer = Peer(domain_id)
     try:
         peer.wait(lambda: len(peer.states) > 5, 30.0, 'joint states')
@@ -127,7 +170,11 @@ def test_integrates_commands_and_records_a_complete_bag(tmp_path, stop_signal):
         np.testing.assert_array_equal(_positions(first), HOME)
         assert np.array_equal(first.velocity, np.zeros(6))
 
-        # Commands, one per period: each is integrated (position = command).
+        (info,) = peer.node.get_subscriptions_info_by_topic(
+            '/forward_position_controller/commands')
+        assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+
+        # Commands, one per period: the newest is applied at each update (position = command).
         sent = [HOME + 1e-3 * k * np.arange(1, 7) for k in range(1, 41)]
         for q in sent:
             peer.command.publish(Float64MultiArray(data=q.tolist()))
@@ -154,17 +201,13 @@ def test_integrates_commands_and_records_a_complete_bag(tmp_path, stop_signal):
         peer.spin(0.3)
         np.testing.assert_allclose(_positions(peer.states[-1]), sent[-1], rtol=0, atol=1e-12)
         assert np.array_equal(peer.states[-1].velocity, np.zeros(6))   # holding
+        peer.wait(lambda: peer.driver_views, 10.0, "the driver's view on /diagnostics")
     finally:
         peer.close()
-        process.send_signal(stop_signal)
-        try:
-            output, _ = process.communicate(timeout=20.0)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            output, _ = process.communicate()
-    assert process.returncode == 0, output
+        output = _stop(process, stop_signal)
     assert 'controller deactivated: command size (5)' in output
     assert 'recorded' in output
+    assert "driver's view: " in output and 'x dq_max dt (0 over)' in output
 
     store = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([bag], default_typestore=store) as reader:
@@ -186,9 +229,42 @@ def test_integrates_commands_and_records_a_complete_bag(tmp_path, stop_signal):
     stamps = np.array([s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in states])
     assert (np.diff(stamps) > 0).all()
     assert [p.pose.position.x for p in messages['/controller/goal_pose']] == [0.4]
-    (status,) = messages['/diagnostics'][0].status
+    own = [m for m in messages['/diagnostics'] if m.status[0].name == DRIVER_VIEW_STATUS]
+    assert own and {kv.key: kv.value for kv in own[-1].status[0].values}['steps_over'] == '0'
+    controller = [m for m in messages['/diagnostics'] if m.status[0].name != DRIVER_VIEW_STATUS]
+    (status,) = controller[0].status
     assert (status.level, status.values[0].key, status.values[0].value) == (1, 'method',
                                                                             'invariance')
     assert [m.data for m in messages['/controller/status']] == ['holding']
     np.testing.assert_array_equal(messages['/controller/bounds'][0].data, bounds.data)
     assert [d.label for d in messages['/controller/bounds'][0].layout.dim] == ['bound', 'joint']
+
+
+def test_states_are_stamped_at_the_updates_and_a_jump_shows_in_the_drivers_view():
+    domain_id = _domain_id()
+    process = _start(domain_id, 'diagnostics_period:=0.05', 'dq_max:=[3.14159]',
+                     'ddq_max:=[10.0]')
+    peer = Peer(domain_id)
+    try:
+        peer.wait(lambda: len(peer.states) > 20, 30.0, 'joint states')
+        peer.wait(lambda: peer.command.get_subscription_count() > 0, 10.0, 'the subscriber')
+        stamps = np.array([s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec
+                           for s in peer.states])
+        # One state per update, stamped at the update: the stamps step by about one period.
+        assert np.median(np.diff(stamps)) == pytest.approx(1.0 / RATE, rel=0.2)
+        before = peer.driver_views[-1] if peer.driver_views else None
+        assert before is None or before['steps_over'] == '0'
+        target = HOME.copy()
+        target[0] += 0.1      # 0.1 rad in one 10 ms update: 10 rad/s, 3.2 x dq_max dt
+        peer.command.publish(Float64MultiArray(data=target.tolist()))
+        peer.wait(lambda: np.allclose(_positions(peer.states[-1]), target, atol=1e-12), 10.0,
+                  'the jump applied')
+        peer.wait(lambda: peer.driver_views and int(peer.driver_views[-1]['steps_over']) >= 1,
+                  10.0, "the jump in the driver's view")
+        view = peer.driver_views[-1]
+        assert float(view['worst_step_ratio']) == pytest.approx(0.1 / (3.14159 / RATE))
+        assert int(view['second_differences_over']) >= 1 and view['non_finite'] == '0'
+    finally:
+        peer.close()
+        output = _stop(process)
+    assert "driver's view: " in output and '(1 over)' in output

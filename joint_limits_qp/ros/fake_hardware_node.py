@@ -17,19 +17,25 @@
 ``ros2 run joint_limits_qp fake_hardware --ros-args --params-file config/ur5e.yaml``
 
 It wraps :class:`~joint_limits_qp.fake_hardware.FakeHardware` (section ``fake_hardware`` of the
-parameter file: joint names, initial positions, rate, noise, latency):
+parameter file: joint names, initial positions, rate, noise, latency) and behaves like the UR
+driver's controller manager:
 
-- each command on ``/forward_position_controller/commands`` is integrated over one period when
-  it arrives (eq. (2) solved for the acceleration, then (1)-(2)), as in the simulator's
-  lockstep: the controller sends one command per period, and two timers in two processes
-  drift in phase, which would otherwise show as a period with two commands and one without.
-  Commands of the wrong length deactivate the fake controller, as the driver's do; NaN
-  commands are dropped (both logged);
-- ``/joint_states`` is published every period (``rate``), names in alphabetical order like the
-  driver's joint_state_broadcaster. Without a command for ``hold_timeout`` s (20 ms) the joints
-  hold their position (zero velocity), as the robot's servo holds the last setpoint; shorter
-  gaps, which a busy laptop's scheduler makes, leave the state as the last command put it
-  (else the next command, integrated from rest, would show twice its velocity);
+- the command subscription on ``/forward_position_controller/commands`` keeps the newest
+  command only (RELIABLE, KEEP_LAST(1), as ros2_control's command subscriber); a command is
+  applied at the node's next update, not when it arrives. Commands of the wrong length
+  deactivate the fake controller, as the driver's do; NaN commands are dropped (both logged);
+- its own timer at ``rate`` (500 Hz) is the update: it steps the fake hardware (the newest
+  command, or the previous one held when none new arrived) and publishes ``/joint_states``
+  stamped with the update's sampling time, names in alphabetical order like the driver's
+  joint_state_broadcaster. A controller out of phase with the updates therefore sees, as on the
+  robot, one update that holds and the next that jumps two commands ahead (until this version
+  the node queued 100 commands and integrated each on arrival, which hid that);
+- the driver's view (:class:`~joint_limits_qp.driver_view.DriverViewMonitor`) of every
+  position applied, against ``dq_max`` and ``ddq_max`` (parameters; unset: the velocity and
+  acceleration limits of the package's ``config/ur5e.yaml`` controller section): published
+  every ``diagnostics_period`` s on ``/diagnostics`` (status ``joint_limits_qp: fake_hardware
+  driver view``, WARN once a step exceeded ``dq_max dt``, a protective stop on a UR) and
+  logged when the node shuts down;
 - with ``record_path`` set, an MCAP bag (:class:`~joint_limits_qp.recording.McapRecorder`) gets
   the joint states it publishes and the commands it receives (each message as it was), plus
   the goal, ``/diagnostics``, the bounds and the status of the controller. The file is
@@ -39,11 +45,11 @@ parameter file: joint names, initial positions, rate, noise, latency):
 
 from pathlib import Path
 import sys
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -55,6 +61,7 @@ from .conversions import (
     GOAL_QOS,
     JOINT_STATE_PUBLISHER_QOS,
     JOINT_STATES_TOPIC,
+    msg_from_dict,
     msg_to_dict,
     STATUS_QOS,
 )
@@ -65,9 +72,10 @@ from .parameters import (
     FAKE_HARDWARE_RANGES,
 )
 from .runner import run_node
-from ..config import FAKE_HARDWARE_PARAMETERS, Parameter
-from ..errors import ConfigError
-from ..fake_hardware import FakeHardware
+from ..config import FAKE_HARDWARE_PARAMETERS, load_config, Parameter
+from ..errors import ConfigError, JointLimitsQPError
+from ..fake_hardware import FakeHardware, symmetric_limits
+from ..messages import diagnostics_to_dict
 from ..recording import (
     BOUNDS_TYPE,
     COMMAND_TYPE,
@@ -78,6 +86,15 @@ from ..recording import (
 )
 
 STATUS_TYPE = 'std_msgs/msg/String'
+
+#: The command subscription: ros2_control's (RELIABLE, KEEP_LAST(1), VOLATILE): the newest
+#: command only, compatible with the controller's reliable publisher.
+COMMAND_SUBSCRIPTION_QOS = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+
+#: The name of the node's own status on ``/diagnostics``.
+DRIVER_VIEW_STATUS = 'joint_limits_qp: fake_hardware driver view'
 
 #: ``std_msgs/msg/String`` of Jazzy, verbatim (used when the installed .msg cannot be read).
 STRING_DEFINITION = """\
@@ -94,8 +111,12 @@ NODE_PARAMETERS = {
     'goal_topic': Parameter('string', '/controller/goal_pose', 'recorded: the goal topic'),
     'bounds_topic': Parameter('string', '/controller/bounds', 'recorded: the bounds topic'),
     'status_topic': Parameter('string', '/controller/status', 'recorded: the status topic'),
-    'hold_timeout': Parameter(
-        'double', 0.02, 's without a command after which the joints hold (zero velocity)'),
+    'dq_max': Parameter('double[]', None, "driver's view: velocity limits, rad/s (unset: the "
+                        "package configuration's controller limits)"),
+    'ddq_max': Parameter('double[]', None, "driver's view: acceleration limits, rad/s^2 "
+                         "(unset: the package configuration's)"),
+    'diagnostics_period': Parameter(
+        'double', 1.0, "s between the driver's view on /diagnostics"),
 }
 
 
@@ -129,20 +150,31 @@ class FakeHardwareNode(Node):
             extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
         config = fake_hardware_config(self._declared.values())
         self.config = config
-        self.hardware = FakeHardware.from_config(config)
+        dq_max, ddq_max = self._driver_view_limits(len(config.joint_names))
+        try:
+            self.hardware = FakeHardware(
+                config.joint_names, config.initial_positions, config.dt,
+                noise_std=config.noise_std, latency_steps=config.latency_steps,
+                seed=config.seed, dq_max=dq_max, ddq_max=ddq_max,
+                start_time=self._now())
+        except JointLimitsQPError as err:
+            raise ConfigError(f'fake_hardware: {err}') from None
         self.period = config.dt
-        self._hold_after = float(self._declared.extra_value('hold_timeout'))
-        if not self._hold_after > 0.0:
-            raise ConfigError(f'hold_timeout must be > 0, got {self._hold_after!r}')
-        self._last_command = -float('inf')
+        diagnostics_period = float(self._declared.extra_value('diagnostics_period'))
+        if not diagnostics_period > 0.0:
+            raise ConfigError(f'diagnostics_period must be > 0, got {diagnostics_period!r}')
+        self._diagnostics_every = max(1, round(diagnostics_period / self.period))
+        self._ticks = 0
         self._names = list(self.hardware.state_names)
         self._was_active = True
         self.recorder = None
 
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC,
                                                 JOINT_STATE_PUBLISHER_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                      DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
-                                 BACKLOG_QOS)
+                                 COMMAND_SUBSCRIPTION_QOS)
         record_path = self._declared.extra_value('record_path')
         if record_path:
             self._start_recording(Path(record_path))
@@ -154,6 +186,27 @@ class FakeHardwareNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _driver_view_limits(self, count: int):
+        """``dq_max``, ``ddq_max`` of the driver's view: the parameters, else the package's."""
+        def given(name):
+            parameter = self.get_parameter_or(name, None)
+            return [] if parameter is None or parameter.value is None else list(parameter.value)
+
+        dq_max, ddq_max = given('dq_max'), given('ddq_max')
+        if not dq_max or not ddq_max:
+            try:
+                package = symmetric_limits(load_config().limits)
+            except JointLimitsQPError as err:
+                raise ConfigError(f'dq_max and ddq_max unset, and the package configuration '
+                                  f'cannot be read: {err}') from None
+            dq_max = dq_max or package[0].tolist()
+            ddq_max = ddq_max or package[1].tolist()
+        for name, value in (('dq_max', dq_max), ('ddq_max', ddq_max)):
+            if len(value) not in (1, count):
+                raise ConfigError(f'{name} has {len(value)} values for {count} joints')
+        return (dq_max[0] if len(dq_max) == 1 else dq_max,
+                ddq_max[0] if len(ddq_max) == 1 else ddq_max)
 
     # -- recording ---------------------------------------------------------------------------
 
@@ -175,6 +228,9 @@ class FakeHardwareNode(Node):
 
     def _recorder_callback(self, topic: str, type_name: str):
         def record(msg):
+            if topic == DIAGNOSTICS_TOPIC and any(
+                    status.name == DRIVER_VIEW_STATUS for status in msg.status):
+                return   # its own: recorded when published
             if self.recorder is not None:
                 self.recorder.write(topic, type_name, msg_to_dict(msg), self._now())
         return record
@@ -186,9 +242,7 @@ class FakeHardwareNode(Node):
             self.recorder.write(COMMAND_TOPIC, COMMAND_TYPE, msg_to_dict(msg), self._now())
         hardware = self.hardware
         if hardware.command(msg.data):
-            hardware.step()
-            self._last_command = time.perf_counter()
-            return
+            return      # applied at the next update
         if not hardware.active:
             if self._was_active:
                 self.get_logger().error(
@@ -200,10 +254,21 @@ class FakeHardwareNode(Node):
                                       throttle_duration_sec=1.0)
 
     def _tick(self):
-        if time.perf_counter() - self._last_command > self._hold_after:
-            self.hardware.step()   # no command: hold
+        """One update of the driver: apply the newest command (or hold), publish the state."""
+        if not self.context.ok():
+            return      # Ctrl-C or SIGTERM: the spin is ending
+        try:
+            self._update()
+        except Exception:   # noqa: BLE001 (rclpy's RCLError is private)
+            if self.context.ok():
+                raise
+            # the context was shut down during the update (a signal): nothing to publish to
+
+    def _update(self):
         stamp = self.get_clock().now()
-        sample = self.hardware.joint_state(stamp.nanoseconds * 1e-9)
+        at = stamp.nanoseconds * 1e-9
+        self.hardware.step(at)
+        sample = self.hardware.joint_state()     # stamped with this update's sampling time
         msg = JointState()
         msg.header.stamp = stamp.to_msg()
         msg.name = self._names
@@ -211,13 +276,58 @@ class FakeHardwareNode(Node):
         msg.velocity = sample.velocity.tolist()
         self._state_pub.publish(msg)
         if self.recorder is not None:
-            self.recorder.write(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, msg_to_dict(msg),
-                                stamp.nanoseconds * 1e-9)
+            self.recorder.write(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, msg_to_dict(msg), at)
+        self._ticks += 1
+        if self._ticks % self._diagnostics_every == 0:
+            self.publish_driver_view(at)
+
+    def driver_view_diagnostics(self, t: float) -> dict:
+        """The driver's view as a ``diagnostic_msgs/msg/DiagnosticArray`` dict."""
+        view = self.hardware.driver_view
+        stats = self.hardware.stats
+        level = 1 if view.steps_over or view.second_differences_over or view.non_finite else 0
+        message = (f'{view.samples} updates: {view.steps_over} steps over dq_max dt, '
+                   f'{view.second_differences_over} second differences over ddq_max dt^2')
+        values = [('samples', view.samples), ('steps_over', view.steps_over),
+                  ('second_differences_over', view.second_differences_over),
+                  ('share_second_differences_over', view.share_second_differences_over),
+                  ('worst_step_ratio', view.worst_step_ratio),
+                  ('worst_second_difference_ratio', view.worst_second_difference_ratio),
+                  ('non_finite', view.non_finite),
+                  ('commands_applied', stats.commands_applied),
+                  ('updates_without_command', stats.steps_without_command),
+                  ('commands_overwritten', stats.commands_overwritten),
+                  ('commands_rejected', stats.commands_rejected)]
+        return diagnostics_to_dict(t, DRIVER_VIEW_STATUS, message, values, level=level)
+
+    def publish_driver_view(self, t: float):
+        """Publish (and record) the driver's view on ``/diagnostics``."""
+        data = self.driver_view_diagnostics(t)
+        self._diagnostics_pub.publish(msg_from_dict(DiagnosticArray, data))
+        if self.recorder is not None:
+            self.recorder.write(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, data, t)
+
+    def driver_view_text(self) -> str:
+        """One line: the driver's view of the run so far."""
+        view = self.hardware.driver_view
+        return (f"driver's view: {view.samples} updates, worst step {view.worst_step_ratio:.3g}"
+                f' x dq_max dt ({view.steps_over} over), worst second difference '
+                f'{view.worst_second_difference_ratio:.3g} x ddq_max dt^2 '
+                f'({view.second_differences_over} over, '
+                f'{view.share_second_differences_over:.2%}); '
+                f'{self.hardware.stats.commands_overwritten} commands overwritten')
 
     def destroy_node(self):
-        """Finalise the bag (if recording), then destroy the node."""
+        """Log the driver's view, finalise the bag (if recording), then destroy the node."""
+        self._say(self.driver_view_text())
         self.close_recording()
         return super().destroy_node()
+
+    def _say(self, text: str):
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:   # after Ctrl-C or SIGTERM the logger can no longer reach /rosout
+            print(f'[fake_hardware] {text}', file=sys.stderr, flush=True)
 
     def close_recording(self):
         """Finalise the bag now (safe to call twice)."""
@@ -226,18 +336,14 @@ class FakeHardwareNode(Node):
             recorder.close()
             counts = ', '.join(f'{topic} {count}' for topic, count in
                                sorted(recorder.counts.items()))
-            text = f'recorded {recorder.path}: {counts}'
-            if self.context.ok():
-                self.get_logger().info(text)
-            else:   # after Ctrl-C or SIGTERM the logger can no longer reach /rosout
-                print(f'[fake_hardware] {text}', file=sys.stderr, flush=True)
+            self._say(f'recorded {recorder.path}: {counts}')
 
 
 def main(args=None):
     sys.exit(run_node(FakeHardwareNode, args))
 
 
-__all__ = ['FakeHardwareNode', 'main']
+__all__ = ['COMMAND_SUBSCRIPTION_QOS', 'DRIVER_VIEW_STATUS', 'FakeHardwareNode', 'main']
 
 if __name__ == '__main__':
     main()
