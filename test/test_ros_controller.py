@@ -253,7 +253,14 @@ def test_goal_is_reached_within_the_limits(system):
     model = RobotModel.from_urdf()
     reached = model.pose(hardware.hardware.position)
     assert np.linalg.norm(reached.translation - pick.position) < 2e-3
-    np.testing.assert_allclose(hardware.hardware.position, q[-1], atol=1e-6)
+    # The hardware applies the newest command at its next update (the driver's rule), so it
+    # may be one command behind the observer's newest: wait for them to agree.
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and not np.allclose(
+            hardware.hardware.position, observer.commands_since(t0)[-1], rtol=0, atol=1e-6):
+        time.sleep(0.002)
+    np.testing.assert_allclose(hardware.hardware.position, observer.commands_since(t0)[-1],
+                               rtol=0, atol=1e-6)
 
 
 def test_method_switches_at_run_time_without_a_jump(system):
