@@ -76,8 +76,9 @@ class CommandGate:
         with np.errstate(over='ignore', invalid='ignore'):
             total = float(q.dot(q) + dq.dot(dq) + ddq.dot(ddq))
         if not np.isfinite(total):
-            return self._name('non-finite command', ~(np.isfinite(q) & np.isfinite(dq)
-                                                      & np.isfinite(ddq)), q)
+            finite = np.isfinite(q) & np.isfinite(dq) & np.isfinite(ddq)
+            if not finite.all():      # else only the squares overflowed: the checks below say
+                return self._name('non-finite command', ~finite, q)
         low, high = self._ddq
         bad = (ddq < low) | (ddq > high)
         if bad.any():

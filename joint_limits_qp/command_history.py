@@ -104,16 +104,16 @@ class CommandHistory:
         """
         if not self._count:
             return None
-        times = self._times
+        times = self._times       # unused slots hold -inf: never in a window
         newest = self.newest_time
-        oldest = float(times.min()) if self._count == times.shape[0] else float(
-            times[:self._count].min())
+        filled = times[np.isfinite(times)]
+        oldest = float(filled.min())
         if not (oldest <= stamp <= newest + lag):
             stamp = newest
         start = stamp - lag
         window = (times >= start) & (times <= stamp)
         # ... and the command in force at the window's start (the newest one before it).
-        before = np.flatnonzero(times < start)
+        before = np.flatnonzero(np.isfinite(times) & (times < start))
         if before.size:
             window[before[np.argmax(times[before])]] = True
         if not window.any():

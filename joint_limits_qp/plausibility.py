@@ -23,6 +23,7 @@ arithmetic. :class:`StatePlausibility` refuses a joint state when
   limits: a robot can be started outside those) by more than ``position_margin``;
 - a measured velocity exceeds ``velocity_factor`` times the robot's velocity limit (a UR5e
   joint cannot turn at 2 pi rad/s; a spike of that size is a glitch);
+- its stamp is older than the previous joint state's (reordered messages);
 - the position moved from the previous joint state by more than the robot could move in the
   time between them, :math:`|q_k - q_{k-1}| > f\,\dot q_{max}\,\Delta t + m_{jump}` with
   :math:`\Delta t` from the stamps (or from the loop's times when the stamps do not advance).
@@ -127,7 +128,12 @@ class StatePlausibility:
                 reason = (f'velocity beyond {self.velocity_factor:g}x the robot velocity '
                           f'limit: {self._named(joints)} rad/s')
         previous = self._previous
-        if reason is None and previous is not None:
+        if reason is None and previous is not None and stamp < self._previous_stamp:
+            # Older than the one before it: reordered, or the start of a lagging stream (whose
+            # next states are then consistent with this one again).
+            reason = (f'stamp {stamp:.6f} s is older than the previous joint state '
+                      f'({self._previous_stamp:.6f} s): out of order')
+        elif reason is None and previous is not None:
             elapsed = stamp - self._previous_stamp
             if not elapsed > 0.0:
                 elapsed = t - self._previous_time

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Offline replay of ROS 2 MCAP bags (issue 5, sections 1-3): the controller on a recording.
+"""Offline replay of ROS 2 MCAP bags: the controller on a recording.
 
 ``python -m joint_limits_qp replay BAG --method NAME|all --out DIR`` reads a bag (a bare
 ``.mcap`` or a rosbag2 folder with ``metadata.yaml``, :class:`~joint_limits_qp.recording.

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Bad input to ``replay`` (issue 5, section 3): one line naming the problem, nothing lost.
+"""Bad input to ``replay`` : one line naming the problem, nothing lost.
 
 Damaged bags (cut short, corrupt) are replayed with what can be read, the report says what was
 lost, and the command exits 1; unusable input (no bag, not MCAP, no needed topic, messages of

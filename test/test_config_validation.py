@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Bad configuration files are refused at load, naming the key (issue 5, section 3).
+"""Bad configuration files are refused at load, naming the key.
 
 Unknown keys, missing limits, inconsistent limits, wrong units and wrong types, through
 :func:`~joint_limits_qp.config.load_config` and through the command line (one line, exit 2).

@@ -293,6 +293,56 @@ def test_every_case_reports_the_drivers_view(report):
         assert r['driver_view']['second_differences_over'] == 0
 
 
+def test_no_fault_of_the_inputs_makes_the_hardware_jump(report):
+    """Faults in what the controller receives (states, goals, switches) move nothing abruptly.
+
+    0 updates above dq_max dt or ddq_max dt^2 in what the hardware applied. Before, ``late``
+    stepped 22.6 dq_max dt (re-synchronising to the past).
+    """
+    on_the_wires = {'commands_dropped', 'late_ticks'}
+    for r in report['results']:
+        if r['case'] in on_the_wires:
+            continue
+        view = r['driver_view']
+        assert view['steps_over'] == 0, (r['case'], r['method'], view['worst_step_ratio'])
+        assert view['second_differences_over'] == 0, (r['case'], r['method'])
+        assert r['command_velocity_ratio'] <= 1.0 + 1e-9
+
+
+def test_huge_finite_states_and_far_goals_are_refused(report):
+    for r in results_of(report, 'huge_state'):
+        assert kinds(r, 'joint state refused: position outside') > 0
+        assert r['resyncs'] == 0 and r['passed'] and r['recovered']
+    for r in results_of(report, 'far_goal'):
+        assert any('out of reach' in m for m in r['first_warnings'].values())
+        assert r['passed'] and r['recovered']
+
+
+def test_lag_of_200_ms_is_not_drift(report):
+    for r in results_of(report, 'lag'):
+        assert r['resyncs'] == 0 and r['passed'] and r['recovered']
+        assert kinds(r, 'out of order') == 1    # where the lag begins: the stamp goes back
+
+
+def test_a_goal_every_third_step_is_tracked_without_a_fallback(report):
+    for r in results_of(report, 'goal_stream'):
+        assert not any('braking' in k for k in r['warnings'])
+        assert r['passed'] and r['recovered']
+
+
+def test_late_ticks_make_the_hardware_jump_not_the_commands(report):
+    """A command that misses its update is overwritten by the next (newest wins).
+
+    The hardware holds, then moves two steps. The controller's own stream stays continuous; in
+    ROS the step runs on the joint state's arrival to stay in phase (docs/ros.md).
+    """
+    for r in results_of(report, 'late_ticks'):
+        assert r['command_velocity_ratio'] <= 1.0 + 1e-9
+        assert r['driver_view']['worst_step_ratio'] > 1.0
+        assert r['driver_view']['worst_step_ratio'] <= 2.0 + 1e-9
+        assert r['passed']
+
+
 def test_the_command_prints_a_table_and_fails_on_bad_input(tmp_path, capsys):
     from joint_limits_qp.cli import main
     code = main(['sim', 'faults', '--out', str(tmp_path), '--case', 'jump',

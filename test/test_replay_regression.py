@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Bag-based regression tests: simulator bags replayed with every method (issue 5, section 2).
+"""Bag-based regression tests: simulator bags replayed with every method.
 
 The bags are recorded here (``replay_support.record_bag``: 2.6 s towards the pick pose, in which
 ``elbow_joint`` reaches its upper task limit). Float64 positions and integer-nanosecond

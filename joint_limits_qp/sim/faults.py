@@ -26,12 +26,14 @@ the limit (full speed, next to the limit). After the fault (and 0.3 s), once the
 to rest (every commanded speed below 0.05 rad/s; at most 3 s), the tool is sent home; the case
 has *recovered* when it gets there within 4 s.
 
-The cases (:data:`CASES`): joint states that stop arriving (``stale``), arrive late (``late``),
-jump (``jump``, an encoder glitch), contain NaN (``nan``) or lack a joint (``missing_joint``);
-starting outside the position limits (``start_outside``, ``start_outside_moving_out``) or at
-a limit with velocity towards it (``start_at_limit_moving``); an unreachable goal, a goal in the
-wrong frame, a goal that changes at every step; the method or the gains switched at the worst
-moment; commands dropped between the controller and the hardware.
+The cases (:data:`CASES`): joint states that stop arriving (``stale``), arrive late (``late``,
+``lag``), read a huge finite value (``huge_state``), jump (``jump``, an encoder glitch), contain
+NaN (``nan``) or lack a joint (``missing_joint``); starting outside the position limits
+(``start_outside``, ``start_outside_moving_out``) or at a limit with velocity towards it
+(``start_at_limit_moving``); an unreachable goal, a goal at 2e153 m, a goal in the wrong frame,
+a goal that changes at every step or every third (``goal_stream``); the method or the gains
+switched at the worst moment; commands dropped between the controller and the hardware, or late
+for their update (``late_ticks``: the hardware holds, then applies the newest).
 
 Each case gives (:class:`CaseResult`): the largest excursion of the hardware's positions past
 the position limits; the largest commanded velocity and acceleration relative to their limits
@@ -127,18 +129,23 @@ class FaultyLink:
     (same ``joint_names``, ``dt``, ``joint_state``, ``command``, ``step``, ``position``,
     ``velocity``) and applies the faults on the way: ``measurement(k, sample, history)``
     replaces the joint state of tick ``k`` (``None``: nothing arrived; ``history`` holds the
-    true samples, newest last), ``drop(k)`` says whether the command of tick ``k`` is lost.
+    true samples, newest last), ``drop(k)`` says whether the command of tick ``k`` is lost,
+    ``late(k)`` whether it reaches the hardware only after the hardware's update of tick ``k``
+    (applied at the next update, unless a newer command arrives before it: newest wins).
     """
 
-    def __init__(self, hardware, history: int = 64):
+    def __init__(self, hardware, history: int = 256):
         self.hardware = hardware
         self.joint_names = hardware.joint_names
         self.dt = hardware.dt
         self.k = 0
         self.measurement: Optional[Callable] = None
         self.drop: Optional[Callable[[int], bool]] = None
+        self.late: Optional[Callable[[int], bool]] = None
         self.history = deque(maxlen=history)
         self.dropped = 0
+        self.delayed = 0
+        self._late_command = None
 
     @property
     def position(self):
@@ -159,11 +166,19 @@ class FaultyLink:
         if self.drop is not None and self.drop(self.k):
             self.dropped += 1
             return False
+        if self.late is not None and self.late(self.k):
+            self.delayed += 1
+            self._late_command = positions
+            return True
         return self.hardware.command(positions)
 
     def step(self) -> bool:
         self.k += 1
-        return self.hardware.step()
+        applied = self.hardware.step()
+        if self._late_command is not None:   # arrives after the update: pending for the next
+            self.hardware.command(self._late_command)
+            self._late_command = None
+        return applied
 
 
 @dataclass
@@ -402,7 +417,7 @@ class FaultScenario:
 
     # -- the cases --------------------------------------------------------------------------
 
-    def _drive(self, method, window, measurement=None, drop=None, at_worst=None):
+    def _drive(self, method, window, measurement=None, drop=None, at_worst=None, late=None):
         """The drive with a fault over ``window`` ticks from the worst moment, then home."""
         worst = self.worst_tick(method)
         run = _Run(self, method, self.home)
@@ -412,6 +427,8 @@ class FaultScenario:
                 start <= k < end) else s
         if drop is not None:
             run.link.drop = lambda k: start <= k < end and drop(k - start)
+        if late is not None:
+            run.link.late = lambda k: start <= k < end and late(k - start)
         run.tick(self.drive_goal)
         while run.k < worst:
             run.tick()
@@ -428,6 +445,51 @@ class FaultScenario:
         lag = round(0.06 / self.config.dt)
         return self._drive(method, round(0.3 / self.config.dt),
                            lambda k, s, h: h[-1 - lag] if len(h) > lag else h[0])
+
+    def case_lag(self, method):
+        lag = round(0.2 / self.config.dt)
+        return self._drive(method, round(1.0 / self.config.dt),
+                           lambda k, s, h: h[-1 - lag] if len(h) > lag else h[0])
+
+    def case_huge_state(self, method):
+        import numpy as np
+
+        from ..state import JointStateSample
+
+        def huge(k, sample, history):
+            position = np.array(sample.position, dtype=float)
+            position[sample.names.index(DRIVEN_JOINT)] = 1e155
+            return JointStateSample(sample.stamp, sample.names, position, sample.velocity)
+        return self._drive(method, round(0.2 / self.config.dt), huge)
+
+    def case_far_goal(self, method):
+        import numpy as np
+
+        def far(run):
+            goal = self.drive_goal
+            run.tick(type(goal)(run.t, goal.frame_id, np.array([2e153, 0.0, 0.0]),
+                                goal.quaternion_xyzw))
+        return self._drive(method, 0, at_worst=far)
+
+    def case_late_ticks(self, method):
+        import numpy as np
+        draws = np.random.default_rng(1).random(round(1.0 / self.config.dt))
+        return self._drive(method, draws.size, late=lambda i: draws[i] < 0.05)
+
+    def case_goal_stream(self, method):
+        import numpy as np
+
+        from ..state import PoseGoal
+        run = _Run(self, method, self.home)
+        base = self.drive_goal
+        for k in range(round(2.0 / run.dt)):
+            goal = None
+            if k % 3 == 0:
+                offset = 0.1 * np.array([math.cos(3.0 * run.t), math.sin(3.0 * run.t), 0.0])
+                goal = PoseGoal(run.t, base.frame_id, base.position + offset,
+                                base.quaternion_xyzw)
+            run.tick(goal)
+        return run, 0.0, self.home_goal
 
     def case_jump(self, method):
         import numpy as np
@@ -610,6 +672,11 @@ class FaultScenario:
 CASES = {
     'stale': 'joint states stop arriving for 0.3 s',
     'late': 'joint states arrive 60 ms late for 0.3 s',
+    'lag': 'joint states arrive 200 ms late for 1 s (stamped when taken)',
+    'huge_state': f'{DRIVEN_JOINT} measured at 1e155 rad (finite) for 0.2 s',
+    'far_goal': 'a goal at x = 2e153 m (finite) at the worst moment',
+    'late_ticks': '5 % of the commands miss their hardware update for 1 s (a late tick)',
+    'goal_stream': 'a goal every 3rd step for 2 s, moving on a 0.1 m circle',
     'jump': f'one joint state reads {DRIVEN_JOINT} 0.1 rad past its limit (encoder glitch)',
     'nan': f'10 joint states with NaN as {DRIVEN_JOINT} position',
     'missing_joint': '10 joint states without elbow_joint',
