@@ -14,7 +14,7 @@
 
 """Invariance, Algorithms 4 and 5 with (3), (25)-(27); p > 1 is the PSAP-aided variant."""
 
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.integration import extreme_in_step, integrate
@@ -145,8 +145,7 @@ def test_viable_states_stay_viable_for_random_limits(span, dq_max, dq_ratio, ddq
     limits = JointLimits(q_min=-0.5 * span, q_max=0.5 * span, dq_max=dq_max,
                          dq_min=-dq_ratio * dq_max, ddq_max=ddq_max,
                          ddq_min=-ddq_ratio * ddq_max)
-    if not fits_discrete_time(limits, 0.001):
-        return
+    assume(fits_discrete_time(limits, 0.001))
     q, dq = viable_states(limits, np.random.default_rng(seed), 400)
     stacked = replicate(limits, q.shape[0])
     worst = worst_step_from(stacked, make('invariance', stacked, 0.001), q, dq, 0.001)

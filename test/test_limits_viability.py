@@ -125,8 +125,7 @@ def test_viable_states_stay_viable_for_random_limits(span, dq_max, dq_ratio, ddq
     limits = JointLimits(q_min=-0.5 * span, q_max=0.5 * span, dq_max=dq_max,
                          dq_min=-dq_ratio * dq_max, ddq_max=ddq_max,
                          ddq_min=-ddq_ratio * ddq_max)
-    if not fits_discrete_time(limits, dt):
-        return
+    assume(fits_discrete_time(limits, dt))
     q, dq = viable_states(limits, np.random.default_rng(seed), 400)
     stacked = replicate(limits, q.shape[0])
     worst = worst_step_from(stacked, make('viability', stacked, dt), q, dq, dt)
