@@ -170,9 +170,10 @@ def test_applies_commands_at_its_updates_and_records_a_complete_bag(tmp_path, st
         np.testing.assert_array_equal(_positions(first), HOME)
         assert np.array_equal(first.velocity, np.zeros(6))
 
-        (info,) = peer.node.get_subscriptions_info_by_topic(
-            '/forward_position_controller/commands')
-        assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        # The hardware's subscription and the recorder's: both reliable.
+        infos = peer.node.get_subscriptions_info_by_topic('/forward_position_controller/commands')
+        assert len(infos) == 2
+        assert all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
 
         # Commands, one per period: the newest is applied at each update (position = command).
         sent = [HOME + 1e-3 * k * np.arange(1, 7) for k in range(1, 41)]
@@ -229,10 +230,9 @@ def test_applies_commands_at_its_updates_and_records_a_complete_bag(tmp_path, st
     stamps = np.array([s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in states])
     assert (np.diff(stamps) > 0).all()
     assert [p.pose.position.x for p in messages['/controller/goal_pose']] == [0.4]
-    own = [m for m in messages['/diagnostics'] if m.status[0].name == DRIVER_VIEW_STATUS]
-    assert own and {kv.key: kv.value for kv in own[-1].status[0].values}['steps_over'] == '0'
-    controller = [m for m in messages['/diagnostics'] if m.status[0].name != DRIVER_VIEW_STATUS]
-    (status,) = controller[0].status
+    # The bag holds the controller's diagnostics only (the node's own driver's view is logged).
+    assert all(m.status[0].name != DRIVER_VIEW_STATUS for m in messages['/diagnostics'])
+    (status,) = messages['/diagnostics'][0].status
     assert (status.level, status.values[0].key, status.values[0].value) == (1, 'method',
                                                                             'invariance')
     assert [m.data for m in messages['/controller/status']] == ['holding']

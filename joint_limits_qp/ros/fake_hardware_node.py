@@ -37,10 +37,12 @@ driver's controller manager:
   driver view``, WARN once a step exceeded ``dq_max dt``, a protective stop on a UR) and
   logged when the node shuts down;
 - with ``record_path`` set, an MCAP bag (:class:`~joint_limits_qp.recording.McapRecorder`) gets
-  the joint states it publishes and the commands it receives (each message as it was), plus
-  the goal, ``/diagnostics``, the bounds and the status of the controller. The file is
-  finalised when the node is destroyed: at Ctrl-C (SIGINT) and at SIGTERM (rclpy's signal
-  handlers end the spin), so ``ros2 bag info`` and Foxglove open it.
+  the joint states it publishes and every command sent (each message as it was, from a
+  subscription of its own with a queue of 100, as ``ros2 bag record`` would see them; the
+  hardware's own subscription keeps only the newest), plus the goal, ``/diagnostics`` (the
+  controller's; the node's own driver's view is logged instead), the bounds and the status of
+  the controller. The file is finalised when the node is destroyed: at Ctrl-C (SIGINT) and at
+  SIGTERM (rclpy's signal handlers end the spin), so ``ros2 bag info`` and Foxglove open it.
 """
 
 from pathlib import Path
@@ -219,6 +221,9 @@ class FakeHardwareNode(Node):
                                 'joint_names': ' '.join(self.config.joint_names)}})
         self.recorder.register_type(STATUS_TYPE, string_definition())
         for topic, msg_type, type_name, qos in (
+                # Every command as sent, as ``ros2 bag record`` would see it: a subscription of
+                # its own, apart from the hardware's, which keeps only the newest.
+                (COMMAND_TOPIC, Float64MultiArray, COMMAND_TYPE, BACKLOG_QOS),
                 (topics['goal_topic'], PoseStamped, GOAL_TYPE, GOAL_QOS),
                 (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS),
                 (topics['bounds_topic'], Float64MultiArray, BOUNDS_TYPE, BACKLOG_QOS),
@@ -230,7 +235,7 @@ class FakeHardwareNode(Node):
         def record(msg):
             if topic == DIAGNOSTICS_TOPIC and any(
                     status.name == DRIVER_VIEW_STATUS for status in msg.status):
-                return   # its own: recorded when published
+                return   # its own: the bag holds what the controller published
             if self.recorder is not None:
                 self.recorder.write(topic, type_name, msg_to_dict(msg), self._now())
         return record
@@ -238,8 +243,6 @@ class FakeHardwareNode(Node):
     # -- the hardware ------------------------------------------------------------------------
 
     def _on_command(self, msg: Float64MultiArray):
-        if self.recorder is not None:
-            self.recorder.write(COMMAND_TOPIC, COMMAND_TYPE, msg_to_dict(msg), self._now())
         hardware = self.hardware
         if hardware.command(msg.data):
             return      # applied at the next update
@@ -301,11 +304,9 @@ class FakeHardwareNode(Node):
         return diagnostics_to_dict(t, DRIVER_VIEW_STATUS, message, values, level=level)
 
     def publish_driver_view(self, t: float):
-        """Publish (and record) the driver's view on ``/diagnostics``."""
-        data = self.driver_view_diagnostics(t)
-        self._diagnostics_pub.publish(msg_from_dict(DiagnosticArray, data))
-        if self.recorder is not None:
-            self.recorder.write(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, data, t)
+        """Publish the driver's view on ``/diagnostics`` (not recorded: see the module)."""
+        self._diagnostics_pub.publish(msg_from_dict(DiagnosticArray,
+                                                    self.driver_view_diagnostics(t)))
 
     def driver_view_text(self) -> str:
         """One line: the driver's view of the run so far."""
