@@ -315,27 +315,50 @@ class DriverViewMonitor:
             raise InvalidStateError(
                 f'DriverViewMonitor: a position of {q.shape[0]} values for {self._n} joints')
         self._samples += 1
-        finite = np.isfinite(q)
-        if not finite.all():
-            self._non_finite += 1
+        with np.errstate(over='ignore', invalid='ignore', under='ignore'):
+            self._add(q)
+
+    def _add(self, q: np.ndarray):
+        # One reduction tells "all finite" in the common case; only a NaN, an inf or a sum
+        # that overflows needs the per-joint mask (the same numbers either way).
+        if math.isfinite(float(np.add.reduce(q))):
+            finite, all_finite = None, True
+        else:
+            finite = np.isfinite(q)
+            all_finite = bool(finite.all())
+            if not all_finite:
+                self._non_finite += 1
         previous, before = self._previous, self._before
         if previous is not None:
-            with np.errstate(over='ignore', invalid='ignore', under='ignore'):
-                step = np.abs(q - previous) / self._step_scale
-            ok = finite & self._previous_finite
-            step = np.where(ok, step, 0.0)
-            np.maximum(self._max_step, step, out=self._max_step)
-            if (step > self._threshold).any():
-                self._steps_over += 1
+            masked = not (all_finite and self._previous_finite is None
+                          and (before is None or self._before_finite is None))
+            step = np.abs(q - previous)
+            step /= self._step_scale
+            second = None
             if before is not None:
-                with np.errstate(over='ignore', invalid='ignore', under='ignore'):
-                    second = np.abs(q - 2.0 * previous + before) / self._second_scale
-                second = np.where(ok & self._before_finite, second, 0.0)
+                second = np.abs(q - 2.0 * previous + before)
+                second /= self._second_scale
+            if masked:
+                ok = self._mask(finite, q) & self._mask(self._previous_finite, previous)
+                step = np.where(ok, step, 0.0)
+                if second is not None:
+                    second = np.where(ok & self._mask(self._before_finite, before), second,
+                                      0.0)
+            np.maximum(self._max_step, step, out=self._max_step)
+            if step.max() > self._threshold:
+                self._steps_over += 1
+            if second is not None:
                 np.maximum(self._max_second, second, out=self._max_second)
-                if (second > self._threshold).any():
+                if second.max() > self._threshold:
                     self._second_over += 1
             self._before, self._before_finite = previous, self._previous_finite
-        self._previous, self._previous_finite = q, finite
+        self._previous = q
+        self._previous_finite = None if all_finite else finite
+
+    @staticmethod
+    def _mask(finite: Optional[np.ndarray], q: np.ndarray) -> np.ndarray:
+        """Per joint, whether ``q`` is finite (``finite`` is ``None`` when all are)."""
+        return np.isfinite(q) if finite is None else finite
 
     @property
     def view(self) -> DriverView:
