@@ -293,6 +293,8 @@ class ReplayRun:
     goals_reached: int
     warnings: Dict[str, int]
     resync_count: int
+    states_refused: int = 0
+    fallbacks: int = 0
 
     @property
     def steps(self) -> int:
@@ -422,7 +424,8 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None,
         command=command, velocity=velocity, acceleration=acceleration, q=q, dq=dq,
         step_time_us=step_time, solve_time_us=solve_time, status=status,
         goals_sent=goals_sent, goals_accepted=goals_accepted, goals_reached=goals_reached,
-        warnings=warnings, resync_count=loop.resync_count)
+        warnings=warnings, resync_count=loop.resync_count, states_refused=loop.states_refused,
+        fallbacks=loop.fallback_count)
 
 
 def _first_state(session: Session, order) -> Tuple[np.ndarray, Optional[np.ndarray]]:
@@ -586,6 +589,11 @@ def summarise(session: Session, run: ReplayRun, config) -> Dict[str, Any]:
         'goals_reached': run.goals_reached,
         'status_steps': statuses,
         'resynchronisations': run.resync_count,
+        # Joint states the loop refused as implausible (outside the robot's limits, too fast,
+        # out of order), and steps whose command was the braking fallback: a bag can read
+        # completely and still hold states no robot produced.
+        'joint_states_refused': run.states_refused,
+        'braking_fallbacks': run.fallbacks,
         'warnings': {'total': sum(run.warnings.values()),
                      'first': sorted(run.warnings, key=run.warnings.get, reverse=True)[:5]},
         'recorded_commands': commands,

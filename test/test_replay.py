@@ -238,3 +238,21 @@ def test_drivers_view_of_commands_logged_out_of_phase(tmp_path):
     on_time = commands_driver_view(np.arange(count) * 2_000_000, ramp, CONFIG)
     assert on_time['steps_over'] == 0 and on_time['second_differences_over'] == 0
     assert commands_driver_view(np.arange(2), None, CONFIG) is None
+
+
+def test_a_bag_with_a_joint_at_1e20_rad_reads_completely_but_its_states_are_refused(tmp_path):
+    """The bag is intact; the states are not what a UR5e can report: refused, never commanded."""
+    def absurd(k, sample):
+        if k < 100:
+            return sample
+        position = sample.position.copy()
+        position[0] = 1e20
+        return JointStateSample(sample.stamp, sample.names, position, sample.velocity)
+    path = write_bag(tmp_path / 'absurd.mcap', steps=300, state=absurd)
+    result = replay_bag(path, 'invariance')
+    report = result.report
+    assert report['bag_read']['complete']
+    assert report['joint_states_refused'] == 200
+    assert report['resynchronisations'] == 0
+    command = result.runs['invariance'].command
+    assert np.isfinite(command).all() and np.abs(command).max() < 7.0
