@@ -16,8 +16,9 @@
 
 ``ros2 run joint_limits_qp controller --ros-args --params-file config/ur5e.yaml``
 
-Each timer tick hands the newest ``/joint_states`` that arrived since the previous tick (or
-none) and the newest accepted goal to :meth:`ControlLoop.step` and publishes what it returns:
+Each step hands the newest ``/joint_states`` (or none) and the newest accepted goal to
+:meth:`ControlLoop.step`, with the time on the node's clock (the clock of the joint states'
+stamps), and publishes what it returns:
 the position command on ``/forward_position_controller/commands`` (six values in the order of
 ``joint_names``, the driver's), the active acceleration bounds on ``~/bounds``, the status on
 ``~/status`` when it changes. Everything the arm does is decided by the loop: it sends nothing
@@ -26,12 +27,30 @@ holds when the joint states are incomplete, non-finite or older than ``state.tim
 resumes on fresh data; it refuses non-finite goals and goals in another frame. This node adds
 the refusal of goals out of reach (:class:`~joint_limits_qp.ros.reach.ReachCheck`).
 
+When a step runs (``step_trigger``):
+
+- ``joint_state`` (default): in the ``/joint_states`` callback. joint_state_broadcaster publishes
+  once per controller-manager update, so each update gets exactly one command, computed from
+  that update's state, in phase with the hardware. A timer at ``rate`` is the watchdog: when no
+  joint state triggered a step for more than 1.5 periods it steps without a measurement, so the
+  command stream never stops and the loop's stale-state braking still runs.
+- ``timer``: a free-running timer at ``rate`` steps with the newest joint state since the
+  previous tick. Its phase drifts against the controller manager's updates: some updates get no
+  new command and the next gets two (the hardware holds one cycle and jumps the next).
+
+A step never raises: an exception from the loop (or from publishing) is caught, the loop's
+braking step (:meth:`ControlLoop.brake`, within the acceleration limits) is published instead (or
+the last command again where the loop has none), the status becomes ``error`` and the traceback
+is logged (once per second at most).
+
 Topics (remappable): subscribes ``/joint_states`` (sensor_msgs/JointState, best effort: matches
 joint_state_broadcaster) and ``~/goal_pose`` (geometry_msgs/PoseStamped); publishes
 ``/forward_position_controller/commands`` (std_msgs/Float64MultiArray, reliable), ``~/bounds``
 (std_msgs/Float64MultiArray, 6 lower then 6 upper, rad/s^2), ``~/status`` (std_msgs/String,
 latched) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, ``diagnostics_rate`` Hz: method,
-bounds, solve and step times, deadline misses and the measured timer period and jitter).
+bounds, solve and step times, deadline misses, the measured step period and jitter, watchdog
+steps, exceptions and braking fallbacks). ``bounds_rate`` (Hz, default ``rate``) thins
+``~/bounds`` out.
 
 Parameters: those of ``config/ur5e.yaml``'s ``controller`` section (see
 :mod:`joint_limits_qp.ros.parameters`). ``method``, the methods' parameters, the gains, the
@@ -45,6 +64,7 @@ import math
 import re
 import sys
 import time
+import traceback
 from typing import List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -90,7 +110,20 @@ from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from
 #: The node's own parameters (not in the parameter file, which the simulator reads too).
 NODE_PARAMETERS = {
     'diagnostics_rate': Parameter('double', 10.0, '/diagnostics messages per second'),
+    'step_trigger': Parameter(
+        'string', 'joint_state',
+        'when a step runs: joint_state (on each /joint_states message, in phase with the '
+        'controller manager; a timer at rate steps only when none came for 1.5 periods) or '
+        'timer (a free-running timer at rate)'),
+    'bounds_rate': Parameter(
+        'double', 0.0, '~/bounds messages per second (0: every step)'),
 }
+
+#: The values of ``step_trigger``.
+STEP_TRIGGERS = ('joint_state', 'timer')
+
+#: Periods without a joint-state-triggered step before the watchdog steps.
+WATCHDOG_PERIODS = 1.5
 
 #: ``DiagnosticStatus.level`` per loop status (as the simulator records it).
 _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
@@ -125,10 +158,24 @@ class ControllerNode(Node):
         diagnostics_rate = float(self._declared.extra_value('diagnostics_rate'))
         if not diagnostics_rate > 0.0:
             raise ConfigError(f'diagnostics_rate must be > 0, got {diagnostics_rate!r}')
+        self.step_trigger = str(self._declared.extra_value('step_trigger'))
+        if self.step_trigger not in STEP_TRIGGERS:
+            raise ConfigError(f'step_trigger must be one of {", ".join(STEP_TRIGGERS)}, got '
+                              f'{self.step_trigger!r}')
+        bounds_rate = float(self._declared.extra_value('bounds_rate'))
+        if not (bounds_rate >= 0.0 and math.isfinite(bounds_rate)):
+            raise ConfigError(f'bounds_rate must be >= 0, got {bounds_rate!r}')
         self.loop = ControlLoop.from_config(self.config)
         self._reach = ReachCheck(self.loop.model)
         self.period = self.config.dt
         self.timing = TimingStats(self.period)
+        self._bounds_every = (1 if bounds_rate == 0.0 else
+                              max(1, round(self.config.rate / bounds_rate)))
+        self._watchdog_after = WATCHDOG_PERIODS * self.period
+        self._last_triggered = -math.inf   # perf_counter of the last joint-state step
+        self.watchdog_steps = 0
+        self.step_exceptions = 0
+        self._last_exception = ''
 
         self._measured = None
         self._goal = None
@@ -154,11 +201,13 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._status_pub.publish(String(data=self.status))
-        self._timer = self.create_timer(self.period, self._step)
+        self._status_msg = String()
+        self._timer = self.create_timer(self.period, self._on_timer)
         self._diagnostics_timer = self.create_timer(1.0 / diagnostics_rate,
                                                     self._publish_diagnostics)
         self.get_logger().info(
-            f'{self.config.rate:g} Hz, method {self.loop.method} {self.loop.method_params}, '
+            f'{self.config.rate:g} Hz, step on {self.step_trigger}, method {self.loop.method} '
+            f'{self.loop.method_params}, '
             f'joints {list(self.loop.joint_names)}, goals in {self.loop.base_frame!r} on '
             f'{self.resolve_topic_name(GOAL_TOPIC)}; waiting for '
             f'{self.resolve_topic_name(JOINT_STATES_TOPIC)}')
@@ -167,11 +216,25 @@ class ControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState):
         try:
-            self._measured = joint_state_from_msg(msg)
+            measured = joint_state_from_msg(msg)
         except InvalidStateError as exc:
             # Not passed on: without a valid state the loop stops after state.timeout.
             self.joint_states_refused += 1
             self._warn(f'joint state refused: {exc}', throttle=True)
+            return
+        if self.step_trigger == 'joint_state':
+            self._last_triggered = time.perf_counter()
+            self._step(measured)
+        else:
+            self._measured = measured
+
+    def _on_timer(self):
+        if self.step_trigger == 'timer':
+            measured, self._measured = self._measured, None
+            self._step(measured)
+        elif time.perf_counter() - self._last_triggered > self._watchdog_after:
+            self.watchdog_steps += 1
+            self._step(None)
 
     def _on_goal(self, msg: PoseStamped):
         try:
@@ -186,17 +249,23 @@ class ControllerNode(Node):
 
     # -- the step ----------------------------------------------------------------------------
 
-    def _step(self):
+    def _step(self, measured):
         start = time.perf_counter()
         cpu_start = time.thread_time()
-        measured, self._measured = self._measured, None
         goal, self._goal = self._goal, None
-        result = self.loop.step(start, measured, goal)
+        t = self.get_clock().now().nanoseconds * 1e-9
+        try:
+            self._publish(self.loop.step(t, measured, goal), goal)
+        except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
+            self._on_step_exception(t)
+        self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
+
+    def _publish(self, result: StepResult, goal):
         if result.command is not None:
             command = self._command
             command.data = result.command.tolist()
             self._command_pub.publish(command)
-        if result.lower is not None:
+        if result.lower is not None and self.timing.steps % self._bounds_every == 0:
             bounds = self._bounds
             bounds.data = result.lower.tolist() + result.upper.tolist()
             self._bounds_pub.publish(bounds)
@@ -209,14 +278,47 @@ class ControllerNode(Node):
             for warning in result.warnings:
                 # A goal's refusal once; a bad or stale state would warn every step.
                 self._warn(warning, throttle=goal is None)
-        if result.status != self.status:
-            self.status = result.status
-            self._status_pub.publish(String(data=result.status))
-            text = f'status: {result.status}'
+        self._set_status(result.status)
+        self.last_result = result
+
+    def _set_status(self, status: str):
+        if status != self.status:
+            self.status = status
+            self._status_msg.data = status
+            self._status_pub.publish(self._status_msg)
+            text = f'status: {status}'
             if not self._throttled(text):   # a state that is bad every other step flaps
                 self.get_logger().info(text)
-        self.last_result = result
-        self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
+
+    def _on_step_exception(self, t: float):
+        # Brake from the commanded state within the acceleration limits (the loop's braking
+        # step), or hold the last command where the loop cannot brake; never raise.
+        self.step_exceptions += 1
+        details = traceback.format_exc()
+        self._last_exception = details.strip().splitlines()[-1]
+        try:
+            if not self._throttled(f'step raised {self._last_exception}'):
+                self.get_logger().error(f'the step raised; braking instead:\n{details}')
+            result = None
+            brake = getattr(self.loop, 'brake', None)
+            if brake is not None:
+                result = brake(t, f'the step raised {self._last_exception}')
+            if result is not None and result.command is not None:
+                self._command.data = result.command.tolist()
+                self.last_result = result
+            if self._command.data is not None and len(self._command.data):
+                self._command_pub.publish(self._command)   # the braking step, or the last one
+            self._set_status(ERROR)
+        except Exception:   # noqa: BLE001 (the braking step failed too: hold, stay up)
+            self.step_exceptions += 1
+            text = traceback.format_exc()
+            if not self._throttled(f'braking raised {text.strip().splitlines()[-1]}'):
+                self.get_logger().error(f'the braking step raised too:\n{text}')
+            try:
+                if len(self._command.data):
+                    self._command_pub.publish(self._command)
+            except Exception:   # noqa: BLE001, S110 (nothing left to do in this step)
+                pass
 
     def _warn(self, text: str, throttle: bool = False):
         self._last_warning = text
@@ -254,6 +356,14 @@ class ControllerNode(Node):
         values += [(f'timer_{key}' if key.startswith(('period', 'jitter')) else
                     f'callback_{key}' if key.startswith(('duration', 'cpu')) else key, value)
                    for key, value in timing.as_dict().items() if key != 'deadline_misses']
+        values += [('step_trigger', self.step_trigger),
+                   ('watchdog_steps', self.watchdog_steps),
+                   ('step_exceptions', self.step_exceptions),
+                   ('fallback', getattr(result, 'fallback', '') if result is not None else ''),
+                   ('fallback_count', getattr(self.loop, 'fallback_count', 0)),
+                   ('states_refused', getattr(self.loop, 'states_refused', 0))]
+        if self._last_exception:
+            values.append(('last_exception', self._last_exception))
         values += [('rate_hz', self.config.rate),
                    ('goals_accepted', self.goals_accepted),
                    ('goals_refused', self.goals_refused),
@@ -268,10 +378,13 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         now = self.get_clock().now().nanoseconds * 1e-9
         message = self.status
+        level = _LEVELS.get(self.status, 1)
         if self.status == WAITING:
             message = f'waiting for {self.resolve_topic_name(JOINT_STATES_TOPIC)}'
+        elif self.status == ERROR and self._last_exception:
+            message = f'error: the step raised {self._last_exception}; braking'
         data = diagnostics_to_dict(now, f'joint_limits_qp: {self.get_name()}', message,
-                                   self.diagnostics_values(), level=_LEVELS.get(self.status, 1))
+                                   self.diagnostics_values(), level=level)
         self._diagnostics_pub.publish(msg_from_dict(DiagnosticArray, data))
 
     # -- parameters --------------------------------------------------------------------------
