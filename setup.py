@@ -45,6 +45,7 @@ setup(
             'controller = joint_limits_qp.ros.controller_node:main',
             'fake_hardware = joint_limits_qp.ros.fake_hardware_node:main',
             'pick_and_place = joint_limits_qp.ros.pick_and_place_node:main',
+            'robot_description = joint_limits_qp.ros.description_node:main',
         ],
     },
 )
