@@ -39,6 +39,8 @@ COMMANDS = (
      'feed a recorded ROS 2 MCAP bag to the controller offline'),
     ('bench', 'joint_limits_qp.bench',
      'per-step cost of the bounds, the QP and the control loop'),
+    ('bench-node', 'joint_limits_qp.ros.bench_node',
+     'the controller node at 500 Hz with rclpy: timing, CPU, what the hardware applied'),
 )
 
 

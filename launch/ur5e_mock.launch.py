@@ -77,6 +77,12 @@ def generate_launch_description():
             description='when the controller steps: joint_state (on each /joint_states, in '
                         "phase with the controller manager's updates) or timer (free-running)"),
         DeclareLaunchArgument(
+            'bounds_rate', default_value='0.0',
+            description='~/bounds messages per second (0.0: every step)'),
+        DeclareLaunchArgument(
+            'timing_window', default_value='5000',
+            description="steps in the controller's timing percentiles (/diagnostics)"),
+        DeclareLaunchArgument(
             'controller', default_value='true',
             description='start the joint_limits_qp controller'),
         DeclareLaunchArgument(
@@ -100,8 +106,13 @@ def generate_launch_description():
                        '--controller-manager', '/controller_manager']),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
-            parameters=[params_file, {'method': LaunchConfiguration('method'),
-                                      'step_trigger': LaunchConfiguration('step_trigger')}],
+            parameters=[params_file, {
+                'method': LaunchConfiguration('method'),
+                'step_trigger': LaunchConfiguration('step_trigger'),
+                'bounds_rate': ParameterValue(LaunchConfiguration('bounds_rate'),
+                                              value_type=float),
+                'timing_window': ParameterValue(LaunchConfiguration('timing_window'),
+                                                value_type=int)}],
             ros_arguments=['--log-level', log_level], output='screen',
             condition=IfCondition(LaunchConfiguration('controller'))),
         Node(

@@ -12,24 +12,36 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller node's CPU share and timer period at 500 Hz, against an empty-callback node.
+"""The controller node at 500 Hz with real rclpy: timing, CPU, and what the hardware applied.
 
-``source /work/ros2_jazzy/env.sh && python -m joint_limits_qp.ros.bench_node --out DIR``
+``python -m joint_limits_qp bench-node [--hardware mock|fake] [--trigger joint_state timer]
+[--hog 0 1] --out DIR`` (or ``python -m joint_limits_qp.ros.bench_node``), in a shell where
+ROS 2 and the package's colcon workspace are sourced.
 
-Two runs with a real rclpy, each in this process with a SingleThreadedExecutor (as
-``ros2 run`` spins the nodes, after ``gc.freeze()``), on a DDS domain of their own:
+``--hardware mock`` (the default where controller_manager is installed): for each step trigger
+and each CPU load, ``launch/ur5e_mock.launch.py`` runs the controller, the goal sender and
+ros2_control's mock hardware at 500 Hz (joint_state_broadcaster, forward_position_controller,
+as the UR driver) in processes of their own; this process only listens. ``--hog 1`` adds a busy
+Python loop pinned to core 0 (``taskset``) for the run. Per run, from the moment the first goal
+is accepted to the last goal reached:
 
-1. ``empty``: a node whose 500 Hz timer callback does nothing but note its start and end;
-2. ``controller``: :class:`~joint_limits_qp.ros.controller_node.ControllerNode` with
-   ``config/ur5e.yaml``, driven by the ``fake_hardware`` node (500 Hz joint states) and the
-   ``pick_and_place`` goal sender, each in a process of its own, until the goal sender has
-   sent and seen reached every goal (or ``--duration`` s).
+- the controller's step period p50/p99/p99.9, deadline misses (more than 1.5 periods between two
+  steps), callbacks longer than the period, the callback's CPU time (its ``/diagnostics``);
+- the controller process's CPU share (``/proc``: 100 % is one core);
+- the driver's view: every ``/joint_states`` of the broadcaster (one per update; the mock
+  applies the newest command at each update), matched by name, judged by
+  :func:`~joint_limits_qp.ros.timing.applied_motion`: updates stepping more than ``dq_max dt``
+  (a UR protective stop), the share of updates whose second difference exceeds
+  ``ddq_max dt^2`` and the worst ratio, updates that got no new command.
 
-For each: the timer period (p50, p99, max; the 2 ms nominal), its jitter, the callback's
-duration, deadline misses (a callback longer than the period) and late ticks (more than 1.5
-periods between two callbacks), from :class:`~joint_limits_qp.ros.timing.TimingStats`; and the
-process's CPU share (CPU time over wall time while spinning: 100 % is one core). Writes
-``DIR/bench_ros.json`` and prints a table.
+And once per load an empty-callback node: a 500 Hz timer whose callback does nothing, in this
+process: the floor of rclpy's timer.
+
+``--hardware fake``: the older run, the controller in this process against the
+``fake_hardware`` node (which integrates each command when it arrives, so it has no driver's
+view), next to the empty-callback node.
+
+Writes ``DIR/bench_ros.json`` and prints a table.
 """
 
 import argparse
@@ -39,15 +51,20 @@ import os
 from pathlib import Path
 import platform
 import random
+import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .timing import TimingStats
+from .timing import applied_motion, names_to_order, TimingStats
 
 ROOT = Path(__file__).resolve().parents[2]
 PERIOD = 0.002
@@ -71,8 +88,6 @@ class EmptyNode(Node):
 
 def _callback_cpu(samples) -> dict:
     """p50/p99/max of the callbacks' CPU time (the duration less the preemption), us."""
-    import numpy as np
-
     if not samples:
         return {}
     values = np.asarray(samples, dtype=float) * 1e-3
@@ -201,39 +216,355 @@ def table(result: dict) -> list:
     return lines
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+# -- against ros2_control's mock hardware ----------------------------------------------------
+
+#: The goals of the pick_and_place section.
+GOALS = 4
+
+
+def start_hog(cpu: int = 0) -> subprocess.Popen:
+    """A busy Python loop pinned to one core (``taskset``; unpinned where it is missing)."""
+    command = [sys.executable, '-c', 'while True: pass']
+    if shutil.which('taskset'):
+        command = ['taskset', '-c', str(cpu)] + command
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def stop(process, sig=signal.SIGINT, timeout=20.0):
+    """End a child this module started (``sig``, then SIGKILL), and reap it."""
+    if process is None or process.poll() is not None:
+        return
+    process.send_signal(sig)
+    try:
+        process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(timeout=5.0)
+
+
+def _children(pid: int) -> list:
+    """All descendants of ``pid`` (from ``/proc``)."""
+    parents = {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / 'stat').read_text()
+            except OSError:
+                continue
+            parents.setdefault(int(stat.rsplit(')', 1)[1].split()[1]), []).append(
+                int(entry.name))
+    found, todo = [], [pid]
+    while todo:
+        for child in parents.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def find_process(parent: int, needle: str):
+    """The descendant of ``parent`` whose command line contains ``needle``, or ``None``."""
+    for pid in _children(parent):
+        try:
+            cmdline = Path(f'/proc/{pid}/cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if needle in cmdline:
+            return pid
+    return None
+
+
+def process_cpu_s(pid) -> float:
+    """The user + system CPU time of a process, s (NaN if it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except (OSError, TypeError):
+        return float('nan')
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+class MockObserver(Node):
+    """Records the broadcaster's joint states, the controller's status and diagnostics."""
+
+    def __init__(self, joint_names, **kwargs):
+        super().__init__('bench_observer', **kwargs)
+        self.joint_names = list(joint_names)
+        self.lock = threading.Lock()
+        self.states = []          # (arrival, stamp, positions in joint_names order)
+        self.statuses = []        # (arrival, status)
+        self.diagnostics = []     # (arrival, {key: value})
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+
+        self._order = None
+        self._names = None
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(JointState, '/joint_states', self._on_state, deep)
+        self.create_subscription(String, '/controller/status', self._on_status, latched)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+
+    def _on_state(self, msg):
+        names = list(msg.name)
+        if names != self._names:
+            self._names, self._order = names, names_to_order(names, self.joint_names)
+        if self._order is None:
+            return
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        with self.lock:
+            self.states.append((time.monotonic(), stamp,
+                                np.asarray(msg.position, dtype=float)[self._order]))
+
+    def _on_status(self, msg):
+        with self.lock:
+            self.statuses.append((time.monotonic(), msg.data))
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name.endswith(': controller'):
+                with self.lock:
+                    self.diagnostics.append(
+                        (time.monotonic(), {v.key: v.value for v in status.values}))
+
+    def reached(self) -> int:
+        """Goals reached so far (transitions into ``reached``)."""
+        with self.lock:
+            statuses = [s for _, s in self.statuses]
+        return sum(1 for a, b in zip(statuses, statuses[1:], strict=False)
+                   if b == 'reached' and a != b)
+
+    def first(self, status: str):
+        with self.lock:
+            return next((t for t, s in self.statuses if s == status), None)
+
+
+def _wait(condition, timeout: float, poll: float = 0.05) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(poll)
+    return condition()
+
+
+def _number(text):
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return text
+
+
+def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=()) -> dict:
+    """One pick-and-place against the mock hardware (see the module); the figures."""
+    from ..config import load_config
+
+    limits = load_config().limits
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    observer = MockObserver(load_config().joint_names, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(observer)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    launch = subprocess.Popen(
+        ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', f'step_trigger:={trigger}',
+         'pick_and_place:=true', 'log_level:=warn', 'timing_window:=100000',
+         *launch_arguments],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+    try:
+        if not _wait(lambda: observer.first('tracking') is not None, 120.0):
+            raise RuntimeError(f'no goal accepted within 120 s (trigger {trigger})')
+        start = observer.first('tracking')
+        pid = find_process(launch.pid, 'lib/joint_limits_qp/controller')
+        cpu0, wall0 = process_cpu_s(pid), time.monotonic()
+        done = _wait(lambda: observer.reached() >= GOALS, timeout)
+        end = time.monotonic()
+        cpu1, wall1 = process_cpu_s(pid), time.monotonic()
+        _wait(lambda: observer.diagnostics and observer.diagnostics[-1][0] > end, 2.0)
+    finally:
+        stop(launch)
+        executor.shutdown(timeout_sec=2.0)
+        observer.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(timeout=2.0)
+    with observer.lock:
+        states = [(stamp, q) for t, stamp, q in observer.states if start <= t <= end]
+        diagnostics = observer.diagnostics[-1][1] if observer.diagnostics else {}
+    stamps = np.array([stamp for stamp, _ in states])
+    positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
+    view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
+    excess = (np.maximum(limits.q_min - positions, positions - limits.q_max).max()
+              if len(positions) else float('nan'))
+    keys = ('steps', 'deadline_misses', 'late_ticks', 'timer_period_p50_us',
+            'timer_period_p99_us', 'timer_period_p999_us', 'timer_period_max_us',
+            'callback_cpu_p50_us', 'callback_cpu_p99_us', 'callback_duration_p99_us',
+            'watchdog_steps', 'step_exceptions', 'solve_time_us')
+    return {
+        'trigger': trigger, 'goals_reached': observer.reached(), 'all_goals': done,
+        'moving_s': end - start, 'cpu_share_percent': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
+        'position_limit_excess_rad': float(excess),
+        'driver_view': view,
+        'controller': {key: _number(diagnostics.get(key)) for key in keys},
+    }
+
+
+MOCK_ROWS = (
+    ('goals_reached', 'goals reached'),
+    ('controller.timer_period_p50_us', 'step period p50, us'),
+    ('controller.timer_period_p99_us', 'step period p99, us'),
+    ('controller.timer_period_p999_us', 'step period p99.9, us'),
+    ('controller.late_ticks', 'deadline misses (>1.5 T)'),
+    ('controller.deadline_misses', 'callbacks > T'),
+    ('controller.callback_cpu_p50_us', 'callback CPU p50, us'),
+    ('controller.callback_cpu_p99_us', 'callback CPU p99, us'),
+    ('controller.watchdog_steps', 'watchdog steps'),
+    ('cpu_share_percent', 'controller CPU, % core'),
+    ('empty_cpu_share_percent', 'empty node CPU, % core'),
+    ('driver_view.samples', 'updates (driver view)'),
+    ('driver_view.steps_over', 'updates > dq_max dt'),
+    ('driver_view.share_second_differences_over', '% updates > ddq_max'),
+    ('driver_view.worst_second_difference_ratio', 'worst / ddq_max'),
+    ('driver_view.held_while_moving', 'updates w/o new command'),
+    ('driver_view.gaps', 'lost joint states'),
+)
+
+
+def _get(result, dotted):
+    value = result
+    for part in dotted.split('.'):
+        value = value.get(part) if isinstance(value, dict) else None
+    return value
+
+
+def mock_table(result: dict) -> list:
+    runs = result['runs']
+    machine = result['machine']
+    lines = [f'controller against ros2_control mock hardware at {1.0 / PERIOD:g} Hz '
+             f'({machine["rmw"]}, Python {machine["python"]}, {machine["cpu"]}, '
+             f'{machine["cores"]} cores)',
+             f'{"":<28}' + ''.join(f'{run["label"]:>18}' for run in runs)]
+    for key, label in MOCK_ROWS:
+        cells = []
+        for run in runs:
+            value = _get(run, key)
+            cells.append(f'{value:>18.4g}' if isinstance(value, (int, float)) else
+                         f'{str(value):>18}')
+        lines.append(f'{label:<28}' + ''.join(cells))
+    return lines
+
+
+def main_mock(args, machine, result) -> int:
+    result['runs'] = []
+    failures = 0
+    for hog in args.hog:
+        hog_process = start_hog() if hog else None
+        try:
+            time.sleep(1.0 if hog else 0.0)
+            empty = run_empty(args.empty_duration, args.domain_id)
+            for repeat in range(args.repeat):
+                for trigger in args.trigger:
+                    label = f'{trigger}{" +hog" if hog else ""}'
+                    print(f'{label}: pick-and-place on the mock hardware', file=sys.stderr,
+                          flush=True)
+                    run = run_mock(trigger, args.domain_id, args.duration,
+                                   args.launch_argument)
+                    run.update(label=label, hog=bool(hog), repeat=repeat,
+                               empty_cpu_share_percent=empty['cpu_share_percent'],
+                               empty=empty)
+                    failures += not run['all_goals']
+                    result['runs'].append(run)
+        finally:
+            stop(hog_process, signal.SIGTERM)
+    machine['load_average_end'] = _load()
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / 'bench_ros.json').write_text(json.dumps(result, indent=2) + '\n')
+    print('\n'.join(mock_table(result)))
+    print(f'\nwrote {args.out / "bench_ros.json"}')
+    return 1 if failures else 0
+
+
+def _load():
+    from ..bench.machine import load_average
+
+    return load_average()
+
+
+def _mock_available() -> bool:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        get_package_share_directory('controller_manager')
+        get_package_share_directory('ur_description')
+    except (ImportError, LookupError):
+        return False
+    return shutil.which('xacro') is not None and shutil.which('ros2') is not None
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    """The command's options (``python -m joint_limits_qp bench-node``)."""
     parser.add_argument('--out', type=Path, default=Path('out/bench'))
-    parser.add_argument('--duration', type=float, default=60.0,
-                        help='longest run of each node, s (default 60; the controller run '
-                             'ends when the goal sender is done)')
-    parser.add_argument('--empty-duration', type=float, default=30.0,
-                        help='run of the empty-callback node, s (default 30)')
+    parser.add_argument('--hardware', choices=('mock', 'fake', 'auto'), default='auto',
+                        help='mock: ros2_control mock hardware via ur5e_mock.launch.py; fake: '
+                             'the fake_hardware node (auto: mock where controller_manager '
+                             'is installed)')
+    parser.add_argument('--trigger', nargs='+', choices=('joint_state', 'timer'),
+                        default=['joint_state', 'timer'],
+                        help='step triggers to run (mock; default both)')
+    parser.add_argument('--hog', nargs='+', type=int, choices=(0, 1), default=[0, 1],
+                        help='without (0) and with (1) a busy loop on core 0 (mock)')
+    parser.add_argument('--repeat', type=int, default=1, help='runs of each (mock)')
+    parser.add_argument('--launch-argument', action='append', default=[],
+                        metavar='NAME:=VALUE',
+                        help='more arguments of ur5e_mock.launch.py (mock; repeatable)')
+    parser.add_argument('--duration', type=float, default=120.0,
+                        help='longest run of the controller, s (default 120; a run ends when '
+                             'the goals are done)')
+    parser.add_argument('--empty-duration', type=float, default=10.0,
+                        help='run of the empty-callback node, s (default 10)')
     parser.add_argument('--config', type=Path, default=ROOT / 'config' / 'ur5e.yaml')
     parser.add_argument('--domain-id', type=int, default=None,
-                        help='DDS domain (default: a random one in 100-200)')
-    args = parser.parse_args(argv)
-    from ..bench.machine import cpu_model, load_average
+                        help='DDS domain (default: ROS_DOMAIN_ID, else a random one in 0-101)')
 
-    domain_id = args.domain_id if args.domain_id is not None else random.randint(100, 200)
+
+def run(args) -> int:
+    """Run the benchmark (see the module)."""
+    from ..bench.machine import cpu_model
+
+    if args.domain_id is None:
+        env = os.environ.get('ROS_DOMAIN_ID', '')
+        args.domain_id = int(env) if env.isdigit() else random.randint(0, 101)
+    hardware = args.hardware
+    if hardware == 'auto':
+        hardware = 'mock' if _mock_available() else 'fake'
     machine = {'cpu': cpu_model(), 'cores': os.cpu_count(),
                'python': platform.python_version(),
                'rmw': os.environ.get('RMW_IMPLEMENTATION', 'default'),
                'ros_distro': os.environ.get('ROS_DISTRO'),
-               'load_average_start': load_average()}
-    result = {'command': 'python -m joint_limits_qp.ros.bench_node ' + ' '.join(
-        sys.argv[1:] if argv is None else argv), 'domain_id': domain_id, 'machine': machine}
+               'load_average_start': _load()}
+    result = {'command': 'python -m joint_limits_qp bench-node ' + ' '.join(sys.argv[2:]),
+              'hardware': hardware, 'domain_id': args.domain_id, 'machine': machine}
+    if hardware == 'mock':
+        return main_mock(args, machine, result)
     print(f'empty-callback node, {args.empty_duration:g} s', file=sys.stderr, flush=True)
-    result['empty'] = run_empty(args.empty_duration, domain_id)
+    result['empty'] = run_empty(args.empty_duration, args.domain_id)
     print('controller node with fake_hardware and pick_and_place', file=sys.stderr,
           flush=True)
-    result['controller'] = run_controller(args.duration, domain_id, args.config)
-    machine['load_average_end'] = load_average()
+    result['controller'] = run_controller(args.duration, args.domain_id, args.config)
+    machine['load_average_end'] = _load()
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'bench_ros.json').write_text(json.dumps(result, indent=2) + '\n')
     print('\n'.join(table(result)))
     print(f'\nwrote {args.out / "bench_ros.json"}')
     return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == '__main__':

@@ -117,6 +117,8 @@ NODE_PARAMETERS = {
         'timer (a free-running timer at rate)'),
     'bounds_rate': Parameter(
         'double', 0.0, '~/bounds messages per second (0: every step)'),
+    'timing_window': Parameter(
+        'integer', 5000, 'steps kept for the timing percentiles in /diagnostics'),
 }
 
 #: The values of ``step_trigger``.
@@ -168,7 +170,8 @@ class ControllerNode(Node):
         self.loop = ControlLoop.from_config(self.config)
         self._reach = ReachCheck(self.loop.model)
         self.period = self.config.dt
-        self.timing = TimingStats(self.period)
+        self.timing = TimingStats(self.period,
+                                  int(self._declared.extra_value('timing_window')))
         self._bounds_every = (1 if bounds_rate == 0.0 else
                               max(1, round(self.config.rate / bounds_rate)))
         self._watchdog_after = WATCHDOG_PERIODS * self.period
