@@ -1,0 +1,203 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""launch_testing of ``ur5e_mock.launch.py``: the pick-and-place on ros2_control's mock hardware.
+
+The installed launch file runs the controller in front of ros2_control's controller manager at
+500 Hz (``mock_components/GenericSystem``, joint_state_broadcaster, forward_position_controller,
+as the UR driver), with the ``pick_and_place`` goal sender, on a DDS domain of its own
+(``ROS_DOMAIN_ID``, else a random one in 0-101). The test listens to the broadcaster's
+``/joint_states`` (one per update: the positions the hardware applied, matched by name) and
+asserts the four goals reached, every position inside the limits, no update stepping more than
+``dq_max dt`` (a UR protective stop) and fewer than ``MAX_SHARE_OVER`` % of the updates with a
+second difference beyond ``ddq_max dt^2``; it prints the driver's-view figures.
+``JOINT_LIMITS_QP_STEP_TRIGGER=timer`` runs it with the free-running timer instead (which
+fails the last two). Skipped where rclpy, launch_testing, controller_manager, ur_description or
+xacro is missing, or the package is not installed.
+"""
+
+import os
+from pathlib import Path
+import random
+import shutil
+import threading
+import time
+import unittest
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
+launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
+
+from ament_index_python.packages import (  # noqa: E402, I100 (after the importorskip)
+    get_package_share_directory,
+    PackageNotFoundError,
+)
+from joint_limits_qp.config import load_config  # noqa: E402
+from joint_limits_qp.ros.timing import applied_motion, names_to_order  # noqa: E402
+from launch import LaunchDescription  # noqa: E402
+from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
+from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
+import launch_ros.actions  # noqa: E402
+import launch_testing.actions  # noqa: E402, F811
+import launch_testing.asserts  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+try:
+    SHARE = Path(get_package_share_directory('joint_limits_qp'))
+except PackageNotFoundError:
+    pytest.skip('joint_limits_qp is not installed (colcon build; source install/setup.bash)',
+                allow_module_level=True)
+try:
+    get_package_share_directory('controller_manager')
+    get_package_share_directory('ur_description')
+except PackageNotFoundError as exc:
+    pytest.skip(f'ros2_control mock set-up not available: {exc}', allow_module_level=True)
+if shutil.which('xacro') is None:
+    pytest.skip('xacro is not installed', allow_module_level=True)
+
+pytestmark = pytest.mark.ros
+
+_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
+DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+STEP_TRIGGER = os.environ.get('JOINT_LIMITS_QP_STEP_TRIGGER', 'joint_state')
+CONFIG = load_config()
+LIMITS = CONFIG.limits
+GOALS = 4
+#: % of updates allowed above ddq_max dt^2 (measured: 0 with the joint_state trigger idle and
+#: with a one-core hog; several % with the timer, see docs/ros.md).
+MAX_SHARE_OVER = 1.0
+
+
+@pytest.mark.launch_test
+def generate_test_description():
+    pick_and_place = launch_ros.actions.Node(
+        package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
+        parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
+    return LaunchDescription([
+        SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'ur5e_mock.launch.py')),
+            launch_arguments={'step_trigger': STEP_TRIGGER, 'log_level': 'warn'}.items()),
+        pick_and_place,
+        launch_testing.actions.ReadyToTest(),
+    ]), {'pick_and_place': pick_and_place}
+
+
+class Listener:
+    """The broadcaster's joint states (in the controller's order) and the controller's status."""
+
+    def __init__(self, node):
+        self.lock = threading.Lock()
+        self.states = []      # (arrival, stamp, positions)
+        self.statuses = []    # (arrival, status)
+        self._names = self._order = None
+        self.incomplete = 0
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(JointState, '/joint_states', self._on_state, deep)
+        node.create_subscription(String, '/controller/status', self._on_status, latched)
+
+    def _on_state(self, msg):
+        names = list(msg.name)
+        if names != self._names:
+            self._names, self._order = names, names_to_order(names, CONFIG.joint_names)
+        if self._order is None:
+            self.incomplete += 1
+            return
+        with self.lock:
+            self.states.append((time.monotonic(),
+                                msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                                np.asarray(msg.position, dtype=float)[self._order]))
+
+    def _on_status(self, msg):
+        with self.lock:
+            self.statuses.append((time.monotonic(), msg.data))
+
+    def reached(self):
+        with self.lock:
+            items = list(self.statuses)
+        return [t for (t, s), (_, previous) in zip(items[1:], items[:-1], strict=True)
+                if s == 'reached' and previous != 'reached']
+
+    def first(self, wanted):
+        with self.lock:
+            return next((t for t, s in self.statuses if s == wanted), None)
+
+
+def wait_for(condition, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return bool(condition())
+
+
+class TestPickAndPlaceOnMockHardware(unittest.TestCase):
+
+    def test_goals_reached_and_what_the_hardware_applied(self, proc_info, pick_and_place):
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=DOMAIN_ID)
+        node = rclpy.create_node('mock_launch_test', context=context)
+        listener = Listener(node)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        try:
+            self.assertTrue(wait_for(lambda: listener.states, 120.0),
+                            'no /joint_states from the broadcaster')
+            self.assertTrue(wait_for(lambda: listener.first('tracking') is not None, 120.0),
+                            'no goal accepted')
+            self.assertTrue(wait_for(lambda: len(listener.reached()) >= GOALS, 240.0),
+                            f'{len(listener.reached())} of {GOALS} goals reached')
+            start, end = listener.first('tracking'), listener.reached()[GOALS - 1]
+        finally:
+            executor.shutdown(timeout_sec=2.0)
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+            spinner.join(timeout=2.0)
+        with listener.lock:
+            states = list(listener.states)
+        self.assertEqual(listener.incomplete, 0, 'joint states without one of our joints')
+        every = np.array([q for _, _, q in states])
+        excess = np.maximum(LIMITS.q_min - every, every - LIMITS.q_max).max()
+        self.assertLessEqual(excess, 1e-9, 'a joint state outside the position limits')
+
+        moving = [(stamp, q) for t, stamp, q in states if start <= t <= end]
+        view = applied_motion(np.array([q for _, q in moving]), LIMITS.dq_max,
+                              LIMITS.ddq_max, CONFIG.dt, stamps=[s for s, _ in moving])
+        print(f'\ndriver view ({STEP_TRIGGER} trigger), {view["samples"]} updates while '
+              f'moving: {view["steps_over"]} over dq_max dt (worst '
+              f'{view["worst_step_ratio"]:.3g}), {view["share_second_differences_over"]:.2f} % '
+              f'over ddq_max dt^2 (worst {view["worst_second_difference_ratio"]:.3g} x), '
+              f'{view["held_while_moving"]} without a new command, {view["gaps"]} lost')
+        self.assertGreater(view['samples'], 5000)
+        self.assertLess(view['gaps'], 0.01 * view['samples'], view)
+        self.assertEqual(view['steps_over'], 0, view)
+        self.assertLess(view['share_second_differences_over'], MAX_SHARE_OVER, view)
+        proc_info.assertWaitForShutdown(process=pick_and_place, timeout=60.0)
+
+
+@launch_testing.post_shutdown_test()
+class TestAfterShutdown(unittest.TestCase):
+
+    def test_the_goal_sender_reached_every_goal(self, proc_info, pick_and_place):
+        launch_testing.asserts.assertExitCodes(proc_info, process=pick_and_place)
