@@ -23,6 +23,7 @@ running nodes and run in file order; each leaves the arm at rest.
 """
 
 import math
+import os
 import random
 import threading
 import time
@@ -57,6 +58,9 @@ LIMITS = CONFIG.limits
 TASK = {w.name: w for w in load_task_config().waypoints}
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 RELAY = '/test_relay/joint_states'
+_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
+#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
+DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
 
 
 class Relay:
@@ -174,7 +178,7 @@ class Observer:
 @pytest.fixture(scope='module')
 def system():
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=random.randint(100, 200))
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
     params = ['--ros-args', '--params-file', str(default_config_path()),
               '-p', f'rate:={RATE}']
     controller = ControllerNode(context=context,
@@ -334,7 +338,7 @@ def test_invalid_parameters_are_refused_and_the_node_keeps_running(
 
 def test_parameters_have_descriptors():
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=random.randint(100, 200))
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
     try:
         # Another name: a second 'controller' would take over the first one's /rosout logger.
         node = ControllerNode('descriptor_test', context=context)
@@ -405,3 +409,41 @@ def test_stale_joint_states_brake_and_hold_then_resume(system):
     observer.wait_status(('holding',), 2.0)
     check_commands(observer.commands_since(t0))
     assert observer.logs_since(t1, 'non-finite position')
+
+
+def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(system):
+    controller, hardware, relay, observer = system
+    home = TASK['home']
+    observer.send_goal(home.position, home.quaternion_xyzw)
+    observer.wait_status(('tracking',), 2.0)
+    time.sleep(1.0)
+
+    def broken_step(*args, **kwargs):
+        raise RuntimeError('injected fault')
+
+    t0 = time.monotonic()
+    controller.loop.step = broken_step           # the instance attribute shadows the method
+    try:
+        observer.wait_status(('error',), 1.0)
+        time.sleep(1.5)
+        q = observer.commands_since(t0)
+        assert len(q) > 0.5 * 1.5 * RATE            # the command stream never stopped
+        assert np.isfinite(q).all()
+        if hasattr(type(controller.loop), 'brake'):
+            check_commands(q)                         # braking within the limits
+            held = observer.commands_since(time.monotonic() - 0.3)
+            assert np.abs(held - held[-1]).max() < 1e-9
+        else:                                         # no braking step yet: the last command
+            assert np.abs(q - q[-1]).max() == 0.0
+        logged = observer.logs_since(t0, 'the step raised')
+        assert 1 <= len(logged) <= 3                  # throttled: once per second
+        assert 'injected fault' in logged[0] and 'Traceback' in logged[0]
+        diagnostics = dict(controller.diagnostics_values())
+        assert diagnostics['step_exceptions'] > 0.5 * 1.5 * RATE
+        assert 'injected fault' in diagnostics['last_exception']
+        assert controller.status == 'error'
+    finally:
+        del controller.loop.step
+    observer.wait_status(('tracking', 'reached', 'holding'), 2.0)
+    assert controller.step_trigger == 'joint_state'
+    assert controller.watchdog_steps > 0          # the stale-state test stepped without states

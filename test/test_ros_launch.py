@@ -24,6 +24,7 @@ the switch in the diagnostics. Skipped where rclpy or launch_testing is missing,
 is not installed (``colcon build``, then ``source install/setup.bash``).
 """
 
+import os
 from pathlib import Path
 import random
 import tempfile
@@ -63,7 +64,9 @@ except PackageNotFoundError:
 
 pytestmark = pytest.mark.ros
 
-DOMAIN_ID = random.randint(100, 200)
+_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
+#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
+DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
 CONFIG = load_config()
 LIMITS = CONFIG.limits
 
