@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# The ROS 2 node and launch tests (test/test_ros_*.py) against a real ROS 2 Jazzy: rclpy,
+# launch_testing and ros2_control's mock hardware, built from ../shared/ros2-jazzy (next to the
+# repository) when it is there. Builds that stack with --with-control (cached: returns at once
+# once built), installs the package's test dependencies into its venv, builds the package with
+# colcon in a scratch workspace and runs each test module in its own pytest process on its own
+# DDS domain (ROS_DOMAIN_ID from ROS_TEST_DOMAIN_BASE, default 80, upwards) with
+# ROS_PYTHON_CHECK_FIELDS=1. Prints one pytest-style summary line; exits non-zero on a failure.
+#   bash scripts/run_ros_tests.sh [pytest options]
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ros_src="$repo/../shared/ros2-jazzy"
+if [ ! -f "$ros_src/build.sh" ]; then
+  echo "no ROS 2 Jazzy sources in ../shared/ros2-jazzy: the ROS tests were not run"
+  exit 0
+fi
+ros_src="$(cd "$ros_src" && pwd)"
+built="$(bash "$ros_src/build.sh" --with-control)" || { printf '%s\n' "$built"; exit 1; }
+prefix="$(printf '%s\n' "$built" | sed -n 's/.*source \(.*\)\/env\.sh.*/\1/p' | head -n 1)"
+if [ ! -f "$prefix/env.sh" ]; then
+  printf '%s\n' "$built"
+  echo "build.sh did not name its env.sh" >&2
+  exit 1
+fi
+# shellcheck disable=SC1091
+source "$prefix/env.sh"
+python -m pip install --quiet --disable-pip-version-check -r "$repo/requirements-test.txt" \
+  -c "$ros_src/requirements.txt" 2>&1 | { grep -v "^WARNING: Location '.*' is ignored" || true; }
+[ "${PIPESTATUS[0]}" -eq 0 ] || exit 1
+
+ws="$(mktemp -d "${TMPDIR:-/tmp}/joint_limits_qp_ros_ws.XXXXXX")"
+trap 'rm -rf "$ws"' EXIT
+mkdir -p "$ws/src"
+ln -s "$repo" "$ws/src/joint_limits_qp"
+if ! (cd "$ws" && colcon build --symlink-install --packages-select joint_limits_qp \
+        --event-handlers console_cohesion- summary- status- > "$ws/colcon.log" 2>&1); then
+  tail -30 "$ws/colcon.log"
+  echo "colcon build of joint_limits_qp failed" >&2
+  exit 1
+fi
+# shellcheck disable=SC1091
+source "$ws/install/local_setup.bash"
+export ROS_PYTHON_CHECK_FIELDS=1
+
+cd "$repo"
+base="${ROS_TEST_DOMAIN_BASE:-80}"
+mapfile -t modules < <(ls test/test_ros_*.py)
+status=0
+start=$SECONDS
+for i in "${!modules[@]}"; do
+  module="${modules[$i]}"
+  domain=$((base + i))
+  if [ "$domain" -gt 101 ]; then
+    echo "ROS_TEST_DOMAIN_BASE=$base leaves no domain <= 101 for $module" >&2
+    exit 1
+  fi
+  echo "== $module (ROS_DOMAIN_ID=$domain)"
+  ROS_DOMAIN_ID="$domain" python -m pytest -q -p no:cacheprovider -rfEs \
+      --junitxml="$ws/junit_$i.xml" "$module" "$@" || status=1
+done
+python - "$ws" $((SECONDS - start)) "$status" <<'PY'
+import glob
+import sys
+import xml.etree.ElementTree as ET
+
+counts = dict(passed=0, failed=0, errors=0, skipped=0)
+for path in glob.glob(f'{sys.argv[1]}/junit_*.xml'):
+    for suite in ET.parse(path).getroot().iter('testsuite'):
+        tests, failures, errors, skipped = (int(suite.get(k, 0)) for k in (
+            'tests', 'failures', 'errors', 'skipped'))
+        counts['passed'] += tests - failures - errors - skipped
+        counts['failed'] += failures
+        counts['errors'] += errors
+        counts['skipped'] += skipped
+parts = [f'{n} {k}' for k, n in counts.items() if n or k == 'passed']
+if sys.argv[3] != '0' and not (counts['failed'] or counts['errors']):
+    parts.append('a test process failed')
+print(f'ROS tests: {", ".join(parts)} in {sys.argv[2]}s')
+PY
+exit "$status"
