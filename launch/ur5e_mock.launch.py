@@ -83,6 +83,17 @@ def generate_launch_description():
             'timing_window', default_value='5000',
             description="steps in the controller's timing percentiles (/diagnostics)"),
         DeclareLaunchArgument(
+            'gc_rate', default_value='0.0',
+            description="the controller's garbage collections per second, automatic ones off "
+                        '(0.0: automatic)'),
+        DeclareLaunchArgument(
+            'realtime_priority', default_value='0',
+            description='run the controller SCHED_FIFO at this priority (0: no; needs the '
+                        'permission)'),
+        DeclareLaunchArgument(
+            'cpus', default_value='',
+            description='pin the controller to these cores (comma-separated; empty: no)'),
+        DeclareLaunchArgument(
             'controller', default_value='true',
             description='start the joint_limits_qp controller'),
         DeclareLaunchArgument(
@@ -112,7 +123,10 @@ def generate_launch_description():
                 'bounds_rate': ParameterValue(LaunchConfiguration('bounds_rate'),
                                               value_type=float),
                 'timing_window': ParameterValue(LaunchConfiguration('timing_window'),
-                                                value_type=int)}],
+                                                value_type=int),
+                'gc_rate': ParameterValue(LaunchConfiguration('gc_rate'), value_type=float)}],
+            arguments=['--realtime-priority', LaunchConfiguration('realtime_priority'),
+                       '--cpus', LaunchConfiguration('cpus')],
             ros_arguments=['--log-level', log_level], output='screen',
             condition=IfCondition(LaunchConfiguration('controller'))),
         Node(

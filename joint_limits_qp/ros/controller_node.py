@@ -60,6 +60,7 @@ building the configuration with the core (a refusal carries its message as the r
 take effect at the next step; the commanded state carries over, so the command does not jump.
 """
 
+import gc
 import math
 import re
 import sys
@@ -117,6 +118,9 @@ NODE_PARAMETERS = {
         'timer (a free-running timer at rate)'),
     'bounds_rate': Parameter(
         'double', 0.0, '~/bounds messages per second (0: every step)'),
+    'gc_rate': Parameter(
+        'double', 0.0, 'run the garbage collector (young generations) this often, Hz, with '
+        'its automatic collections off, so none lands inside a step (0: automatic)'),
     'timing_window': Parameter(
         'integer', 5000, 'steps kept for the timing percentiles in /diagnostics'),
 }
@@ -208,6 +212,10 @@ class ControllerNode(Node):
         self._timer = self.create_timer(self.period, self._on_timer)
         self._diagnostics_timer = self.create_timer(1.0 / diagnostics_rate,
                                                     self._publish_diagnostics)
+        gc_rate = float(self._declared.extra_value('gc_rate'))
+        if gc_rate > 0.0:
+            gc.disable()   # the process's collector: the node runs in a process of its own
+            self._gc_timer = self.create_timer(1.0 / gc_rate, self._collect_garbage)
         self.get_logger().info(
             f'{self.config.rate:g} Hz, step on {self.step_trigger}, method {self.loop.method} '
             f'{self.loop.method_params}, '
@@ -322,6 +330,9 @@ class ControllerNode(Node):
                     self._command_pub.publish(self._command)
             except Exception:   # noqa: BLE001, S110 (nothing left to do in this step)
                 pass
+
+    def _collect_garbage(self):
+        gc.collect(1)
 
     def _warn(self, text: str, throttle: bool = False):
         self._last_warning = text

@@ -12,10 +12,18 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The Jazzy ``main()`` of the nodes: init, construct, spin, clean up, and the executor choice."""
+"""The Jazzy ``main()`` of the nodes: init, construct, spin, clean up, and the executor choice.
+
+Two more options for a robot PC: ``--realtime-priority N`` runs every thread of the process
+(the executor's and the DDS threads, which receive the joint states) SCHED_FIFO at priority
+``N``, and ``--cpus 1`` (or ``1,3``) pins them to those cores. Both need the permission
+(root, or ``CAP_SYS_NICE`` / an ``rtprio`` limit in ``/etc/security/limits.conf`` for
+SCHED_FIFO); without it the node warns and runs on unchanged.
+"""
 
 import argparse
 import gc
+import os
 import sys
 
 import rclpy
@@ -44,8 +52,38 @@ def parse_arguments(args=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--executor', choices=('single', 'events'), default='single',
                         help='rclpy executor (default: single, the SingleThreadedExecutor)')
+    parser.add_argument('--realtime-priority', type=int, default=0, metavar='N',
+                        help='run the threads SCHED_FIFO at priority N (1-99; 0: no)')
+    parser.add_argument('--cpus', default='', metavar='LIST',
+                        help='pin the threads to these cores (comma-separated; empty: no)')
     argv = remove_ros_args(args=sys.argv if args is None else args)
     return parser.parse_args(argv[1:])
+
+
+def apply_scheduling(priority: int = 0, cpus: str = '') -> list:
+    """SCHED_FIFO at ``priority`` and the affinity ``cpus`` for every thread of this process.
+
+    Returns:
+        Warnings (a missing permission, an invalid value); empty when all was applied.
+    """
+    warnings = []
+    threads = [int(tid) for tid in os.listdir('/proc/self/task')] if (
+        priority or cpus) and os.path.isdir('/proc/self/task') else []
+    if cpus:
+        try:
+            cores = {int(c) for c in cpus.split(',') if c.strip()}
+            for tid in threads:
+                os.sched_setaffinity(tid, cores)
+        except (OSError, ValueError) as exc:
+            warnings.append(f'--cpus {cpus}: {exc}')
+    if priority:
+        try:
+            for tid in threads:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, ValueError, AttributeError) as exc:
+            warnings.append(f'--realtime-priority {priority}: {exc} (needs root, CAP_SYS_NICE '
+                            'or an rtprio limit)')
+    return warnings
 
 
 def run_node(factory, args=None) -> int:
@@ -56,6 +94,8 @@ def run_node(factory, args=None) -> int:
     code = 0
     try:
         node = factory()
+        for warning in apply_scheduling(options.realtime_priority, options.cpus):
+            node.get_logger().warning(warning)
         gc.collect()
         gc.freeze()   # the model and the QP are permanent: keep the collector off them
         rclpy.spin(node, executor=make_executor(options.executor))
@@ -72,4 +112,4 @@ def run_node(factory, args=None) -> int:
     return code
 
 
-__all__ = ['make_executor', 'parse_arguments', 'run_node']
+__all__ = ['apply_scheduling', 'make_executor', 'parse_arguments', 'run_node']
