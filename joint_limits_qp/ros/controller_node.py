@@ -33,7 +33,10 @@ When a step runs (``step_trigger``):
   once per controller-manager update, so each update gets exactly one command, computed from
   that update's state, in phase with the hardware. A timer at ``rate`` is the watchdog: when no
   joint state triggered a step for more than 1.5 periods it steps without a measurement, so the
-  command stream never stops and the loop's stale-state braking still runs.
+  command stream never stops and the loop's stale-state braking still runs. A joint state that
+  comes less than half a period after the previous step (a late one, or one right after a
+  watchdog step) does not step: the hardware would apply only the newer of the two commands,
+  a double step. The next step uses it.
 - ``timer``: a free-running timer at ``rate`` steps with the newest joint state since the
   previous tick. Its phase drifts against the controller manager's updates: some updates get no
   new command and the next gets two (the hardware holds one cycle and jumps the next).
@@ -130,6 +133,10 @@ STEP_TRIGGERS = ('joint_state', 'timer')
 
 #: Periods without a joint-state-triggered step before the watchdog steps.
 WATCHDOG_PERIODS = 1.5
+#: A joint state that arrives sooner than this many periods after the previous step does not
+#: step (the hardware would apply only the newer of two commands in one update: a double
+#: step); it is kept as the newest measurement for the next step.
+MIN_STEP_PERIODS = 0.5
 
 #: ``DiagnosticStatus.level`` per loop status (as the simulator records it).
 _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
@@ -179,8 +186,11 @@ class ControllerNode(Node):
         self._bounds_every = (1 if bounds_rate == 0.0 else
                               max(1, round(self.config.rate / bounds_rate)))
         self._watchdog_after = WATCHDOG_PERIODS * self.period
-        self._last_triggered = -math.inf   # perf_counter of the last joint-state step
+        self._min_interval = MIN_STEP_PERIODS * self.period
+        self._last_triggered = -math.inf   # perf_counter of the last valid joint state
+        self._last_step = -math.inf        # perf_counter of the last step
         self.watchdog_steps = 0
+        self.joint_states_deferred = 0
         self.step_exceptions = 0
         self._last_exception = ''
 
@@ -234,18 +244,22 @@ class ControllerNode(Node):
             self._warn(f'joint state refused: {exc}', throttle=True)
             return
         if self.step_trigger == 'joint_state':
-            self._last_triggered = time.perf_counter()
-            self._step(measured)
-        else:
-            self._measured = measured
+            now = time.perf_counter()
+            self._last_triggered = now
+            if now - self._last_step >= self._min_interval:
+                self._measured = None
+                self._step(measured)
+                return
+            self.joint_states_deferred += 1
+        self._measured = measured
 
     def _on_timer(self):
-        if self.step_trigger == 'timer':
+        if (self.step_trigger == 'timer'
+                or time.perf_counter() - self._last_triggered > self._watchdog_after):
+            if self.step_trigger != 'timer':
+                self.watchdog_steps += 1
             measured, self._measured = self._measured, None
             self._step(measured)
-        elif time.perf_counter() - self._last_triggered > self._watchdog_after:
-            self.watchdog_steps += 1
-            self._step(None)
 
     def _on_goal(self, msg: PoseStamped):
         try:
@@ -261,7 +275,7 @@ class ControllerNode(Node):
     # -- the step ----------------------------------------------------------------------------
 
     def _step(self, measured):
-        start = time.perf_counter()
+        start = self._last_step = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
         t = self.get_clock().now().nanoseconds * 1e-9
@@ -372,6 +386,7 @@ class ControllerNode(Node):
                    for key, value in timing.as_dict().items() if key != 'deadline_misses']
         values += [('step_trigger', self.step_trigger),
                    ('watchdog_steps', self.watchdog_steps),
+                   ('joint_states_deferred', self.joint_states_deferred),
                    ('step_exceptions', self.step_exceptions),
                    ('fallback', getattr(result, 'fallback', '') if result is not None else ''),
                    ('fallback_count', getattr(self.loop, 'fallback_count', 0)),
