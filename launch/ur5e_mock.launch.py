@@ -83,6 +83,10 @@ def generate_launch_description():
             'timing_window', default_value='5000',
             description="steps in the controller's timing percentiles (/diagnostics)"),
         DeclareLaunchArgument(
+            'min_step_interval', default_value='0.5',
+            description='joint_state trigger: a joint state this many periods or less after '
+                        'the previous step waits for the next step (0.0: every state steps)'),
+        DeclareLaunchArgument(
             'gc_rate', default_value='0.0',
             description="the controller's garbage collections per second, automatic ones off "
                         '(0.0: automatic)'),
@@ -124,7 +128,9 @@ def generate_launch_description():
                                               value_type=float),
                 'timing_window': ParameterValue(LaunchConfiguration('timing_window'),
                                                 value_type=int),
-                'gc_rate': ParameterValue(LaunchConfiguration('gc_rate'), value_type=float)}],
+                'gc_rate': ParameterValue(LaunchConfiguration('gc_rate'), value_type=float),
+                'min_step_interval': ParameterValue(LaunchConfiguration('min_step_interval'),
+                                                    value_type=float)}],
             arguments=['--realtime-priority', LaunchConfiguration('realtime_priority'),
                        '--cpus', LaunchConfiguration('cpus')],
             ros_arguments=['--log-level', log_level], output='screen',

@@ -401,7 +401,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=()) 
     keys = ('steps', 'deadline_misses', 'late_ticks', 'timer_period_p50_us',
             'timer_period_p99_us', 'timer_period_p999_us', 'timer_period_max_us',
             'callback_cpu_p50_us', 'callback_cpu_p99_us', 'callback_duration_p99_us',
-            'watchdog_steps', 'step_exceptions', 'solve_time_us')
+            'watchdog_steps', 'joint_states_deferred', 'step_exceptions', 'solve_time_us')
     return {
         'trigger': trigger, 'goals_reached': observer.reached(), 'all_goals': done,
         'moving_s': end - start, 'cpu_share_percent': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
@@ -421,8 +421,10 @@ MOCK_ROWS = (
     ('controller.callback_cpu_p50_us', 'callback CPU p50, us'),
     ('controller.callback_cpu_p99_us', 'callback CPU p99, us'),
     ('controller.watchdog_steps', 'watchdog steps'),
+    ('controller.joint_states_deferred', 'joint states deferred'),
     ('cpu_share_percent', 'controller CPU, % core'),
     ('empty_cpu_share_percent', 'empty node CPU, % core'),
+    ('moving_s', 'moving, s'),
     ('driver_view.samples', 'updates (driver view)'),
     ('driver_view.steps_over', 'updates > dq_max dt'),
     ('driver_view.share_second_differences_over', '% updates > ddq_max'),

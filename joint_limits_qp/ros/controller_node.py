@@ -121,6 +121,9 @@ NODE_PARAMETERS = {
         'timer (a free-running timer at rate)'),
     'bounds_rate': Parameter(
         'double', 0.0, '~/bounds messages per second (0: every step)'),
+    'min_step_interval': Parameter(
+        'double', 0.5, 'step_trigger joint_state: a joint state this many periods or less '
+        'after the previous step does not step (kept for the next step; 0: every state steps)'),
     'gc_rate': Parameter(
         'double', 0.0, 'run the garbage collector (young generations) this often, Hz, with '
         'its automatic collections off, so none lands inside a step (0: automatic)'),
@@ -133,10 +136,6 @@ STEP_TRIGGERS = ('joint_state', 'timer')
 
 #: Periods without a joint-state-triggered step before the watchdog steps.
 WATCHDOG_PERIODS = 1.5
-#: A joint state that arrives sooner than this many periods after the previous step does not
-#: step (the hardware would apply only the newer of two commands in one update: a double
-#: step); it is kept as the newest measurement for the next step.
-MIN_STEP_PERIODS = 0.5
 
 #: ``DiagnosticStatus.level`` per loop status (as the simulator records it).
 _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
@@ -186,7 +185,8 @@ class ControllerNode(Node):
         self._bounds_every = (1 if bounds_rate == 0.0 else
                               max(1, round(self.config.rate / bounds_rate)))
         self._watchdog_after = WATCHDOG_PERIODS * self.period
-        self._min_interval = MIN_STEP_PERIODS * self.period
+        self._min_interval = (float(self._declared.extra_value('min_step_interval'))
+                              * self.period)
         self._last_triggered = -math.inf   # perf_counter of the last valid joint state
         self._last_step = -math.inf        # perf_counter of the last step
         self.watchdog_steps = 0
