@@ -181,8 +181,8 @@ def system():
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     params = ['--ros-args', '--params-file', str(default_config_path()),
               '-p', f'rate:={RATE}']
-    controller = ControllerNode(context=context,
-                                cli_args=params + ['-r', f'/joint_states:={RELAY}'])
+    controller = ControllerNode(context=context, cli_args=params + [
+        '-p', 'step_trigger:=joint_state', '-r', f'/joint_states:={RELAY}'])
     hardware = FakeHardwareNode(context=context, cli_args=params)
     helper = rclpy.create_node('test_helper', context=context)
     relay = Relay(helper)

@@ -355,7 +355,22 @@ def _number(text):
         return text
 
 
-def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=()) -> dict:
+def realtime_threads(pid, priority: int) -> int:
+    """SCHED_FIFO at ``priority`` for every thread of ``pid`` that has none; how many were set."""
+    count = 0
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        tid = int(task.name)
+        try:
+            if os.sched_getscheduler(tid) == os.SCHED_OTHER:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                count += 1
+        except OSError:
+            pass
+    return count
+
+
+def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
+             manager_priority: int = 0) -> dict:
     """One pick-and-place against the mock hardware (see the module); the figures."""
     from ..config import load_config
 
@@ -379,6 +394,10 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=()) 
             raise RuntimeError(f'no goal accepted within 120 s (trigger {trigger})')
         start = observer.first('tracking')
         pid = find_process(launch.pid, 'lib/joint_limits_qp/controller')
+        if manager_priority:
+            manager = find_process(launch.pid, 'ros2_control_node')
+            if manager is None or not realtime_threads(manager, manager_priority):
+                raise RuntimeError('could not make the controller manager real-time')
         cpu0, wall0 = process_cpu_s(pid), time.monotonic()
         done = _wait(lambda: observer.reached() >= GOALS, timeout)
         end = time.monotonic()
@@ -472,7 +491,7 @@ def main_mock(args, machine, result) -> int:
                     print(f'{label}: pick-and-place on the mock hardware', file=sys.stderr,
                           flush=True)
                     run = run_mock(trigger, args.domain_id, args.duration,
-                                   args.launch_argument)
+                                   args.launch_argument, args.manager_priority)
                     run.update(label=label, hog=bool(hog), repeat=repeat,
                                empty_cpu_share_percent=empty['cpu_share_percent'],
                                empty=empty)
@@ -521,6 +540,10 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--launch-argument', action='append', default=[],
                         metavar='NAME:=VALUE',
                         help='more arguments of ur5e_mock.launch.py (mock; repeatable)')
+    parser.add_argument('--manager-priority', type=int, default=0, metavar='N',
+                        help="also run the controller manager's other threads (its executor, "
+                             'which receives the commands, and the publishers) SCHED_FIFO at N '
+                             '(mock; needs the permission; default 0: as started)')
     parser.add_argument('--duration', type=float, default=120.0,
                         help='longest run of the controller, s (default 120; a run ends when '
                              'the goals are done)')
