@@ -14,7 +14,7 @@
 
 """The controller against ros2_control's mock hardware, set up as the Universal Robots driver.
 
-``ros2 launch joint_limits_qp ur5e_mock.launch.py [step_trigger:=joint_state]
+``ros2 launch joint_limits_qp ur5e_mock.launch.py [step_trigger:=timer]
 [pick_and_place:=true]``
 
 - the UR5e of ur_description's ``ur_mocked.urdf.xacro`` (``ur_type:=ur5e``; its ros2_control tag
@@ -74,9 +74,9 @@ def generate_launch_description():
             'method', default_value='invariance',
             description='bound method: naive, psap, cbf, invariance or viability'),
         DeclareLaunchArgument(
-            'step_trigger', default_value='timer',
-            description='when the controller steps: timer (a timer at rate, the default) or '
-                        'joint_state (on each /joint_states of the broadcaster)'),
+            'step_trigger', default_value='joint_state',
+            description='when the controller steps: joint_state (on each /joint_states of the '
+                        'broadcaster, the default) or timer (a timer at rate)'),
         DeclareLaunchArgument(
             'bounds_rate', default_value='0.0',
             description='~/bounds messages per second (0.0: every step)'),

@@ -9,7 +9,13 @@
 #   bash scripts/run_ros_tests.sh [pytest options]
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-ros_src="$repo/../shared/ros2-jazzy"
+# ../shared/ros2-jazzy next to the repository (for a git worktree: next to its main checkout),
+# or ROS2_JAZZY_SOURCES.
+ros_src="${ROS2_JAZZY_SOURCES:-$repo/../shared/ros2-jazzy}"
+if [ ! -f "$ros_src/build.sh" ] && common="$(git -C "$repo" rev-parse --path-format=absolute \
+    --git-common-dir 2>/dev/null)"; then
+  ros_src="$(dirname "$common")/../shared/ros2-jazzy"
+fi
 if [ ! -f "$ros_src/build.sh" ]; then
   echo "no ROS 2 Jazzy sources in ../shared/ros2-jazzy: the ROS tests were not run"
   exit 0
@@ -38,8 +44,10 @@ if ! (cd "$ws" && colcon build --symlink-install --packages-select joint_limits_
   echo "colcon build of joint_limits_qp failed" >&2
   exit 1
 fi
+set +u   # colcon's setup scripts read unset variables
 # shellcheck disable=SC1091
 source "$ws/install/local_setup.bash"
+set -u
 export ROS_PYTHON_CHECK_FIELDS=1
 
 cd "$repo"

@@ -29,12 +29,7 @@ the refusal of goals out of reach (:class:`~joint_limits_qp.ros.reach.ReachCheck
 
 When a step runs (``step_trigger``):
 
-- ``timer`` (default): a timer at ``rate`` steps with the newest joint state since the previous
-  tick. Against ros2_control it runs at the controller manager's rate on the same clock, so
-  their phase stays where the start-up put it; where that is close to the update instant, the
-  jitter makes updates that get no new command and updates that get two (the hardware holds
-  one cycle and jumps the next). Measured better than ``joint_state`` here (docs/ros.md).
-- ``joint_state``: in the ``/joint_states`` callback. joint_state_broadcaster publishes
+- ``joint_state`` (default): in the ``/joint_states`` callback. joint_state_broadcaster publishes
   once per controller-manager update, so each update gets exactly one command, computed from
   that update's state, in phase with the hardware. A timer at ``rate`` is the watchdog: when no
   joint state triggered a step for more than 1.5 periods it steps without a measurement, so the
@@ -43,7 +38,12 @@ When a step runs (``step_trigger``):
   watchdog step) does not step: the hardware would apply only the newer of the two commands,
   a double step. The next step uses it. Its command reaches the hardware a chain of latencies
   after the update (the broadcaster's publisher thread, DDS, the step, DDS, the controller
-  manager's executor), which under load crosses the next update more often than the timer's.
+  manager's executor), which under load can cross the next update.
+- ``timer``: a timer at ``rate`` steps with the newest joint state since the previous tick.
+  Against ros2_control it runs at the controller manager's rate on the same clock, so their
+  phase stays where the start-up put it: a lottery. Where it is close to the update instant,
+  the jitter makes updates that get no new command and updates that get two (the hardware
+  holds one cycle and jumps the next). Measured in docs/ros.md.
 
 A step never raises: an exception from the loop (or from publishing) is caught, the loop's
 braking step (:meth:`ControlLoop.brake`, within the acceleration limits) is published instead (or
@@ -119,9 +119,9 @@ from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from
 NODE_PARAMETERS = {
     'diagnostics_rate': Parameter('double', 10.0, '/diagnostics messages per second'),
     'step_trigger': Parameter(
-        'string', 'timer',
-        'when a step runs: timer (a timer at rate, the default) or joint_state (on each '
-        '/joint_states message; a timer at rate steps only when none came for 1.5 periods)'),
+        'string', 'joint_state',
+        'when a step runs: joint_state (on each /joint_states message, the default; a timer at '
+        'rate steps only when none came for 1.5 periods) or timer (a timer at rate)'),
     'bounds_rate': Parameter(
         'double', 0.0, '~/bounds messages per second (0: every step)'),
     'min_step_interval': Parameter(
