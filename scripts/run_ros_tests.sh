@@ -49,6 +49,7 @@ set +u   # colcon's setup scripts read unset variables
 source "$ws/install/local_setup.bash"
 set -u
 export ROS_PYTHON_CHECK_FIELDS=1
+export JOINT_LIMITS_QP_DRIVER_VIEW_REPORT="$ws/driver_view.jsonl"
 
 cd "$repo"
 base="${ROS_TEST_DOMAIN_BASE:-80}"
@@ -85,4 +86,18 @@ if sys.argv[3] != '0' and not (counts['failed'] or counts['errors']):
     parts.append('a test process failed')
 print(f'ROS tests: {", ".join(parts)} in {sys.argv[2]}s')
 PY
+if [ -f "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" ]; then
+  python - "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" <<'PY'
+import json
+import sys
+
+for line in open(sys.argv[1]):
+    v = json.loads(line)
+    print(f"driver view on the mock ({v['trigger']} trigger, controller manager real-time: "
+          f"{v['realtime']}): {v['samples']} updates, {v['steps_over']} over dq_max dt, "
+          f"{v['share_second_differences_over']:.1f} % over ddq_max dt^2 (worst "
+          f"{v['worst_second_difference_ratio']:.0f}x), {v['held_while_moving']} without a new "
+          f"command, {v['gaps']} joint states lost")
+PY
+fi
 exit "$status"

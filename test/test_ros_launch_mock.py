@@ -32,6 +32,7 @@ rclpy, launch_testing, controller_manager, ur_description or xacro is missing, o
 is not installed.
 """
 
+import json
 import os
 from pathlib import Path
 import random
@@ -234,6 +235,10 @@ class TestPickAndPlaceOnMockHardware(unittest.TestCase):
         self.assertGreater(view['samples'], 5000)
         self.assertLess(view['worst_step_ratio'], 10.0, view)   # no runaway, whatever the load
         print(f'controller manager real-time: {realtime}; asserted: {STRICT}')
+        report = os.environ.get('JOINT_LIMITS_QP_DRIVER_VIEW_REPORT')
+        if report:   # scripts/run_ros_tests.sh prints it after the summary
+            with open(report, 'a') as out:
+                out.write(json.dumps(dict(view, trigger=STEP_TRIGGER, realtime=realtime)) + '\n')
         if STRICT:
             self.assertLess(view['gaps'], 0.02 * view['samples'], view)
             self.assertEqual(view['steps_over'], 0, view)
