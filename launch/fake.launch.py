@@ -45,6 +45,11 @@ def generate_launch_description():
             description='bound method: naive, psap, cbf, invariance or viability (overrides '
                         'the parameter file; changeable later with ros2 param set)'),
         DeclareLaunchArgument(
+            'step_trigger', default_value='timer',
+            description='when the controller steps: timer (the default here: the fake hardware '
+                        'integrates each command when it arrives and publishes its joint states '
+                        'on a timer of its own) or joint_state'),
+        DeclareLaunchArgument(
             'record', default_value='false',
             description='record an MCAP bag of the session (fake_hardware record_path)'),
         DeclareLaunchArgument(
@@ -66,7 +71,9 @@ def generate_launch_description():
             condition=UnlessCondition(record)),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
-            parameters=[params_file, {'method': method}], ros_arguments=ros_arguments,
+            parameters=[params_file, {'method': method,
+                                      'step_trigger': LaunchConfiguration('step_trigger')}],
+            ros_arguments=ros_arguments,
             output='screen'),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
