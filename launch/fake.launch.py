@@ -33,6 +33,7 @@ def generate_launch_description():
     record_path = LaunchConfiguration('record_path')
     log_level = LaunchConfiguration('log_level')
     ros_arguments = ['--log-level', log_level]
+    arguments = ['--realtime-priority', LaunchConfiguration('realtime_priority')]
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -60,21 +61,24 @@ def generate_launch_description():
             'pick_and_place', default_value='false',
             description='also start the goal sender, which plays the pick_and_place goals'),
         DeclareLaunchArgument(
+            'realtime_priority', default_value='0',
+            description='run the fake hardware and the controller SCHED_FIFO at this priority '
+                        '(0: no; needs the permission)'),
+        DeclareLaunchArgument(
             'log_level', default_value='info', description='log level of the nodes'),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file, {'record_path': record_path}],
+            parameters=[params_file, {'record_path': record_path}], arguments=arguments,
             ros_arguments=ros_arguments, output='screen', condition=IfCondition(record)),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file], ros_arguments=ros_arguments, output='screen',
-            condition=UnlessCondition(record)),
+            parameters=[params_file], arguments=arguments, ros_arguments=ros_arguments,
+            output='screen', condition=UnlessCondition(record)),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
             parameters=[params_file, {'method': method,
                                       'step_trigger': LaunchConfiguration('step_trigger')}],
-            ros_arguments=ros_arguments,
-            output='screen'),
+            arguments=arguments, ros_arguments=ros_arguments, output='screen'),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
             parameters=[params_file], ros_arguments=ros_arguments, output='screen',

@@ -81,7 +81,11 @@ def generate_test_description():
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'fake.launch.py')),
-            launch_arguments={'record': 'true', 'record_path': str(bag)}.items()),
+            # SCHED_FIFO where permitted (as on a robot PC): on a loaded machine the fake
+            # hardware otherwise falls behind its command backlog and the controller
+            # re-synchronises to its lagging state (a jump in the commands).
+            launch_arguments={'record': 'true', 'record_path': str(bag),
+                              'realtime_priority': '30'}.items()),
         pick_and_place,
         launch_testing.actions.ReadyToTest(),
     ]), {'pick_and_place': pick_and_place, 'bag': bag}
