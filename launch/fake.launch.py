@@ -33,6 +33,7 @@ def generate_launch_description():
     record_path = LaunchConfiguration('record_path')
     log_level = LaunchConfiguration('log_level')
     ros_arguments = ['--log-level', log_level]
+    arguments = ['--realtime-priority', LaunchConfiguration('realtime_priority')]
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -45,6 +46,11 @@ def generate_launch_description():
             description='bound method: naive, psap, cbf, invariance or viability (overrides '
                         'the parameter file; changeable later with ros2 param set)'),
         DeclareLaunchArgument(
+            'step_trigger', default_value='timer',
+            description='when the controller steps: timer (the default here: the fake hardware '
+                        'integrates each command when it arrives and publishes its joint states '
+                        'on a timer of its own) or joint_state'),
+        DeclareLaunchArgument(
             'record', default_value='false',
             description='record an MCAP bag of the session (fake_hardware record_path)'),
         DeclareLaunchArgument(
@@ -55,19 +61,24 @@ def generate_launch_description():
             'pick_and_place', default_value='false',
             description='also start the goal sender, which plays the pick_and_place goals'),
         DeclareLaunchArgument(
+            'realtime_priority', default_value='0',
+            description='run the fake hardware and the controller SCHED_FIFO at this priority '
+                        '(0: no; needs the permission)'),
+        DeclareLaunchArgument(
             'log_level', default_value='info', description='log level of the nodes'),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file, {'record_path': record_path}],
+            parameters=[params_file, {'record_path': record_path}], arguments=arguments,
             ros_arguments=ros_arguments, output='screen', condition=IfCondition(record)),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file], ros_arguments=ros_arguments, output='screen',
-            condition=UnlessCondition(record)),
+            parameters=[params_file], arguments=arguments, ros_arguments=ros_arguments,
+            output='screen', condition=UnlessCondition(record)),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
-            parameters=[params_file, {'method': method}], ros_arguments=ros_arguments,
-            output='screen'),
+            parameters=[params_file, {'method': method,
+                                      'step_trigger': LaunchConfiguration('step_trigger')}],
+            arguments=arguments, ros_arguments=ros_arguments, output='screen'),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
             parameters=[params_file], ros_arguments=ros_arguments, output='screen',

@@ -24,6 +24,7 @@ the switch in the diagnostics. Skipped where rclpy or launch_testing is missing,
 is not installed (``colcon build``, then ``source install/setup.bash``).
 """
 
+import os
 from pathlib import Path
 import random
 import tempfile
@@ -63,7 +64,9 @@ except PackageNotFoundError:
 
 pytestmark = pytest.mark.ros
 
-DOMAIN_ID = random.randint(100, 200)
+_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
+#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
+DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
 CONFIG = load_config()
 LIMITS = CONFIG.limits
 
@@ -78,7 +81,11 @@ def generate_test_description():
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'fake.launch.py')),
-            launch_arguments={'record': 'true', 'record_path': str(bag)}.items()),
+            # SCHED_FIFO where permitted (as on a robot PC): on a loaded machine the fake
+            # hardware otherwise falls behind its command backlog and the controller
+            # re-synchronises to its lagging state (a jump in the commands).
+            launch_arguments={'record': 'true', 'record_path': str(bag),
+                              'realtime_priority': '30'}.items()),
         pick_and_place,
         launch_testing.actions.ReadyToTest(),
     ]), {'pick_and_place': pick_and_place, 'bag': bag}
