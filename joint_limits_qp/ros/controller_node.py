@@ -327,11 +327,8 @@ class ControllerNode(Node):
         try:
             if not self._throttled(f'step raised {self._last_exception}'):
                 self.get_logger().error(f'the step raised; braking instead:\n{details}')
-            result = None
-            brake = getattr(self.loop, 'brake', None)
-            if brake is not None:
-                result = brake(t, f'the step raised {self._last_exception}')
-            if result is not None and result.command is not None:
+            result = self.loop.brake(t, f'the step raised {self._last_exception}')
+            if result.command is not None:
                 self._command.data = result.command.tolist()
                 self.last_result = result
             if self._command.data is not None and len(self._command.data):
@@ -391,9 +388,10 @@ class ControllerNode(Node):
                    ('watchdog_steps', self.watchdog_steps),
                    ('joint_states_deferred', self.joint_states_deferred),
                    ('step_exceptions', self.step_exceptions),
-                   ('fallback', getattr(result, 'fallback', '') if result is not None else ''),
-                   ('fallback_count', getattr(self.loop, 'fallback_count', 0)),
-                   ('states_refused', getattr(self.loop, 'states_refused', 0))]
+                   ('fallback', result.fallback if result is not None else ''),
+                   ('fallback_count', self.loop.fallback_count),
+                   ('states_refused', self.loop.states_refused),
+                   ('late_steps', self.loop.late_steps)]
         if self._last_exception:
             values.append(('last_exception', self._last_exception))
         values += [('rate_hz', self.config.rate),
