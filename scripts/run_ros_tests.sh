@@ -67,25 +67,6 @@ for i in "${!modules[@]}"; do
   ROS_DOMAIN_ID="$domain" python -m pytest -q -p no:cacheprovider -rfEs \
       --junitxml="$ws/junit_$i.xml" "$module" "$@" || status=1
 done
-python - "$ws" $((SECONDS - start)) "$status" <<'PY'
-import glob
-import sys
-import xml.etree.ElementTree as ET
-
-counts = dict(passed=0, failed=0, errors=0, skipped=0)
-for path in glob.glob(f'{sys.argv[1]}/junit_*.xml'):
-    for suite in ET.parse(path).getroot().iter('testsuite'):
-        tests, failures, errors, skipped = (int(suite.get(k, 0)) for k in (
-            'tests', 'failures', 'errors', 'skipped'))
-        counts['passed'] += tests - failures - errors - skipped
-        counts['failed'] += failures
-        counts['errors'] += errors
-        counts['skipped'] += skipped
-parts = [f'{n} {k}' for k, n in counts.items() if n or k == 'passed']
-if sys.argv[3] != '0' and not (counts['failed'] or counts['errors']):
-    parts.append('a test process failed')
-print(f'ROS tests: {", ".join(parts)} in {sys.argv[2]}s')
-PY
 if [ -f "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" ]; then
   python - "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" <<'PY'
 import json
@@ -100,4 +81,27 @@ for line in open(sys.argv[1]):
           f"command, {v['gaps']} joint states lost")
 PY
 fi
+python - "$ws" $((SECONDS - start)) "$status" <<'PY'
+import glob
+import sys
+import xml.etree.ElementTree as ET
+
+counts = dict(passed=0, failed=0, errors=0, skipped=0)
+for path in glob.glob(f'{sys.argv[1]}/junit_*.xml'):
+    for suite in ET.parse(path).getroot().iter('testsuite'):
+        tests, failures, errors, skipped = (int(suite.get(k, 0)) for k in (
+            'tests', 'failures', 'errors', 'skipped'))
+        counts['passed'] += tests - failures - errors - skipped
+        counts['failed'] += failures
+        counts['errors'] += errors
+        counts['skipped'] += skipped
+if sys.argv[3] != '0' and not (counts['failed'] or counts['errors']):
+    counts['errors'] += 1    # a test process failed without a failing test (a crash)
+# The plain closing line CI reads: 'ros: N passed, N failed[, N skipped]'.
+line = f"ros: {counts['passed']} passed, {counts['failed'] + counts['errors']} failed"
+if counts['skipped']:
+    line += f", {counts['skipped']} skipped"
+print(f'ROS node and launch tests, {sys.argv[2]} s:')
+print(line)
+PY
 exit "$status"
