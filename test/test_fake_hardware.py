@@ -16,7 +16,6 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.config import load_config, load_fake_hardware_config
 from joint_limits_qp.driver_view import driver_view
 from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
 from joint_limits_qp.fake_hardware import FakeHardware, symmetric_limits
@@ -271,6 +270,11 @@ def test_joint_states_are_stamped_with_the_sampling_time():
 
 
 def test_from_config_monitors_the_configured_limits():
+    # The configuration loads the URDF (pinocchio): skipped in the numpy-only run.
+    config_module = pytest.importorskip('joint_limits_qp.config',
+                                        reason='the configuration needs pinocchio')
+    load_config, load_fake_hardware_config = (config_module.load_config,
+                                              config_module.load_fake_hardware_config)
     config = load_config()
     hardware = FakeHardware.from_config(load_fake_hardware_config(), limits=config.limits)
     dq_max, ddq_max = symmetric_limits(config.limits)

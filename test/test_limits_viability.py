@@ -265,9 +265,10 @@ def test_whenever_the_limits_fit_the_period_the_guarantee_holds(dt, ddq_max, ddq
 
 
 def test_the_ur5e_at_1_hz_is_refused_per_joint_with_the_numbers():
-    # The report's case: at 1 Hz viability passed the elbow limit by 0.195 rad.
-    from joint_limits_qp.config import load_config
-    limits = load_config().limits
+    # The reported case: at 1 Hz viability passed the elbow limit by 0.195 rad.
+    config = pytest.importorskip('joint_limits_qp.config',
+                                 reason='the configuration needs pinocchio')
+    limits = config.load_config().limits
     with pytest.raises(InvalidParameterError) as raised:
         make('viability', limits, 1.0)
     text = str(raised.value)
