@@ -84,8 +84,19 @@ _U = np.linspace(0.0, 1.0, 64)
 _BASIS_H = 30.0 * _U**2 - 60.0 * _U**3 + 30.0 * _U**4
 _BASIS_V = 1.0 - 18.0 * _U**2 + 32.0 * _U**3 - 15.0 * _U**4
 _BASIS_A = _U - 4.5 * _U**2 + 6.0 * _U**3 - 2.5 * _U**4
-_HH, _VV, _AA = _BASIS_H * _BASIS_H, _BASIS_V * _BASIS_V, _BASIS_A * _BASIS_A
-_HV, _HA, _VA = _BASIS_H * _BASIS_V, _BASIS_H * _BASIS_A, _BASIS_V * _BASIS_A
+#: The products of the basis that ``|p'|^2`` combines: A^2, B^2, C^2, AB, AC, BC (6, 64).
+_BASIS_PRODUCTS = np.stack((_BASIS_H * _BASIS_H, _BASIS_V * _BASIS_V, _BASIS_A * _BASIS_A,
+                            _BASIS_H * _BASIS_V, _BASIS_H * _BASIS_A, _BASIS_V * _BASIS_A))
+#: Which dot products (of h, v0, a0) multiply them, the factor 2 of the cross terms, and the
+#: power of T in each.
+_PAIR_ROWS = np.array([0, 1, 2, 0, 0, 1])
+_PAIR_COLUMNS = np.array([0, 1, 2, 1, 2, 2])
+_PAIR_FACTORS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+_T_EXPONENTS = np.array([-2.0, 0.0, 2.0, -1.0, 0.0, 1.0])
+
+
+def _square_limits(parameters):
+    return np.array((parameters.linear_speed, parameters.angular_speed)) ** 2
 
 
 @dataclass(frozen=True)
@@ -235,20 +246,19 @@ class GoalSpline:
 
     @staticmethod
     def _worst_speed_ratio(h, v0, a0, T, parameters):
-        """Per duration in ``T``, the largest sampled speed over its limit, squared (tolerant)."""
-        inverse = 1.0 / T
-        worst = np.zeros(T.shape)         # the largest speed over its limit, squared
+        """Per duration in ``T``, the largest sampled speed over its limit, squared (tolerant).
+
+        ``|p'|^2 = h.h A^2 / T^2 + v.v B^2 + a.a T^2 C^2 + 2 h.v AB / T + 2 h.a AC + 2 v.a T BC``
+        at the 64 samples: per part and duration six coefficients times the (6, 64) table of
+        basis products, one matrix product for all of them.
+        """
         with np.errstate(over='ignore', invalid='ignore'):   # an overflow fails the check
-            for part, limit in ((slice(0, 3), parameters.linear_speed),
-                                (slice(3, 6), parameters.angular_speed)):
-                hp, vp, ap = h[part], v0[part], a0[part]
-                speed2 = (np.multiply.outer(hp.dot(hp) * inverse * inverse, _HH)
-                          + vp.dot(vp) * _VV
-                          + np.multiply.outer(ap.dot(ap) * T * T, _AA)
-                          + np.multiply.outer(2.0 * hp.dot(vp) * inverse, _HV)
-                          + 2.0 * hp.dot(ap) * _HA
-                          + np.multiply.outer(2.0 * vp.dot(ap) * T, _VA))
-                worst = np.fmax(worst, speed2.max(axis=1) / (limit * limit))
+            vectors = np.concatenate((h, v0, a0)).reshape(3, 2, 3)      # (h|v|a, part, xyz)
+            gram = np.einsum('ipk,jpk->pij', vectors, vectors)          # (part, 3, 3)
+            pairs = gram[:, _PAIR_ROWS, _PAIR_COLUMNS]                   # (part, 6)
+            scale = np.power.outer(T, _T_EXPONENTS) * _PAIR_FACTORS   # (m, 6)
+            speed2 = (pairs[:, None, :] * scale[None, :, :]).dot(_BASIS_PRODUCTS)  # (2, m, 64)
+            worst = (speed2.max(axis=2) / _square_limits(parameters)[:, None]).max(axis=0)
         worst[~np.isfinite(worst)] = np.inf
         return worst / (1.0 + 1e-9) ** 2
 
