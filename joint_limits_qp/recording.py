@@ -44,8 +44,10 @@ a one-line message.
 
 import contextlib
 from dataclasses import dataclass, field, fields
+import errno
 import io
 import math
+import os
 from pathlib import Path
 import signal
 import struct
@@ -66,14 +68,15 @@ from typing import (
 import weakref
 import zlib
 
+import lz4.frame
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 import numpy as np
+import zstandard
 
 from .errors import BagError, InvalidStateError
 from .messages import (
@@ -107,6 +110,46 @@ _MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, summary_crc
 _COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                  'none': CompressionType.NONE}
+
+#: What the reader holds in memory at most, per record (see :class:`ReadLimits`).
+MAX_CHUNK_BYTES = 64 * 1024 * 1024
+#: Joints a ``sensor_msgs/msg/JointState`` may have when read (a UR5e has 6).
+MAX_JOINTS = 1000
+#: Largest message read, per type: about 1000 joints or values with room to spare.
+MESSAGE_BYTE_LIMITS = {
+    JOINT_STATE_TYPE: 1024 * 1024,
+    COMMAND_TYPE: 1024 * 1024,
+    GOAL_TYPE: 64 * 1024,
+    DIAGNOSTICS_TYPE: 4 * 1024 * 1024,
+}
+
+
+@dataclass(frozen=True)
+class ReadLimits:
+    """What one record may cost the reader; larger ones are skipped and reported.
+
+    A 500 Hz recording of the session's topics writes chunks of 32 KiB (``CHUNK_SIZE``) and
+    messages of a few hundred bytes; rosbag2 writes chunks of about 1 MiB. The defaults are far
+    above both and keep a hostile file (a chunk declaring gigabytes, a JointState with millions
+    of joints) to a bounded time and memory.
+
+    Attributes:
+        max_chunk_bytes: uncompressed bytes of one chunk, as declared and as inflated.
+        max_record_bytes: any other record read whole (schemas, metadata, the summary,
+            messages outside chunks).
+        max_joints: entries of each array of a ``sensor_msgs/msg/JointState``.
+        message_bytes: bytes of one message, per type; types not listed have
+            ``max_chunk_bytes``.
+    """
+
+    max_chunk_bytes: int = MAX_CHUNK_BYTES
+    max_record_bytes: int = MAX_CHUNK_BYTES
+    max_joints: int = MAX_JOINTS
+    message_bytes: Dict[str, int] = field(default_factory=lambda: dict(MESSAGE_BYTE_LIMITS))
+
+    def message_limit(self, msgtype: str) -> int:
+        """The byte limit of one message of ``msgtype``."""
+        return self.message_bytes.get(msgtype, self.max_chunk_bytes)
 
 
 # -- writing ------------------------------------------------------------------------------------
@@ -559,6 +602,10 @@ class BagMessage(NamedTuple):
     message: Any
 
 
+#: Error lines a report keeps; the rest are counted.
+MAX_ERRORS = 100
+
+
 @dataclass
 class BagReadReport:
     """What a read got, and what it could not (filled while iterating, final at the end).
@@ -578,9 +625,12 @@ class BagReadReport:
         lost_time_range_ns: ``(first, last)`` log times of messages in chunks that were cut or
             corrupt, as far as their headers tell; ``None`` when unknown or nothing was lost.
         undecodable: messages of selected topics found but not decodable.
+        too_large: messages skipped undecoded for being above :class:`ReadLimits`.
         out_of_order: messages whose log time is before the previous message's.
         missing_topics: selected topics with no message in the bag.
-        errors: one line per problem (file, byte offset, what).
+        errors: one line per problem (file, byte offset, what); the first
+            :data:`MAX_ERRORS` (``errors_unlisted`` counts the others).
+        errors_unlisted: problems beyond the first :data:`MAX_ERRORS`.
         notes: remarks that are not losses (e.g. no metadata.yaml, another profile).
         metadata: the MCAP metadata records, ``{name: {key: value}}``.
     """
@@ -595,9 +645,11 @@ class BagReadReport:
     summary_missing: bool = False
     lost_time_range_ns: Optional[Tuple[int, int]] = None
     undecodable: int = 0
+    too_large: int = 0
     out_of_order: int = 0
     missing_topics: List[str] = field(default_factory=list)
     errors: List[str] = field(default_factory=list)
+    errors_unlisted: int = 0
     notes: List[str] = field(default_factory=list)
     metadata: Dict[str, Dict[str, str]] = field(default_factory=dict)
 
@@ -612,7 +664,7 @@ class BagReadReport:
     def complete(self) -> bool:
         """Nothing lost, nothing damaged: every message of the selected topics was yielded."""
         return (not self.errors and not self.truncated and not self.summary_missing
-                and self.undecodable == 0 and self.bytes_unread == 0
+                and self.undecodable == 0 and self.too_large == 0 and self.bytes_unread == 0
                 and self.messages_lost in (None, 0))
 
     def describe(self) -> str:
@@ -635,8 +687,12 @@ class BagReadReport:
             parts.append(f'{self.bytes_unread} of {self.bytes_total} bytes unreadable')
         if self.undecodable:
             parts.append(f'{self.undecodable} messages undecodable')
+        if self.too_large:
+            parts.append(f'{self.too_large} messages above the size limits skipped')
         if self.errors and not parts:
             parts.append(self.errors[0])
+        if self.errors_unlisted:
+            parts.append(f'{len(self.errors) + self.errors_unlisted} problems')
         return text + '; ' + '; '.join(parts)
 
     def _reset(self, errors: List[str], notes: List[str]):
@@ -645,6 +701,12 @@ class BagReadReport:
                     else f.default)
         self.errors.extend(errors)
         self.notes.extend(notes)
+
+    def _error(self, text: str):
+        if len(self.errors) < MAX_ERRORS:
+            self.errors.append(text)
+        else:
+            self.errors_unlisted += 1
 
     def _add_lost_range(self, first: int, last: int):
         if self.lost_time_range_ns is None:
@@ -724,30 +786,104 @@ def _open_checked(path: Path, single: bool, report: BagReadReport):
     return None
 
 
-class _FileReader:
-    """The records of one MCAP file, framing checked, errors reported instead of raised."""
+class _Damaged(Exception):
+    """A record that cannot be used; the text says why."""
 
-    def __init__(self, path: Path, stream, size: int, report: BagReadReport):
+
+#: The opcodes MCAP defines (0x00 is reserved: zero-filled space is no record).
+_OPCODES = frozenset(range(0x01, 0x10))
+#: The fixed fields of each record's body: a shorter body is not that record.
+_MIN_BODY = {Opcode.HEADER: 8, Opcode.FOOTER: 20, Opcode.SCHEMA: 14, Opcode.CHANNEL: 16,
+             Opcode.MESSAGE: 22, Opcode.CHUNK: 40, Opcode.MESSAGE_INDEX: 6,
+             Opcode.CHUNK_INDEX: 68, Opcode.ATTACHMENT: 36, Opcode.ATTACHMENT_INDEX: 44,
+             Opcode.STATISTICS: 46, Opcode.METADATA: 8, Opcode.METADATA_INDEX: 20,
+             Opcode.SUMMARY_OFFSET: 17, Opcode.DATA_END: 4}
+_CHUNK_HEAD = struct.Struct('<BQQQQII')  # opcode, length, start, end, uncompressed, crc, len
+_CHUNK_COMPRESSIONS = ('', 'zstd', 'lz4', 'none')
+_MAX_COMPRESSION_NAME = 16
+#: Bytes read to check a chunk's header.
+_PEEK = _CHUNK_HEAD.size + _MAX_COMPRESSION_NAME + 8
+#: Bytes scanned at a time when looking for the next chunk after damage.
+_BLOCK = 4 * 1024 * 1024
+_ZEROS_VIEW = memoryview(bytes(_BLOCK + _PEEK))
+#: The most a compressor can inflate one byte to: zstd's RLE blocks (3 bytes for 128 KiB),
+#: lz4's 255 repeats per length byte.
+_MAX_RATIO = {'zstd': 44_000, 'lz4': 256}
+
+
+def _size(count: int) -> str:
+    for unit, scale in (('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if count >= scale:
+            return f'{count / scale:.1f} {unit}'
+    return f'{count} bytes'
+
+
+def _chunk_length(head: bytes, at: int, room: int) -> Optional[Tuple[int, int, str]]:
+    """``(declared body length, body length its fields add up to, compression)`` or ``None``.
+
+    ``head`` holds the bytes from ``at`` on (at least :data:`_PEEK` of them unless the file ends
+    first); ``room`` is what is left of the section from ``at``. ``None`` when the bytes at
+    ``at`` are no chunk: another opcode, no room for the fixed fields, an unknown compression,
+    or records that end outside the section.
+    """
+    if len(head) - at < _CHUNK_HEAD.size:
+        return None
+    opcode, declared, first, last, _, _, name_length = _CHUNK_HEAD.unpack_from(head, at)
+    if opcode != Opcode.CHUNK or first > last or name_length > _MAX_COMPRESSION_NAME:
+        return None
+    name_at = at + _CHUNK_HEAD.size
+    if len(head) < name_at + name_length + 8:
+        return None
+    try:
+        compression = head[name_at:name_at + name_length].decode('ascii')
+    except UnicodeDecodeError:
+        return None
+    if compression not in _CHUNK_COMPRESSIONS:
+        return None
+    records, = struct.unpack_from('<Q', head, name_at + name_length)
+    content = 40 + name_length + records
+    if content > room - 9:
+        return None
+    return declared, content, compression
+
+
+class _FileReader:
+    """The records of one MCAP file, framing checked, errors reported instead of raised.
+
+    Nothing is read whole before its size is checked against :class:`ReadLimits`; damage (a
+    record whose length runs past the end, an unknown opcode, zeros or garbage) makes the walk
+    look for the next chunk whose header checks out, block by block, so a damaged region costs
+    a scan at disk speed and the chunks after it are read.
+    """
+
+    def __init__(self, path: Path, stream, size: int, report: BagReadReport,
+                 limits: Optional['ReadLimits'] = None):
         self.path = path
         self.stream = stream
         self.size = size
         self.report = report
+        self.limits = ReadLimits() if limits is None else limits
         self.schemas: Dict[int, Schema] = {}
         self.channels: Dict[int, Channel] = {}
         self.statistics: Optional[Statistics] = None
         self.data_end = size
+        self.cut: Optional[Tuple[int, Optional[int], bytes]] = None
+        self._buffer: Optional[bytearray] = None
 
     def error(self, what: str, offset: Optional[int] = None):
         where = self.path.name if offset is None else f'{self.path.name}: byte {offset}'
-        self.report.errors.append(f'{where}: {what}')
+        self.report._error(f'{where}: {what}')
+
+    def _read_at(self, offset: int, count: int) -> bytes:
+        self.stream.seek(offset)
+        return self.stream.read(count)
 
     def read_summary(self) -> bool:
         """Schemas, channels and statistics from the summary; ``False`` when there is none."""
         if self.size < 2 * len(_MAGIC) + _FOOTER_SIZE:
             return False
         footer_at = self.size - len(_MAGIC) - _FOOTER_SIZE
-        self.stream.seek(footer_at)
-        tail = self.stream.read(_FOOTER_SIZE + len(_MAGIC))
+        tail = self._read_at(footer_at, _FOOTER_SIZE + len(_MAGIC))
         opcode, length, summary_start, _, crc = struct.unpack('<BQQQI', tail[:_FOOTER_SIZE])
         if tail[_FOOTER_SIZE:] != _MAGIC or opcode != Opcode.FOOTER or length != 20:
             return False
@@ -756,15 +892,17 @@ class _FileReader:
         if not len(_MAGIC) <= summary_start <= footer_at:
             self.error('footer points outside the file; summary ignored', footer_at)
             return False
-        self.stream.seek(summary_start)
-        section = self.stream.read(footer_at - summary_start)
+        if footer_at - summary_start > self.limits.max_record_bytes:
+            self.error(f'summary of {_size(footer_at - summary_start)} is above the limit of '
+                       f'{_size(self.limits.max_record_bytes)} (max_record_bytes); summary '
+                       'ignored', summary_start)
+            return False
+        section = self._read_at(summary_start, footer_at - summary_start)
         if crc and zlib.crc32(tail[:_FOOTER_SIZE - 4], zlib.crc32(section)) != crc:
             self.error('summary fails its CRC; summary ignored', summary_start)
             return False
         self.data_end = summary_start
-        cut: List[Tuple[int, Optional[int], bytes]] = []
-        for offset, opcode, body in _frames(io.BytesIO(section), summary_start, len(section),
-                                            cut):
+        for offset, opcode, body in self._walk(summary_start, footer_at, summary=True):
             try:
                 if opcode == Opcode.SCHEMA:
                     schema = Schema.read(ReadDataStream(io.BytesIO(body)))
@@ -776,26 +914,190 @@ class _FileReader:
                     self.statistics = Statistics.read(ReadDataStream(io.BytesIO(body)))
             except Exception as err:  # a damaged record must not end the read
                 self.error(f'summary record unreadable ({_one_line(err)})', offset)
+        self.cut = None
         return True
+
+    # -- walking the records ------------------------------------------------------------------
+
+    def _next_chunk(self, start: int, end: int) -> Tuple[Optional[int], bool]:
+        """The offset of the next plausible chunk in ``[start, end)``, and whether all was zero.
+
+        Scans blocks of :data:`_BLOCK` bytes with ``bytes.find`` for the chunk opcode and
+        checks each hit's header (:func:`_chunk_length`), so zeros and garbage go at disk speed.
+        """
+        zeros = True
+        position = start
+        if self._buffer is None:
+            self._buffer = bytearray(_BLOCK + _PEEK)  # one buffer: no allocation per block
+        view = memoryview(self._buffer)
+        while position < end:
+            data_at = self._data_from(position, end)
+            if data_at > position:  # a hole of a sparse file: zeros, not even read
+                position = data_at
+                continue
+            self.stream.seek(position)
+            count = self.stream.readinto(view[:min(_BLOCK + _PEEK, end - position)])
+            if not count:
+                break
+            block = self._buffer if count == len(self._buffer) else view[:count].tobytes()
+            usable = min(_BLOCK, count)
+            hit = block.find(b'\x06', 0, usable)
+            while hit >= 0:
+                if _chunk_length(block, hit, end - position - hit) is not None:
+                    break
+                hit = block.find(b'\x06', hit + 1, usable)
+            before = usable if hit < 0 else hit
+            if zeros and view[:before] != _ZEROS_VIEW[:before]:
+                zeros = False
+            if hit >= 0:
+                return position + hit, zeros
+            position += usable
+        return None, zeros
+
+    def _data_from(self, position: int, end: int) -> int:
+        """Where the file's data resume from ``position`` (the end of a hole), at most ``end``."""
+        if not hasattr(os, 'SEEK_DATA'):
+            return position
+        descriptor = self.stream.fileno()
+        # The buffered stream keeps its own idea of the descriptor's offset: put it back.
+        kept = os.lseek(descriptor, 0, os.SEEK_CUR)
+        try:
+            return min(os.lseek(descriptor, position, os.SEEK_DATA), end)
+        except OSError as err:  # ENXIO: only a hole is left; others: no hole support
+            return end if err.errno == errno.ENXIO else position
+        finally:
+            os.lseek(descriptor, kept, os.SEEK_SET)
+
+    def _skip_damage(self, offset: int, end: int, what: str) -> Optional[int]:
+        """Report the damage at ``offset`` and return where reading resumes (``None``: end)."""
+        resume, zeros = self._next_chunk(offset + 1, end)
+        stop = end if resume is None else resume
+        kind = 'zeros' if zeros and what == 'no MCAP record' else what
+        self.report.bytes_unread += stop - offset
+        if resume is None:
+            self.error(f'{kind}: {_size(stop - offset)} up to the end of the '
+                       f'{"summary" if end < self.size - len(_MAGIC) else "file"} '
+                       'hold no chunk and are skipped', offset)
+        else:
+            self.error(f'{kind}: {_size(stop - offset)} skipped, reading resumes at the '
+                       f'chunk at byte {resume}', offset)
+        return resume
+
+    def _walk(self, start: int, end: int, summary: bool = False
+              ) -> Iterator[Tuple[int, int, bytes]]:
+        """Yield ``(offset, opcode, body)`` of the usable records of ``[start, end)``.
+
+        A record cut by the end (and no chunk after it) ends the walk and is kept in
+        :attr:`cut` as ``(offset, opcode or None, first bytes of its body)``.
+        """
+        limits = self.limits
+        position = start
+        while position < end:
+            head = self._read_at(position, min(_PEEK, end - position))
+            if len(head) < 9:
+                self.cut = (position, None, b'')
+                return
+            opcode, length = struct.unpack_from('<BQ', head)
+            if opcode == Opcode.CHUNK:
+                found = _chunk_length(head, 0, end - position)
+                if found is None:
+                    if 9 + length > end - position and len(head) < _PEEK:
+                        self.cut = (position, opcode, head[9:])  # the file ends in its header
+                        return
+                    resume = self._next_chunk(position + 1, end)[0]
+                    if resume is None and 9 + length > end - position:
+                        self.cut = (position, opcode, head[9:])
+                        return
+                    if len(head) >= 25:
+                        self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
+                    position = self._skip_damage(position, end, 'chunk with damaged fields')
+                    if position is None:
+                        return
+                    continue
+                declared, content, _ = found
+                if declared != content:
+                    self.error(f'chunk declares {declared} bytes but its fields add up to '
+                               f'{content}: read by its fields', position)
+                length = content
+                if length > limits.max_chunk_bytes + limits.max_chunk_bytes // 8 + 4096:
+                    self.error(f'chunk of {_size(length)} is above the limit of '
+                               f'{_size(limits.max_chunk_bytes)} (max_chunk_bytes): skipped '
+                               'unread', position)
+                    self.report.bytes_unread += 9 + length
+                    self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
+                    position += 9 + length
+                    continue
+            elif opcode not in _OPCODES or length < _MIN_BODY.get(opcode, 0) or (
+                    summary and opcode == Opcode.CHUNK):
+                position = self._skip_damage(position, end, 'no MCAP record')
+                if position is None:
+                    return
+                continue
+            elif 9 + length > end - position:
+                resume = self._next_chunk(position + 1, end)[0]
+                if resume is None:
+                    self.cut = (position, opcode, head[9:])
+                    return
+                position = self._skip_damage(
+                    position, end, f'a record (opcode {opcode:#04x}) declares {length} '
+                    f'bytes, past the end of the file ({end - position - 9} left)')
+                continue
+            elif opcode == Opcode.ATTACHMENT:
+                position += 9 + length  # not used: never read
+                continue
+            elif length > limits.max_record_bytes:
+                self.error(f'record (opcode {opcode:#04x}) of {_size(length)} is above the limit '
+                           f'of {_size(limits.max_record_bytes)} (max_record_bytes): skipped '
+                           'unread', position)
+                self.report.bytes_unread += 9 + length
+                position += 9 + length
+                continue
+            yield position, opcode, self._read_at(position + 9, length)
+            position += 9 + length
+
+    def _chunk_records(self, chunk: Chunk, offset: int) -> Iterator[Any]:
+        """The schemas, channels and messages of a chunk, inflated within the limits."""
+        data = _inflate(chunk, self.limits.max_chunk_bytes)
+        if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+            raise _Damaged('its records fail their CRC')
+        position, size = 0, len(data)
+        while position < size:
+            if size - position < 9:
+                raise _Damaged(f'{size - position} stray bytes at its end')
+            opcode, length = struct.unpack_from('<BQ', data, position)
+            if opcode not in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE) \
+                    or length > size - position - 9 or length < _MIN_BODY[opcode]:
+                raise _Damaged(f'no record at its byte {position} (opcode {opcode:#04x}, '
+                               f'length {length})')
+            body = data[position + 9:position + 9 + length]
+            position += 9 + length
+            stream = ReadDataStream(io.BytesIO(body))
+            if opcode == Opcode.MESSAGE:
+                yield Message.read(stream, length)
+            elif opcode == Opcode.SCHEMA:
+                yield Schema.read(stream)
+            else:
+                yield Channel.read(stream)
 
     def records(self) -> Iterator[Any]:
         """Schemas, channels, messages and metadata of the data section, in file order."""
         report = self.report
-        self.stream.seek(len(_MAGIC))
         data_end_seen = False
-        cut: List[Tuple[int, Optional[int], bytes]] = []
-        for offset, opcode, body in _frames(self.stream, len(_MAGIC),
-                                            self.data_end - len(_MAGIC), cut):
+        for offset, opcode, body in self._walk(len(_MAGIC), self.data_end):
             try:
                 if opcode == Opcode.CHUNK:
                     chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+                    inner = self._chunk_records(chunk, offset)
                     try:
-                        inner = breakup_chunk(chunk, validate_crc=True)
-                    except Exception as err:  # CRC, decompression, framing
+                        first = next(inner, None)
+                    except Exception as err:  # inflating, CRC, framing
                         self.error(f'chunk unreadable ({_one_line(err)})', offset)
                         report.bytes_unread += 9 + len(body)
-                        report._add_lost_range(chunk.message_start_time, chunk.message_end_time)
+                        report._add_lost_range(chunk.message_start_time,
+                                               chunk.message_end_time)
                         continue
+                    if first is not None:
+                        yield first
                     yield from inner
                 elif opcode == Opcode.MESSAGE:
                     yield Message.read(ReadDataStream(io.BytesIO(body)), len(body))
@@ -813,12 +1115,15 @@ class _FileReader:
                 elif opcode in (Opcode.DATA_END, Opcode.FOOTER):  # FOOTER: DataEnd skipped
                     data_end_seen = True
                     break
+            except _Damaged as err:  # inside a chunk, after some of its records
+                self.error(f'chunk partly unreadable ({err}): the rest of it is lost', offset)
+                report._add_lost_range(chunk.message_start_time, chunk.message_end_time)
             except Exception as err:  # a damaged record must not end the read
                 self.error(f'record (opcode {opcode:#04x}) unreadable ({_one_line(err)})',
                            offset)
                 report.bytes_unread += 9 + len(body)
-        if cut:
-            offset, opcode, partial = cut[0]
+        if self.cut:
+            offset, opcode, partial = self.cut
             report.bytes_unread += self.data_end - offset
             if opcode == Opcode.CHUNK and len(partial) >= 16:
                 # A chunk's record starts with the log times of its first and last message.
@@ -830,25 +1135,52 @@ class _FileReader:
             report.truncated = True
 
 
-def _frames(stream, base: int, length: int,
-            cut: List[Tuple[int, Optional[int], bytes]]) -> Iterator[Tuple[int, int, bytes]]:
-    """Yield ``(offset, opcode, body)`` of the whole records in the next ``length`` bytes.
+def _inflate(chunk: Chunk, limit: int) -> bytes:
+    """A chunk's records, never more than ``limit`` bytes nor more than the chunk declares.
 
-    ``stream`` is at file offset ``base``. A record cut short ends the walk and is appended to
-    ``cut`` as ``(offset, opcode or None, first bytes of its body)``.
+    Raises:
+        _Damaged: the declared size is above ``limit`` or impossible for the compressed size,
+            the data inflate to another size, or do not decompress.
     """
-    position = 0
-    while position < length:
-        head = stream.read(9)
-        if len(head) < 9:
-            cut.append((base + position, None, b''))
-            return
-        opcode, size = struct.unpack('<BQ', head)
-        if size > length - position - 9:
-            cut.append((base + position, opcode, stream.read(min(length - position - 9, 64))))
-            return
-        yield base + position, opcode, stream.read(size)
-        position += 9 + size
+    declared = chunk.uncompressed_size
+    compression = chunk.compression
+    packed = len(chunk.data)
+    if declared > limit:
+        raise _Damaged(f'declares {_size(declared)} uncompressed, above the limit of '
+                       f'{_size(limit)} (max_chunk_bytes); not decompressed')
+    if compression in ('', 'none'):
+        if packed != declared:
+            raise _Damaged(f'uncompressed, but declares {declared} bytes for {packed}')
+        return chunk.data
+    if declared > _MAX_RATIO[compression] * packed + 64:
+        raise _Damaged(f'declares {_size(declared)} from {_size(packed)} of {compression}, '
+                       'more than it can inflate to')
+    try:
+        if compression == 'zstd':
+            framed = zstandard.frame_content_size(chunk.data)
+            if framed >= 0 and framed != declared:
+                raise _Damaged(f'declares {declared} bytes, its zstd frame {framed}')
+            reader = zstandard.ZstdDecompressor().stream_reader(
+                io.BytesIO(chunk.data), read_across_frames=True)
+            pieces, got = [], 0
+            while got <= declared:
+                piece = reader.read(declared + 1 - got)
+                if not piece:
+                    break
+                pieces.append(piece)
+                got += len(piece)
+            data = b''.join(pieces)
+        else:
+            data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data,
+                                                                max_length=declared + 1)
+    except _Damaged:
+        raise
+    except Exception as err:  # zstd/lz4 errors on corrupt data
+        raise _Damaged(f'{compression} data corrupt ({_one_line(err)})') from None
+    if len(data) != declared:
+        more = 'more' if len(data) > declared else 'fewer'
+        raise _Damaged(f'inflates to {more} than the {declared} bytes it declares')
+    return data
 
 
 class BagReader:
@@ -864,11 +1196,13 @@ class BagReader:
             ``metadata.yaml`` itself.
         topics: topics to yield (default all).
         report: a report object to fill (default a new one, :attr:`report`).
+        limits: what one record or message may cost (default :class:`ReadLimits`).
     """
 
     def __init__(self, path: Union[str, Path], topics: Optional[Iterable[str]] = None,
-                 report: Optional[BagReadReport] = None):
+                 report: Optional[BagReadReport] = None, limits: Optional[ReadLimits] = None):
         self.path = Path(path)
+        self.limits = ReadLimits() if limits is None else limits
         self.topics = None if topics is None else frozenset(topics)
         self.report = BagReadReport() if report is None else report
         files, self._metadata_counts = _bag_files(self.path, self.report)
@@ -904,7 +1238,7 @@ class BagReader:
             with stream:
                 report.files.append(str(path))
                 report.bytes_total += size
-                reader = _FileReader(path, stream, size, report)
+                reader = _FileReader(path, stream, size, report, self.limits)
                 if not reader.read_summary():
                     report.summary_missing = True
                 if reader.statistics is None:
@@ -967,6 +1301,12 @@ class BagReader:
             report.undecodable += 1
             return None
         msgtype, decode = entry
+        problem = self._too_large(msgtype, record.data)
+        if problem:
+            report.too_large += 1
+            reader.error(f'{channel.topic}: a message at log time {record.log_time} ns '
+                         f'{problem}: skipped')
+            return None
         try:
             return channel.topic, msgtype, decode(record.data)
         except Exception as err:  # one bad message must not end the read
@@ -974,6 +1314,19 @@ class BagReader:
             reader.error(f'{channel.topic}: a message at log time {record.log_time} ns does '
                          f'not decode as {msgtype} ({_one_line(err)})')
             return None
+
+    def _too_large(self, msgtype: str, data: bytes) -> Optional[str]:
+        """Why a message is above the limits (checked before decoding), or ``None``."""
+        limit = self.limits.message_limit(msgtype)
+        if len(data) > limit:
+            return (f'is {_size(len(data))}, above the limit of {_size(limit)} for '
+                    f'{msgtype}')
+        if msgtype == JOINT_STATE_TYPE:
+            joints = _joint_state_sizes(data, self.limits.max_joints)
+            if joints is not None:
+                return (f'has {joints} joints, above the limit of {self.limits.max_joints} '
+                        '(max_joints)')
+        return None
 
     def _decoder_for(self, channel: Channel, reader: _FileReader, factory: DecoderFactory):
         schema = reader.schemas.get(channel.schema_id)
@@ -995,6 +1348,34 @@ class BagReader:
     def read_all(self) -> List[BagMessage]:
         """All messages as a list (the report is then complete)."""
         return list(self)
+
+
+def _joint_state_sizes(data: bytes, limit: int) -> Optional[int]:
+    """The first array length above ``limit`` of a JointState's CDR, else ``None``.
+
+    Walks the header and the names (at most ``limit`` of them) to the lengths of name,
+    position, velocity and effort; a message too short to hold them is left to the decoder.
+    """
+    try:
+        at = 4 + 8                                      # encapsulation, stamp
+        at += 4 + struct.unpack_from('<I', data, at)[0]  # frame_id
+        at = 4 + -(-(at - 4) // 4) * 4
+        names, = struct.unpack_from('<I', data, at)
+        if names > limit:
+            return names
+        at += 4
+        for _ in range(names):
+            at += 4 + struct.unpack_from('<I', data, at)[0]
+            at = 4 + -(-(at - 4) // 4) * 4
+        for _ in range(3):
+            at = 4 + -(-(at - 4) // 4) * 4
+            count, = struct.unpack_from('<I', data, at)
+            if count > limit:
+                return count
+            at = 4 + -(-(at + 4 - 4) // 8) * 8 + 8 * count
+    except struct.error:
+        return None
+    return None
 
 
 def read_messages(path: Union[str, Path], topics: Optional[Iterable[str]] = None,
