@@ -37,6 +37,8 @@ COMMANDS = (
      'fault injection in the closed loop (stale, NaN, glitches, bad goals, ...)'),
     ('replay', 'joint_limits_qp.replay',
      'feed a recorded ROS 2 MCAP bag to the controller offline'),
+    ('bag info', 'joint_limits_qp.bag_info',
+     "topics, counts, rates and damage of a bag (what 'ros2 bag info' prints)"),
     ('bench', 'joint_limits_qp.bench',
      'per-step cost of the bounds, the QP and the control loop'),
 )

@@ -593,6 +593,16 @@ def _check_topic(topic: str):
 
 # -- reading ------------------------------------------------------------------------------------
 
+class RawMessage(NamedTuple):
+    """One message as recorded, undecoded (see :meth:`BagReader.raw`)."""
+
+    topic: str
+    msgtype: str
+    schema: Schema
+    channel: Channel
+    record: Message
+
+
 class BagMessage(NamedTuple):
     """One decoded message: unpacks as ``(topic, msgtype, log_time_ns, message)``."""
 
@@ -626,6 +636,8 @@ class BagReadReport:
             corrupt, as far as their headers tell; ``None`` when unknown or nothing was lost.
         undecodable: messages of selected topics found but not decodable.
         too_large: messages skipped undecoded for being above :class:`ReadLimits`.
+        damaged_records: problems with the file's structure (records, chunks, summary) rather
+            than with what a message holds.
         out_of_order: messages whose log time is before the previous message's.
         missing_topics: selected topics with no message in the bag.
         errors: one line per problem (file, byte offset, what); the first
@@ -646,6 +658,7 @@ class BagReadReport:
     lost_time_range_ns: Optional[Tuple[int, int]] = None
     undecodable: int = 0
     too_large: int = 0
+    damaged_records: int = 0
     out_of_order: int = 0
     missing_topics: List[str] = field(default_factory=list)
     errors: List[str] = field(default_factory=list)
@@ -659,6 +672,16 @@ class BagReadReport:
         if self.messages_expected is None:
             return None
         return max(0, self.messages_expected - self.messages_read)
+
+    @property
+    def needs_recovery(self) -> bool:
+        """Whether a file lacks its summary or has damaged records.
+
+        Tools that need the summary (rosbags, ``ros2 bag``, Foxglove) refuse such a file or
+        stop at the damage; ``python -m joint_limits_qp bag recover`` writes a valid file of
+        what was read.
+        """
+        return self.summary_missing or self.truncated or self.damaged_records > 0
 
     @property
     def complete(self) -> bool:
@@ -871,6 +894,12 @@ class _FileReader:
         self._buffer: Optional[bytearray] = None
 
     def error(self, what: str, offset: Optional[int] = None):
+        """Report damage to the file's structure (:meth:`BagReadReport.needs_recovery`)."""
+        self.report.damaged_records += 1
+        self.message_error(what, offset)
+
+    def message_error(self, what: str, offset: Optional[int] = None):
+        """Report a problem with what a record holds (a message, a definition)."""
         where = self.path.name if offset is None else f'{self.path.name}: byte {offset}'
         self.report._error(f'{where}: {what}')
 
@@ -1223,6 +1252,18 @@ class BagReader:
         self._initial_notes = list(self.report.notes)
 
     def __iter__(self) -> Iterator[BagMessage]:
+        return self._iterate(decode=True)
+
+    def raw(self) -> Iterator[RawMessage]:
+        """Every message whose channel and schema are known, undecoded, in file order.
+
+        The report is filled as by iterating, except that nothing is decoded: messages that
+        would not decode, or are above the message limits, are yielded too (they are what was
+        recorded); ``undecodable`` counts only messages without a channel or schema.
+        """
+        return self._iterate(decode=False)
+
+    def _iterate(self, decode: bool) -> Iterator[Any]:
         report = self.report
         # Each iteration starts a fresh report (same object, so callers holding it see it).
         report._reset(self._initial_errors, self._initial_notes)
@@ -1252,7 +1293,10 @@ class BagReader:
                 decoders: Dict[int, Any] = {}
                 for record in reader.records():
                     if isinstance(record, Message):
-                        decoded = self._decode(record, reader, decoders, factory)
+                        if decode:
+                            decoded = self._decode(record, reader, decoders, factory)
+                        else:
+                            decoded = self._undecoded(record, reader, decoders)
                         if decoded is None:
                             continue
                         topic, msgtype, message = decoded
@@ -1263,7 +1307,8 @@ class BagReader:
                         report.messages_read += 1
                         count = report.topics.get(topic, (msgtype, 0))[1]
                         report.topics[topic] = (msgtype, count + 1)
-                        yield BagMessage(topic, msgtype, record.log_time, message)
+                        yield (BagMessage(topic, msgtype, record.log_time, message) if decode
+                               else message)
                     elif isinstance(record, Schema):
                         reader.schemas.setdefault(record.id, record)
                     elif isinstance(record, Channel):
@@ -1288,8 +1333,8 @@ class BagReader:
             report.undecodable += 1
             if record.channel_id not in decoders:
                 decoders[record.channel_id] = None
-                reader.error(f'messages on channel {record.channel_id}, whose definition '
-                             'was lost: skipped')
+                reader.message_error(f'messages on channel {record.channel_id}, whose definition '
+                                     'was lost: skipped')
             return None
         if not self._selected(channel.topic):
             return None
@@ -1304,16 +1349,34 @@ class BagReader:
         problem = self._too_large(msgtype, record.data)
         if problem:
             report.too_large += 1
-            reader.error(f'{channel.topic}: a message at log time {record.log_time} ns '
-                         f'{problem}: skipped')
+            reader.message_error(f'{channel.topic}: a message at log time {record.log_time} ns '
+                                 f'{problem}: skipped')
             return None
         try:
             return channel.topic, msgtype, decode(record.data)
         except Exception as err:  # one bad message must not end the read
             report.undecodable += 1
-            reader.error(f'{channel.topic}: a message at log time {record.log_time} ns does '
-                         f'not decode as {msgtype} ({_one_line(err)})')
+            reader.message_error(f'{channel.topic}: a message at log time {record.log_time} '
+                                 f'ns does not decode as {msgtype} ({_one_line(err)})')
             return None
+
+    def _undecoded(self, record: Message, reader: _FileReader, seen: Dict[int, Any]
+                   ) -> Optional[Tuple[str, str, RawMessage]]:
+        report = self.report
+        channel = reader.channels.get(record.channel_id)
+        schema = None if channel is None else reader.schemas.get(channel.schema_id)
+        if channel is not None and not self._selected(channel.topic):
+            return None
+        if schema is None:
+            report.undecodable += 1
+            if record.channel_id not in seen:
+                seen[record.channel_id] = None
+                what = (f'channel {record.channel_id}' if channel is None
+                        else f'{channel.topic} (schema {channel.schema_id})')
+                reader.message_error(f'messages on {what}, whose definition was lost: skipped')
+            return None
+        msgtype = normalize_type(schema.name)
+        return channel.topic, msgtype, RawMessage(channel.topic, msgtype, schema, channel, record)
 
     def _too_large(self, msgtype: str, data: bytes) -> Optional[str]:
         """Why a message is above the limits (checked before decoding), or ``None``."""
@@ -1331,17 +1394,17 @@ class BagReader:
     def _decoder_for(self, channel: Channel, reader: _FileReader, factory: DecoderFactory):
         schema = reader.schemas.get(channel.schema_id)
         if schema is None:
-            reader.error(f'{channel.topic}: no schema (id {channel.schema_id}): skipped')
+            reader.message_error(f'{channel.topic}: no schema (id {channel.schema_id}): skipped')
             return None
         try:
             decode = factory.decoder_for(channel.message_encoding, schema)
         except Exception as err:  # mcap_ros2 raises on bad definitions
-            reader.error(f'{channel.topic}: definition of {schema.name} unparsable '
-                         f'({_one_line(err)}): skipped')
+            reader.message_error(f'{channel.topic}: definition of {schema.name} unparsable '
+                                 f'({_one_line(err)}): skipped')
             return None
         if decode is None:
-            reader.error(f"{channel.topic}: encoding '{channel.message_encoding}' with "
-                         f"schema encoding '{schema.encoding}' is not ROS 2 CDR: skipped")
+            reader.message_error(f"{channel.topic}: encoding '{channel.message_encoding}' with "
+                                 f"schema encoding '{schema.encoding}' is not ROS 2 CDR: skipped")
             return None
         return normalize_type(schema.name), decode
 

@@ -1,0 +1,143 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``bag info``: what a bag holds and what is wrong with it.
+
+rosbags (an independent reader, the one ``ros2 bag`` users have in Python) is the judge of
+"valid": it refuses a killed recording, and must open the recovered file with exactly the
+messages the project's reader read in the damaged one.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+from joint_limits_qp.bag_info import bag_info
+from joint_limits_qp.cli import main
+from joint_limits_qp.recording import BagReader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import hostile_bags  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+#: A recorder at 500 Hz of wall time: joint states, commands and bounds every 2 ms.
+RECORDER = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.state import JointStateSample
+    NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+             'wrist_2_joint', 'wrist_3_joint')
+    with McapRecorder(sys.argv[1], metadata={'recording': {'run': 'killed'}}) as bag:
+        start = time.monotonic()
+        k = 0
+        while True:
+            t = k * 0.002
+            q = np.full(6, float(k))
+            bag.write_joint_state(t, JointStateSample(t, NAMES, q, np.zeros(6)))
+            bag.write_command(t, q)
+            bag.write_bounds(t, -np.ones(6), np.ones(6))
+            if k == 0:
+                print('recording', flush=True)
+            k += 1
+            time.sleep(max(0.0, start + k * 0.002 - time.monotonic()))
+""")
+
+
+def rosbags_messages(path):
+    """``(topic, log_time_ns, bytes)`` of every message, as rosbags reads them."""
+    with AnyReader([Path(path)], default_typestore=STORE) as reader:
+        return [(connection.topic, timestamp, bytes(data))
+                for connection, timestamp, data in reader.messages()]
+
+
+def project_messages(path):
+    """The same, as the project's reader reads them, and its report."""
+    reader = BagReader(path)
+    raw = [(m.topic, m.record.log_time, bytes(m.record.data)) for m in reader.raw()]
+    return raw, reader.report
+
+
+def killed_recording(path, seconds):
+    child = subprocess.Popen([sys.executable, '-c', RECORDER, str(path)], cwd=ROOT,
+                             stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, 'PYTHONPATH': str(ROOT)})
+    assert child.stdout.readline().strip() == 'recording'
+    time.sleep(seconds)
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=30)
+    return path
+
+
+def test_info_of_a_complete_bag(tmp_path, capsys):
+    path = hostile_bags.record_commands(tmp_path / 'c.mcap', 3000)
+    assert main(['bag', 'info', str(path)]) == 0
+    text = capsys.readouterr().out
+    assert 'Messages:          3000 (the summary announces 3000)' in text
+    assert ('Topic: /forward_position_controller/commands | Type: std_msgs/msg/Float64MultiArray'
+            ' | Count: 3000 | Rate: 500.0 Hz | Serialization Format: cdr') in text
+    assert 'Duration:          5.998000 s' in text
+    assert 'State:             complete: 3000 messages on 1 topics, bag complete' in text
+    assert text.rstrip().endswith('Recovery:          not needed')
+
+
+def test_info_of_a_killed_bag_says_it_needs_recovery(tmp_path, capsys):
+    damaged = killed_recording(tmp_path / 'killed.mcap', 0.5)
+    assert main(['bag', 'info', str(damaged)]) == 0
+    text = capsys.readouterr().out
+    assert 'State:             damaged: ' in text and 'a file ends early' in text
+    assert (f'Recovery:          needed (ros2 bag, rosbags and Foxglove need a summary and whole '
+            f'records): python -m joint_limits_qp bag recover {damaged} --out FIXED.mcap') in text
+    info = bag_info(damaged)
+    assert info['needs_recovery'] and set(info['topics']) == {
+        '/joint_states', '/forward_position_controller/commands', '/controller/bounds'}
+    for entry in info['topics'].values():
+        assert 400 < entry['rate_hz'] < 600      # paced at 500 Hz of wall time
+
+
+def test_info_of_hostile_files_is_quick(tmp_path, capsys):
+    zeros = hostile_bags.zeros(tmp_path / 'zeros.mcap', 1 << 30)
+    bomb = hostile_bags.zstd_bomb(tmp_path / 'bomb.mcap', 1_500_000_000)
+    for path, needle in ((zeros, 'zeros: 1.1 GB up to the end of the file'),
+                         (bomb, 'above the limit of 67.1 MB')):
+        start = time.perf_counter()
+        assert main(['bag', 'info', str(path), '--json']) == 0
+        assert time.perf_counter() - start < 3.0
+        info = json.loads(capsys.readouterr().out)
+        assert info['messages'] == 0 and info['needs_recovery']
+        assert any(needle in e for e in info['errors']), info['errors']
+
+
+def test_info_of_no_bag_is_one_line(tmp_path, capsys):
+    (tmp_path / 'x.mcap').write_bytes(b'not a bag')
+    assert main(['bag', 'info', str(tmp_path / 'x.mcap')]) == 2
+    assert capsys.readouterr().err.strip().endswith("not an MCAP file (starts with b'not a ba')")
+
+
+def test_the_bag_commands_import_nothing_heavy_for_the_parser():
+    code = ('import sys; import joint_limits_qp.bag_info; '
+            "print(sorted(m for m in ('mcap', 'numpy', 'mcap_ros2', 'zstandard') "
+            'if m in sys.modules))')
+    out = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                         text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)}, check=True)
+    assert out.stdout.strip() == '[]'
