@@ -39,6 +39,8 @@ COMMANDS = (
      'feed a recorded ROS 2 MCAP bag to the controller offline'),
     ('bag info', 'joint_limits_qp.bag_info',
      "topics, counts, rates and damage of a bag (what 'ros2 bag info' prints)"),
+    ('bag recover', 'joint_limits_qp.bag_recover',
+     'write a valid, indexed MCAP of everything readable in a damaged or unfinished bag'),
     ('bench', 'joint_limits_qp.bench',
      'per-step cost of the bounds, the QP and the control loop'),
 )

@@ -523,6 +523,7 @@ def _read_report(session: Session) -> Dict[str, Any]:
         'bytes_unread': report.bytes_unread,
         'truncated': report.truncated,
         'summary_missing': report.summary_missing,
+        'needs_recovery': report.needs_recovery,
         'lost_time_range_s': lost_range,
         'undecodable': report.undecodable,
         'out_of_order': report.out_of_order,
@@ -895,6 +896,10 @@ def run(args) -> int:
         print(line)
     figure = '' if args.no_figure else f'; figure: {out / FIGURE_NAME}'
     print(f'report: {out / REPORT_NAME}{figure}')
+    if result.session.report.needs_recovery:
+        print(f'note: {result.session.bag} needs recovery to open in ros2 bag, rosbags or '
+              f'Foxglove: python -m joint_limits_qp bag recover {result.session.bag} --out '
+              'FIXED.mcap', file=sys.stderr)
     if damaged(result.session.report):
         states = result.session.state_times
         print(f'{"warning" if args.allow_damaged else "error"}: {result.session.bag} is '

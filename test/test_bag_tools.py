@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``bag info``: what a bag holds and what is wrong with it.
+"""``bag info`` and ``bag recover``: what a bag holds, and a valid file of what can be read.
 
 rosbags (an independent reader, the one ``ros2 bag`` users have in Python) is the judge of
 "valid": it refuses a killed recording, and must open the recovered file with exactly the
@@ -29,9 +29,14 @@ import textwrap
 import time
 
 from joint_limits_qp.bag_info import bag_info
+from joint_limits_qp.bag_recover import recover
 from joint_limits_qp.cli import main
+from joint_limits_qp.errors import BagError
 from joint_limits_qp.recording import BagReader
+import numpy as np
+import pytest
 from rosbags.highlevel import AnyReader
+from rosbags.highlevel.anyreader import AnyReaderError
 from rosbags.typesys import get_typestore, Stores
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -89,6 +94,62 @@ def killed_recording(path, seconds):
     return path
 
 
+def test_killed_recordings_recover_to_files_rosbags_opens(tmp_path):
+    rng = np.random.default_rng(2026)
+    for run, seconds in enumerate(rng.uniform(0.3, 1.5, 5)):
+        damaged = killed_recording(tmp_path / f'killed_{run}.mcap', seconds)
+        seen, report = project_messages(damaged)
+        assert report.needs_recovery and report.truncated, report.describe()
+        assert len(seen) > 3 * 100, (seconds, len(seen))   # at least 0.2 s of 500 Hz
+        with pytest.raises(AnyReaderError, match='end magic is invalid'):  # why recover
+            rosbags_messages(damaged)
+        fixed = tmp_path / f'fixed_{run}.mcap'
+        result = recover(damaged, fixed)
+        assert result.messages == len(seen)
+        assert rosbags_messages(fixed) == seen, (run, seconds)
+        again, fixed_report = project_messages(fixed)
+        assert again == seen and fixed_report.complete and not fixed_report.needs_recovery
+        assert fixed_report.metadata == {'recording': {'run': 'killed'}}
+        with AnyReader([fixed], default_typestore=STORE) as reader:   # and it decodes
+            connection = next(c for c in reader.connections if c.topic == '/joint_states')
+            last = list(reader.messages(connections=[connection]))[-1]
+            state = reader.deserialize(last[2], connection.msgtype)
+            states = sum(topic == '/joint_states' for topic, _, _ in seen)
+            assert len(state.name) == 6 and state.position[0] == states - 1
+        assert not fixed.with_name(fixed.name + '.partial').exists()
+
+
+def test_recovery_keeps_what_follows_damage(tmp_path):
+    path = hostile_bags.record_commands(tmp_path / 'c.mcap', 3000)
+    data = path.read_bytes()
+    chunks = hostile_bags.chunk_offsets(data)
+    start, end = chunks[2][0], chunks[4][0]
+    bad = tmp_path / 'holes.mcap'
+    bad.write_bytes(data[:start] + bytes(end - start) + data[end:])
+    seen, report = project_messages(bad)
+    assert report.needs_recovery and 0 < len(seen) < 3000
+    fixed = recover(bad, tmp_path / 'out' / 'fixed.mcap').out
+    assert rosbags_messages(fixed) == seen
+
+
+def test_recover_refuses_to_overwrite_the_bag(tmp_path):
+    path = hostile_bags.record_commands(tmp_path / 'c.mcap', 10)
+    with pytest.raises(BagError, match='the bag itself'):
+        recover(path, path)
+    assert main(['bag', 'recover', str(path), '--out', str(path)]) == 2
+
+
+def test_recover_command_says_what_it_wrote(tmp_path, capsys):
+    damaged = killed_recording(tmp_path / 'killed.mcap', 0.5)
+    fixed = tmp_path / 'fixed.mcap'
+    assert main(['bag', 'recover', str(damaged), '--out', str(fixed)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    count = len(project_messages(damaged)[0])
+    assert out[0] == (f'{fixed}: {count} messages on 3 topics written (summary, chunk index, '
+                      'statistics and footer)')
+    assert 'a file ends early' in out[1]
+
+
 def test_info_of_a_complete_bag(tmp_path, capsys):
     path = hostile_bags.record_commands(tmp_path / 'c.mcap', 3000)
     assert main(['bag', 'info', str(path)]) == 0
@@ -135,9 +196,27 @@ def test_info_of_no_bag_is_one_line(tmp_path, capsys):
 
 
 def test_the_bag_commands_import_nothing_heavy_for_the_parser():
-    code = ('import sys; import joint_limits_qp.bag_info; '
+    code = ('import sys; import joint_limits_qp.bag_info, joint_limits_qp.bag_recover; '
             "print(sorted(m for m in ('mcap', 'numpy', 'mcap_ros2', 'zstandard') "
             'if m in sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
                          text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)}, check=True)
     assert out.stdout.strip() == '[]'
+
+
+def test_replay_says_when_a_bag_needs_recovery(tmp_path, capsys):
+    from replay_support import record_bag
+
+    bag = tmp_path / 'sim.mcap'
+    record_bag(bag, duration=1.0)
+    assert main(['replay', str(bag), '--out', str(tmp_path / 'a'), '--no-figure']) == 0
+    assert 'needs recovery' not in capsys.readouterr().err
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(bag.read_bytes()[:bag.stat().st_size * 2 // 3])
+    assert main(['replay', str(cut), '--out', str(tmp_path / 'b'), '--no-figure',
+                 '--allow-damaged']) == 0
+    err = capsys.readouterr().err
+    assert (f'note: {cut} needs recovery to open in ros2 bag, rosbags or Foxglove: python -m '
+            f'joint_limits_qp bag recover {cut} --out FIXED.mcap') in err
+    report = json.loads((tmp_path / 'b' / 'replay.json').read_text())
+    assert report['bag_read']['needs_recovery'] is True
