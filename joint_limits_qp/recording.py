@@ -26,20 +26,26 @@ What survives what:
   is finalised (last chunk, summary, footer) in ``__exit__``; a second Ctrl-C while finalising is
   held back until the file is complete. An unclosed recorder is finalised when garbage-collected
   or at interpreter exit.
-- SIGKILL, a power cut, ``os._exit``: nothing runs. Messages are grouped in chunks of
-  ``chunk_size`` bytes (uncompressed, 32 KiB by default); each completed chunk is handed to the
-  operating system at once (no user-space buffer), so the file then holds every message but
-  those of the chunk being filled: at most ``chunk_size`` bytes of messages, about 40 control
-  steps of a full 500 Hz recording (measured in ``docs/recording.md``). The file has no summary;
-  :func:`read_messages` reads it and says so, and ``mcap recover`` can rewrite it.
+- SIGKILL, a power cut, ``os._exit``: nothing runs. Messages are grouped in chunks, each
+  written out when it holds ``chunk_size`` bytes (uncompressed, 32 KiB by default) or when a
+  message comes ``flush_period`` (50 ms by default) of recorded time after the last one written
+  out, and handed to the operating system at once (no user-space buffer). The file then holds
+  every message but those of the chunk being filled: less than 50 ms of recorded time, whatever
+  the topics' rates and sizes (for log times that do not go backwards). The file has no
+  summary; :func:`read_messages` reads it and says so, and ``python -m joint_limits_qp bag
+  recover`` rewrites it into a file every tool opens.
 
 Reading (:func:`read_messages`, :class:`BagReader`) walks the records of the file itself with
 mcap's record parsers and decodes with mcap_ros2's decoder. It does not need the summary, so it
 reads files that were never finalised, cut short or damaged: it yields every message it can
 decode and fills a :class:`BagReadReport` with what it could not (bytes unread, chunks that
-failed their CRC, the time span of a cut chunk, undecodable messages). An empty file, a file
-that is not MCAP or a path without a bag raise :class:`~joint_limits_qp.errors.BagError` with
-a one-line message.
+failed their CRC, the time span of a cut chunk, undecodable messages). It is bounded on hostile
+files (:class:`ReadLimits`): zeros and garbage are scanned at disk speed for the next chunk
+whose header checks out, and reading resumes there; no chunk inflates past its declared size
+nor past 64 MiB; a record's length running past the end is reported and skipped; messages
+above the per-type limits (a JointState above 1000 joints) are skipped undecoded. An empty
+file, a file that is not MCAP or a path without a bag raise
+:class:`~joint_limits_qp.errors.BagError` with a one-line message.
 """
 
 import contextlib
@@ -103,8 +109,11 @@ GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 BOUNDS_TYPE = 'std_msgs/msg/Float64MultiArray'
 
-#: Uncompressed bytes per chunk: what a SIGKILL can cost at most.
+#: Uncompressed bytes per chunk at most.
 CHUNK_SIZE = 32 * 1024
+#: Recorded seconds after which the chunk being filled is written out: what a SIGKILL can cost
+#: at most, whatever the topics' rates and sizes.
+FLUSH_PERIOD = 0.05
 
 _MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, summary_crc
@@ -304,7 +313,11 @@ class McapRecorder:
     Args:
         path: the ``.mcap`` file to write (replaced if it exists; parent folders created).
         goal_topic: topic of the goal poses.
-        chunk_size: uncompressed bytes per chunk; smaller loses less on SIGKILL.
+        chunk_size: uncompressed bytes per chunk at most.
+        flush_period: recorded seconds after which the chunk being filled is written out,
+            even if not full; ``None``: only full chunks are. What a SIGKILL can lose is what
+            was written since, less than this much recorded time (log times that do not go
+            backwards).
         compression: ``'zstd'`` (rosbag2's default for MCAP), ``'lz4'`` or ``'none'``.
         diagnostics_name: ``DiagnosticStatus.name`` of the controller's diagnostics.
         hardware_id: ``DiagnosticStatus.hardware_id``.
@@ -318,12 +331,18 @@ class McapRecorder:
     def __init__(self, path: Union[str, Path], *, goal_topic: str = GOAL_TOPIC,
                  chunk_size: int = CHUNK_SIZE, compression: str = 'zstd',
                  diagnostics_name: str = 'joint_limits_qp: controller', hardware_id: str = '',
-                 metadata: Optional[Dict[str, Dict[str, str]]] = None):
+                 metadata: Optional[Dict[str, Dict[str, str]]] = None,
+                 flush_period: Optional[float] = FLUSH_PERIOD):
         if compression not in _COMPRESSIONS:
             raise BagError(f'compression {compression!r}: expected one of {list(_COMPRESSIONS)}')
         if not isinstance(chunk_size, int) or chunk_size < 1024:
             raise BagError(f'chunk_size={chunk_size!r}: expected an integer >= 1024 bytes')
         _check_topic(goal_topic)
+        if flush_period is not None and not (isinstance(flush_period, (int, float))
+                                             and 0 < flush_period < math.inf):
+            raise BagError(f'flush_period={flush_period!r}: expected seconds > 0, or None')
+        self._flush_ns = None if flush_period is None else max(1, round(flush_period * 1e9))
+        self._flushed_ns: Optional[int] = None
         self.path = Path(path)
         self.goal_topic = goal_topic
         self.diagnostics_name = diagnostics_name
@@ -351,6 +370,9 @@ class McapRecorder:
         if not (hasattr(self._mcap, 'add_message') and isinstance(self._ros2_channels, dict)
                 and isinstance(self._ros2_encoders, dict)):
             self._ros2_channels = None
+        if not hasattr(self._mcap, 'flush'):
+            raise BagError('this mcap library has no Writer.flush (mcap >= 1.2 needed for '
+                           'flush_period); pass flush_period=None')
         self._templates: Dict[tuple, Optional[_Template]] = {}
         for name, data in (metadata or {}).items():
             self.add_metadata(name, data)
@@ -444,6 +466,17 @@ class McapRecorder:
         except (ValueError, TypeError, AttributeError, KeyError, struct.error) as err:
             raise BagError(f'{topic}: message does not fit {msgtype}: {err}') from None
         self._counts[topic] = self._counts.get(topic, 0) + 1
+        self._maybe_flush(log_time)
+
+    def _maybe_flush(self, log_time: int):
+        """Write the chunk being filled out once ``flush_period`` of recorded time passed."""
+        if self._flush_ns is None:
+            return
+        if self._flushed_ns is None:
+            self._flushed_ns = log_time
+        elif log_time - self._flushed_ns >= self._flush_ns:
+            self._mcap.flush()
+            self._flushed_ns = log_time
 
     def add_metadata(self, name: str, data: Dict[str, str]):
         """Write an MCAP metadata record (string keys and values), e.g. the run's settings."""
@@ -482,6 +515,7 @@ class McapRecorder:
         self._mcap.add_message(channel_id=self._ros2_channels[topic], log_time=log_time,
                                data=data, publish_time=log_time, sequence=0)
         self._counts[topic] += 1
+        self._maybe_flush(log_time)
 
     # -- the session's topics -------------------------------------------------------------------
 

@@ -319,6 +319,41 @@ def test_sigkill_loses_at_most_the_unfinished_chunk(tmp_path):
     assert 0 < 3000 - len(data) <= 32 * 1024 // 100
 
 
+SLOW_CHILD = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    from joint_limits_qp.recording import McapRecorder
+    period = None if sys.argv[4] == 'none' else float(sys.argv[4])
+    with McapRecorder(sys.argv[1], flush_period=period) as bag:
+        for k in range(int(sys.argv[2])):
+            bag.write_command(k * float(sys.argv[3]), np.full(6, float(k)))
+        print('written', flush=True)
+        while True:
+            time.sleep(0.01)
+""")
+
+
+@pytest.mark.parametrize('dt, flush_period', [(0.1, 'none'), (0.1, '0.05'), (0.002, '0.05'),
+                                              (0.0005, '0.05')])
+def test_sigkill_loses_less_than_the_flush_period_of_recorded_time(tmp_path, dt, flush_period):
+    path = tmp_path / 'killed.mcap'
+    count = 200 if dt > 0.01 else 3000
+    child = subprocess.Popen([sys.executable, '-c', SLOW_CHILD, str(path), str(count), str(dt),
+                              flush_period], cwd=ROOT, stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, 'PYTHONPATH': str(ROOT)})
+    assert child.stdout.readline().strip() == 'written'
+    child.kill()
+    child.wait(timeout=30)
+    report = BagReadReport()
+    data = [command_from_msg(m.message)[0] for m in read_messages(path, report=report)]
+    assert data == list(range(len(data))) and report.needs_recovery
+    lost_s = (count - 1) * dt - (len(data) - 1) * dt if data else (count - 1) * dt
+    if flush_period == 'none':  # 200 commands of 10 Hz fit one 32 KiB chunk: all 20 s lost
+        assert data == [] and lost_s > 19.0
+    else:
+        assert lost_s < float(flush_period), (len(data), count)
+
+
 def test_ctrl_c_while_finalising_waits_for_the_file():
     if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         pytest.skip('a custom SIGINT handler is installed: nothing is held back then')
