@@ -665,7 +665,7 @@ class BagReadReport:
         truncated: a file ends inside its data section (no DataEnd record): not finalised
             (killed) or cut short; its unfinished last chunk is lost.
         summary_missing: a file has no valid summary/footer (``ros2 bag info`` needs one;
-            ``mcap recover`` rewrites it).
+            ``python -m joint_limits_qp bag recover`` rewrites it).
         lost_time_range_ns: ``(first, last)`` log times of messages in chunks that were cut or
             corrupt, as far as their headers tell; ``None`` when unknown or nothing was lost.
         undecodable: messages of selected topics found but not decodable.
