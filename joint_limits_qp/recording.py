@@ -965,7 +965,7 @@ class _FileReader:
             self.error('summary fails its CRC; summary ignored', summary_start)
             return False
         self.data_end = summary_start
-        for offset, opcode, body in self._walk(summary_start, footer_at, summary=True):
+        for offset, opcode, body in self._walk(summary_start, footer_at):
             try:
                 if opcode == Opcode.SCHEMA:
                     schema = Schema.read(ReadDataStream(io.BytesIO(body)))
@@ -1046,8 +1046,7 @@ class _FileReader:
                        f'chunk at byte {resume}', offset)
         return resume
 
-    def _walk(self, start: int, end: int, summary: bool = False
-              ) -> Iterator[Tuple[int, int, bytes]]:
+    def _walk(self, start: int, end: int) -> Iterator[Tuple[int, int, bytes]]:
         """Yield ``(offset, opcode, body)`` of the usable records of ``[start, end)``.
 
         A record cut by the end (and no chunk after it) ends the walk and is kept in
@@ -1090,8 +1089,7 @@ class _FileReader:
                     self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
                     position += 9 + length
                     continue
-            elif opcode not in _OPCODES or length < _MIN_BODY.get(opcode, 0) or (
-                    summary and opcode == Opcode.CHUNK):
+            elif opcode not in _OPCODES or length < _MIN_BODY.get(opcode, 0):
                 position = self._skip_damage(position, end, 'no MCAP record')
                 if position is None:
                     return

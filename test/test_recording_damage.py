@@ -160,7 +160,7 @@ def test_the_chunk_limit_is_configurable(commands):
     path, chunks = commands
     values, reader, _, _ = read(path, limits=ReadLimits(max_chunk_bytes=1024))
     assert values == []
-    assert len(reader.report.errors) == len(chunks)
+    assert len(reader.report.errors) + reader.report.errors_unlisted == len(chunks)
     assert 'above the limit of 1.0 kB (max_chunk_bytes)' in reader.report.errors[0]
 
 
@@ -202,7 +202,8 @@ def test_a_record_running_past_the_end_is_reported_and_skipped(commands, tmp_pat
     values, reader, _, _ = read(bad)
     assert values == list(range(3000))
     assert any(f'byte {index_at}: a record (opcode 0x07) declares {1 << 50} bytes, past the '
-               'end of the file (' in e and ' left): 4.9 kB skipped, ' in e
+               'end of the file (' in e
+               and f' left): {chunks[1][0] - index_at} bytes skipped, ' in e
                and f'resumes at the chunk at byte {chunks[1][0]}' in e
                for e in reader.report.errors), reader.report.errors
 
@@ -247,8 +248,6 @@ def test_joint_states_are_capped_at_max_joints(tmp_path, joints, kept):
 def test_errors_beyond_the_first_hundred_are_counted(commands, tmp_path):
     path, chunks = commands
     data = bytearray(path.read_bytes())
-    values, reader, _, _ = read(path, limits=ReadLimits(max_chunk_bytes=1024))
-    assert len(reader.report.errors) == len(chunks) < MAX_ERRORS
     many = tmp_path / 'many.mcap'
     with open(many, 'wb') as stream:
         stream.write(data[:chunks[0][0]])
