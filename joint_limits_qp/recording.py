@@ -1089,6 +1089,9 @@ class _FileReader:
                     self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
                     position += 9 + length
                     continue
+            elif opcode >= 0x80 and 9 + length <= end - position:
+                position += 9 + length  # a private record (MCAP reserves 0x80-0xff): skipped
+                continue
             elif opcode not in _OPCODES or length < _MIN_BODY.get(opcode, 0):
                 position = self._skip_damage(position, end, 'no MCAP record')
                 if position is None:

@@ -220,3 +220,16 @@ def test_replay_says_when_a_bag_needs_recovery(tmp_path, capsys):
             f'joint_limits_qp bag recover {cut} --out FIXED.mcap') in err
     report = json.loads((tmp_path / 'b' / 'replay.json').read_text())
     assert report['bag_read']['needs_recovery'] is True
+
+
+def test_recover_merges_the_files_of_a_folder(tmp_path):
+    folder = tmp_path / 'split'
+    folder.mkdir()
+    hostile_bags.record_commands(folder / 'a_0.mcap', 300)
+    hostile_bags.record_commands(folder / 'a_1.mcap', 200)
+    fixed = recover(folder, tmp_path / 'merged.mcap').out
+    seen = rosbags_messages(fixed)
+    assert len(seen) == 500 and {topic for topic, _, _ in seen} == {
+        '/forward_position_controller/commands'}
+    with AnyReader([fixed], default_typestore=STORE) as reader:
+        assert len(reader.connections) == 1      # one channel: the same topic, type, schema

@@ -258,3 +258,18 @@ def test_errors_beyond_the_first_hundred_are_counted(commands, tmp_path):
     assert len(report.errors) == MAX_ERRORS and report.errors_unlisted == 50
     assert '150 problems' in report.describe()
     assert os.path.getsize(many) > 150 * chunks[0][1]
+
+
+def test_private_records_are_skipped_quietly(commands, tmp_path):
+    path, chunks = commands
+    data = path.read_bytes()
+    private = struct.pack('<BQ', 0x81, 5) + b'hello'  # MCAP leaves 0x80-0xff to applications
+    bad = tmp_path / 'private.mcap'
+    bad.write_bytes(data[:chunks[1][0]] + private + data[chunks[1][0]:])
+    values, reader, _, _ = read(bad)
+    assert values == list(range(3000))
+    # The summary moved by the inserted bytes and is ignored (its CRC); the private record
+    # itself is neither an error nor unread bytes.
+    assert reader.report.bytes_unread == 0
+    assert all(f'byte {chunks[1][0]}:' not in e for e in reader.report.errors), \
+        reader.report.errors
