@@ -856,6 +856,7 @@ _MIN_BODY = {Opcode.HEADER: 8, Opcode.FOOTER: 20, Opcode.SCHEMA: 14, Opcode.CHAN
              Opcode.STATISTICS: 46, Opcode.METADATA: 8, Opcode.METADATA_INDEX: 20,
              Opcode.SUMMARY_OFFSET: 17, Opcode.DATA_END: 4}
 _CHUNK_HEAD = struct.Struct('<BQQQQII')  # opcode, length, start, end, uncompressed, crc, len
+_MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
 _CHUNK_COMPRESSIONS = ('', 'zstd', 'lz4', 'none')
 _MAX_COMPRESSION_NAME = 16
 #: Bytes read to check a chunk's header.
@@ -926,6 +927,9 @@ class _FileReader:
         self.data_end = size
         self.cut: Optional[Tuple[int, Optional[int], bytes]] = None
         self._buffer: Optional[bytearray] = None
+        #: ``(channel_id, sequence, log_time, publish_time, data size) -> bool``: whether to
+        #: skip a message before its data are copied (set by the BagReader).
+        self.skip_message: Optional[Callable[[int, int, int, int, int], bool]] = None
 
     def error(self, what: str, offset: Optional[int] = None):
         """Report damage to the file's structure (:meth:`BagReadReport.needs_recovery`)."""
@@ -1109,6 +1113,10 @@ class _FileReader:
             elif opcode == Opcode.ATTACHMENT:
                 position += 9 + length  # not used: never read
                 continue
+            elif opcode == Opcode.MESSAGE and self.skip_message is not None and len(head) >= 31 \
+                    and self.skip_message(*_MESSAGE_HEAD.unpack_from(head, 9), length - 22):
+                position += 9 + length  # not selected, or above its type's limit: never read
+                continue
             elif length > limits.max_record_bytes:
                 self.error(f'record (opcode {opcode:#04x}) of {_size(length)} is above the limit '
                            f'of {_size(limits.max_record_bytes)} (max_record_bytes): skipped '
@@ -1133,12 +1141,17 @@ class _FileReader:
                     or length > size - position - 9 or length < _MIN_BODY[opcode]:
                 raise _Damaged(f'no record at its byte {position} (opcode {opcode:#04x}, '
                                f'length {length})')
-            body = data[position + 9:position + 9 + length]
-            position += 9 + length
-            stream = ReadDataStream(io.BytesIO(body))
+            at = position + 9
+            position = at + length
             if opcode == Opcode.MESSAGE:
-                yield Message.read(stream, length)
-            elif opcode == Opcode.SCHEMA:
+                channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, at)
+                if self.skip_message is None or not self.skip_message(
+                        channel_id, sequence, log_time, publish_time, length - 22):
+                    yield Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
+                                  publish_time=publish_time, data=data[at + 22:position])
+                continue
+            stream = ReadDataStream(io.BytesIO(data[at:position]))
+            if opcode == Opcode.SCHEMA:
                 yield Schema.read(stream)
             else:
                 yield Channel.read(stream)
@@ -1315,6 +1328,7 @@ class BagReader:
                 report.files.append(str(path))
                 report.bytes_total += size
                 reader = _FileReader(path, stream, size, report, self.limits)
+                reader.skip_message = self._skipper(reader, decode)
                 if not reader.read_summary():
                     report.summary_missing = True
                 if reader.statistics is None:
@@ -1394,6 +1408,33 @@ class BagReader:
             reader.message_error(f'{channel.topic}: a message at log time {record.log_time} '
                                  f'ns does not decode as {msgtype} ({_one_line(err)})')
             return None
+
+    def _skipper(self, reader: _FileReader, decode: bool):
+        """The reader's ``skip_message``: topics not selected, and (decoding) the too large."""
+        report, limits = self.report, self.limits
+
+        def skip(channel_id, sequence, log_time, publish_time, size) -> bool:
+            channel = reader.channels.get(channel_id)
+            if channel is None:
+                return False  # reported where the message is decoded
+            if not self._selected(channel.topic):
+                return True
+            if not decode:
+                return False
+            schema = reader.schemas.get(channel.schema_id)
+            if schema is None:
+                return False
+            msgtype = normalize_type(schema.name)
+            limit = limits.message_limit(msgtype)
+            if size <= limit:
+                return False
+            report.too_large += 1
+            reader.message_error(f'{channel.topic}: a message at log time {log_time} ns is '
+                                 f'{_size(size)}, above the limit of {_size(limit)} for '
+                                 f'{msgtype}: skipped')
+            return True
+
+        return skip
 
     def _undecoded(self, record: Message, reader: _FileReader, seen: Dict[int, Any]
                    ) -> Optional[Tuple[str, str, RawMessage]]:

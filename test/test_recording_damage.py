@@ -219,10 +219,13 @@ def test_a_cut_chunk_at_the_end_is_still_a_cut(commands, tmp_path):
     assert 'file ends inside a record' in reader.report.errors[-1]
 
 
-def test_a_joint_state_with_two_million_joints_is_skipped_undecoded(tmp_path):
-    path = hostile_bags.huge_joint_state(tmp_path / 'huge.mcap', 2_000_000)
+@pytest.mark.parametrize('chunked', [False, True])
+def test_a_joint_state_with_two_million_joints_is_skipped_undecoded(tmp_path, chunked):
+    path = hostile_bags.huge_joint_state(tmp_path / 'huge.mcap', 2_000_000, chunked=chunked)
     values, reader, seconds, peak = read(path)
-    assert values == [] and seconds < 2.0 and peak < 200 * MB
+    # Outside a chunk its 64 MB are never read; inside one, the chunk is inflated (64 MB, under
+    # the 64 MiB limit) but the message is not copied out of it.
+    assert values == [] and seconds < 2.0 and peak < (80 * MB if chunked else 4 * MB)
     assert reader.report.too_large == 1 and not reader.report.complete
     assert reader.report.errors == [
         'huge.mcap: /joint_states: a message at log time 1 ns is 64.0 MB, above the limit of '
