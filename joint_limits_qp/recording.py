@@ -1035,9 +1035,13 @@ class _FileReader:
         finally:
             os.lseek(descriptor, kept, os.SEEK_SET)
 
-    def _skip_damage(self, offset: int, end: int, what: str) -> Optional[int]:
-        """Report the damage at ``offset`` and return where reading resumes (``None``: end)."""
-        resume, zeros = self._next_chunk(offset + 1, end)
+    def _skip_damage(self, offset: int, end: int, what: str,
+                     found: Optional[Tuple[Optional[int], bool]] = None) -> Optional[int]:
+        """Report the damage at ``offset`` and return where reading resumes (``None``: end).
+
+        ``found`` is :meth:`_next_chunk`'s answer from ``offset + 1`` when already known.
+        """
+        resume, zeros = self._next_chunk(offset + 1, end) if found is None else found
         stop = end if resume is None else resume
         kind = 'zeros' if zeros and what == 'no MCAP record' else what
         self.report.bytes_unread += stop - offset
@@ -1070,13 +1074,16 @@ class _FileReader:
                     if 9 + length > end - position and len(head) < _PEEK:
                         self.cut = (position, opcode, head[9:])  # the file ends in its header
                         return
-                    resume = self._next_chunk(position + 1, end)[0]
-                    if resume is None and 9 + length > end - position:
+                    found = self._next_chunk(position + 1, end)
+                    if found[0] is None and 9 + length > end - position:
                         self.cut = (position, opcode, head[9:])
                         return
                     if len(head) >= 25:
-                        self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
-                    position = self._skip_damage(position, end, 'chunk with damaged fields')
+                        first, last = struct.unpack_from('<QQ', head, 9)
+                        if first <= last:  # else no times to trust
+                            self.report._add_lost_range(first, last)
+                    position = self._skip_damage(position, end, 'chunk with damaged fields',
+                                                 found)
                     if position is None:
                         return
                     continue
@@ -1102,13 +1109,13 @@ class _FileReader:
                     return
                 continue
             elif 9 + length > end - position:
-                resume = self._next_chunk(position + 1, end)[0]
-                if resume is None:
+                found = self._next_chunk(position + 1, end)
+                if found[0] is None:
                     self.cut = (position, opcode, head[9:])
                     return
                 position = self._skip_damage(
                     position, end, f'a record (opcode {opcode:#04x}) declares {length} '
-                    f'bytes, past the end of the file ({end - position - 9} left)')
+                    f'bytes, past the end of the file ({end - position - 9} left)', found)
                 continue
             elif opcode == Opcode.ATTACHMENT:
                 position += 9 + length  # not used: never read

@@ -899,7 +899,7 @@ def run(args) -> int:
     if result.session.report.needs_recovery:
         print(f'note: {result.session.bag} needs recovery to open in ros2 bag, rosbags or '
               f'Foxglove: python -m joint_limits_qp bag recover {result.session.bag} --out '
-              'FIXED.mcap', file=sys.stderr)
+              'FIXED.mcap')
     if damaged(result.session.report):
         states = result.session.state_times
         print(f'{"warning" if args.allow_damaged else "error"}: {result.session.bag} is '

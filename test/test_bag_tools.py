@@ -210,14 +210,15 @@ def test_replay_says_when_a_bag_needs_recovery(tmp_path, capsys):
     bag = tmp_path / 'sim.mcap'
     record_bag(bag, duration=1.0)
     assert main(['replay', str(bag), '--out', str(tmp_path / 'a'), '--no-figure']) == 0
-    assert 'needs recovery' not in capsys.readouterr().err
+    assert 'needs recovery' not in capsys.readouterr().out
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(bag.read_bytes()[:bag.stat().st_size * 2 // 3])
     assert main(['replay', str(cut), '--out', str(tmp_path / 'b'), '--no-figure',
                  '--allow-damaged']) == 0
-    err = capsys.readouterr().err
+    printed = capsys.readouterr()
     assert (f'note: {cut} needs recovery to open in ros2 bag, rosbags or Foxglove: python -m '
-            f'joint_limits_qp bag recover {cut} --out FIXED.mcap') in err
+            f'joint_limits_qp bag recover {cut} --out FIXED.mcap') in printed.out
+    assert printed.err.count('\n') == 1 and 'is damaged' in printed.err  # still one line
     report = json.loads((tmp_path / 'b' / 'replay.json').read_text())
     assert report['bag_read']['needs_recovery'] is True
 
