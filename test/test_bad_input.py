@@ -140,9 +140,11 @@ def test_bag_cut_before_any_joint_state_is_refused(bag, tmp_path, capsys, size, 
 
 def test_corrupt_chunk_is_skipped_and_reported(bag, full, tmp_path, capsys):
     data = bytearray(bag.read_bytes())
-    third = chunk_offsets(data)[2]
-    for i in range(third + 200, third + 240):
-        data[i] ^= 0xFF
+    # The recorder writes a chunk out every 50 ms of recorded time: three chunks in a row
+    # (150 ms) make a gap longer than state.timeout (0.1 s).
+    for chunk in chunk_offsets(data)[2:5]:
+        for i in range(chunk + 200, chunk + 240):
+            data[i] ^= 0xFF
     broken = tmp_path / 'corrupt.mcap'
     broken.write_bytes(bytes(data))
     assert replay(broken, tmp_path) == 1
