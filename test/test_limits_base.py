@@ -90,6 +90,10 @@ def test_limits_are_frozen():
     ({'q_min': [[-1.0]]}, ['q_min must be a vector', '(1, 1)']),
     ({'q_min': [-1.0, -1.0], 'q_max': [1.0, 1.0, 1.0]}, ['q_max has 3 entries, expected 2']),
     ({'q_min': []}, ['at least one joint']),
+    ({'dddq_max': 0.0}, ['dddq_max must be positive', 'dddq_max = 0']),
+    ({'dddq_max': -500.0}, ['dddq_max must be positive', 'dddq_max = -500']),
+    ({'dddq_max': float('nan')}, ['dddq_max[0] is nan']),
+    ({'dddq_max': [1.0, 2.0]}, ['dddq_max has 2 entries, expected 1']),
 ])
 def test_bad_limits_raise_naming_the_value(changes, needles):
     kwargs = dict(PAPER, **changes)
@@ -114,6 +118,26 @@ def test_subset_picks_and_repeats_joints():
     assert part.names == ('c', 'a', 'c')
     np.testing.assert_array_equal(part.q_max, [3, 1, 3])
     np.testing.assert_array_equal(part.ddq_min, [-9, -7, -9])
+    assert part.dddq_max is None
+    jerky = JointLimits(q_min=[-1, -2], q_max=[1, 2], dq_max=1, ddq_max=4, dddq_max=[50, 60])
+    np.testing.assert_array_equal(jerky.subset([1, 1, 0]).dddq_max, [60, 60, 50])
+
+
+def test_jerk_limit_is_optional_and_broadcast():
+    assert PAPER_LIMITS.dddq_max is None
+    limits = JointLimits(q_min=[-1, -2], q_max=[1, 2], dq_max=1, ddq_max=4, dddq_max=500)
+    np.testing.assert_array_equal(limits.dddq_max, [500, 500])
+    assert not limits.dddq_max.flags.writeable
+
+
+@pytest.mark.parametrize('name', ['naive', 'psap', 'cbf', 'invariance', 'viability'])
+def test_methods_without_jerk_ignore_the_previous_acceleration(name):
+    method = make(name, PAPER_LIMITS, 0.001)
+    for q, dq in (([2.0], [1.0]), ([-0.3], [-2.0]), ([0.5], [0.0]), ([2.2], [0.5])):
+        plain = method.bounds(q, dq)
+        for previous in ([0.0], [20.0], [-13.0]):
+            np.testing.assert_array_equal(method.bounds(q, dq, previous), plain)
+            np.testing.assert_array_equal(method.bounds(q, dq, ddq_prev=previous), plain)
 
 
 # --- the viable set -------------------------------------------------------------------------

@@ -64,11 +64,14 @@ class JointLimits:
 
     Scalars are broadcast to every joint. ``dq_min`` and ``ddq_min`` default to ``-dq_max`` and
     ``-ddq_max`` (symmetric limits, ``|dq| <= dq_max``); asymmetric limits are allowed.
+    ``dddq_max``, optional, is the jerk limit ``|dddq| <= dddq_max`` (rad/s^3), used by the
+    ``viability_jerk`` method; ``None`` (the default) means no jerk limit, and every other
+    method ignores it.
 
     Raises:
         InvalidLimitsError: a limit is non-finite, of the wrong shape, ``q_min >= q_max``,
-            ``dq_min >= 0``, ``dq_max <= 0``, ``ddq_min >= 0`` or ``ddq_max <= 0``. The message
-            names the limit, the joint and the value.
+            ``dq_min >= 0``, ``dq_max <= 0``, ``ddq_min >= 0``, ``ddq_max <= 0`` or
+            ``dddq_max <= 0``. The message names the limit, the joint and the value.
     """
 
     q_min: np.ndarray
@@ -78,6 +81,7 @@ class JointLimits:
     dq_min: Optional[np.ndarray] = None
     ddq_min: Optional[np.ndarray] = None
     names: Optional[Sequence[str]] = None
+    dddq_max: Optional[np.ndarray] = None
 
     def __post_init__(self):
         n = None
@@ -101,11 +105,15 @@ class JointLimits:
         ddq_min = -self.ddq_max if self.ddq_min is None else self.ddq_min
         set_(self, 'dq_min', _as_vector(dq_min, n, 'dq_min'))
         set_(self, 'ddq_min', _as_vector(ddq_min, n, 'ddq_min'))
+        if self.dddq_max is not None:
+            set_(self, 'dddq_max', _as_vector(self.dddq_max, n, 'dddq_max'))
         self._check(self.q_min < self.q_max, 'q_min must be below q_max', 'q_min', 'q_max')
         self._check(self.dq_max > 0.0, 'dq_max must be positive', 'dq_max')
         self._check(self.dq_min < 0.0, 'dq_min must be negative', 'dq_min')
         self._check(self.ddq_max > 0.0, 'ddq_max must be positive', 'ddq_max')
         self._check(self.ddq_min < 0.0, 'ddq_min must be negative', 'ddq_min')
+        if self.dddq_max is not None:
+            self._check(self.dddq_max > 0.0, 'dddq_max must be positive', 'dddq_max')
 
     def _check(self, ok, what, *fields):
         bad = np.flatnonzero(~ok)
@@ -127,7 +135,7 @@ class JointLimits:
         return JointLimits(
             q_min=self.q_min[idx], q_max=self.q_max[idx], dq_max=self.dq_max[idx],
             ddq_max=self.ddq_max[idx], dq_min=self.dq_min[idx], ddq_min=self.ddq_min[idx],
-            names=names)
+            names=names, dddq_max=None if self.dddq_max is None else self.dddq_max[idx])
 
     def is_viable(self, q, dq, tol=0.0):
         """Whether each joint's state is in the viable set.
@@ -328,12 +336,15 @@ class BoundMethod(ABC):
     """A way to turn joint limits into acceleration bounds: the interface of every method.
 
     Subclasses set :attr:`name`, :attr:`parameters` (accepted keyword names) and implement
-    :meth:`_bounds` on validated arrays.
+    :meth:`_bounds` on validated arrays. A method that needs the previous acceleration (the jerk
+    limit) sets :attr:`uses_previous_acceleration`; its :meth:`_bounds` then takes it as a third
+    argument. The others ignore it.
     """
 
     name: ClassVar[str]
     parameters: ClassVar[tuple] = ()
     guarantees_limits: ClassVar[bool] = False
+    uses_previous_acceleration: ClassVar[bool] = False
 
     def __init__(self, limits: JointLimits, dt: float):
         if not isinstance(limits, JointLimits):
@@ -348,8 +359,16 @@ class BoundMethod(ABC):
         """The method's parameters as keyword arguments of :func:`make`."""
         return {name: getattr(self, name) for name in self.parameters}
 
-    def bounds(self, q, dq) -> AccelerationBounds:
+    def bounds(self, q, dq, ddq_prev=None) -> AccelerationBounds:
         """Acceleration bounds for the state ``(q_{k-1}, dq_{k-1})``.
+
+        Args:
+            q: joint positions ``q_{k-1}``, shape ``(n,)``.
+            dq: joint velocities ``dq_{k-1}``, shape ``(n,)``.
+            ddq_prev: the acceleration of the previous step, ``ddq_{k-1}``, shape ``(n,)``.
+                Only the methods with :attr:`uses_previous_acceleration` (``viability_jerk``)
+                read it, and take ``None`` as zero (a joint at rest, or a first step); the
+                others ignore it, so their bounds are the same with or without it.
 
         Raises:
             InvalidStateError: wrong shape or a non-finite entry.
@@ -363,7 +382,18 @@ class BoundMethod(ABC):
         # absurd magnitude, makes it non-finite.
         if not (math.isfinite(q.dot(q)) and math.isfinite(dq.dot(dq))):
             raise InvalidStateError(f'non-finite joint state: q = {q}, dq = {dq}')
-        return self._bounds(q, dq)
+        if not self.uses_previous_acceleration:
+            return self._bounds(q, dq)
+        if ddq_prev is None:
+            ddq_prev = np.zeros(self._n)
+        else:
+            ddq_prev = np.asarray(ddq_prev, dtype=float)
+            if ddq_prev.shape != (self._n,):
+                raise InvalidStateError(
+                    f'previous acceleration of shape {ddq_prev.shape}; expected ({self._n},)')
+            if not math.isfinite(ddq_prev.dot(ddq_prev)):
+                raise InvalidStateError(f'non-finite previous acceleration: ddq = {ddq_prev}')
+        return self._bounds(q, dq, ddq_prev)
 
     @abstractmethod
     def _bounds(self, q: np.ndarray, dq: np.ndarray) -> AccelerationBounds:

@@ -176,10 +176,11 @@ def run_case(method, params=None, *, duration=DURATION, dt=DT, limits=None,
         qp = JointSpaceQP(1)
     state_q = np.zeros(1)
     state_dq = np.zeros(1)
+    previous = np.zeros(1)                                         # ddq_{k-1}, at rest
     ddq_col, lower_col, upper_col = columns['ddq'], columns['lower'], columns['upper']
     deviation = columns['qp_deviation']
     for k in range(1, steps + 1):
-        lower, upper = bounds(state_q, state_dq)                     # at (q_{k-1}, dq_{k-1})
+        lower, upper = bounds(state_q, state_dq, previous)   # at (q_{k-1}, dq_{k-1}, ddq_{k-1})
         reference = stiffness * (q_ref[k] - state_q) - damping * state_dq          # (29)
         exact = np.minimum(np.maximum(reference, lower), upper)
         if qp is None:
@@ -193,6 +194,7 @@ def run_case(method, params=None, *, duration=DURATION, dt=DT, limits=None,
             iterations[k] = solution.iterations
             deviation[k] = abs(ddq[0] - exact[0])
         state_q, state_dq = integrate(state_q, state_dq, ddq, dt)                   # (1)-(2)
+        previous = ddq
         q[k], dq[k] = state_q[0], state_dq[0]
         ddq_col[k], lower_col[k], upper_col[k] = ddq[0], lower[0], upper[0]
     highest = np.full(steps + 1, np.nan)
