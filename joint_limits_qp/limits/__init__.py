@@ -39,12 +39,14 @@ from .invariance import InvarianceBounds
 from .naive import NaiveBounds
 from .psap import PSAPBounds
 from .viability import ViabilityBounds
+from .viability_jerk import JerkViabilityBounds
 from ..errors import InvalidParameterError
 
 #: Every method by the name that :func:`make` and the ROS ``method`` parameter take.
 METHODS = {
     cls.name: cls
-    for cls in (NaiveBounds, PSAPBounds, CBFBounds, InvarianceBounds, ViabilityBounds)
+    for cls in (NaiveBounds, PSAPBounds, CBFBounds, InvarianceBounds, ViabilityBounds,
+                JerkViabilityBounds)
 }
 
 
@@ -68,7 +70,7 @@ def make(name, limits, dt, **params) -> BoundMethod:
 
     Args:
         name: one of :data:`METHODS` (``naive``, ``psap``, ``cbf``, ``invariance``,
-            ``viability``).
+            ``viability``, ``viability_jerk``; the last needs ``limits.dddq_max``).
         limits: a :class:`JointLimits`.
         dt: control period in seconds.
         **params: the method's parameters (``p`` for psap and invariance; ``alpha`` or
@@ -89,7 +91,8 @@ def make(name, limits, dt, **params) -> BoundMethod:
 
 
 __all__ = [
-    'AccelerationBounds', 'BoundMethod', 'CBFBounds', 'InvarianceBounds', 'JointLimits',
+    'AccelerationBounds', 'BoundMethod', 'CBFBounds', 'InvarianceBounds', 'JerkViabilityBounds',
+    'JointLimits',
     'METHODS', 'NaiveBounds', 'PSAPBounds', 'ViabilityBounds', 'accepted_parameters',
     'check_flipping_bounds', 'make', 'prioritized_bounds',
 ]

@@ -1,0 +1,297 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Jerk-limited viability: the bounds keep the jerk limit and the limits from viable states."""
+
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from joint_limits_qp.errors import InvalidParameterError
+from joint_limits_qp.integration import extreme_in_step, integrate
+from joint_limits_qp.limits import JerkViabilityBounds, JointLimits, make
+from joint_limits_qp.limits.viability_jerk import g_inverse, g_of, stop_extremes, viable
+from limits_support import DT_STEPS, FRACTIONS, PAPER, replicate, TOL, unit
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.numpy_only
+
+JERKS = (500.0, 2000.0, 10000.0)
+PAPER_JERK = JointLimits(**PAPER, dddq_max=2000.0)
+ASYMMETRIC_JERK = JointLimits(q_min=-0.31, q_max=2.09, dq_min=-2.0, dq_max=3.14,
+                              ddq_min=-20.0, ddq_max=35.0, dddq_max=800.0)
+LIMITS = (PAPER_JERK, ASYMMETRIC_JERK)
+
+
+def with_jerk(limits, jerk):
+    return JointLimits(q_min=limits.q_min, q_max=limits.q_max, dq_min=limits.dq_min,
+                       dq_max=limits.dq_max, ddq_min=limits.ddq_min, ddq_max=limits.ddq_max,
+                       dddq_max=jerk)
+
+
+def simulate_stop(limits, dt, q, dq, ddq, steps=200000):
+    """The braking policy step by step in SI units (independent of the closed forms).
+
+    Each step: the acceleration that stops exactly by ramping back to zero, ``alpha*``, found
+    by bisection on a step-by-step sum of the ramp back (not by the closed form ``G^{-1}``),
+    clipped into the acceleration limits and the jerk box; then (1)-(2) and the extremes
+    within the step, eq. (33).
+    """
+    jerk = float(limits.dddq_max[0])
+    ddq_min, ddq_max = float(limits.ddq_min[0]), float(limits.ddq_max[0])
+    step = jerk * dt
+
+    def ramp_back_speed(a):
+        # Velocity change of the steps a, a -/+ step, ... down to 0 (a itself included).
+        total, current = 0.0, a
+        while abs(current) > 0.0:
+            total += current * dt
+            current = np.sign(current) * max(abs(current) - step, 0.0)
+        return total
+
+    def policy(v, previous):
+        # clip(alpha*(v), box): v + ramp_back_speed(a) increases with a, so alpha* is below
+        # the box when the box's lowest acceleration still leaves speed, and so on.
+        low = max(min(previous - step, ddq_max), ddq_min)
+        high = min(max(previous + step, ddq_min), ddq_max)
+        if v + ramp_back_speed(low) >= 0.0:
+            return low
+        if v + ramp_back_speed(high) <= 0.0:
+            return high
+        for _ in range(100):
+            middle = 0.5 * (low + high)
+            if v + ramp_back_speed(middle) > 0.0:
+                high = middle
+            else:
+                low = middle
+        return 0.5 * (low + high)
+
+    highest, lowest = q, q
+    fastest, slowest = max(dq, 0.0), min(dq, 0.0)
+    for _ in range(steps):
+        if abs(dq) < 1e-12 and abs(ddq) < 1e-9:
+            break
+        a = policy(dq, ddq)
+        top, bottom = extreme_in_step(np.array([q]), np.array([dq]), np.array([a]), dt)
+        highest, lowest = max(highest, float(top[0])), min(lowest, float(bottom[0]))
+        q_next, dq_next = integrate(np.array([q]), np.array([dq]), np.array([a]), dt)
+        q, dq, ddq = float(q_next[0]), float(dq_next[0]), a
+        fastest, slowest = max(fastest, dq), min(slowest, dq)
+    return {'rest': q, 'highest': highest, 'lowest': lowest, 'fastest': fastest,
+            'slowest': slowest, 'final_speed': dq, 'final_acceleration': ddq}
+
+
+def test_g_and_its_inverse():
+    s = np.array([0.0, 0.3, 1.0, 1.5, 2.0, 7.25, 123.4])
+    # G(s) = (M + 1)(s - M / 2), M = ceil(s) - 1; by hand: G(1.5) = 2 (1.5 - 0.5) = 2.
+    np.testing.assert_allclose(g_of(s)[:4], [0.0, 0.3, 1.0, 2.0])
+    np.testing.assert_allclose(g_inverse(g_of(s)), s, rtol=1e-12, atol=1e-12)
+    # G(s + 1) - G(s) = s + 1: the identity behind the policy's consistency.
+    np.testing.assert_allclose(g_of(s + 1.0) - g_of(s), s + 1.0, rtol=1e-12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS),
+       jerk=st.sampled_from(JERKS), position=unit, speed=st.floats(-1.0, 1.0),
+       acceleration=unit)
+def test_closed_form_stop_agrees_with_a_step_by_step_simulation(limits, dt, jerk, position,
+                                                                 speed, acceleration):
+    limits = with_jerk(limits, jerk)
+    q = float(limits.q_min[0] + position * (limits.q_max[0] - limits.q_min[0]))
+    dq = float(speed * (limits.dq_max[0] if speed > 0 else -limits.dq_min[0]))
+    ddq = float(limits.ddq_min[0] + acceleration * (limits.ddq_max[0] - limits.ddq_min[0]))
+    closed = stop_extremes(limits, dt, np.array([q]), np.array([dq]), np.array([ddq]))
+    simulated = simulate_stop(limits, dt, q, dq, ddq)
+    assert abs(simulated['final_speed']) < 1e-9 and abs(simulated['final_acceleration']) < 1e-6
+    for key in ('rest', 'highest', 'lowest'):
+        assert closed[key][0] == pytest.approx(simulated[key], abs=1e-9), key
+    for key in ('fastest', 'slowest'):
+        assert closed[key][0] == pytest.approx(simulated[key], abs=1e-9), key
+
+
+def fastest_viable_speed(limits, dt, q, ddq, sign):
+    """Bisection on the speed towards ``sign``: the boundary of the viable set at ``(q, ddq)``."""
+    low = np.zeros_like(q)
+    high = np.full_like(q, float(limits.dq_max[0] if sign > 0 else -limits.dq_min[0]))
+    stacked = replicate(limits, q.shape[0])
+    top_ok = viable(stacked, dt, q, sign * high, ddq)
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        ok = viable(stacked, dt, q, sign * middle, ddq)
+        low = np.where(ok, middle, low)
+        high = np.where(ok, high, middle)
+    return np.where(top_ok, high, low)
+
+
+def viable_jerk_states(limits, dt, rng, count):
+    """``count`` draws of ``(q, dq, ddq_prev)``, many on the boundary of the viable set."""
+    q_m, q_M = float(limits.q_min[0]), float(limits.q_max[0])
+    near = rng.random(count) < 0.6
+    span = q_M - q_m
+    q = np.where(near, np.where(rng.random(count) < 0.5, q_M - 0.1 * span * rng.random(count)
+                                ** 3, q_m + 0.1 * span * rng.random(count) ** 3),
+                 rng.uniform(q_m, q_M, count))
+    ddq = rng.uniform(float(limits.ddq_min[0]), float(limits.ddq_max[0]), count)
+    ddq[rng.random(count) < 0.2] = 0.0
+    sign = np.where(rng.random(count) < 0.5, 1.0, -1.0)
+    fastest = np.where(sign > 0, fastest_viable_speed(limits, dt, q, ddq, 1.0),
+                       fastest_viable_speed(limits, dt, q, ddq, -1.0))
+    fraction = rng.random(count)
+    fraction[rng.random(count) < 0.4] = 1.0
+    dq = sign * fraction * fastest
+    ok = viable(replicate(limits, count), dt, q, dq, ddq)
+    return q[ok], dq[ok], ddq[ok]
+
+
+def check_step(limits, dt, q, dq, ddq_prev, ddq):
+    """Worst violation of one step with ``ddq``: limits, in the step, jerk, viability."""
+    q1, dq1 = integrate(q, dq, ddq, dt)
+    highest, lowest = extreme_in_step(q, dq, ddq, dt)
+    step = limits.dddq_max * dt
+    excess = np.maximum.reduce([
+        highest - limits.q_max, limits.q_min - lowest, dq1 - limits.dq_max,
+        limits.dq_min - dq1, ddq - limits.ddq_max, limits.ddq_min - ddq,
+        np.abs(ddq - ddq_prev) - step, np.zeros_like(q)])
+    extremes = stop_extremes(limits, dt, q1, dq1, ddq)
+    beyond = np.maximum.reduce([
+        extremes['highest'] - limits.q_max, limits.q_min - extremes['lowest'],
+        extremes['fastest'] - limits.dq_max, limits.dq_min - extremes['slowest'],
+        np.zeros_like(q)])
+    return excess, beyond
+
+
+@pytest.mark.parametrize('dt', DT_STEPS)
+@pytest.mark.parametrize('jerk', JERKS)
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_every_acceleration_in_the_bounds_keeps_viability(limits, jerk, dt):
+    limits = with_jerk(limits, jerk)
+    rng = np.random.default_rng(int(jerk) + int(dt * 1e6))
+    q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 400)
+    assert q.shape[0] > 300
+    stacked = replicate(limits, q.shape[0])
+    lower, upper = make('viability_jerk', stacked, dt).bounds(q, dq, ddq_prev)
+    assert np.all(lower <= upper)
+    for fraction in FRACTIONS + tuple(rng.random(3)):
+        ddq = lower + fraction * (upper - lower)
+        excess, beyond = check_step(stacked, dt, q, dq, ddq_prev, ddq)
+        assert excess.max() <= TOL and beyond.max() <= TOL, fraction
+
+
+@settings(max_examples=200, deadline=None)
+@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS),
+       jerk=st.sampled_from(JERKS), position=unit, speed=unit, acceleration=unit,
+       up=st.booleans(), fraction=unit)
+def test_viable_states_stay_viable(limits, dt, jerk, position, speed, acceleration, up,
+                                   fraction):
+    limits = with_jerk(limits, jerk)
+    q_m, q_M = float(limits.q_min[0]), float(limits.q_max[0])
+    q = np.array([q_m + position * (q_M - q_m)])
+    ddq_prev = np.array([float(limits.ddq_min[0]) + acceleration * float(
+        limits.ddq_max[0] - limits.ddq_min[0])])
+    sign = 1.0 if up else -1.0
+    dq = sign * speed * fastest_viable_speed(limits, dt, q, ddq_prev, sign)
+    assume(bool(viable(limits, dt, q, dq, ddq_prev)[0]))
+    lower, upper = make('viability_jerk', limits, dt).bounds(q, dq, ddq_prev)
+    assert lower[0] <= upper[0]
+    ddq = lower + fraction * (upper - lower)
+    excess, beyond = check_step(limits, dt, q, dq, ddq_prev, ddq)
+    assert excess[0] <= TOL and beyond[0] <= TOL
+
+
+@settings(max_examples=300, deadline=None)
+@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS),
+       jerk=st.sampled_from(JERKS), q=st.floats(-5.0, 5.0), dq=st.floats(-10.0, 10.0),
+       ddq_prev=st.floats(-100.0, 100.0))
+def test_bounds_are_feasible_everywhere(limits, dt, jerk, q, dq, ddq_prev):
+    limits = with_jerk(limits, jerk)
+    lower, upper = make('viability_jerk', limits, dt).bounds([q], [dq], [ddq_prev])
+    assert lower[0] <= upper[0]
+    # The acceleration limits first, then the jerk box as far as they allow.
+    assert limits.ddq_min[0] <= lower[0] and upper[0] <= limits.ddq_max[0]
+    step = jerk * dt
+    nearest = min(max(ddq_prev, limits.ddq_min[0]), limits.ddq_max[0])
+    assert lower[0] >= min(nearest, ddq_prev - step) - 1e-12
+    assert upper[0] <= max(nearest, ddq_prev + step) + 1e-12
+
+
+@pytest.mark.parametrize('dt', (0.001, 0.008, 0.032))
+@pytest.mark.parametrize('jerk', JERKS)
+def test_far_from_the_limits_the_bounds_are_the_jerk_box(jerk, dt):
+    limits = with_jerk(PAPER_JERK, jerk)
+    step = jerk * dt
+    method = make('viability_jerk', limits, dt)
+    for ddq_prev in (0.0, 3.0, -7.5, 19.9, -20.0):
+        lower, upper = method.bounds([0.9], [0.0], [ddq_prev])
+        assert lower[0] == pytest.approx(max(ddq_prev - step, -20.0), abs=1e-12)
+        assert upper[0] == pytest.approx(min(ddq_prev + step, 20.0), abs=1e-12)
+
+
+@pytest.mark.parametrize('dt', (0.001, 0.004, 0.016))
+@pytest.mark.parametrize('jerk', JERKS)
+def test_the_bounds_end_where_viability_ends(jerk, dt):
+    # Where the upper bound is inside the jerk box, a little more is not viable: the interval
+    # is not needlessly small (to the bisection's resolution), and admissibility is monotone.
+    limits = with_jerk(PAPER_JERK, jerk)
+    rng = np.random.default_rng(7)
+    q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 1000)
+    stacked = replicate(limits, q.shape[0])
+    method = make('viability_jerk', stacked, dt)
+    lower, upper = method.bounds(q, dq, ddq_prev)
+    step = jerk * dt
+    inside = upper < np.minimum(ddq_prev + step, 20.0) - 1e-9
+    inside &= upper > np.maximum(ddq_prev - step, -20.0) + 1e-9
+    assert inside.sum() >= 3
+    more = upper + 1e-6 * step
+    _, beyond = check_step(stacked, dt, q, dq, ddq_prev, more)
+    q1, dq1 = integrate(q, dq, more, dt)
+    in_limits = (np.abs(dq1) <= 3.14) & (q1 <= 2.09)
+    assert np.all((beyond > 0.0)[inside & in_limits])
+    # Monotone: along the jerk box, admissible accelerations form an interval.
+    grid = np.linspace(0.0, 1.0, 101)
+    low_box = np.maximum(ddq_prev - step, -20.0)
+    high_box = np.minimum(ddq_prev + step, 20.0)
+    admissible = np.array([
+        check_step(stacked, dt, q, dq, ddq_prev, low_box + g * (high_box - low_box))[1] <= 0.0
+        for g in grid])
+    changes = np.count_nonzero(np.diff(admissible.astype(int), axis=0), axis=0)
+    assert np.all(changes <= 2)
+
+
+def test_greedy_push_keeps_the_limits_and_the_jerk():
+    # Always take the upper bound (a reference far beyond q_max), then the lower one.
+    for dt in (0.001, 0.004):
+        for jerk in JERKS:
+            limits = with_jerk(PAPER_JERK, jerk)
+            method = make('viability_jerk', limits, dt)
+            q, dq, ddq = np.array([0.0]), np.array([0.0]), np.array([0.0])
+            steps = int(round(3.0 / dt))
+            for k in range(2 * steps):
+                bounds = method.bounds(q, dq, ddq)
+                new = bounds.upper if k < steps else bounds.lower
+                highest, lowest = extreme_in_step(q, dq, new, dt)
+                assert abs(new[0] - ddq[0]) <= jerk * dt * (1 + 1e-12)
+                assert highest[0] <= 2.09 + TOL and lowest[0] >= -0.31 - TOL
+                q, dq = integrate(q, dq, new, dt)
+                ddq = new
+                assert abs(dq[0]) <= 3.14 + TOL
+            assert q[0] < 0.0          # it did come back from the upper limit
+
+
+def test_needs_a_jerk_limit():
+    with pytest.raises(InvalidParameterError, match='viability_jerk needs a jerk limit'):
+        make('viability_jerk', JointLimits(**PAPER), 0.001)
+    method = make('viability_jerk', PAPER_JERK, 0.001)
+    assert isinstance(method, JerkViabilityBounds) and method.guarantees_limits
+    # Without the previous acceleration: at rest (zero).
+    np.testing.assert_array_equal(method.bounds([0.5], [0.0]), method.bounds([0.5], [0.0],
+                                                                            [0.0]))
