@@ -34,6 +34,7 @@ its solution is integrated with (1)-(2) (:func:`~joint_limits_qp.integration.int
 the paper's) and the figures ``fig1a_psap.png`` ... ``fig1d_tracking.png``.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import json
 import math
@@ -58,15 +59,19 @@ AMPLITUDE = 3.0
 
 @dataclass(frozen=True)
 class Case:
-    """One run of the study: a bound method with its parameters."""
+    """One run of the study: a bound method with its parameters (and a jerk limit, rad/s^3)."""
 
     key: str
     method: str
     params: dict
     label: str
+    dddq_max: Optional[float] = None
 
 
-#: The cases of Section 3, keyed as in ``section3.json``.
+#: The jerk limits (rad/s^3) of the jerk-limited viability cases (not in the paper).
+JERKS = (500, 2000, 10000)
+
+#: The cases of Section 3, keyed as in ``section3.json``; ``viability_jerk_j*`` are ours.
 CASES = tuple(
     [Case(f'psap_p{p}', 'psap', {'p': float(p)}, f'PSAP p = {p}') for p in (1, 10, 50, 100, 200)]
     + [Case(f'cbf_a{a}', 'cbf', {'alpha': float(a)}, f'CBF alpha = {a}')
@@ -74,7 +79,9 @@ CASES = tuple(
     + [Case('invariance_p1', 'invariance', {'p': 1.0}, 'Invariance (p = 1)'),
        Case('invariance_p2', 'invariance', {'p': 2.0}, 'PSAP-aided invariance (p = 2)'),
        Case('viability', 'viability', {}, 'Viability (Del Prete 2018)'),
-       Case('naive', 'naive', {}, 'Naive, eqs. (3)-(5)')])
+       Case('naive', 'naive', {}, 'Naive, eqs. (3)-(5)')]
+    + [Case(f'viability_jerk_j{j}', 'viability_jerk', {}, f'Jerk-limited viability, {j} rad/s^3',
+            float(j)) for j in JERKS])
 CASE_BY_KEY = {case.key: case for case in CASES}
 
 #: What the paper reports (Section 3 text; the figures give no further numbers).
@@ -153,6 +160,8 @@ def run_case(method, params=None, *, duration=DURATION, dt=DT, limits=None,
         raise InvalidParameterError(f'duration must be a positive number of seconds, got '
                                     f'{duration!r}')
     limits = paper_limits() if limits is None else limits
+    if case.dddq_max is not None:
+        limits = dataclasses.replace(limits, dddq_max=case.dddq_max)
     if limits.n != 1:
         raise InvalidParameterError(f'the study is for one joint, got {limits.n}')
     bounds = make(case.method, limits, dt, **case.params).bounds
@@ -337,6 +346,7 @@ def summary(results, *, duration=DURATION, solver='proxsuite', runtime_s=None):
             'integration': 'eqs. (1)-(2), bounds at the integrated state (q_{k-1}, dq_{k-1})',
         },
         'cases': {key: {'method': r.case.method, 'params': r.case.params, 'label': r.case.label,
+                        **({'dddq_max': r.case.dddq_max} if r.case.dddq_max else {}),
                         **r.metrics} for key, r in results.items()},
         'paper': PAPER,
         'comparison': comparison(results),
