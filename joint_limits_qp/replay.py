@@ -650,7 +650,8 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
     if mode not in MODES:
         raise InvalidParameterError(f'mode {mode!r}: choose one of {", ".join(MODES)}')
     if method == 'all':
-        names = list(METHODS)
+        # viability_jerk needs a jerk limit, which the configuration does not hold (yet).
+        names = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
     else:
         names = [method]
     configs = {}

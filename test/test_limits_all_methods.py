@@ -44,7 +44,9 @@ SIX = JointLimits(q_min=[-6.28, -6.28, -3.14, -6.28, -6.28, -6.28], q_max=[6.28,
 
 
 def test_every_method_is_covered():
-    assert {name for name, _ in CONFIGS} == set(METHODS)
+    # viability_jerk needs a jerk limit, which the shared limits here do not have: it has its
+    # own tests (test_limits_viability_jerk.py).
+    assert {name for name, _ in CONFIGS} | {'viability_jerk'} == set(METHODS)
     for name, cls in METHODS.items():
         assert cls.name == name
 

@@ -273,7 +273,8 @@ def test_accepted_parameters():
     assert accepted_parameters('cbf') == ('alpha', 'alpha1', 'alpha2', 'alpha3')
     assert accepted_parameters('invariance') == ('p',)
     assert accepted_parameters('viability') == ()
-    assert set(METHODS) == {'naive', 'psap', 'cbf', 'invariance', 'viability'}
+    assert accepted_parameters('viability_jerk') == ()
+    assert set(METHODS) == {'naive', 'psap', 'cbf', 'invariance', 'viability', 'viability_jerk'}
 
 
 def test_methods_need_joint_limits():

@@ -25,6 +25,7 @@ same ``mu_in``). Their sum is the floor of a Cartesian step: what the step would
 our Python around them were free.
 """
 
+import dataclasses
 from typing import Dict, Sequence
 
 import numpy as np
@@ -46,11 +47,25 @@ def method_parameters(config, name) -> dict:
     return config.params_for(name)
 
 
+#: The jerk limit of the bench's ``viability_jerk``, per rad/s^2 of ``ddq_max`` (1/s): the
+#: acceleration can go from 0 to its limit in 20 ms.
+BENCH_JERK_PER_ACCELERATION = 50.0
+
+
 def bounds_per_method(limits, dt, states: Sequence, steps: int, params_of) -> Dict[str, dict]:
-    """``bounds(q, dq)`` of every method alone, on ``states`` (cycled)."""
+    """``bounds(q, dq)`` of every method alone, on ``states`` (cycled).
+
+    A method that needs a jerk limit (``viability_jerk``) gets :data:`BENCH_JERK_PER_ACCELERATION`
+    times each joint's ``ddq_max`` when the limits have none (the configuration has none yet);
+    it is timed without the previous acceleration, i.e. from zero.
+    """
     out = {}
     for name in METHODS:
-        method = make(name, limits, dt, **params_of(name))
+        own = limits
+        if METHODS[name].uses_previous_acceleration and limits.dddq_max is None:
+            own = dataclasses.replace(limits,
+                                      dddq_max=BENCH_JERK_PER_ACCELERATION * limits.ddq_max)
+        method = make(name, own, dt, **params_of(name))
         out[name] = _dist(time_calls(method.bounds, states, steps))
     return out
 

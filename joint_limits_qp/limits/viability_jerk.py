@@ -91,8 +91,8 @@ from ..errors import PreconditionError
 
 #: Fixed number of passes of the bisection; each pass evaluates ``_CANDIDATES`` accelerations
 #: per side and joint, so the interval's ends are found to ``2 d / (_CANDIDATES + 1)**_PASSES``.
-_PASSES = 7
-_CANDIDATES = 31
+_PASSES = 11
+_CANDIDATES = 7
 
 
 def g_of(s):
@@ -240,6 +240,16 @@ class JerkViabilityBounds(BoundMethod):
         beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step   # the hold level, per row
         # Formulas of the row itself and of the other row (the mirror of the same state).
         self._beta = np.stack((beta, beta[::-1]))[:, :, None, :]
+        # The quick test's constants (see _far): the stop lasts at most
+        # (|c| + A) / J + speed / A' + A / J + 4 dt, A the larger acceleration limit, A' the
+        # smaller.
+        jerk = mirrored(lim.dddq_max, -lim.dddq_max)
+        most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
+        least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
+        self._inv_jerk = 1.0 / jerk
+        self._inv_2jerk = 0.5 / jerk
+        self._inv_least = 1.0 / least
+        self._time_0 = most / jerk * 2.0 + 4.0 * dt
         fractions = np.arange(1, _CANDIDATES + 1) / (_CANDIDATES + 1.0)
         self._fractions = fractions[None, :, None]
         self._ends = np.linspace(0.0, 1.0, _CANDIDATES)[None, :, None]
@@ -265,6 +275,23 @@ class JerkViabilityBounds(BoundMethod):
             & (self._hd[:, None, :] * peak[0] <= self._vel_limit[:, None, :]),
             x1 - h2d * lowest[1] <= limit)
 
+    def _far(self, x, v, c):
+        r"""A quick sufficient test of :meth:`_admissible` for one candidate ``c`` per row.
+
+        Along the stop from the next state the velocity stays below
+        ``w = |dq_1| + c^2 / (2 J) + |c| dt`` (the speed gained while the acceleration ramps
+        down from ``c``), and the stop lasts at most
+        ``T = (|c| + A) / J + w / A' + A / J + 4 dt`` (ramp, hold, ramp back, each rounded up
+        to a step), so it ends within ``w T`` of the next position. True where that is inside
+        the limit and ``w`` within the velocity limit: far from the limits, the common case,
+        which then needs no bisection.
+        """
+        x1 = x + self._dt_vec * v + self._half_dt2 * c
+        size = np.abs(c)
+        speed = np.abs(v + self._dt_vec * c) + size * (size * self._inv_2jerk + self._dt_vec)
+        time = self._time_0 + size * self._inv_jerk + speed * self._inv_least
+        return (x1 + speed * time <= self._limit) & (speed <= self._vel_limit)
+
     def viable_bound(self, x, v, bottom, top):
         """The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
 
@@ -272,8 +299,12 @@ class JerkViabilityBounds(BoundMethod):
         the largest admissible one found and the smallest inadmissible one. Where even
         ``bottom`` is not admissible (outside the viable set) the result is ``bottom``.
         """
+        if self._far(x, v, top).all():
+            return top
         x = x[:, None, :]
         v = v[:, None, :]
+        if self._admissible(x, v, top[:, None, :]).all():
+            return top                      # near a limit, but not yet braking
         low = bottom[:, None, :]
         width = (top - bottom)[:, None, :]
         candidates = low + width * self._ends
