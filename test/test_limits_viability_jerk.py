@@ -251,7 +251,7 @@ def test_the_bounds_end_where_viability_ends(jerk, dt):
     inside = upper < np.minimum(ddq_prev + step, 20.0) - 1e-9
     inside &= upper > np.maximum(ddq_prev - step, -20.0) + 1e-9
     assert inside.sum() >= 3
-    more = upper + 1e-6 * step
+    more = upper + 1e-5 * step
     _, beyond = check_step(stacked, dt, q, dq, ddq_prev, more)
     q1, dq1 = integrate(q, dq, more, dt)
     in_limits = (np.abs(dq1) <= 3.14) & (q1 <= 2.09)

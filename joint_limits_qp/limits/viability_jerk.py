@@ -91,7 +91,7 @@ from ..errors import PreconditionError
 
 #: Fixed number of passes of the bisection; each pass evaluates ``_CANDIDATES`` accelerations
 #: per side and joint, so the interval's ends are found to ``2 d / (_CANDIDATES + 1)**_PASSES``.
-_PASSES = 11
+_PASSES = 7
 _CANDIDATES = 7
 
 
@@ -240,15 +240,14 @@ class JerkViabilityBounds(BoundMethod):
         beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step   # the hold level, per row
         # Formulas of the row itself and of the other row (the mirror of the same state).
         self._beta = np.stack((beta, beta[::-1]))[:, :, None, :]
-        # The quick test's constants (see _far): the stop lasts at most
-        # (|c| + A) / J + speed / A' + A / J + 4 dt, A the larger acceleration limit, A' the
+        # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
         most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
         least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
         self._inv_jerk = 1.0 / jerk
         self._inv_2jerk = 0.5 / jerk
-        self._inv_least = 1.0 / least
+        self._inv_2least = 0.5 / least
         self._time_0 = most / jerk * 2.0 + 4.0 * dt
         fractions = np.arange(1, _CANDIDATES + 1) / (_CANDIDATES + 1.0)
         self._fractions = fractions[None, :, None]
@@ -280,16 +279,18 @@ class JerkViabilityBounds(BoundMethod):
 
         Along the stop from the next state the velocity stays below
         ``w = |dq_1| + c^2 / (2 J) + |c| dt`` (the speed gained while the acceleration ramps
-        down from ``c``), and the stop lasts at most
-        ``T = (|c| + A) / J + w / A' + A / J + 4 dt`` (ramp, hold, ramp back, each rounded up
-        to a step), so it ends within ``w T`` of the next position. True where that is inside
-        the limit and ``w`` within the velocity limit: far from the limits, the common case,
-        which then needs no bisection.
+        down from ``c``). The ramp to ``-A`` lasts at most ``(|c| + A) / J + dt``, the hold
+        covers at most ``w^2 / (2 A') + w dt`` and the ramp back lasts at most
+        ``A / J + dt`` (each rounded up to a step), so the stop ends within
+        ``w ((|c| + 2 A) / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
+        acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
+        within the velocity limit: far from the limits, the common case, which then needs no
+        search.
         """
         x1 = x + self._dt_vec * v + self._half_dt2 * c
         size = np.abs(c)
         speed = np.abs(v + self._dt_vec * c) + size * (size * self._inv_2jerk + self._dt_vec)
-        time = self._time_0 + size * self._inv_jerk + speed * self._inv_least
+        time = self._time_0 + size * self._inv_jerk + speed * self._inv_2least
         return (x1 + speed * time <= self._limit) & (speed <= self._vel_limit)
 
     def viable_bound(self, x, v, bottom, top):
