@@ -87,7 +87,8 @@ def test_ur5e_section(quick_run):
     library = ur5e['library']
     assert library['floor_p50_us'] == pytest.approx(
         library['pinocchio_kinematics']['p50_us'] + library['proxsuite_update_solve']['p50_us'])
-    assert set(ur5e['bounds']) == {'naive', 'psap', 'cbf', 'invariance', 'viability'}
+    assert set(ur5e['bounds']) == {'naive', 'psap', 'cbf', 'invariance', 'viability',
+                                   'viability_jerk'}
     for dist in ur5e['bounds'].values():
         check_dist(dist, 150)
     # The parts were timed on the states the loop used: its bounds are reproduced exactly.

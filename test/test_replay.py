@@ -27,6 +27,9 @@ import numpy as np
 import pytest
 from replay_support import as_rosbag2_folder, HOME, record_bag, write_bag
 
+#: The methods a configuration can select (viability_jerk needs a jerk limit it lacks).
+CONFIGURABLE = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
+
 CONFIG = load_config()
 
 
@@ -84,13 +87,13 @@ def test_method_all_table(bag, tmp_path, capsys):
                  str(tmp_path), '--no-figure']) == 0
     lines = capsys.readouterr().out.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith('method'))
-    rows = lines[header + 2:header + 2 + len(METHODS)]
-    assert [row.split()[0] for row in rows] == list(METHODS)
+    rows = lines[header + 2:header + 2 + len(CONFIGURABLE)]
+    assert [row.split()[0] for row in rows] == CONFIGURABLE
     for word in ('violation', 'closest', 'max|dq|', 'max|ddq|', 'chatter', 'p50', 'p99',
                  'goals'):
         assert word in lines[header]
     report = json.loads((tmp_path / 'replay.json').read_text())
-    assert report['method'] == 'all' and list(report['methods']) == list(METHODS)
+    assert report['method'] == 'all' and list(report['methods']) == CONFIGURABLE
     invariance = next(r for r in report['table'] if r['method'] == 'invariance')
     assert invariance['command_difference_rad'] == 0.0     # the method that recorded the bag
     assert invariance['max_violation_rad'] == report['methods']['invariance'][

@@ -29,6 +29,9 @@ import numpy as np
 import pytest
 from replay_support import record_bag
 
+#: The methods a configuration can select (viability_jerk needs a jerk limit it lacks).
+CONFIGURABLE = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
+
 #: The methods that guarantee the limits (Section 2 of the paper).
 GUARANTEED = ('invariance', 'viability')
 MODES = ('open-loop', 'closed-loop')
@@ -49,7 +52,7 @@ def bags(tmp_path_factory):
 
 
 @pytest.mark.parametrize('mode', MODES)
-@pytest.mark.parametrize('method', list(METHODS))
+@pytest.mark.parametrize('method', CONFIGURABLE)
 def test_recorded_commands_are_reproduced_bit_for_bit(bags, method, mode):
     bag, recorded = bags(method)
     result = replay_bag(bag, method, mode=mode)
@@ -67,8 +70,8 @@ def test_recorded_commands_are_reproduced_bit_for_bit(bags, method, mode):
 def test_limits_held_by_the_methods_that_guarantee_them(bags, recorded_with, mode):
     bag, _ = bags(recorded_with)
     report = replay_bag(bag, 'all', mode=mode).report
-    assert set(report['methods']) == set(METHODS)
-    assert [row['method'] for row in report['table']] == list(METHODS)
+    assert set(report['methods']) == set(CONFIGURABLE)
+    assert [row['method'] for row in report['table']] == CONFIGURABLE
     for name in GUARANTEED:
         rep = report['methods'][name]
         assert rep['max_violation_rad'] <= 1e-6, (name, rep['joints'])

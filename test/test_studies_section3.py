@@ -163,7 +163,8 @@ def test_command_writes_the_json_the_table_and_the_figures(tmp_path, capsys):
     assert list(data['cases']) == [case.key for case in section3.CASES]
     assert {'psap_p1', 'psap_p10', 'psap_p50', 'psap_p100', 'psap_p200', 'cbf_a5', 'cbf_a10',
             'cbf_a15', 'cbf_a30', 'cbf_a50', 'invariance_p1', 'invariance_p2', 'viability',
-            'naive'} == set(data['cases'])
+            'naive', 'viability_jerk_j500', 'viability_jerk_j2000',
+            'viability_jerk_j10000'} == set(data['cases'])
     for key, case in data['cases'].items():
         for name in REQUIRED:
             assert isinstance(case[name], float) and np.isfinite(case[name]), (key, name)
@@ -203,3 +204,16 @@ def test_documented_command_line(tmp_path):
         [sys.executable, '-m', 'joint_limits_qp', 'reproduce', 'section3', '--out',
          str(tmp_path), '--cases', 'psap_p7'], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown case 'psap_p7'" in bad.stderr
+
+
+@pytest.mark.parametrize('key', ['viability_jerk_j500', 'viability_jerk_j2000',
+                                 'viability_jerk_j10000'])
+def test_jerk_limited_viability_keeps_the_limits_and_the_jerk(key):
+    # 3 s: the first hit of the upper limit, the way down and the lower limit.
+    result = section3.run_case(section3.CASE_BY_KEY[key], duration=3.0, solver='clip')
+    m = result.metrics
+    assert m['violation_rad'] == 0.0 and m['violation_in_step_rad'] == 0.0
+    ddq = result.trajectory.ddq[1:]
+    jerk = np.abs(np.diff(np.concatenate([[0.0], ddq]))) / section3.DT
+    assert jerk.max() <= result.case.dddq_max * (1.0 + 1e-9)
+    assert m['acceleration_total_variation'] < 1000.0

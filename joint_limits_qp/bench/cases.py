@@ -52,6 +52,13 @@ def method_parameters(config, name) -> dict:
 BENCH_JERK_PER_ACCELERATION = 50.0
 
 
+def with_bench_jerk(name, limits):
+    """``limits``, with the bench's jerk limit if method ``name`` needs one they lack."""
+    if METHODS[name].uses_previous_acceleration and limits.dddq_max is None:
+        return dataclasses.replace(limits, dddq_max=BENCH_JERK_PER_ACCELERATION * limits.ddq_max)
+    return limits
+
+
 def bounds_per_method(limits, dt, states: Sequence, steps: int, params_of) -> Dict[str, dict]:
     """``bounds(q, dq)`` of every method alone, on ``states`` (cycled).
 
@@ -61,11 +68,7 @@ def bounds_per_method(limits, dt, states: Sequence, steps: int, params_of) -> Di
     """
     out = {}
     for name in METHODS:
-        own = limits
-        if METHODS[name].uses_previous_acceleration and limits.dddq_max is None:
-            own = dataclasses.replace(limits,
-                                      dddq_max=BENCH_JERK_PER_ACCELERATION * limits.ddq_max)
-        method = make(name, own, dt, **params_of(name))
+        method = make(name, with_bench_jerk(name, limits), dt, **params_of(name))
         out[name] = _dist(time_calls(method.bounds, states, steps))
     return out
 
@@ -175,7 +178,8 @@ def joint_space_growth(sizes, steps, record_steps, dt=0.002):
         run = run_joint_space(n, record_steps, dt)
         states = list(zip(run.q, run.dq, strict=True))
         for name in METHODS:
-            method = make(name, run.limits, dt, **({'p': 2.0} if name == 'invariance' else {}))
+            method = make(name, with_bench_jerk(name, run.limits), dt,
+                          **({'p': 2.0} if name == 'invariance' else {}))
             bounds[name].append(_dist(time_calls(method.bounds, states, steps)))
         problems = list(zip(run.reference, run.lower, run.upper, strict=True))
         solver = JointSpaceQP(n)
