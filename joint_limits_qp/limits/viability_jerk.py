@@ -89,8 +89,9 @@ from .base import (
 )
 from ..errors import PreconditionError
 
-#: Fixed number of passes of the bisection; each pass evaluates ``_CANDIDATES`` accelerations
-#: per side and joint, so the interval's ends are found to ``2 d / (_CANDIDATES + 1)**_PASSES``.
+#: Fixed number of passes of the search; each pass evaluates ``_CANDIDATES`` accelerations per
+#: side and joint (the first one from end to end of the jerk box), so the interval's ends are
+#: found to ``2 d / ((_CANDIDATES - 1) (_CANDIDATES + 1)**(_PASSES - 1))``: 1.3e-6 d.
 _PASSES = 7
 _CANDIDATES = 7
 
@@ -181,7 +182,7 @@ def stop_summary(u0, a0, beta):
     first = np.maximum(np.ceil(0.5 * (b - np.sqrt(np.maximum(b * b + 8.0 * u0, 0.0)))), 1.0)
     before = first - 1.0
     u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
-    slope = np.maximum(a0 - first, 1e-300)
+    slope = np.maximum(a0 - first, 1e-12)       # used only where a0 - first > -u_before > 0
     crossing = _ramp_position(before, u0, a0) - np.minimum(u_before, 0.0) ** 2 / (2.0 * slope)
     lowest = np.where(u0 >= 0.0, 0.0, np.where(u_m < 0.0, np.minimum(rest, 0.0),
                                                np.minimum(crossing, 0.0)))
