@@ -455,7 +455,7 @@ class ControlLoop:
     def _safe_bounds(self, q, dq, warnings):
         """The method's bounds, or the acceleration limits if they fail (never raises)."""
         try:
-            lower, upper = self._bounds.bounds(q, dq)
+            lower, upper = self._bounds.bounds(q, dq, self._ddq)   # the jerk methods use it
         except Exception as exc:   # noqa: B902 - the 2 ms path must never raise
             warnings.append(f'bounds failed ({type(exc).__name__}: {exc}): acceleration limits')
             return self.limits.ddq_min, self.limits.ddq_max, 'bounds failed'
