@@ -220,12 +220,12 @@ class CartesianController:
         regularisation: ``\lambda^2``, the joint damping task and the task weights.
         **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
             The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
-            iterations: at most 220 per solve, ~1 ms at worst, where the UR5e's solves take
+            iterations: at most 110 per solve, ~0.5 ms at worst, where the UR5e's solves take
             1-7 (``sim pick-and-place``, every method).
     """
 
     #: proxsuite's outer and inner iteration caps for the 500 Hz path.
-    MAX_ITER = 20
+    MAX_ITER = 10
     MAX_ITER_IN = 10
 
     def __init__(self, model: RobotModel, gains: CartesianGains = None,
