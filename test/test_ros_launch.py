@@ -73,7 +73,16 @@ LIMITS = CONFIG.limits
 
 @pytest.mark.launch_test
 def generate_test_description():
-    bag = Path(tempfile.mkdtemp(prefix='joint_limits_qp_launch_')) / 'session.mcap'
+    folder = Path(tempfile.mkdtemp(prefix='joint_limits_qp_launch_'))
+    bag = folder / 'session.mcap'
+    # The controller with a joint-state timeout of 0.5 s instead of 0.1 s: with a one-core CPU
+    # hog beside it the nodes stall for longer than 0.1 s now and then, the loop brakes and
+    # drops the goal (as it must), and the goal sender gives up. This test checks the wiring
+    # and the limits; the timeout's braking is tested in the core and in test_ros_controller.
+    params = folder / 'ur5e.yaml'
+    text = (SHARE / 'config' / 'ur5e.yaml').read_text()
+    assert 'state.timeout: 0.1' in text
+    params.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
     pick_and_place = launch_ros.actions.Node(
         package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
         parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
@@ -85,7 +94,7 @@ def generate_test_description():
             # hardware otherwise falls behind its command backlog and the controller
             # re-synchronises to its lagging state (a jump in the commands).
             launch_arguments={'record': 'true', 'record_path': str(bag),
-                              'realtime_priority': '30'}.items()),
+                              'realtime_priority': '30', 'params_file': str(params)}.items()),
         pick_and_place,
         launch_testing.actions.ReadyToTest(),
     ]), {'pick_and_place': pick_and_place, 'bag': bag}

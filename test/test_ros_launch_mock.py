@@ -39,6 +39,7 @@ import os
 from pathlib import Path
 import random
 import shutil
+import tempfile
 import threading
 import time
 import unittest
@@ -103,6 +104,14 @@ MANAGER_PRIORITY = 45
 
 @pytest.mark.launch_test
 def generate_test_description():
+    # The controller with a joint-state timeout of 0.5 s instead of 0.1 s: with a one-core CPU
+    # hog beside it the nodes stall for longer than 0.1 s now and then, the loop brakes and
+    # drops the goal (as it must), and the goal sender gives up. This test checks the wiring,
+    # the limits and the driver's view; the timeout's braking is tested in the core.
+    params = Path(tempfile.mkdtemp(prefix='joint_limits_qp_mock_')) / 'ur5e.yaml'
+    text = (SHARE / 'config' / 'ur5e.yaml').read_text()
+    assert 'state.timeout: 0.1' in text
+    params.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
     pick_and_place = launch_ros.actions.Node(
         package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
         parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
@@ -111,7 +120,8 @@ def generate_test_description():
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'ur5e_mock.launch.py')),
             launch_arguments={'step_trigger': STEP_TRIGGER, 'log_level': 'warn',
-                              'realtime_priority': str(CONTROLLER_PRIORITY)}.items()),
+                              'realtime_priority': str(CONTROLLER_PRIORITY),
+                              'params_file': str(params)}.items()),
         pick_and_place,
         launch_testing.actions.ReadyToTest(),
     ]), {'pick_and_place': pick_and_place}
