@@ -58,16 +58,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
-
-
-def _positive_number(value, what: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f'{what}={value!r} must be a positive number') from None
-    if not (math.isfinite(number) and number > 0.0):
-        raise InvalidParameterError(f'{what}={value!r} must be a positive number')
-    return number
+from .validation import positive_number
 
 
 def _limit(value, what: str, n: Optional[int]) -> np.ndarray:
@@ -210,7 +201,7 @@ def resample_newest(times, commands, period: float, start: Optional[float] = Non
             non-finite time, start or end.
         InvalidParameterError: ``period`` not positive and finite.
     """
-    period = _positive_number(period, 'period')
+    period = positive_number('period', period)
     times = np.asarray(times, dtype=float)
     commands = np.asarray(commands, dtype=float)
     if times.ndim != 1:
@@ -259,7 +250,7 @@ class DriverViewMonitor:
     """
 
     def __init__(self, dq_max, ddq_max, dt: float, tolerance: float = 1e-6):
-        dt = _positive_number(dt, 'dt')
+        dt = positive_number('dt', dt)
         if not (math.isfinite(tolerance) and tolerance >= 0.0):
             raise InvalidParameterError(f'tolerance={tolerance!r} must be >= 0 and finite')
         dq = _limit(dq_max, 'dq_max', None)
@@ -398,7 +389,7 @@ def driver_view(positions, dq_max, ddq_max, dt: float, tolerance: float = 1e-6) 
         raise InvalidStateError('driver_view: positions are not numbers') from None
     if q.ndim != 2:
         raise InvalidStateError(f'driver_view: positions must be (k, n), got shape {q.shape}')
-    dt = _positive_number(dt, 'dt')
+    dt = positive_number('dt', dt)
     if not (math.isfinite(tolerance) and tolerance >= 0.0):
         raise InvalidParameterError(f'tolerance={tolerance!r} must be >= 0 and finite')
     k, n = q.shape
