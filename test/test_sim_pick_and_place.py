@@ -90,7 +90,7 @@ def test_invariance_reaches_every_goal_and_the_upper_limits(default_run):
 
 
 def test_invariance_holds_the_limits_to_a_micro_radian(default_run):
-    """PSAP-aided invariance (p = 2), the default: the issue's 1e-6 rad at every step.
+    """PSAP-aided invariance (p = 2), the default: within 1e-6 rad at every step.
 
     Before (26) was also applied over the real step (limits/invariance.py) this run passed the
     elbow's limit by 2.5e-6 rad (ddq_max dt^2 / 8).
