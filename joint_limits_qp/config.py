@@ -55,6 +55,7 @@ from .cartesian import CartesianGains, Regularisation
 from .errors import ConfigError, JointLimitsQPError, PreconditionError
 from .limits import accepted_parameters, JointLimits, make, METHODS
 from .trajectory import QUINTIC_PEAK, SplineParameters
+from .validation import positive_number
 
 #: Machine epsilon of the doubles every computation uses.
 EPS = float(np.finfo(float).eps)
@@ -365,10 +366,10 @@ def _fill(node, raw, table, length):
 
 
 def _positive(node, key, value, allow_zero=False):
-    if value < 0.0 or (value == 0.0 and not allow_zero):
-        relation = '>= 0' if allow_zero else '> 0'
-        raise ConfigError(f'{node}: {key} must be {relation}, got {value!r}')
-    return value
+    try:
+        return positive_number(key, value, inclusive=allow_zero)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: {error}') from None
 
 
 def _group_overrides(overrides) -> Dict[str, Dict[str, Any]]:

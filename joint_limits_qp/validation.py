@@ -19,16 +19,30 @@ import math
 from .errors import InvalidParameterError
 
 
-def positive_number(name, value) -> float:
-    """Return ``value`` as a float if it is a finite number above zero.
+def positive_number(name, value, minimum=0.0, inclusive=False) -> float:
+    """Return ``value`` as a float if it is a finite number above ``minimum``.
+
+    The one check of a positive (or at-least-``minimum``) scalar parameter in the package: the
+    bound methods' ``dt``, ``p`` and gains, the loop's tolerances and timeouts, the splines'
+    speeds, and the configuration's values (which re-raise it as a ``ConfigError``).
+
+    Args:
+        name: the parameter's name, for the message.
+        value: anything ``float()`` accepts.
+        minimum: the lower limit.
+        inclusive: accept ``value == minimum``.
 
     Raises:
-        InvalidParameterError: naming ``name`` and the value.
+        InvalidParameterError: naming ``name`` and the value: not a number, not finite, or
+            below (or at) ``minimum``.
     """
     try:
         number = float(value)
     except (TypeError, ValueError):
         raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
-    if not (math.isfinite(number) and number > 0.0):
-        raise InvalidParameterError(f'{name} must be positive and finite, got {value!r}')
+    if not math.isfinite(number):
+        raise InvalidParameterError(f'{name} must be finite, got {number}')
+    if number < minimum or (number == minimum and not inclusive):
+        relation = '>=' if inclusive else '>'
+        raise InvalidParameterError(f'{name} must be {relation} {minimum:g}, got {number:g}')
     return number

@@ -33,7 +33,6 @@ from joint_limits_qp.limits import (
     METHODS,
     prioritized_bounds,
 )
-from joint_limits_qp.limits.base import check_positive
 from limits_support import PAPER, PAPER_LIMITS
 import numpy as np
 import pytest
@@ -163,28 +162,6 @@ def test_is_viable_brakes_with_the_limit_it_needs():
     assert not limits.is_viable(np.array([0.51]), np.array([2.0]))[0]
     assert limits.is_viable(np.array([-0.95]), np.array([-2.0]))[0]
     assert not limits.is_viable(np.array([-0.96]), np.array([-2.0]))[0]
-
-
-# --- check_positive -------------------------------------------------------------------------
-
-@pytest.mark.parametrize('value, kwargs, needle', [
-    (0.0, {}, 'dt must be > 0, got 0'),
-    (-1.0, {}, 'dt must be > 0, got -1'),
-    (0.5, {'minimum': 1.0, 'inclusive': True}, 'dt must be >= 1, got 0.5'),
-    (float('nan'), {}, 'dt must be finite, got nan'),
-    (float('inf'), {}, 'dt must be finite, got inf'),
-    ('fast', {}, "dt must be a number, got 'fast'"),
-    (None, {}, 'dt must be a number, got None'),
-])
-def test_check_positive_rejects(value, kwargs, needle):
-    with pytest.raises(InvalidParameterError) as error:
-        check_positive('dt', value, **kwargs)
-    assert needle in str(error.value)
-
-
-def test_check_positive_accepts():
-    assert check_positive('p', 1, minimum=1.0, inclusive=True) == 1.0
-    assert isinstance(check_positive('p', np.float32(2.5)), float)
 
 
 # --- checkFlippingBounds, Algorithm 2 -------------------------------------------------------

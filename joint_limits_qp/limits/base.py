@@ -30,10 +30,10 @@ import numpy as np
 
 from ..errors import (
     InvalidLimitsError,
-    InvalidParameterError,
     InvalidStateError,
     PreconditionError,
 )
+from ..validation import positive_number
 
 
 class AccelerationBounds(NamedTuple):
@@ -151,20 +151,6 @@ class JointLimits:
         stop_up = q + np.where(dq > 0.0, dq * dq / (-2.0 * self.ddq_min), 0.0)
         stop_down = q - np.where(dq < 0.0, dq * dq / (2.0 * self.ddq_max), 0.0)
         return inside & (stop_up <= self.q_max + tol) & (stop_down >= self.q_min - tol)
-
-
-def check_positive(name, value, minimum=0.0, inclusive=False):
-    """Return ``value`` as a float, or raise :class:`InvalidParameterError` naming it."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
-    if not math.isfinite(number):
-        raise InvalidParameterError(f'{name} must be finite, got {number}')
-    if number < minimum or (number == minimum and not inclusive):
-        relation = '>=' if inclusive else '>'
-        raise InvalidParameterError(f'{name} must be {relation} {minimum:g}, got {number:g}')
-    return number
 
 
 #: Relative slack of :func:`check_fits_control_period`: a limit exactly at its bound (up to the
@@ -351,7 +337,7 @@ class BoundMethod(ABC):
             raise InvalidLimitsError(
                 f'limits must be a JointLimits, got {type(limits).__name__}')
         self.limits = limits
-        self.dt = check_positive('dt', dt)
+        self.dt = positive_number('dt', dt)
         self._n = limits.n
 
     @property

@@ -39,7 +39,8 @@ guarantee the limits (Section 3 tunes ``\alpha = 15`` to keep them within 1e-4 r
 
 import numpy as np
 
-from .base import AccelerationBounds, BoundMethod, check_flipping_bounds, check_positive
+from .base import AccelerationBounds, BoundMethod, check_flipping_bounds
+from ..validation import positive_number
 
 
 class CBFBounds(BoundMethod):
@@ -57,10 +58,10 @@ class CBFBounds(BoundMethod):
 
     def __init__(self, limits, dt, alpha=15.0, alpha1=None, alpha2=None, alpha3=None):
         super().__init__(limits, dt)
-        alpha = check_positive('alpha', alpha)
-        self.alpha1 = check_positive('alpha1', alpha if alpha1 is None else alpha1)
-        self.alpha2 = check_positive('alpha2', alpha if alpha2 is None else alpha2)
-        self.alpha3 = check_positive('alpha3', alpha if alpha3 is None else alpha3)
+        alpha = positive_number('alpha', alpha)
+        self.alpha1 = positive_number('alpha1', alpha if alpha1 is None else alpha1)
+        self.alpha2 = positive_number('alpha2', alpha if alpha2 is None else alpha2)
+        self.alpha3 = positive_number('alpha3', alpha if alpha3 is None else alpha3)
         lim = self.limits
         self._damping = self.alpha1 + self.alpha2
         self._stiffness = self.alpha1 * self.alpha2

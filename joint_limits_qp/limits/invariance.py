@@ -77,11 +77,11 @@ import numpy as np
 from .base import (
     BoundMethod,
     check_fits_control_period,
-    check_positive,
     MIRROR,
     mirrored,
     prioritized_mirrored,
 )
+from ..validation import positive_number
 
 
 class StoppingBounds:
@@ -165,7 +165,7 @@ class InvarianceBounds(BoundMethod):
 
     def __init__(self, limits, dt, p=1.0):
         super().__init__(limits, dt)
-        self.p = check_positive('p', p, minimum=1.0, inclusive=True)
+        self.p = positive_number('p', p, minimum=1.0, inclusive=True)
         self.guarantees_limits = self.p == 1.0
         if self.guarantees_limits:
             check_fits_control_period(self.limits, self.dt, f'{self.name} (p = 1)')

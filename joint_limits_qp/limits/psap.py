@@ -35,7 +35,8 @@ position limit by about 0.02 rad.
 
 import numpy as np
 
-from .base import AccelerationBounds, BoundMethod, check_flipping_bounds, check_positive
+from .base import AccelerationBounds, BoundMethod, check_flipping_bounds
+from ..validation import positive_number
 
 
 class PSAPBounds(BoundMethod):
@@ -52,7 +53,7 @@ class PSAPBounds(BoundMethod):
 
     def __init__(self, limits, dt, p=100.0):
         super().__init__(limits, dt)
-        self.p = check_positive('p', p, minimum=1.0, inclusive=True)
+        self.p = positive_number('p', p, minimum=1.0, inclusive=True)
         horizon = self.p * self.dt
         lim = self.limits
         # Constant parts of (8) and (9), so that a step costs few array operations.
