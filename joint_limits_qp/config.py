@@ -52,8 +52,9 @@ import numpy as np
 import yaml
 
 from .cartesian import CartesianGains, Regularisation
-from .errors import ConfigError, JointLimitsQPError, PreconditionError
+from .errors import ConfigError, InvalidStateError, JointLimitsQPError, PreconditionError
 from .limits import accepted_parameters, JointLimits, make, METHODS
+from .state import goal_values
 from .trajectory import QUINTIC_PEAK, SplineParameters
 from .validation import positive_number
 
@@ -808,12 +809,12 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
         v[key] = _check_type(node, key, raw[key], spec, length)
     waypoints = []
     for name in names:
-        quaternion = np.array(v[f'{name}.orientation'])
-        norm = float(np.linalg.norm(quaternion))
-        if abs(norm - 1.0) > 1e-6:
-            raise ConfigError(f'{node}: {name}.orientation must be a unit quaternion, '
-                              f'has norm {norm:g}')
-        waypoints.append(Waypoint(name, np.array(v[f'{name}.position']), quaternion / norm))
+        try:
+            position, quaternion = goal_values(v[f'{name}.position'], v[f'{name}.orientation'],
+                                               unit_tolerance=1e-6, prefix=f'{node}: {name}.')
+        except InvalidStateError as error:
+            raise ConfigError(str(error)) from None
+        waypoints.append(Waypoint(name, position, quaternion))
     _positive(node, 'goal_timeout', v['goal_timeout'])
     _positive(node, 'settle_time', v['settle_time'], allow_zero=True)
     _check_task_reach(node, v['frame_id'], waypoints)

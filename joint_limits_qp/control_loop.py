@@ -94,12 +94,11 @@ from .command_history import CommandHistory
 from .errors import InvalidParameterError, InvalidStateError
 from .integration import integrate
 from .limits import JointLimits, make
-from .messages import JointOrder
 from .model import RobotModel
 from .plausibility import StatePlausibility
 from .qp import QPSolution
 from .reach import ReachCheck
-from .state import JointStateSample, PoseGoal
+from .state import goal_values, JointOrder, JointStateSample, PoseGoal
 from .trajectory import CartesianReference, SplineParameters
 from .validation import positive_number
 
@@ -170,22 +169,10 @@ def goal_pose(goal: PoseGoal) -> pin.SE3:
     """The ``pin.SE3`` of a goal, its quaternion normalised.
 
     Raises:
-        InvalidStateError: non-finite values, a wrong shape or a (near) zero quaternion.
+        InvalidStateError: as :func:`~joint_limits_qp.state.goal_values`.
     """
-    position = np.asarray(goal.position, dtype=float)
-    quaternion = np.asarray(goal.quaternion_xyzw, dtype=float)
-    if position.shape != (3,) or quaternion.shape != (4,):
-        raise InvalidStateError(
-            f'goal has position shape {position.shape}, quaternion shape {quaternion.shape}')
-    if not (np.isfinite(position).all() and np.isfinite(quaternion).all()):
-        raise InvalidStateError(
-            f'goal is not finite: position {position.tolist()}, '
-            f'quaternion {quaternion.tolist()}')
-    norm = float(np.linalg.norm(quaternion))
-    if norm < 1e-6:
-        raise InvalidStateError(f'goal quaternion {quaternion.tolist()} has zero norm')
-    rotation = pin.Quaternion(quaternion / norm).toRotationMatrix()
-    return pin.SE3(rotation, position.copy())
+    position, quaternion = goal_values(goal.position, goal.quaternion_xyzw)
+    return pin.SE3(pin.Quaternion(quaternion).toRotationMatrix(), position)
 
 
 class ControlLoop:

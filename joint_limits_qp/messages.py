@@ -27,17 +27,17 @@ The types:
   forward_position_controller expects) and the acceleration bounds (a 2 x n layout);
 - ``diagnostic_msgs/msg/DiagnosticArray``: the controller's diagnostics as key-values.
 
-:class:`JointOrder` puts a joint state, whatever its order, into the controller's joint order:
-the UR driver publishes ``/joint_states`` alphabetically, not in its command order.
+:class:`~joint_limits_qp.state.JointOrder` (imported here too, for the callers that take it from
+here) puts a joint state, whatever its order, into the controller's joint order.
 """
 
 import math
-from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Iterable, Tuple
 
 import numpy as np
 
 from .errors import InvalidParameterError, InvalidStateError
-from .state import JointStateSample, PoseGoal
+from .state import goal_values, JointOrder, JointStateSample, PoseGoal
 
 #: Largest ``sec`` of ``builtin_interfaces/Time`` (int32; mcap_ros2 encodes it as uint32, so
 #: negative stamps are refused rather than written wrongly).
@@ -87,7 +87,8 @@ def joint_state_from_msg(msg) -> JointStateSample:
     The stamp is ``header.stamp`` in seconds; positions and velocities become float arrays (a
     copy: the sample must not change when the message object is reused); an empty velocity
     array (allowed by the message) becomes ``None``; ``effort`` is ignored. Values are not
-    checked for finiteness here: :meth:`JointOrder.order` checks the joints it uses.
+    checked for finiteness here: :meth:`~joint_limits_qp.state.JointOrder.order` checks the joints
+    it uses.
 
     Raises:
         InvalidStateError: not a JointState (a field missing), no names, or a position/velocity
@@ -147,16 +148,8 @@ def pose_goal_from_msg(msg) -> PoseGoal:
         quaternion = np.array((o.x, o.y, o.z, o.w), dtype=float)
     except AttributeError as err:
         raise InvalidStateError(f'not a geometry_msgs/msg/PoseStamped: {err}') from None
-    if not np.isfinite(position).all():
-        raise InvalidStateError(f'goal pose: non-finite position {position.tolist()}')
-    if not np.isfinite(quaternion).all():
-        raise InvalidStateError(f'goal pose: non-finite orientation {quaternion.tolist()}')
-    norm = float(np.linalg.norm(quaternion))
-    if norm < 1e-6:
-        raise InvalidStateError(
-            f'goal pose: orientation quaternion {quaternion.tolist()} has zero norm')
-    return PoseGoal(stamp=stamp, frame_id=frame_id, position=position,
-                    quaternion_xyzw=quaternion / norm)
+    position, quaternion = goal_values(position, quaternion)
+    return PoseGoal(stamp=stamp, frame_id=frame_id, position=position, quaternion_xyzw=quaternion)
 
 
 def pose_goal_to_dict(goal: PoseGoal) -> dict:
@@ -277,133 +270,9 @@ def _text(value) -> str:
     return str(value)
 
 
-class JointOrder:
-    """Puts joint states, in any order, into a fixed joint order (the controller's).
-
-    The map from a message's name order to ours is computed once per distinct name order and
-    cached, so the 500 Hz path costs one dictionary lookup and two fancy-indexing copies.
-    Joints the state has but we do not use are ignored.
-
-    Args:
-        names: the joint names in the controller's order (unique, non-empty strings).
-
-    Raises:
-        InvalidParameterError: empty, duplicate or non-string names.
-    """
-
-    #: Distinct name orders remembered (a misbehaving publisher cannot grow the cache forever).
-    CACHE_SIZE = 8
-
-    def __init__(self, names: Sequence[str]):
-        names = tuple(names)
-        if not names:
-            raise InvalidParameterError('JointOrder: no joint names')
-        for name in names:
-            if not isinstance(name, str) or not name:
-                raise InvalidParameterError(f'JointOrder: joint name {name!r} is not a name')
-        duplicates = sorted({n for n in names if names.count(n) > 1})
-        if duplicates:
-            raise InvalidParameterError(f'JointOrder: duplicate joint names {duplicates}')
-        self._names = names
-        self._position_of = {name: i for i, name in enumerate(names)}
-        self._cache: Dict[Tuple[str, ...], np.ndarray] = {}
-
-    @property
-    def names(self) -> Tuple[str, ...]:
-        """The joint names, in order."""
-        return self._names
-
-    def __len__(self) -> int:
-        return len(self._names)
-
-    def index(self, name: str) -> int:
-        """Position of joint ``name`` in this order.
-
-        Raises:
-            InvalidParameterError: an unknown name.
-        """
-        try:
-            return self._position_of[name]
-        except KeyError:
-            raise InvalidParameterError(
-                f'unknown joint {name!r}; the joints are {list(self._names)}') from None
-
-    def permutation(self, names: Sequence[str]) -> np.ndarray:
-        """Indices ``idx`` such that ``values[idx]`` is in this order, for values in ``names``.
-
-        Raises:
-            InvalidStateError: a joint of ours missing from ``names``, or ``names`` naming one
-                joint twice.
-        """
-        key = tuple(names)
-        perm = self._cache.get(key)
-        if perm is None:
-            perm = self._build(key)
-            if len(self._cache) >= self.CACHE_SIZE:
-                self._cache.clear()
-            self._cache[key] = perm
-        return perm
-
-    def _build(self, names: Tuple[str, ...]) -> np.ndarray:
-        where: Dict[str, int] = {}
-        for i, name in enumerate(names):
-            if name in where:
-                raise InvalidStateError(f'joint state names joint {name!r} twice')
-            where[name] = i
-        missing = [name for name in self._names if name not in where]
-        if missing:
-            raise InvalidStateError(
-                f'joint state lacks joint(s) {missing} (it has {list(names)})')
-        perm = np.array([where[name] for name in self._names], dtype=np.intp)
-        perm.setflags(write=False)
-        return perm
-
-    def order(self, sample: JointStateSample,
-              check_finite: bool = True) -> Tuple[np.ndarray, Optional[np.ndarray]]:
-        """``(q, dq)`` of ``sample`` in this order; ``dq`` is ``None`` when not measured.
-
-        Args:
-            sample: a joint state with at least our joints, in any order.
-            check_finite: refuse NaN/inf in the joints we use (those of other joints do not
-                matter).
-
-        Raises:
-            InvalidStateError: a joint missing (named), a non-finite value (joint named), or
-                positions or velocities of another length than the names.
-        """
-        names = sample.names
-        if len(sample.position) != len(names):
-            raise InvalidStateError(
-                f'joint state has {len(sample.position)} positions for {len(names)} names')
-        if sample.velocity is not None and len(sample.velocity) != len(names):
-            raise InvalidStateError(
-                f'joint state has {len(sample.velocity)} velocities for {len(names)} names')
-        perm = self.permutation(names)
-        q = sample.position[perm]
-        dq = None if sample.velocity is None else sample.velocity[perm]
-        if check_finite:
-            # A finite dot product proves every value finite for ~0.3 us (np.isfinite().all()
-            # costs ~2 us); only when it is not (a NaN or inf, or squares that overflow) is
-            # each value checked.
-            with np.errstate(over='ignore', invalid='ignore'):
-                if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
-                    self._raise_non_finite('position', q)
-                if dq is not None and not math.isfinite(dq.dot(dq)) and not (
-                        np.isfinite(dq).all()):
-                    self._raise_non_finite('velocity', dq)
-        return q, dq
-
-    def _raise_non_finite(self, what: str, values: np.ndarray):
-        bad = {self._names[i]: float(values[i]) for i in np.flatnonzero(~np.isfinite(values))}
-        raise InvalidStateError(f'joint state: non-finite {what} {bad}')
-
-    def values(self, mapping: Mapping[str, float]) -> np.ndarray:
-        """An array in this order from ``{name: value}`` (e.g. limits from a config file).
-
-        Raises:
-            InvalidParameterError: a joint missing from ``mapping`` (named).
-        """
-        missing = [name for name in self._names if name not in mapping]
-        if missing:
-            raise InvalidParameterError(f'no value for joint(s) {missing}')
-        return np.array([float(mapping[name]) for name in self._names])
+#: JointOrder lives in :mod:`joint_limits_qp.state`; it is exported here too for the callers
+#: that take it with the conversions.
+__all__ = ['bounds_from_msg', 'bounds_to_dict', 'command_from_msg', 'command_to_dict',
+           'DIAGNOSTIC_LEVELS', 'diagnostics_from_msg', 'diagnostics_to_dict',
+           'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'pose_goal_from_msg',
+           'pose_goal_to_dict', 'stamp_to_dict', 'stamp_to_seconds']

@@ -249,8 +249,10 @@ def test_goal_in_another_frame_is_refused(model):
 
 
 @pytest.mark.parametrize('position, quaternion, message', [
-    ([math.nan, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0], 'not finite'),
-    ([0.3, 0.0, 0.3], [0.0, math.inf, 0.0, 0.0], 'not finite'),
+    ([math.nan, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0], 'non-finite position'),
+    ([0.3, 0.0, 0.3], [0.0, math.inf, 0.0, 0.0], 'non-finite orientation'),
+    ([0.3, 0.0], [0.0, 1.0, 0.0, 0.0], 'position has shape (2,)'),
+    (['x', 0.0, 0.3], [0.0, 1.0, 0.0, 0.0], 'must be numbers'),
     ([0.3, 0.0, 0.3], [0.0, 0.0, 0.0, 0.0], 'zero norm'),
 ])
 def test_non_finite_goal_is_refused(model, position, quaternion, message):

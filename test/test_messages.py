@@ -34,12 +34,11 @@ from joint_limits_qp.messages import (
     diagnostics_to_dict,
     joint_state_from_msg,
     joint_state_to_dict,
-    JointOrder,
     pose_goal_from_msg,
     pose_goal_to_dict,
     stamp_to_dict,
 )
-from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.state import JointOrder, JointStateSample, PoseGoal
 import numpy as np
 import pytest
 
@@ -111,68 +110,6 @@ def test_joint_state_round_trip_through_dict():
     np.testing.assert_array_equal(back.position, sample.position)
     np.testing.assert_array_equal(back.velocity, sample.velocity)
     assert joint_state_to_dict(JointStateSample(0.0, UR, np.zeros(6)))['velocity'] == []
-
-
-# -- JointOrder --------------------------------------------------------------------------------
-
-@settings(max_examples=40, deadline=None)
-@given(st.permutations(UR + ('gripper_joint',)), st.lists(
-    st.floats(-7, 7, allow_nan=False), min_size=7, max_size=7))
-def test_order_matches_by_name_whatever_the_order(names, values):
-    order = JointOrder(UR)
-    by_name = dict(zip(names, values, strict=True))
-    sample = JointStateSample(0.0, tuple(names), np.array(values), -np.array(values))
-    q, dq = order.order(sample)
-    assert q.tolist() == [by_name[n] for n in UR]
-    assert dq.tolist() == [-by_name[n] for n in UR]
-
-
-def test_order_caches_one_permutation_per_name_order():
-    order = JointOrder(UR)
-    first = order.permutation(ALPHABETICAL)
-    assert order.permutation(list(ALPHABETICAL)) is first
-    assert first.tolist() == [ALPHABETICAL.index(n) for n in UR]
-    with pytest.raises(ValueError):
-        first[0] = 1  # shared: read-only
-    for k in range(3 * JointOrder.CACHE_SIZE):  # a publisher with ever new orders is bounded
-        order.permutation(UR + (f'extra_{k}',))
-    assert len(order._cache) <= JointOrder.CACHE_SIZE
-
-
-def test_missing_duplicate_and_non_finite_joints_named():
-    order = JointOrder(UR)
-    names = tuple(n for n in ALPHABETICAL if n != 'elbow_joint')
-    with pytest.raises(InvalidStateError, match="lacks joint.*'elbow_joint'"):
-        order.order(JointStateSample(0.0, names, np.zeros(5)))
-    with pytest.raises(InvalidStateError, match="'wrist_1_joint' twice"):
-        order.order(JointStateSample(0.0, UR + ('wrist_1_joint',), np.zeros(7)))
-    position = np.zeros(7)
-    position[ALPHABETICAL.index('wrist_2_joint')] = np.nan
-    nan_sample = JointStateSample(0.0, ALPHABETICAL + ('gripper',), position)
-    with pytest.raises(InvalidStateError, match="non-finite position.*'wrist_2_joint'"):
-        order.order(nan_sample)
-    q, _ = order.order(nan_sample, check_finite=False)
-    assert np.isnan(q[UR.index('wrist_2_joint')])
-    position = np.zeros(7)
-    position[-1] = np.inf  # a joint we do not use may be anything
-    assert order.order(JointStateSample(0.0, ALPHABETICAL + ('gripper',), position))[1] is None
-    velocity = np.zeros(6)
-    velocity[0] = -np.inf
-    with pytest.raises(InvalidStateError, match="non-finite velocity.*'elbow_joint'"):
-        order.order(JointStateSample(0.0, ALPHABETICAL, np.zeros(6), velocity))
-
-
-def test_joint_order_validates_names_and_maps_values():
-    for bad, needle in ([(), 'no joint names'], [('a', 'a'), 'duplicate'], [('a', ''), 'not a']):
-        with pytest.raises(InvalidParameterError, match=needle):
-            JointOrder(bad)
-    order = JointOrder(UR)
-    assert order.index('elbow_joint') == 2 and len(order) == 6 and order.names == UR
-    with pytest.raises(InvalidParameterError, match="unknown joint 'gripper'"):
-        order.index('gripper')
-    assert order.values({n: i for i, n in enumerate(UR)}).tolist() == list(range(6))
-    with pytest.raises(InvalidParameterError, match='wrist_3_joint'):
-        order.values(dict.fromkeys(UR[:5], 0.0))
 
 
 # -- PoseStamped, commands, bounds, diagnostics, stamps ----------------------------------------

@@ -22,7 +22,7 @@ reported too, because on a shared machine the wall time includes other processes
 Replay: the pick-and-place bag fed back to the controller. With
 :mod:`joint_limits_qp.replay` present, its API is used; otherwise the replay is done here with
 the same parts (:func:`~joint_limits_qp.recording.read_messages`, the message conversion,
-:class:`~joint_limits_qp.messages.JointOrder` inside ``ControlLoop.step``), and the result says
+:class:`~joint_limits_qp.state.JointOrder` inside ``ControlLoop.step``), and the result says
 so.
 """
 
