@@ -105,9 +105,12 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'regularisation.manipulability_threshold': Parameter(
         'double', 0.03, 'below this sqrt(det(J J^T)) the two terms rise to their maxima'),
     'regularisation.task_weights': Parameter('double[]', [1.0] * 6, 'W of eq. (31), 6 values'),
-    'trajectory.linear_speed': Parameter('double', 0.25, 'peak tool speed of a spline, m/s'),
-    'trajectory.angular_speed': Parameter('double', 0.5, 'peak tool angular speed, rad/s'),
-    'trajectory.min_duration': Parameter('double', 1.0, 'shortest spline, s'),
+    'trajectory.linear_speed': Parameter('double', SplineParameters.linear_speed,
+                                         'peak tool speed of a spline, m/s'),
+    'trajectory.angular_speed': Parameter('double', SplineParameters.angular_speed,
+                                          'peak tool angular speed, rad/s'),
+    'trajectory.min_duration': Parameter('double', SplineParameters.min_duration,
+                                         'shortest spline, s'),
     'goal.position_tolerance': Parameter('double', 1e-3, 'goal reached within this, m'),
     'goal.orientation_tolerance': Parameter('double', 1e-2, 'goal reached within this, rad'),
     'state.resync_threshold': Parameter(

@@ -103,6 +103,9 @@ def _square_limits(parameters):
 class SplineParameters:
     """Speed parameters of the goal splines.
 
+    The defaults are the configuration's (``trajectory.*`` in
+    :data:`~joint_limits_qp.config.CONTROLLER_PARAMETERS` reads them from here).
+
     Attributes:
         linear_speed: peak Cartesian speed of the tool, m/s.
         angular_speed: peak angular speed of the tool, rad/s.
@@ -112,7 +115,7 @@ class SplineParameters:
 
     linear_speed: float = 0.25
     angular_speed: float = 0.5
-    min_duration: float = 0.5
+    min_duration: float = 1.0
 
     def __post_init__(self):
         for name in ('linear_speed', 'angular_speed', 'min_duration'):
