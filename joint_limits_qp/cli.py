@@ -15,13 +15,16 @@
 """Command line: ``python -m joint_limits_qp <command> ...`` (console script ``joint_limits_qp``).
 
 Each command lives in its own module, which provides ``add_arguments(parser)`` and
-``run(args) -> int``; it is imported only when its command runs, so ``--help`` is fast and a
-command's heavy dependencies (matplotlib, pinocchio) load only when needed.
+``run(args) -> int``. The command table below is all the parser needs to list the commands, so
+``python -m joint_limits_qp --help`` imports no command; the one command named on the command
+line is imported to add its arguments (its ``--help`` and its run), and no other. A command's
+module therefore imports its dependencies (numpy, pinocchio, matplotlib) at the top, as usual.
 """
 
 import argparse
 import importlib
 import sys
+from typing import Optional, Sequence
 
 from .errors import JointLimitsQPError
 
@@ -48,7 +51,26 @@ COMMANDS = (
 )
 
 
-def build_parser():
+def selected_command(argv: Sequence[str]) -> Optional[str]:
+    """The command words of :data:`COMMANDS` that ``argv`` names, or ``None`` (none, or unknown).
+
+    The top-level parser and the command groups take no options but ``--help``, so the first
+    word that is not an option names the command, or its group and then the next one.
+    """
+    words = [arg for arg in argv if not arg.startswith('-')]
+    for command, _, _ in COMMANDS:
+        parts = command.split()
+        if words[:len(parts)] == parts:
+            return command
+    return None
+
+
+def build_parser(argv: Optional[Sequence[str]] = None):
+    """The parser, with the arguments of the command ``argv`` names (every command if ``None``).
+
+    Only the named command's module is imported; the others get their help line only.
+    """
+    selected = None if argv is None else selected_command(argv)
     parser = argparse.ArgumentParser(
         prog='python -m joint_limits_qp',
         description='Joint-limit-safe QP resolved-acceleration control for the UR5e.')
@@ -65,22 +87,28 @@ def build_parser():
                     dest='subcommand', metavar='SUBCOMMAND', required=True)
             sub = groups[parts[0]].add_parser(parts[1], help=help_text, description=help_text)
         sub.set_defaults(_module=module)
-        try:
-            importlib.import_module(module).add_arguments(sub)
-        except ModuleNotFoundError as error:
-            # Only the command's own module (or its package) missing makes it unavailable; a
-            # missing dependency inside it is a real error, reported when the command runs.
-            if not (error.name == module or module.startswith(f'{error.name}.')):
-                sub.set_defaults(_missing=f'{module} needs {error.name!r}, which is missing')
-            else:
-                sub.set_defaults(_missing=f'{module} is not part of this build')
-        except Exception as error:  # noqa: B902 - one broken command must not break the rest
-            sub.set_defaults(_missing=f'{module} failed to load: {error!r}')
+        if argv is None or words == selected:
+            _add_arguments(sub, module)
     return parser
 
 
+def _add_arguments(sub, module):
+    try:
+        importlib.import_module(module).add_arguments(sub)
+    except ModuleNotFoundError as error:
+        # Only the command's own module (or its package) missing makes it unavailable; a
+        # missing dependency inside it is a real error, reported when the command runs.
+        if not (error.name == module or module.startswith(f'{error.name}.')):
+            sub.set_defaults(_missing=f'{module} needs {error.name!r}, which is missing')
+        else:
+            sub.set_defaults(_missing=f'{module} is not part of this build')
+    except Exception as error:  # noqa: B902 - one broken command must not break the rest
+        sub.set_defaults(_missing=f'{module} failed to load: {error!r}')
+
+
 def main(argv=None):
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     missing = getattr(args, '_missing', None)
     if missing:

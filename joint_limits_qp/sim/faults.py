@@ -50,10 +50,23 @@ Outputs in ``--out DIR``: ``faults.json`` (every case and method) and a table on
 import argparse
 from collections import Counter, deque
 from dataclasses import asdict, dataclass, field
+import json
 import math
 from pathlib import Path
 import re
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+import pinocchio as pin
+
+from .closed_loop import Simulator
+from ..config import load_config, load_fake_hardware_config
+from ..control_loop import ControlLoop
+from ..errors import InvalidParameterError
+from ..fake_hardware import FakeHardware, symmetric_limits
+from ..limits import make, METHODS
+from ..model import RobotModel
+from ..state import JointStateSample, PoseGoal
 
 FAULTS_NAME = 'faults.json'
 
@@ -99,8 +112,6 @@ def parse_method(text: str) -> Tuple[str, Dict[str, float]]:
     Raises:
         InvalidParameterError: a parameter that is not ``KEY=NUMBER``.
     """
-    from ..errors import InvalidParameterError
-
     name, _, rest = text.partition(':')
     params = {}
     for item in filter(None, (part.strip() for part in rest.split(','))):
@@ -258,12 +269,6 @@ class _Run:
     """One case with one method: the simulator on a faulty link, and what it records."""
 
     def __init__(self, scenario: 'FaultScenario', method, q0, dq0=None):
-        import numpy as np
-
-        from .closed_loop import Simulator
-        from ..control_loop import ControlLoop
-        from ..fake_hardware import FakeHardware, symmetric_limits
-
         config = scenario.config_for(method)
         self.config = config
         self.limits = config.limits
@@ -316,7 +321,6 @@ class _Run:
 
     def settle(self, speed: float = 0.05, timeout: float = 3.0):
         """Run until the commanded speed of every joint is below ``speed`` (rad/s)."""
-        import numpy as np
         end = self.k + round(timeout / self.dt)
         while self.k < end and not (
                 self.velocities and np.abs(self.velocities[-1]).max() < speed):
@@ -350,13 +354,6 @@ class FaultScenario:
     """
 
     def __init__(self, config_path=None, overrides: Sequence = ()):
-        import numpy as np
-        import pinocchio as pin
-
-        from ..config import load_config, load_fake_hardware_config
-        from ..model import RobotModel
-        from ..state import PoseGoal
-
         self.config_path = config_path
         self.overrides = list(DRIVE_OVERRIDES) + list(overrides)
         self.config = load_config(config_path, self.overrides)
@@ -386,7 +383,6 @@ class FaultScenario:
         name, params = method
         overrides = self.overrides + [('controller', 'method', name)] + [
             ('controller', f'{name}.{key}', value) for key, value in params.items()]
-        from ..config import load_config
         return load_config(self.config_path, overrides)
 
     def worst_tick(self, method) -> int:
@@ -409,7 +405,6 @@ class FaultScenario:
                     break
                 result = run.tick()
             if found is None:
-                from ..errors import InvalidParameterError
                 raise InvalidParameterError(
                     f'the drive never reached {DRIVEN_JOINT} at speed: check the overrides')
             self._worst[key] = round(found / run.dt)
@@ -452,10 +447,6 @@ class FaultScenario:
                            lambda k, s, h: h[-1 - lag] if len(h) > lag else h[0])
 
     def case_huge_state(self, method):
-        import numpy as np
-
-        from ..state import JointStateSample
-
         def huge(k, sample, history):
             position = np.array(sample.position, dtype=float)
             position[sample.names.index(DRIVEN_JOINT)] = 1e155
@@ -463,8 +454,6 @@ class FaultScenario:
         return self._drive(method, round(0.2 / self.config.dt), huge)
 
     def case_far_goal(self, method):
-        import numpy as np
-
         def far(run):
             goal = self.drive_goal
             run.tick(type(goal)(run.t, goal.frame_id, np.array([2e153, 0.0, 0.0]),
@@ -472,14 +461,10 @@ class FaultScenario:
         return self._drive(method, 0, at_worst=far)
 
     def case_late_ticks(self, method):
-        import numpy as np
         draws = np.random.default_rng(1).random(round(1.0 / self.config.dt))
         return self._drive(method, draws.size, late=lambda i: draws[i] < 0.05)
 
     def case_goal_stream(self, method):
-        import numpy as np
-
-        from ..state import PoseGoal
         run = _Run(self, method, self.home)
         base = self.drive_goal
         for k in range(round(2.0 / run.dt)):
@@ -492,9 +477,6 @@ class FaultScenario:
         return run, 0.0, self.home_goal
 
     def case_jump(self, method):
-        import numpy as np
-
-        from ..state import JointStateSample
         limits, name = self.config.limits, DRIVEN_JOINT
 
         def glitch(k, sample, history):
@@ -504,10 +486,6 @@ class FaultScenario:
         return self._drive(method, 1, glitch)
 
     def case_nan(self, method):
-        import numpy as np
-
-        from ..state import JointStateSample
-
         def nan(k, sample, history):
             position = np.array(sample.position, dtype=float)
             position[sample.names.index(DRIVEN_JOINT)] = math.nan
@@ -515,8 +493,6 @@ class FaultScenario:
         return self._drive(method, 10, nan)
 
     def case_missing_joint(self, method):
-        from ..state import JointStateSample
-
         def missing(k, sample, history):
             keep = [i for i, n in enumerate(sample.names) if n != 'elbow_joint']
             velocity = None if sample.velocity is None else sample.velocity[keep]
@@ -525,9 +501,6 @@ class FaultScenario:
         return self._drive(method, 10, missing)
 
     def case_goal_unreachable(self, method):
-        import numpy as np
-
-        from ..state import PoseGoal
         far = self.home_goal
         goal = PoseGoal(0.0, far.frame_id, np.array([1.5, 0.2, 0.4]), far.quaternion_xyzw)
         run = _Run(self, method, self.home)
@@ -541,9 +514,6 @@ class FaultScenario:
         return self._drive(method, 0, at_worst=wrong_frame)
 
     def case_goal_every_step(self, method):
-        import numpy as np
-
-        from ..state import PoseGoal
         rng = np.random.default_rng(0)
         run = _Run(self, method, self.home)
         base = self.drive_goal
@@ -565,14 +535,12 @@ class FaultScenario:
         return self._drive(method, 0, at_worst=switch)
 
     def case_commands_dropped(self, method):
-        import numpy as np
         rng = np.random.default_rng(0)
         draws = rng.random(round(0.4 / self.config.dt))
         # 10 in a row (20 ms) at full speed, then 30 % at random.
         return self._drive(method, draws.size, drop=lambda i: i < 10 or draws[i] < 0.3)
 
     def _start(self, method, offset, velocity):
-        import numpy as np
         q0 = self.home.copy()
         q0[self.joint] = self.config.limits.q_max[self.joint] + offset
         dq0 = np.zeros_like(q0)
@@ -598,11 +566,6 @@ class FaultScenario:
         Raises:
             InvalidParameterError: an unknown case or method.
         """
-        import numpy as np
-
-        from ..errors import InvalidParameterError
-        from ..limits import make
-
         if name not in CASES:
             raise InvalidParameterError(
                 f'unknown fault case {name!r}; the cases are {", ".join(CASES)}')
@@ -704,11 +667,6 @@ def run_faults(config_path=None, overrides: Sequence = (), methods: Sequence = D
     Raises:
         ConfigError, InvalidParameterError: a bad configuration, case or method.
     """
-    import json
-
-    from ..errors import InvalidParameterError
-    from ..limits import METHODS
-
     for method in methods:
         if method[0] not in METHODS:
             raise InvalidParameterError(
