@@ -23,6 +23,7 @@ import math
 import sys
 from types import SimpleNamespace
 
+from bound_oracle import invariance_position_bounds, position_bounds_within_step, viability_bounds
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp import cli
@@ -31,8 +32,6 @@ from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
 from joint_limits_qp.bench.workload import joint_state_message
 from joint_limits_qp.limits import JointLimits, make, prioritized_bounds
 from joint_limits_qp.limits.base import fit_margins, mirrored, prioritized_mirrored
-from joint_limits_qp.limits.invariance import invariance_position_bounds
-from joint_limits_qp.limits.viability import position_bounds_within_step, viability_bounds
 from joint_limits_qp.messages import joint_state_from_msg
 from joint_limits_qp.state import JointStateSample
 import numpy as np
@@ -266,7 +265,7 @@ def _velocity_box(limits, dq, dt):
 
 @settings(max_examples=300, deadline=None)
 @given(limits_and_states(), st.sampled_from([1.0, 2.0, 3.5]))
-def test_invariance_class_equals_its_reference_functions(case, p):
+def test_invariance_class_equals_the_oracle(case, p):
     limits, q, dq, dt = case
     lower, upper = make('invariance', limits, dt, p=p).bounds(q, dq)
     pos_low, pos_high = invariance_position_bounds(q, dq, limits.q_min, limits.q_max,
@@ -283,7 +282,7 @@ def test_invariance_class_equals_its_reference_functions(case, p):
 
 @settings(max_examples=300, deadline=None)
 @given(limits_and_states())
-def test_viability_class_equals_its_reference_functions(case):
+def test_viability_class_equals_the_oracle(case):
     limits, q, dq, dt = case
     lower, upper = make('viability', limits, dt).bounds(q, dq)
     in_low, in_high = position_bounds_within_step(q, dq, limits.q_min, limits.q_max, dt)
@@ -292,7 +291,7 @@ def test_viability_class_equals_its_reference_functions(case):
     expected = prioritized_bounds(
         (limits.ddq_min, limits.ddq_max), _velocity_box(limits, dq, dt),
         (np.maximum(in_low, via_low), np.minimum(in_high, via_high)))
-    # viability_bounds() stops within the step with dq / -dt, the class with dq * (1 / dt):
+    # The oracle stops within the step with dq / -dt, the class with dq * (1 / dt):
     # the two may differ in the last bit.
     np.testing.assert_allclose(lower, expected.lower, rtol=1e-15, atol=0.0)
     np.testing.assert_allclose(upper, expected.upper, rtol=1e-15, atol=0.0)

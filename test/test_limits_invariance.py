@@ -14,12 +14,12 @@
 
 """Invariance, Algorithms 4 and 5 with (3), (25)-(27); p > 1 is the PSAP-aided variant."""
 
+from bound_oracle import invariance_position_bounds, stopping_bounds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.integration import extreme_in_step, integrate
 from joint_limits_qp.limits import InvarianceBounds, JointLimits, make
-from joint_limits_qp.limits.invariance import invariance_position_bounds
 from limits_support import (
     ASYMMETRIC_LIMITS,
     DT_STEPS,
@@ -214,3 +214,22 @@ def test_psap_aided_invariance_worst_one_step_case(p, record_property):
     record_property('worst_excursion_rad', worst['excursion'])
     assert worst['non_viable'] > 0              # no guarantee ...
     assert worst['excursion'] <= 1e-12          # ... but (26) over dt keeps the next position
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1.0, 3.5), st.floats(-6.0, 6.0)), min_size=1, max_size=20),
+       st.sampled_from([0.001, 0.008, 0.032]), st.sampled_from([1.0, 2.0]))
+def test_position_bounds_equal_the_oracle_bit_for_bit(states, dt, p):
+    """Algorithm 4 of the kernel, for an array of states of one joint, is the plain formula."""
+    q, dq = (np.array(values) for values in zip(*states, strict=True))
+    method = InvarianceBounds(ASYMMETRIC_LIMITS, dt, p=p)
+    lim = ASYMMETRIC_LIMITS
+    args = (q, dq, lim.q_min[0], lim.q_max[0], lim.ddq_min[0], lim.ddq_max[0], p * dt)
+    roots = method.position_bounds(q.reshape(-1, 1), dq.reshape(-1, 1), end_of_step=False)
+    for got, expected in zip(roots, stopping_bounds(*args), strict=True):
+        assert got.shape == (len(states), 1)
+        np.testing.assert_array_equal(got[:, 0], expected)
+    if p == 1.0:
+        got = method.position_bounds(q, dq)
+        for got_side, expected in zip(got, invariance_position_bounds(*args), strict=True):
+            np.testing.assert_array_equal(got_side, expected)

@@ -14,13 +14,13 @@
 
 """Discrete-time viability (Del Prete 2018, the Appendix): the limits hold inside each step."""
 
+from bound_oracle import position_bounds_within_step, viability_bounds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.integration import extreme_in_step
 from joint_limits_qp.limits import JointLimits, make, ViabilityBounds
 from joint_limits_qp.limits.base import fit_margins
-from joint_limits_qp.limits.viability import position_bounds_within_step, viability_bounds
 from limits_support import (
     ASYMMETRIC_LIMITS,
     DT_STEPS,
@@ -275,3 +275,16 @@ def test_the_ur5e_at_1_hz_is_refused_per_joint_with_the_numbers():
     assert "joint 0 ('shoulder_pan_joint')" in text and "joint 2 ('elbow_joint')" in text
     assert '5 > 3.14159' in text and 'dt <= 0.314159 s (rate >= 3.1831 Hz)' in text
     make('viability', limits, 0.314159)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1.5, 1.5), st.floats(-6.0, 6.0)), min_size=1, max_size=20),
+       st.sampled_from([0.001, 0.01, 0.1]))
+def test_in_step_position_bounds_equal_the_oracle_bit_for_bit(states, dt):
+    """(33)-(36) of the kernel, for an array of states of one joint, are the plain formulas."""
+    q, dq = (np.array(values) for values in zip(*states, strict=True))
+    got = ViabilityBounds(LIMITS, dt).in_step_position_bounds(q.reshape(-1, 1), dq.reshape(-1, 1))
+    expected = position_bounds_within_step(q, dq, LIMITS.q_min[0], LIMITS.q_max[0], dt)
+    for got_side, expected_side in zip(got, expected, strict=True):
+        assert got_side.shape == (len(states), 1)
+        np.testing.assert_array_equal(got_side[:, 0], expected_side)

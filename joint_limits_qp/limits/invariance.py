@@ -75,6 +75,7 @@ cross the limit: pushed into it at 1 ms, ``p = 2`` crossed it only inside steps 
 import numpy as np
 
 from .base import (
+    AccelerationBounds,
     BoundMethod,
     check_fits_control_period,
     MIRROR,
@@ -82,69 +83,6 @@ from .base import (
     prioritized_mirrored,
 )
 from ..validation import positive_number
-
-
-class StoppingBounds:
-    """The roots of Algorithm 4 that bound the acceleration, from (25) and (27).
-
-    Written in the next velocity ``v = dq + h ddq`` (``h`` the horizon), (25) reads
-    ``v^2 + D h v - 2 D (q_M - q - h dq / 2) <= 0`` with the braking ``D = -ddq_m``, whose larger
-    root is ``v = (-D h + sqrt(D^2 h^2 + 8 D (q_M - q - h dq / 2))) / 2``; in the acceleration this
-    is Algorithm 4's ``(-b + sqrt(Delta)) / (2a)`` (``Delta = h^2 (D^2 h^2 + 8 D (...))``), with
-    fewer operations. A negative discriminant gives the vertex ``-b / (2a)`` (line 9), as
-    ``sqrt(max(Delta, 0))`` does. The lower bound from (27) is the mirror image.
-
-    The constants depend only on the acceleration limits and the horizon, so they are computed
-    once; calling the object evaluates the bounds element-wise (arrays of any shape that
-    broadcast with the limits) and returns ``(lower, upper)``.
-    """
-
-    def __init__(self, ddq_min, ddq_max, horizon):
-        brake = -np.asarray(ddq_min, dtype=float)
-        accel = np.asarray(ddq_max, dtype=float)
-        h = float(horizon)
-        ones = np.ones(np.broadcast(brake, accel).shape)
-        # Array constants (not Python floats): numpy multiplies two arrays faster.
-        self._half_h = 0.5 * h * ones
-        self._inv_h = ones / h
-        self._inv_2h = 0.5 * ones / h
-        self._brake_h2 = (brake * h) ** 2 * ones
-        self._brake_8 = 8.0 * brake * ones
-        self._brake_half = 0.5 * brake * ones
-        self._accel_h2 = (accel * h) ** 2 * ones
-        self._accel_8 = 8.0 * accel * ones
-        self._accel_half = 0.5 * accel * ones
-
-    def __call__(self, q, dq, q_min, q_max):
-        half_travel = self._half_h * dq
-        per_horizon = self._inv_h * dq
-        disc_up = self._brake_8 * (q_max - q - half_travel) + self._brake_h2
-        upper = np.sqrt(np.maximum(disc_up, 0.0)) * self._inv_2h - (self._brake_half + per_horizon)
-        disc_down = self._accel_8 * (q - q_min + half_travel) + self._accel_h2
-        root_down = np.sqrt(np.maximum(disc_down, 0.0))
-        lower = (self._accel_half - per_horizon) - root_down * self._inv_2h
-        return lower, upper
-
-
-def stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon):
-    """:class:`StoppingBounds` in one call: ``(lower, upper)`` from (27) and (25)."""
-    return StoppingBounds(ddq_min, ddq_max, horizon)(q, dq, q_min, q_max)
-
-
-def invariance_position_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon):
-    """Algorithm 4 (Joint-Limits-Position-Invariance) with (26), element-wise over the joints.
-
-    Returns:
-        ``(lower, upper)`` from the lower-limit condition (27) and the upper-limit one (25)
-        (see :func:`stopping_bounds`), each tightened by the end-of-step position (26) over
-        ``horizon``.
-    """
-    lower, upper = stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, horizon)
-    travel = horizon * dq
-    scale = 2.0 / (horizon * horizon)
-    upper = np.minimum(upper, scale * (q_max - q - travel))     # (26)
-    lower = np.maximum(lower, scale * (q_min - q - travel))     # its mirror
-    return lower, upper
 
 
 class InvarianceBounds(BoundMethod):
@@ -158,6 +96,17 @@ class InvarianceBounds(BoundMethod):
 
     Raises:
         PreconditionError: with ``p = 1`` (the guarantee), limits that do not fit ``dt``.
+
+    Both sides of each joint are computed at once, the lower side mirrored (see
+    :func:`~joint_limits_qp.limits.base.prioritized_mirrored`): the upper limit's formulas
+    applied to ``[q; -q]`` give ``[upper; -lower]``. For the upper limit, with the braking
+    ``D = -ddq_m`` and the horizon ``h = p dt``, (25) written in the next velocity
+    ``v = dq + h ddq`` reads ``v^2 + D h v - 2 D (q_M - q - h dq / 2) <= 0``, whose larger root
+    is ``v = (-D h + sqrt(D^2 h^2 + 8 D (q_M - q - h dq / 2))) / 2``: Algorithm 4's
+    ``(-b + sqrt(Delta)) / (2a)`` (``Delta = h^2 (D^2 h^2 + 8 D (...))``) with fewer operations.
+    A negative discriminant gives the vertex ``-b / (2a)`` (line 9), as ``sqrt(max(Delta, 0))``
+    does. ``test/bound_oracle.py`` writes the formulas out one limit at a time; the tests
+    compare the two bit for bit.
     """
 
     name = 'invariance'
@@ -171,10 +120,8 @@ class InvarianceBounds(BoundMethod):
             check_fits_control_period(self.limits, self.dt, f'{self.name} (p = 1)')
         self._horizon = h = self.p * self.dt
         lim = self.limits
-        # invariance_position_bounds() and (3) with the constants precomputed, both sides of
-        # each joint in one (2, n) array, the lower side mirrored (see prioritized_mirrored):
-        # the upper limit's formulas applied to [q; -q] give [upper; -lower], bit for bit.
-        # This runs at 500 Hz.
+        # The constants of (25)-(27) and (3), precomputed in the mirrored (2, n) layout (numpy
+        # multiplies two arrays faster than an array and a float). This runs at 500 Hz.
         shape = (2, self._n)
         ones = np.ones(shape)
         brake = mirrored(-lim.ddq_min, -lim.ddq_max)      # [-ddq_min; ddq_max]
@@ -197,15 +144,47 @@ class InvarianceBounds(BoundMethod):
         self._acc_floor = mirrored(lim.ddq_min, lim.ddq_max)
         self._vel_term = mirrored(lim.dq_max / self.dt, lim.dq_min / self.dt)
 
-    def _bounds(self, q, dq):
-        x = MIRROR * q
-        v = MIRROR * dq
-        gap = self._limit - x
+    def _stopping(self, gap, v):
+        """The roots of (25) and (27), mirrored: the joint can still brake before the limit."""
         disc = self._brake_8 * (gap - self._half_h * v) + self._brake_h2
-        stop = np.sqrt(np.maximum(disc, self._zero)) * self._inv_2h - (      # (25), (27)
+        return np.sqrt(np.maximum(disc, self._zero)) * self._inv_2h - (
             self._brake_half + self._inv_h * v)
-        pos = np.minimum(stop, self._end_scale * (gap - self._horizon_vec * v))   # (26)
+
+    def _position(self, gap, v):
+        """Algorithm 4: (25)-(27) over the horizon and, for ``p > 1``, (26) over ``dt``."""
+        pos = np.minimum(self._stopping(gap, v),
+                         self._end_scale * (gap - self._horizon_vec * v))   # (26)
         if self._step_scale is not None:
             pos = np.minimum(pos, self._step_scale * (gap - self._dt_vec * v))
+        return pos
+
+    def _bounds(self, q, dq):
+        v = MIRROR * dq
+        gap = self._limit - MIRROR * q
         vel = self._vel_term - self._inv_dt * v                               # (3)
-        return prioritized_mirrored(self._acc, self._acc_box, self._acc_floor, vel, pos)
+        return prioritized_mirrored(self._acc, self._acc_box, self._acc_floor, vel,
+                                    self._position(gap, v))
+
+    def position_bounds(self, q, dq, end_of_step=True) -> AccelerationBounds:
+        """Algorithm 4 alone, without the velocity and acceleration limits (Algorithm 5).
+
+        Args:
+            q: positions, one per joint, or an array of any shape for a one-joint method
+                (each element a state of that joint).
+            dq: velocities, of the shape of ``q``.
+            end_of_step: tighten the roots of (25)/(27) by the end-of-step position (26), as
+                the method does; ``False`` gives Algorithm 4 as printed (the Appendix's
+                comparison).
+
+        Returns:
+            ``(lower, upper)`` of the shape of ``q``.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        shape = q.shape
+        if self._n == 1:
+            q, dq = q.reshape(-1), dq.reshape(-1)
+        v = MIRROR * dq
+        gap = self._limit - MIRROR * q
+        pos = self._position(gap, v) if end_of_step else self._stopping(gap, v)
+        return AccelerationBounds((-pos[1]).reshape(shape), pos[0].reshape(shape))

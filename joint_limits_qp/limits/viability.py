@@ -68,60 +68,6 @@ from .base import (
     mirrored,
     prioritized_mirrored,
 )
-from .invariance import stopping_bounds
-
-
-class InStepPositionBounds:
-    """Acceleration bounds that keep the position inside its limits over all of ``[0, dt]``.
-
-    Eqs. (33)-(36), element-wise. (35) applies where the joint moves towards the limit and the
-    extreme of the parabola falls inside the step, i.e. ``0 < 2 (q_M - q) < dt dq``; elsewhere,
-    beyond the limit too, (36). The constants depend only on ``dt`` and are computed once;
-    calling the object returns ``(lower, upper)``.
-    """
-
-    def __init__(self, dt, shape=()):
-        self._dt = np.full(shape, float(dt))
-        self._half_dt = np.full(shape, 0.5 * dt)
-        self._scale = np.full(shape, 2.0 / (dt * dt))
-
-    def __call__(self, q, dq, q_min, q_max):
-        travel = self._dt * dq
-        half_travel = self._half_dt * dq
-        gap_up = q_max - q
-        gap_down = q - q_min
-        upper = self._scale * (gap_up - travel)                      # (36)
-        lower = self._scale * (q_min - q - travel)                   # its mirror
-        peak_up = (gap_up > 0.0) & (gap_up < half_travel)
-        peak_down = (gap_down > 0.0) & (gap_down < -half_travel)
-        # (35) matters only within dt dq / 2 of a limit: skip it in the common case.
-        if peak_up.any():
-            # np.maximum keeps the unused branch finite where the gap is not positive.
-            peak = (dq * dq) / (-2.0 * np.maximum(gap_up, 1e-300))   # (35)
-            upper = np.where(peak_up, peak, upper)
-        if peak_down.any():
-            peak = (dq * dq) / (2.0 * np.maximum(gap_down, 1e-300))  # its mirror
-            lower = np.where(peak_down, peak, lower)
-        return lower, upper
-
-
-def position_bounds_within_step(q, dq, q_min, q_max, dt):
-    """:class:`InStepPositionBounds` in one call: ``(lower, upper)``, eqs. (33)-(36)."""
-    return InStepPositionBounds(dt)(q, dq, q_min, q_max)
-
-
-def viability_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, dt):
-    """Del Prete (2018), Algorithm 2: the next state can still stop before the limits.
-
-    The roots of the quadratic (25)/(27) (:func:`~.invariance.stopping_bounds` over one step),
-    with stopping within the step, ``ddq = -dq / dt``, always admissible: a next state at rest
-    is viable wherever its position is inside the limits, which the position bounds ensure.
-    Where the discriminant is negative the root is below ``-dq / dt``, so this also gives
-    Algorithm 2's ``-dq / dt`` there. Returns ``(lower, upper)``.
-    """
-    lower, upper = stopping_bounds(q, dq, q_min, q_max, ddq_min, ddq_max, dt)
-    stop = dq / -dt
-    return np.minimum(lower, stop), np.maximum(upper, stop)
 
 
 class ViabilityBounds(BoundMethod):
@@ -145,10 +91,9 @@ class ViabilityBounds(BoundMethod):
         check_fits_control_period(self.limits, self.dt, self.name)
         lim = self.limits
         dt = self.dt
-        # position_bounds_within_step() and viability_bounds() with the constants precomputed,
-        # both sides of each joint in one (2, n) array, the lower side mirrored (see
-        # prioritized_mirrored): the upper limit's formulas applied to [q; -q] give
-        # [upper; -lower], bit for bit. This runs at 500 Hz.
+        # The constants of (33)-(36), Algorithm 2 and (3), precomputed in the mirrored (2, n)
+        # layout (numpy multiplies two arrays faster than an array and a float). This runs at
+        # 500 Hz.
         shape = (2, self._n)
         ones = np.ones(shape)
         brake = mirrored(-lim.ddq_min, -lim.ddq_max)      # [-ddq_min; ddq_max]
@@ -167,17 +112,21 @@ class ViabilityBounds(BoundMethod):
         self._acc_floor = mirrored(lim.ddq_min, lim.ddq_max)
         self._vel_term = mirrored(lim.dq_max / dt, lim.dq_min / dt)
 
-    def _bounds(self, q, dq):
-        x = MIRROR * q
-        v = MIRROR * dq
-        gap = self._limit - x
-        half_travel = self._half_dt * v
+    def _in_step(self, gap, v, half_travel):
+        """(35)-(36), mirrored: the position stays inside the limit over the whole step."""
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
         peak = (gap > 0.0) & (gap < half_travel)
         # (35) matters only within dt dq / 2 of a limit: skip it in the common case.
         if np.count_nonzero(peak):
             # np.maximum keeps the unused branch finite where the gap is not positive.
             in_step = np.where(peak, (v * v) / (-2.0 * np.maximum(gap, 1e-300)), in_step)
+        return in_step
+
+    def _bounds(self, q, dq):
+        v = MIRROR * dq
+        gap = self._limit - MIRROR * q
+        half_travel = self._half_dt * v
+        in_step = self._in_step(gap, v, half_travel)
         vel_step = self._inv_dt * v          # also the viability root's dq / dt
         disc = self._brake_8 * (gap - half_travel) + self._brake_h2
         via = np.sqrt(np.maximum(disc, self._zero)) * self._inv_2dt - (
@@ -186,7 +135,29 @@ class ViabilityBounds(BoundMethod):
         vel = self._vel_term - vel_step                                       # (3)
         return prioritized_mirrored(self._acc, self._acc_box, self._acc_floor, vel, pos)
 
+    def in_step_position_bounds(self, q, dq) -> AccelerationBounds:
+        """Eqs. (33)-(36) alone: the position inside its limits over all of ``[0, dt]``.
 
-__all__ = ['AccelerationBounds', 'InStepPositionBounds', 'ViabilityBounds',
-           'position_bounds_within_step',
-           'viability_bounds']
+        (35) applies where the joint moves towards the limit and the extreme of the parabola
+        falls inside the step, i.e. ``0 < 2 (q_M - q) < dt dq``; elsewhere, beyond the limit
+        too, (36).
+
+        Args:
+            q: positions, one per joint, or an array of any shape for a one-joint method
+                (each element a state of that joint).
+            dq: velocities, of the shape of ``q``.
+
+        Returns:
+            ``(lower, upper)`` of the shape of ``q``.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        shape = q.shape
+        if self._n == 1:
+            q, dq = q.reshape(-1), dq.reshape(-1)
+        v = MIRROR * dq
+        pos = self._in_step(self._limit - MIRROR * q, v, self._half_dt * v)
+        return AccelerationBounds((-pos[1]).reshape(shape), pos[0].reshape(shape))
+
+
+__all__ = ['AccelerationBounds', 'ViabilityBounds']

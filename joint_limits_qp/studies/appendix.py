@@ -17,12 +17,12 @@ r"""The Appendix of Testa et al. (HFR 2023), Fig. 4: where (35)/(36) are stricte
 For the joint of Section 3 and each control period :math:`dt` in 1, 2, 4, 8, 16, 32 ms, the
 position inequalities that keep the limit *inside* the step, (35) when the position peaks
 within the step (33)-(34) and (36) otherwise
-(:func:`~joint_limits_qp.limits.viability.position_bounds_within_step`), are compared with the
+(:meth:`~joint_limits_qp.limits.ViabilityBounds.in_step_position_bounds`), are compared with the
 bound of Algorithm 4, the root of the viability quadratic (25)/(27) over one step
-(:func:`~joint_limits_qp.limits.invariance.stopping_bounds`; Algorithm 4 as printed does not
-include (26)). A state is *dominated* (blue in Fig. 4a) where the position inequality is
-stricter than both Algorithm 4 and the acceleration limit, i.e. where it removes
-accelerations that Algorithm 4 admits:
+(:meth:`~joint_limits_qp.limits.InvarianceBounds.position_bounds` without (26), which
+Algorithm 4 as printed does not include). A state is *dominated* (blue in Fig. 4a) where the
+position inequality is stricter than both Algorithm 4 and the acceleration limit, i.e. where it
+removes accelerations that Algorithm 4 admits:
 
 .. math::
 
@@ -52,9 +52,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InvalidParameterError
-from ..limits import JointLimits
-from ..limits.invariance import invariance_position_bounds, stopping_bounds
-from ..limits.viability import position_bounds_within_step
+from ..limits import InvarianceBounds, JointLimits, ViabilityBounds
 
 JOINT = {'q_min': -0.31, 'q_max': 2.09, 'dq_max': 3.14, 'ddq_max': 20.0}
 DT_MS = (1, 2, 4, 8, 16, 32)
@@ -106,14 +104,13 @@ def dominance(q, dq, limits, dt, reference='algorithm4', tolerance=TOLERANCE) ->
     dq = np.asarray(dq, dtype=float)
     q_m, q_M = float(limits.q_min[0]), float(limits.q_max[0])
     ddq_m, ddq_M = float(limits.ddq_min[0]), float(limits.ddq_max[0])
-    if reference == 'algorithm4':
-        ref_low, ref_high = stopping_bounds(q, dq, q_m, q_M, ddq_m, ddq_M, dt)
-    elif reference == 'invariance':
-        ref_low, ref_high = invariance_position_bounds(q, dq, q_m, q_M, ddq_m, ddq_M, dt)
-    else:
+    if reference not in ('algorithm4', 'invariance'):
         raise InvalidParameterError(
             f"reference must be 'algorithm4' or 'invariance', got {reference!r}")
-    pos_low, pos_high = position_bounds_within_step(q, dq, q_m, q_M, dt)
+    joint = limits.subset([0])
+    ref_low, ref_high = InvarianceBounds(joint, dt).position_bounds(
+        q, dq, end_of_step=reference == 'invariance')
+    pos_low, pos_high = ViabilityBounds(joint, dt).in_step_position_bounds(q, dq)
     upper = pos_high < np.minimum(ref_high, ddq_M) - tolerance
     lower = pos_low > np.maximum(ref_low, ddq_m) + tolerance
     # (35) is the branch where the extreme falls inside the step (33)-(34).
