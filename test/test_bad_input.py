@@ -20,15 +20,14 @@ the wrong type, joint states without the joints or non-finite, bad configuration
 one line and no traceback. Tested through ``cli.main`` and, for some, a real subprocess.
 """
 
-import copy
 import json
 import math
 import struct
 import subprocess
 import sys
 
+from config_support import config_file, parameters
 from joint_limits_qp.cli import main
-from joint_limits_qp.config import default_config_path
 from joint_limits_qp.messages import joint_state_to_dict
 from joint_limits_qp.recording import McapRecorder
 from joint_limits_qp.replay import replay_bag
@@ -36,7 +35,6 @@ from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
 from replay_support import JOINTS, pick_goal, record_bag, write_bag
-import yaml
 
 STATES = 600     # joint states of the recorded bag (1.2 s at 500 Hz)
 
@@ -321,25 +319,12 @@ def test_through_a_subprocess(bag, tmp_path, case, words):
 
 # -- configuration: refused at load, the key named --------------------------------------------
 
-DOCUMENT = yaml.safe_load(default_config_path().read_text())
-
-
 def _config(tmp_path, **changes):
-    document = copy.deepcopy(DOCUMENT)
-    parameters = document['controller']['ros__parameters']
-    for key, value in changes.items():
-        key = key.replace('__', '.')
-        if value is None:
-            parameters.pop(key)
-        else:
-            parameters[key] = value
-    path = tmp_path / 'config.yaml'
-    path.write_text(yaml.safe_dump(document))
-    return path
+    return config_file(tmp_path, {key.replace('__', '.'): v for key, v in changes.items()})
 
 
-Q_MIN = DOCUMENT['controller']['ros__parameters']['limits.q_min']
-Q_MAX = DOCUMENT['controller']['ros__parameters']['limits.q_max']
+Q_MIN = parameters()['limits.q_min']
+Q_MAX = parameters()['limits.q_max']
 
 
 @pytest.mark.parametrize('changes, words', [

@@ -20,6 +20,8 @@ are checked for shape and consistency only (percentiles in order, targets evalua
 
 import json
 import math
+import os
+import platform
 import sys
 from types import SimpleNamespace
 
@@ -28,6 +30,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp import cli
 from joint_limits_qp.bench import peers, stats
+from joint_limits_qp.bench.machine import one_line
 from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
 from joint_limits_qp.bench.workload import joint_state_message
 from joint_limits_qp.limits import JointLimits, make, prioritized_bounds
@@ -157,8 +160,13 @@ def test_table_is_printed(tmp_path, capsys):
     assert cli.main(argv) == 0
     text = capsys.readouterr().out
     assert 'control-loop step' in text and 'targets (docs/bench.md)' in text
-    assert 'Intel' in text or 'machine:' in text
     result = json.loads((tmp_path / 'bench.json').read_text())
+    # The table names the machine the JSON describes, and that is this one.
+    machine = result['machine']
+    assert f'machine: {one_line(machine)}' in text.splitlines()
+    assert machine['cpu'] and machine['cores'] == os.cpu_count()
+    assert machine['python'] == platform.python_version()
+    assert machine['numpy'] == np.__version__
     assert 'growth' in result and 'bounds' not in result['growth']   # only the Cartesian
     assert result['throughput'] == {}
 

@@ -119,8 +119,7 @@ def test_only_p_1_claims_the_guarantee():
 def test_viable_states_stay_viable_at_1ms(position, speed, towards_upper, limits):
     q, dq = viable_state(limits, position, speed, towards_upper)
     q, dq = np.array([q]), np.array([dq])
-    if not limits.is_viable(q, dq)[0]:
-        return      # rounding on the boundary
+    assume(limits.is_viable(q, dq)[0])      # not a state rounded off the boundary
     worst = worst_step_from(limits, make('invariance', limits, 0.001), q, dq, 0.001)
     assert worst['conflicts'] == 0
     assert worst['excursion'] <= TOL

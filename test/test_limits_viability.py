@@ -99,8 +99,7 @@ def test_viable_states_stay_viable_within_every_step(position, speed, towards_up
                                                      dt):
     q, dq = viable_state(limits, position, speed, towards_upper)
     q, dq = np.array([q]), np.array([dq])
-    if not limits.is_viable(q, dq)[0]:
-        return      # rounding on the boundary
+    assume(limits.is_viable(q, dq)[0])      # not a state rounded off the boundary
     worst = worst_step_from(limits, make('viability', limits, dt), q, dq, dt)
     assert worst['conflicts'] == 0
     assert worst['excursion'] <= TOL and worst['in_step'] <= TOL

@@ -23,7 +23,6 @@ old OpenBLAS builds; they are recorded, never changed.
 import os
 from pathlib import Path
 import platform
-import sys
 from typing import Dict, Optional
 
 
@@ -73,7 +72,6 @@ def describe_machine() -> Dict[str, object]:
         'platform': platform.platform(),
         'python': platform.python_version(),
         'python_implementation': platform.python_implementation(),
-        'executable': sys.executable,
         'numpy': _version('numpy'),
         'pinocchio': _version('pinocchio'),
         'proxsuite': _version('proxsuite'),
