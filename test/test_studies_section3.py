@@ -18,6 +18,7 @@ import argparse
 import json
 import subprocess
 import sys
+from types import SimpleNamespace
 
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.studies import section3
@@ -217,3 +218,20 @@ def test_jerk_limited_viability_keeps_the_limits_and_the_jerk(key):
     jerk = np.abs(np.diff(np.concatenate([[0.0], ddq]))) / section3.DT
     assert jerk.max() <= result.case.dddq_max * (1.0 + 1e-9)
     assert m['acceleration_total_variation'] < 1000.0
+
+
+@pytest.mark.parametrize('counts, marks', [
+    ((14, 24, 18, 12, 8), (True, False)),    # the paper's setup: p = 1 does not ring
+    ((30, 24, 18, 12, 8), (True, True)),
+    ((14, 24, 18, 20, 8), (False, False)),
+])
+def test_fewer_oscillations_marked_only_where_the_counts_fall(counts, marks):
+    keys = ('psap_p1', 'psap_p10', 'psap_p50', 'psap_p100', 'psap_p200')
+    results = {key: SimpleNamespace(metrics={'excursions': count, 'rms_error_rad': 0.1 * i,
+                                             'violation_rad': 0.02})
+               for i, (key, count) in enumerate(zip(keys, counts, strict=True))}
+    rows = {row['claim']: row for row in section3.comparison(results)}
+    claim = 'PSAP: larger p, fewer oscillations beyond the limits'
+    assert rows[f'{claim} (p = 10 to 200)']['agrees'] is marks[0]
+    assert rows[f'{claim} (p = 1 to 10)']['agrees'] is marks[1]
+    assert rows[f'{claim} (p = 1 to 10)']['ours'] == f'{counts[0]}, {counts[1]} excursions'

@@ -316,12 +316,14 @@ def comparison(results) -> list:
     psap = [key for key in ('psap_p1', 'psap_p10', 'psap_p50', 'psap_p100', 'psap_p200')
             if key in cases]
     if len(psap) == 5:
-        # p = 1 (the naive bounds) does not ring: it overshoots once by ~0.25 rad and stays
-        # out; the oscillations the paper means are PSAP's spring-like ringing, p >= 10.
+        # Marked where the numbers show it: p = 1 (the naive bounds) does not ring, it
+        # overshoots once by ~0.25 rad; the ringing the paper means starts at p = 10.
         counts = [cases[key]['excursions'] for key in psap]
-        add('PSAP: larger p, fewer oscillations beyond the limits', 'fewer with p',
-            ', '.join(str(c) for c in counts) + ' excursions (p = 1, 10, 50, 100, 200)',
+        add('PSAP: larger p, fewer oscillations beyond the limits (p = 10 to 200)',
+            'fewer with p', ', '.join(str(c) for c in counts[1:]) + ' excursions',
             all(a > b for a, b in zip(counts[1:], counts[2:], strict=False)))
+        add('PSAP: larger p, fewer oscillations beyond the limits (p = 1 to 10)',
+            'fewer with p', f'{counts[0]}, {counts[1]} excursions', counts[0] > counts[1])
         rms = [cases[key]['rms_error_rad'] for key in psap[2:]]
         add('PSAP: larger p, worse tracking', 'worse with p',
             ', '.join(f'{v:.4f}' for v in rms) + ' rad RMS (p = 50, 100, 200)',
