@@ -89,11 +89,17 @@ from .base import (
 )
 from ..errors import PreconditionError
 
-#: Fixed number of passes of the search; each pass evaluates ``_CANDIDATES`` accelerations per
-#: side and joint (the first one from end to end of the jerk box), so the interval's ends are
-#: found to ``2 d / ((_CANDIDATES - 1) (_CANDIDATES + 1)**(_PASSES - 1))``: 1.3e-6 d.
-_PASSES = 7
-_CANDIDATES = 7
+#: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
+#: with two twins :data:`_TWIN` of their spacing below and above (the slopes of the margin).
+_CANDIDATES = 16
+_TWIN = 1e-2
+#: How far (fractions of the jerk box) the second pass also pulls each root back, so that
+#: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
+_PULLBACK = (0.0, 1e-9, 1e-7)
+#: Guards the divisions of the search (a slope of the wrong sign, an empty bracket).
+_TINY = 1e-250
+#: A bracket narrower than this (a fraction of the jerk box) after the second pass is done.
+_CONVERGED = 1e-7
 
 
 def g_of(s):
@@ -189,6 +195,10 @@ def stop_summary(u0, a0, beta):
     return rest, peak, lowest
 
 
+#: Stacks a ``(K, m)`` array with its negation, ``(2, K, m)``, by broadcasting.
+_BOTH = np.array([1.0, -1.0])[:, None, None]
+
+
 class JerkViabilityBounds(BoundMethod):
     """Jerk-limited viability: the next state ``(q, dq, ddq)`` can still stop (see the module).
 
@@ -221,10 +231,10 @@ class JerkViabilityBounds(BoundMethod):
                 'viability_jerk needs a jerk limit: JointLimits(..., dddq_max=...) is None')
         dt = self.dt
         shape = (2, self._n)
-        self._step = lim.dddq_max * dt                      # d: acceleration change per step
-        self._ddq_min = lim.ddq_min
-        self._ddq_max = lim.ddq_max
-        step = mirrored(self._step, -self._step)            # d in both rows
+        step = mirrored(lim.dddq_max * dt, -lim.dddq_max * dt)   # d in both rows
+        self._step = step
+        self._acc_box = mirrored(lim.ddq_max, lim.ddq_min)
+        self._acc_floor = -self._acc_box[::-1]
         self._limit = mirrored(lim.q_max, lim.q_min)
         self._vel_limit = mirrored(lim.dq_max, lim.dq_min)
         self._dt_vec = np.full(shape, dt)
@@ -233,122 +243,167 @@ class JerkViabilityBounds(BoundMethod):
         self._scale = np.full(shape, 2.0 / (dt * dt))
         self._inv_dt = np.full(shape, 1.0 / dt)
         self._vel_term = mirrored(lim.dq_max / dt, lim.dq_min / dt)
-        # Units of the module, per row: velocity h d, acceleration d, position h^2 d.
-        self._inv_d = 1.0 / step
-        self._inv_hd = 1.0 / (dt * step)
-        self._hd = dt * step
-        self._h2d = dt * dt * step
-        beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step   # the hold level, per row
-        # Formulas of the row itself and of the other row (the mirror of the same state).
-        self._beta = np.stack((beta, beta[::-1]))[:, :, None, :]
+        # Units of the module, per row: velocity h d, acceleration d, position h^2 d; beta
+        # the hold level of the row itself and of the other row (the mirror of the same
+        # state). Flat, (2 n,), to be gathered for the rows near a limit.
+        beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step
+        self._rows = np.stack([row.ravel() for row in (
+            self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
+            dt * dt * step, beta, beta[::-1])])
         # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
         most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
         least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
-        self._inv_jerk = 1.0 / jerk
-        self._inv_2jerk = 0.5 / jerk
+        self._speed_gain = 0.5 * most / jerk + dt
         self._inv_2least = 0.5 / least
-        self._time_0 = most / jerk * 2.0 + 4.0 * dt
-        fractions = np.arange(1, _CANDIDATES + 1) / (_CANDIDATES + 1.0)
-        self._fractions = fractions[None, :, None]
-        self._ends = np.linspace(0.0, 1.0, _CANDIDATES)[None, :, None]
-
-    def _admissible(self, x, v, c):
-        """Whether the next state from row coordinates ``(x, v)`` with ``c`` can stop.
-
-        ``c`` has shape ``(2, K, n)``: ``K`` candidate accelerations per row (the row's own
-        coordinates: the upper side, and the lower side mirrored). True where the stop of the
-        next state keeps the row's limit (position and velocity, within the steps too).
-        """
-        x1 = x + self._dt_vec[:, None, :] * v + self._half_dt2[:, None, :] * c
-        v1 = v + self._dt_vec[:, None, :] * c
-        u = v1 * self._inv_hd[:, None, :]
-        a = c * self._inv_d[:, None, :]
-        rest, peak, lowest = stop_summary(np.stack((u, -u)), np.stack((a, -a)), self._beta)
-        own = target_acceleration(u) <= a          # the stop starts by ramping down
-        h2d = self._h2d[:, None, :]
-        limit = self._limit[:, None, :]
-        return np.where(
-            own,
-            (x1 + h2d * rest[0] <= limit)
-            & (self._hd[:, None, :] * peak[0] <= self._vel_limit[:, None, :]),
-            x1 - h2d * lowest[1] <= limit)
+        self._time_0 = 3.0 * most / jerk + 4.0 * dt
+        # The first pass's candidates as fractions of the jerk box, then their twins.
+        ends = np.linspace(0.0, 1.0, _CANDIDATES)
+        self._twin = _TWIN / (_CANDIDATES - 1)
+        self._offsets = np.concatenate((ends, ends - self._twin, ends + self._twin))[:, None]
+        self._pullback = np.array(_PULLBACK)[:, None, None]
 
     def _far(self, x, v, c):
-        r"""A quick sufficient test of :meth:`_admissible` for one candidate ``c`` per row.
+        r"""A quick sufficient test that :meth:`_margin` is ``>= 0``, for one candidate ``c`` per row.
 
         Along the stop from the next state the velocity stays below
-        ``w = |dq_1| + c^2 / (2 J) + |c| dt`` (the speed gained while the acceleration ramps
-        down from ``c``). The ramp to ``-A`` lasts at most ``(|c| + A) / J + dt``, the hold
-        covers at most ``w^2 / (2 A') + w dt`` and the ramp back lasts at most
-        ``A / J + dt`` (each rounded up to a step), so the stop ends within
-        ``w ((|c| + 2 A) / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
-        acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
-        within the velocity limit: far from the limits, the common case, which then needs no
-        search.
+        ``w = |dq_1| + c^2 / (2 J) + |c| dt <= |dq_1| + |c| (A / (2 J) + dt)`` (the speed gained
+        while the acceleration ramps down from ``c``). The ramp to ``-A`` lasts at most
+        ``(|c| + A) / J + dt <= 2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt``
+        and the ramp back lasts at most ``A / J + dt`` (each rounded up to a step), so the stop
+        ends within ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the
+        larger acceleration limit, ``A'`` the smaller). True where that is inside the limit and
+        ``w`` within the velocity limit: far from the limits, the common case, which then needs
+        no search.
         """
-        x1 = x + self._dt_vec * v + self._half_dt2 * c
-        size = np.abs(c)
-        speed = np.abs(v + self._dt_vec * c) + size * (size * self._inv_2jerk + self._dt_vec)
-        time = self._time_0 + size * self._inv_jerk + speed * self._inv_2least
-        return (x1 + speed * time <= self._limit) & (speed <= self._vel_limit)
+        v1 = v + self._dt_vec * c
+        x1 = x + self._half_dt * (v + v1)
+        speed = np.abs(v1) + self._speed_gain * np.abs(c)
+        reach = x1 + speed * (self._time_0 + self._inv_2least * speed)
+        return (reach <= self._limit) & (speed <= self._vel_limit)
+
+    def _margin(self, x, v, c, rows):
+        """How far the next state's stop stays inside the limit: ``>= 0`` where it can stop.
+
+        ``x``, ``v`` are ``(m,)`` row coordinates (the upper side, and the lower side
+        mirrored), ``c`` has shape ``(K, m)`` (``K`` candidate accelerations per row) and
+        ``rows`` holds the row constants gathered for those ``m`` entries. The margin is the
+        position left to the row's limit by the stop of the next state (its rest position
+        when the stop ramps down, its highest point when it first ramps up), and the velocity
+        left to the velocity limit times ``dt``, whichever is smaller. Along an accelerations
+        with fixed numbers of steps in the phases of the stop it is linear in ``c`` (see the
+        module), so the root of the margin is found by secants.
+        """
+        limit, vel_limit, inv_hd, inv_d, hd, h2d = rows[:6]
+        beta = rows[6:, None, :]
+        dt = self.dt
+        x1 = x + dt * v + (0.5 * dt * dt) * c
+        u = (v + dt * c) * inv_hd
+        a = c * inv_d
+        # The row's own stop and that of its mirror image, in one call.
+        rest, peak, lowest = stop_summary(_BOTH * u, _BOTH * a, beta)
+        room = limit - x1
+        own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
+        return np.where(target_acceleration(u) <= a, own, room + h2d * lowest[1])
+
 
     def viable_bound(self, x, v, bottom, top):
-        """The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
+        r"""The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
 
-        A fixed number of passes; each evaluates :data:`_CANDIDATES` accelerations between
-        the largest admissible one found and the smallest inadmissible one. Where even
-        ``bottom`` is not admissible (outside the viable set) the result is ``bottom``.
+        Rows that pass the quick test :meth:`_far` at ``top`` take ``top``. The others (the
+        joints near a limit) are gathered and searched in two vectorised passes, each one
+        evaluation of the closed-form stop for all their candidates at once:
+
+        1. :data:`_CANDIDATES` accelerations from ``bottom`` to ``top``, each with a twin
+           a little below and above it: the margin of :meth:`_margin` and its slope on
+           either side. ``top`` admissible: ``top``; ``bottom`` not (outside the viable set):
+           ``bottom``; else the bracket between the last admissible candidate ``g`` and the
+           first inadmissible one ``b``.
+        2. The roots of the margin on the line through ``g`` with its slope, on the line
+           through ``b`` with its slope, and on the secant from ``g`` to ``b``, each also
+           pulled back by a few rounding units. The margin is piecewise linear in ``c``:
+           with at most one change of the phases' numbers of steps in the bracket, one of
+           them is its root.
+
+        The result is the largest candidate evaluated admissible (at least ``g``), so the
+        bounds are sound to rounding whatever the margin's shape; they are tight wherever the
+        bracket holds at most one break of the margin's slope.
         """
-        if self._far(x, v, top).all():
+        far = self._far(x, v, top)
+        if far.all():
             return top
-        x = x[:, None, :]
-        v = v[:, None, :]
-        if self._admissible(x, v, top[:, None, :]).all():
-            return top                      # near a limit, but not yet braking
-        low = bottom[:, None, :]
-        width = (top - bottom)[:, None, :]
-        candidates = low + width * self._ends
-        ok = self._admissible(x, v, candidates)
-        # Index of the first inadmissible candidate (K when all are admissible).
-        first_bad = np.where(ok.all(axis=1), _CANDIDATES, np.argmin(ok, axis=1))
-        count = _CANDIDATES
-        index = np.maximum(first_bad - 1, 0)[:, None, :]
-        good = np.take_along_axis(candidates, index, axis=1)
-        bad = np.take_along_axis(candidates, np.minimum(first_bad, count - 1)[:, None, :], 1)
-        done = (first_bad == count) | (first_bad == 0)
-        result = np.where(first_bad == 0, bottom, top)
-        if done.all():
-            return result
-        for _ in range(_PASSES - 1):
-            candidates = good + (bad - good) * self._fractions
-            ok = self._admissible(x, v, candidates)
-            first_bad = np.where(ok.all(axis=1), _CANDIDATES, np.argmin(ok, axis=1))
-            index = first_bad[:, None, :]
-            padded_low = np.concatenate((good, candidates), axis=1)
-            padded_high = np.concatenate((candidates, bad), axis=1)
-            good = np.take_along_axis(padded_low, index, axis=1)
-            bad = np.take_along_axis(padded_high, index, axis=1)
-        return np.where(done, result, good[:, 0, :])
+        near = np.flatnonzero(~far)
+        rows = self._rows[:, near]
+        x = x.ravel()[near]
+        v = v.ravel()[near]
+        low = bottom.ravel()[near]
+        high = top.ravel()[near]
+        best, worst, top_ok, bottom_bad = self._search(x, v, rows, low, high)
+        # Once more within the bracket where it still holds more than one break of the
+        # margin's slope (rare).
+        wide = np.flatnonzero((worst - best > _CONVERGED * (high - low)) & ~top_ok
+                              & ~bottom_bad)
+        if wide.size:
+            best[wide] = self._search(x[wide], v[wide], rows[:, wide], best[wide],
+                                      worst[wide])[0]
+        result = np.where(top_ok, high, np.where(bottom_bad, low, best))
+        out = top.copy()
+        out.ravel()[near] = result
+        return out
+
+    def _search(self, x, v, rows, low, high):
+        """Passes 1 and 2 of :meth:`viable_bound` on ``[low, high]`` (per entry, ``(m,)``).
+
+        Returns:
+            ``(best, worst, top_ok, bottom_bad)``: the largest admissible candidate (``low``
+            where none is), the smallest inadmissible one above it (``high`` where none is),
+            whether ``high`` is admissible and whether ``low`` is not.
+        """
+        width = high - low
+        # Pass 1: K candidates, their twins below and their twins above, shape (3, K, m).
+        k = _CANDIDATES
+        candidates = low + width * self._offsets
+        margin = self._margin(x, v, candidates, rows).reshape(3, k, -1)
+        ok = margin[0] >= 0.0
+        bad = np.argmin(ok, axis=0)                 # the first inadmissible candidate
+        good = np.maximum(bad - 1, 0)
+        columns = np.arange(low.size)
+        c_good = candidates[good, columns]
+        c_bad = candidates[bad, columns]
+        m_good = margin[:, good, columns]           # at, below, above
+        m_bad = margin[:, bad, columns]
+        twin = np.maximum(self._twin * width, _TINY)
+        slope_good = np.minimum((m_good[2] - m_good[0]) / twin, -_TINY)
+        slope_bad = np.minimum((m_bad[0] - m_bad[1]) / twin, -_TINY)
+        m_good, m_bad = m_good[0], m_bad[0]
+        roots = np.stack((c_good - m_good / slope_good, c_bad - m_bad / slope_bad,
+                          c_good + (c_bad - c_good) * (m_good / np.maximum(m_good - m_bad,
+                                                                           _TINY))))
+        roots = np.minimum(np.maximum(roots, c_good), c_bad)
+        # Pass 2: the roots, and the roots pulled back towards g by a few rounding units.
+        second = np.maximum((roots - self._pullback * width).reshape(-1, low.size), c_good)
+        admissible = self._margin(x, v, second, rows) >= 0.0
+        best = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
+        worst = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
+        return best, worst, ok[-1], bad == 0
 
     def _bounds(self, q, dq, ddq_prev):
-        step = self._step
-        low = np.minimum(np.maximum(ddq_prev - step, self._ddq_min), self._ddq_max)
-        high = np.maximum(np.minimum(ddq_prev + step, self._ddq_max), self._ddq_min)
-        top = mirrored(high, low)                   # [high; -low]
+        # The jerk box within the acceleration limits, mirrored: [high; -low].
+        top = np.maximum(np.minimum(MIRROR * ddq_prev + self._step, self._acc_box),
+                         self._acc_floor)
         bottom = -top[::-1]                         # [low; -high]
         x = MIRROR * q
         v = MIRROR * dq
         via = self.viable_bound(x, v, bottom, top)
         gap = self._limit - x
-        half_travel = self._half_dt * v
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
-        peak = (gap > 0.0) & (gap < half_travel)
-        if np.count_nonzero(peak):
+        peak = (gap > 0.0) & (gap < self._half_dt * v)
+        if peak.any():
             in_step = np.where(peak, (v * v) / (-2.0 * np.maximum(gap, 1e-300)), in_step)  # (35)
         vel = self._vel_term - self._inv_dt * v                               # (3)
-        return prioritized_mirrored((low, high), top, bottom, vel, np.minimum(in_step, via))
+        return prioritized_mirrored((bottom[0], top[0]), top, bottom, vel,
+                                    np.minimum(in_step, via))
 
 
 def viable(limits, dt, q, dq, ddq):
