@@ -14,6 +14,8 @@
 
 """Jerk-limited viability: the bounds keep the jerk limit and the limits from viable states."""
 
+import warnings
+
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
@@ -188,7 +190,8 @@ def test_every_acceleration_in_the_bounds_keeps_viability(limits, jerk, dt):
 
 
 @settings(max_examples=200, deadline=None)
-@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS),
+@given(limits=st.sampled_from(LIMITS), dt=st.one_of(st.sampled_from(DT_STEPS),
+                                                     st.floats(0.001, 0.032)),
        jerk=st.sampled_from(JERKS), position=unit, speed=unit, acceleration=unit,
        up=st.booleans(), fraction=unit)
 def test_viable_states_stay_viable(limits, dt, jerk, position, speed, acceleration, up,
@@ -208,13 +211,21 @@ def test_viable_states_stay_viable(limits, dt, jerk, position, speed, accelerati
     assert excess[0] <= TOL and beyond[0] <= TOL
 
 
+def hostile(small, large):
+    """Floats mostly in ``[-small, small]``, sometimes absurd (up to ``large``)."""
+    return st.one_of(st.floats(-small, small), st.floats(-large, large))
+
+
 @settings(max_examples=300, deadline=None)
-@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS),
-       jerk=st.sampled_from(JERKS), q=st.floats(-5.0, 5.0), dq=st.floats(-10.0, 10.0),
-       ddq_prev=st.floats(-100.0, 100.0))
+@given(limits=st.sampled_from(LIMITS), dt=st.one_of(st.sampled_from(DT_STEPS),
+                                                     st.floats(0.001, 0.032)),
+       jerk=st.sampled_from(JERKS), q=hostile(5.0, 1e100), dq=hostile(10.0, 1e100),
+       ddq_prev=hostile(100.0, 1e100))
 def test_bounds_are_feasible_everywhere(limits, dt, jerk, q, dq, ddq_prev):
     limits = with_jerk(limits, jerk)
-    lower, upper = make('viability_jerk', limits, dt).bounds([q], [dq], [ddq_prev])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')          # no overflow warning either
+        lower, upper = make('viability_jerk', limits, dt).bounds([q], [dq], [ddq_prev])
     assert lower[0] <= upper[0]
     # The acceleration limits first, then the jerk box as far as they allow.
     assert limits.ddq_min[0] <= lower[0] and upper[0] <= limits.ddq_max[0]
@@ -295,3 +306,117 @@ def test_needs_a_jerk_limit():
     # Without the previous acceleration: at rest (zero).
     np.testing.assert_array_equal(method.bounds([0.5], [0.0]), method.bounds([0.5], [0.0],
                                                                             [0.0]))
+
+
+def ruckig_stop(q, dq, ddq, limits):
+    """The time-optimal jerk-limited stop (continuous time) of the ``ruckig`` library.
+
+    Returns ``(rest, highest, lowest)``: where it comes to rest, and its extreme positions.
+    """
+    ruckig = pytest.importorskip('ruckig', reason='ruckig (test-only) is not installed')
+    generator = ruckig.Ruckig(1)
+    request = ruckig.InputParameter(1)
+    request.control_interface = ruckig.ControlInterface.Velocity
+    request.current_position = [q]
+    request.current_velocity = [dq]
+    request.current_acceleration = [ddq]
+    request.target_velocity = [0.0]
+    request.target_acceleration = [0.0]
+    request.max_velocity = [10.0 * float(limits.dq_max[0])]
+    request.max_acceleration = [float(limits.ddq_max[0])]
+    request.min_acceleration = [float(limits.ddq_min[0])]
+    request.max_jerk = [float(limits.dddq_max[0])]
+    trajectory = ruckig.Trajectory(1)
+    result = generator.calculate(request, trajectory)
+    assert result in (ruckig.Result.Working, ruckig.Result.Finished), result
+    position, velocity, acceleration = trajectory.at_time(trajectory.duration)
+    assert abs(velocity[0]) < 1e-9 and abs(acceleration[0]) < 1e-6
+    extrema = trajectory.position_extrema[0]
+    return position[0], extrema.max, extrema.min
+
+
+@settings(max_examples=150, deadline=None)
+@given(limits=st.sampled_from(LIMITS), dt=st.sampled_from(DT_STEPS + (1e-4, 1e-5)),
+       jerk=st.sampled_from(JERKS), speed=st.floats(-1.0, 1.0), acceleration=unit)
+def test_braking_distance_agrees_with_ruckig(limits, dt, jerk, speed, acceleration):
+    # The policy's stop is time-optimal jerk-limited braking in discrete time (accelerations
+    # held over each step): it must agree with ruckig's continuous-time optimum to first order
+    # in dt. The difference is at most about 2 dt w (w the largest speed on the way: the held
+    # acceleration leads the continuous ramp by half a step in each phase); 3 dt w is
+    # asserted, which at 10 us is a check to 3e-5 of the speed.
+    limits = with_jerk(limits, jerk)
+    dq = float(speed * (limits.dq_max[0] if speed > 0 else -limits.dq_min[0]))
+    ddq = float(limits.ddq_min[0] + acceleration * (limits.ddq_max[0] - limits.ddq_min[0]))
+    rest, highest, lowest = ruckig_stop(0.0, dq, ddq, limits)
+    closed = stop_extremes(limits, dt, np.array([0.0]), np.array([dq]), np.array([ddq]))
+    largest = max(float(-limits.ddq_min[0]), float(limits.ddq_max[0]))
+    speed_on_the_way = abs(dq) + ddq * ddq / (2.0 * jerk) + dt * largest
+    tolerance = 3.0 * dt * speed_on_the_way + 1e-9
+    assert closed['rest'][0] == pytest.approx(rest, abs=tolerance)
+    assert closed['highest'][0] == pytest.approx(highest, abs=tolerance)
+    assert closed['lowest'][0] == pytest.approx(lowest, abs=tolerance)
+
+
+@settings(max_examples=60, deadline=None)
+@given(limits=st.sampled_from(LIMITS), dt=st.floats(0.001, 0.032), jerk=st.sampled_from(JERKS),
+       seed=st.integers(0, 2**32 - 1))
+def test_random_walks_in_the_bounds_keep_every_limit_at_any_dt(limits, dt, jerk, seed):
+    # Any control period from 1 to 32 ms (not only the Appendix's), 300 steps from a viable
+    # state, each with a random acceleration of the bounds (often an end): the limits, within
+    # the steps too, the jerk limit and viability hold at every step.
+    limits = with_jerk(limits, jerk)
+    rng = np.random.default_rng(seed)
+    q, dq, ddq = viable_jerk_states(limits, dt, rng, 40)
+    assume(q.size > 0)
+    q, dq, ddq = q[:1], dq[:1], ddq[:1]
+    method = make('viability_jerk', limits, dt)
+    for _ in range(300):
+        lower, upper = method.bounds(q, dq, ddq)
+        assert lower[0] <= upper[0]
+        fraction = rng.choice((0.0, 1.0, rng.random()))
+        new = lower + fraction * (upper - lower)
+        excess, beyond = check_step(limits, dt, q, dq, ddq, new)
+        assert excess[0] <= TOL and beyond[0] <= TOL
+        q, dq = integrate(q, dq, new, dt)
+        ddq = new
+
+
+#: States outside the viable set: beyond q_max moving and accelerating out; inside but too
+#: fast to stop before q_max; beyond the velocity limit; beyond q_min moving out.
+OUTSIDE = np.array([(2.3, 1.0, 20.0), (1.9, 3.14, 20.0), (2.0, 5.0, 0.0), (-0.5, -2.0, -20.0)])
+
+
+@pytest.mark.parametrize('dt', (0.001, 0.008))
+@pytest.mark.parametrize('jerk', JERKS)
+def test_outside_the_viable_set_the_joint_comes_back(jerk, dt):
+    # A fault or a bad start: the bounds stay feasible and, while the state is not viable and
+    # the joint moves out, brake as hard as the jerk and the acceleration limits allow (the
+    # end of the jerk box) unless their end already leads back into the viable set; the joint
+    # is back (within 2 s here), and then stays. The acceleration taken is the bound's end
+    # that pushes out (the worst a QP could do). One "joint" per start.
+    limits = replicate(with_jerk(PAPER_JERK, jerk), OUTSIDE.shape[0])
+    method = make('viability_jerk', limits, dt)
+    q, dq, ddq = OUTSIDE.T.copy()
+    outward = np.where(q > 0.9, 1.0, -1.0)
+    step = jerk * dt
+    back = np.zeros(q.shape, dtype=bool)
+    for _ in range(int(round(2.0 / dt))):
+        lower, upper = method.bounds(q, dq, ddq)
+        assert np.all(lower <= upper) and np.all(-20.0 <= lower) and np.all(upper <= 20.0)
+        assert np.all(np.abs(upper - ddq) <= step + 1e-12)
+        assert np.all(np.abs(lower - ddq) <= step + 1e-12)
+        back |= viable(limits, dt, q, dq, ddq)
+        new = np.where(outward > 0, upper, lower)
+        excess, beyond = check_step(limits, dt, q, dq, ddq, new)
+        kept = (excess <= TOL) & (beyond <= TOL)
+        assert np.all(kept[back])
+        # Not viable and moving out: the hardest braking, or a way back into the viable set.
+        # (Moving in, the velocity bounds come first, then the position.)
+        hardest = np.where(outward > 0, np.maximum(ddq - step, -20.0),
+                           np.minimum(ddq + step, 20.0))
+        out = ~back & (dq * outward > 0.0)
+        assert np.all(((np.abs(new - hardest) <= 1e-9) | kept)[out])
+        q, dq = integrate(q, dq, new, dt)
+        ddq = new
+    assert np.all(back)
+    assert np.all((-0.31 - TOL <= q) & (q <= 2.09 + TOL))

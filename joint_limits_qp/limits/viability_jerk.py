@@ -265,7 +265,7 @@ class JerkViabilityBounds(BoundMethod):
         self._pullback = np.array(_PULLBACK)[:, None, None]
 
     def _far(self, x, v, c):
-        r"""A quick sufficient test that :meth:`_margin` is ``>= 0``, for one candidate ``c`` per row.
+        r"""A quick sufficient test that :meth:`_margin` is ``>= 0`` for one ``c`` per row.
 
         Along the stop from the next state the velocity stays below
         ``w = |dq_1| + c^2 / (2 J) + |c| dt <= |dq_1| + |c| (A / (2 J) + dt)`` (the speed gained
@@ -339,14 +339,17 @@ class JerkViabilityBounds(BoundMethod):
         v = v.ravel()[near]
         low = bottom.ravel()[near]
         high = top.ravel()[near]
-        best, worst, top_ok, bottom_bad = self._search(x, v, rows, low, high)
-        # Once more within the bracket where it still holds more than one break of the
-        # margin's slope (rare).
-        wide = np.flatnonzero((worst - best > _CONVERGED * (high - low)) & ~top_ok
-                              & ~bottom_bad)
-        if wide.size:
-            best[wide] = self._search(x[wide], v[wide], rows[:, wide], best[wide],
-                                      worst[wide])[0]
+        # Absurd states (|q| ~ 1e100, far outside) overflow the closed forms harmlessly: the
+        # result is then the end of the box that brakes.
+        with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            best, worst, top_ok, bottom_bad = self._search(x, v, rows, low, high)
+            # Once more within the bracket where it still holds more than one break of the
+            # margin's slope (rare).
+            wide = np.flatnonzero((worst - best > _CONVERGED * (high - low)) & ~top_ok
+                                  & ~bottom_bad)
+            if wide.size:
+                best[wide] = self._search(x[wide], v[wide], rows[:, wide], best[wide],
+                                          worst[wide])[0]
         result = np.where(top_ok, high, np.where(bottom_bad, low, best))
         out = top.copy()
         out.ravel()[near] = result
@@ -400,7 +403,9 @@ class JerkViabilityBounds(BoundMethod):
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
         peak = (gap > 0.0) & (gap < self._half_dt * v)
         if peak.any():
-            in_step = np.where(peak, (v * v) / (-2.0 * np.maximum(gap, 1e-300)), in_step)  # (35)
+            # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
+            with np.errstate(over='ignore', divide='ignore'):
+                in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)), in_step)
         vel = self._vel_term - self._inv_dt * v                               # (3)
         return prioritized_mirrored((bottom[0], top[0]), top, bottom, vel,
                                     np.minimum(in_step, via))
