@@ -135,6 +135,8 @@ def test_metrics_by_hand():
     assert m['rms_error_rad'] == pytest.approx(np.sqrt((0.01 ** 2 + 0.05 ** 2 + 0.16) / 4))
     assert m['max_abs_velocity'] == 3.5 and m['max_abs_acceleration'] == 3.0
     assert m['acceleration_total_variation'] == pytest.approx(3.0 + 5.0 + 0.0)
+    # From rest: ddq 0 -> 1 -> -2 -> 3 -> 3, the largest change 5 in 1 ms.
+    assert m['max_abs_jerk'] == pytest.approx(5000.0)
     assert m['qp_max_deviation'] == 0.0
 
 
@@ -173,7 +175,8 @@ def test_command_writes_the_json_the_table_and_the_figures(tmp_path, capsys):
     assert data['paper']['psap_p100']['violation_rad'] == 0.021
     for check in data['comparison']:
         assert set(check) == {'claim', 'paper', 'ours', 'agrees'}
-    names = ['fig1a_psap.png', 'fig1b_cbf.png', 'fig1c_invariance.png', 'fig1d_tracking.png']
+    names = ['fig1a_psap.png', 'fig1b_cbf.png', 'fig1c_invariance.png', 'fig1d_tracking.png',
+             'fig1e_jerk.png']
     assert data['figures'] == names
     for name in names:
         content = (tmp_path / name).read_bytes()
@@ -206,14 +209,43 @@ def test_documented_command_line(tmp_path):
     assert bad.returncode == 2 and "unknown case 'psap_p7'" in bad.stderr
 
 
+@pytest.fixture(scope='module')
+def jerk_cases():
+    """The jerk-limited cases, the full 10 s (eq. (28) in closed form: it is the QP's)."""
+    return {key: section3.run_case(section3.CASE_BY_KEY[key], solver='clip')
+            for key in ('viability_jerk_j500', 'viability_jerk_j2000', 'viability_jerk_j10000')}
+
+
 @pytest.mark.parametrize('key', ['viability_jerk_j500', 'viability_jerk_j2000',
                                  'viability_jerk_j10000'])
-def test_jerk_limited_viability_keeps_the_limits_and_the_jerk(key):
-    # 3 s: the first hit of the upper limit, the way down and the lower limit.
-    result = section3.run_case(section3.CASE_BY_KEY[key], duration=3.0, solver='clip')
+def test_jerk_limited_viability_keeps_the_limits_and_the_jerk(jerk_cases, key):
+    result = jerk_cases[key]
     m = result.metrics
     assert m['violation_rad'] == 0.0 and m['violation_in_step_rad'] == 0.0
     ddq = result.trajectory.ddq[1:]
     jerk = np.abs(np.diff(np.concatenate([[0.0], ddq]))) / section3.DT
     assert jerk.max() <= result.case.dddq_max * (1.0 + 1e-9)
+    assert m['max_abs_jerk'] == pytest.approx(jerk.max())
+    # The target: no chattering (viability: ~170,000 rad/s^2).
     assert m['acceleration_total_variation'] < 1000.0
+
+
+@pytest.mark.parametrize('key', ['viability_jerk_j2000', 'viability_jerk_j10000'])
+def test_jerk_limited_viability_tracks_within_10_percent_of_invariance(paper_setup, jerk_cases,
+                                                                       key):
+    # The target at 2,000 and 10,000 rad/s^3; at 500 rad/s^3 the error is 28 % larger (the
+    # acceleration takes 80 ms from one limit to the other): docs/jerk_viability.md.
+    invariance = paper_setup['invariance_p2'].metrics['rms_error_rad']
+    assert jerk_cases[key].metrics['rms_error_rad'] <= 1.1 * invariance
+
+
+def test_fig_1e_needs_a_jerk_limited_case(tmp_path):
+    results = section3.run_study(['invariance_p2', 'viability_jerk_j2000'], duration=1.2,
+                                 solver='clip')
+    written = section3.figures(results, tmp_path)
+    assert [p.rsplit('/', 1)[-1] for p in written] == [
+        'fig1c_invariance.png', 'fig1d_tracking.png', 'fig1e_jerk.png']
+    assert len((tmp_path / 'fig1e_jerk.png').read_bytes()) > 20000
+    (tmp_path / 'none').mkdir()
+    without = section3.figures({'invariance_p2': results['invariance_p2']}, tmp_path / 'none')
+    assert without and not any('fig1e' in p for p in without)

@@ -31,7 +31,8 @@ its solution is integrated with (1)-(2) (:func:`~joint_limits_qp.integration.int
 :func:`run_case` runs one case and returns its :class:`Trajectory` and metrics;
 :func:`run_study` runs the paper's cases (:data:`CASES`); the command writes
 ``DIR/section3.json`` (schema: :func:`summary`), ``DIR/section3.md`` (our numbers next to
-the paper's) and the figures ``fig1a_psap.png`` ... ``fig1d_tracking.png``.
+the paper's) and the figures ``fig1a_psap.png`` ... ``fig1d_tracking.png``, and ours,
+``fig1e_jerk.png`` (position, velocity, acceleration and jerk with and without a jerk limit).
 """
 
 import dataclasses
@@ -224,6 +225,7 @@ def metrics(trajectory: Trajectory, limits: Optional[JointLimits] = None) -> Dic
     - ``rms_error_rad``: RMS of ``q_k`` minus the reference clipped into the limits.
     - ``max_abs_velocity``, ``max_abs_acceleration``.
     - ``acceleration_total_variation``: ``sum |ddq_k - ddq_{k-1}|``, a chattering index.
+    - ``max_abs_jerk``: ``max |ddq_k - ddq_{k-1}| / dt`` (rad/s^3), from rest (``ddq_0 = 0``).
     - ``qp_max_deviation``: largest ``|ddq_qp - clip(ddq_r, b_l, b_u)|`` (0 for the clip).
     """
     limits = paper_limits() if limits is None else limits
@@ -248,10 +250,20 @@ def metrics(trajectory: Trajectory, limits: Optional[JointLimits] = None) -> Dic
         'max_abs_velocity': float(np.max(np.abs(traj.dq))),
         'max_abs_acceleration': float(np.max(np.abs(ddq))),
         'acceleration_total_variation': float(np.sum(np.abs(np.diff(ddq)))),
+        'max_abs_jerk': float(np.max(np.abs(jerk_of(traj)[1:]))),
         'qp_max_deviation': (float(np.max(deviation)) if np.isfinite(deviation).any()
                              else 0.0),
         'qp_mean_iterations': float(np.mean(traj.qp_iterations[1:])),
     }
+
+
+def jerk_of(trajectory: Trajectory) -> np.ndarray:
+    """``(ddq_k - ddq_{k-1}) / dt`` per step (index 0 NaN), from rest: ``ddq_0 = 0``."""
+    ddq = trajectory.ddq.copy()
+    ddq[0] = 0.0
+    jerk = np.full(ddq.shape, np.nan)
+    jerk[1:] = np.diff(ddq) / np.diff(trajectory.t)
+    return jerk
 
 
 def select_cases(keys=None):
@@ -357,8 +369,9 @@ def summary(results, *, duration=DURATION, solver='proxsuite', runtime_s=None):
 def markdown_table(data) -> str:
     """Our numbers per case, and the paper's claims next to ours, as Markdown."""
     lines = ['| case | violation (rad) | RMS error (rad) | max abs dq (rad/s) | '
-             'max abs ddq (rad/s^2) | ddq total variation (rad/s^2) | paper |',
-             '|---|---|---|---|---|---|---|']
+             'max abs ddq (rad/s^2) | ddq total variation (rad/s^2) | '
+             'max abs jerk (rad/s^3) | paper |',
+             '|---|---|---|---|---|---|---|---|']
     for key, case in data['cases'].items():
         paper = data['paper'].get(key, {})
         reported = ('%g rad' % paper['violation_rad'] if 'violation_rad' in paper else
@@ -370,7 +383,8 @@ def markdown_table(data) -> str:
         lines.append(
             f'| {key} | {case["violation_rad"]:.2e} | {case["rms_error_rad"]:.4f} | '
             f'{case["max_abs_velocity"]:.3f} | {case["max_abs_acceleration"]:.2f} | '
-            f'{case["acceleration_total_variation"]:.0f} | {reported} |')
+            f'{case["acceleration_total_variation"]:.0f} | {case["max_abs_jerk"]:.0f} | '
+            f'{reported} |')
     lines += ['', '| paper says | paper | ours | agrees |', '|---|---|---|---|']
     for check in data['comparison']:
         lines.append(f'| {check["claim"]} | {check["paper"]} | {check["ours"]} | '
@@ -456,8 +470,64 @@ def _tracking_figure(results, keys, path):
     return path
 
 
+#: Fig. 1e (ours): the methods that guarantee the limits, with and without a jerk limit, next
+#: to the smooth one that does not guarantee them.
+JERK_FIGURE = ('viability', 'invariance_p2') + tuple(f'viability_jerk_j{j}' for j in JERKS)
+
+
+def _jerk_figure(results, keys, path):
+    """Fig. 1e: q, dq, ddq and the jerk; the whole run left, the first hit of q_max right."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+
+    figure, axes = plt.subplots(4, 2, figsize=(12, 10), sharex='col',
+                                gridspec_kw={'width_ratios': (2, 1)})
+    hit = _first_hit(results[keys[0]].trajectory)
+    window = (hit - 0.15, hit + 0.35)
+    first = results[keys[0]].trajectory
+    for column in range(2):
+        axes[0, column].plot(first.t[1:], first.q_ref[1:], color='0.6', linewidth=0.8,
+                             label='reference')
+    for key in keys:
+        traj = results[key].trajectory
+        m = results[key].metrics
+        label = (f'{results[key].case.label}: RMS {m["rms_error_rad"]:.4f} rad, ddq TV '
+                 f'{m["acceleration_total_variation"]:,.0f} rad/s$^2$')
+        # Viability's chattering would cover the others: drawn first, and faint.
+        style = ({'linewidth': 1.2} if key.startswith('viability_jerk') else
+                 {'linewidth': 0.6, 'alpha': 0.45} if key == 'viability' else
+                 {'linewidth': 0.9})
+        for column in range(2):
+            series = (traj.q, traj.dq, traj.ddq, jerk_of(traj))
+            for row, values in enumerate(series):
+                axes[row, column].plot(traj.t, values, **style,
+                                       label=label if row == 0 and column == 0 else None)
+    for column in range(2):
+        _limit_lines(axes[0, column], JOINT['q_min'], JOINT['q_max'])
+        _limit_lines(axes[1, column], -JOINT['dq_max'], JOINT['dq_max'])
+        _limit_lines(axes[2, column], -JOINT['ddq_max'], JOINT['ddq_max'])
+        axes[3, column].set_yscale('symlog', linthresh=100.0)
+        axes[3, column].set_xlabel('t (s)')
+    axes[0, 0].set_ylim(-1.0, 2.8)
+    axes[0, 1].set_ylim(1.8, 2.15)
+    for column in (0, 1):
+        axes[0, column].set_ylabel('q (rad)')
+        axes[1, column].set_ylabel('dq (rad/s)')
+        axes[2, column].set_ylabel('ddq (rad/s$^2$)')
+        axes[3, column].set_ylabel('jerk (rad/s$^3$)')
+    axes[0, 1].set_xlim(*window)
+    axes[0, 0].legend(loc='lower left', fontsize=7)
+    axes[0, 0].set_title('Fig. 1e: viability, PSAP-aided invariance and jerk-limited viability')
+    axes[0, 1].set_title('the first arrival at q_max')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
 def figures(results, out) -> list:
-    """Write the available figures of Fig. 1a-1d into ``out``; returns their paths."""
+    """Write the available figures of Fig. 1a-1e into ``out``; returns their paths."""
     out = Path(out)
     have = set(results)
     written = []
@@ -481,6 +551,9 @@ def figures(results, out) -> list:
             zoom_acceleration=((hit - 0.02, hit + 0.06), (-22.0, 22.0))))
     if tracking:
         written.append(_tracking_figure(results, tracking, out / 'fig1d_tracking.png'))
+    jerk = [k for k in JERK_FIGURE if k in have]
+    if any(k.startswith('viability_jerk') for k in jerk):
+        written.append(_jerk_figure(results, jerk, out / 'fig1e_jerk.png'))
     return [str(path) for path in written]
 
 
