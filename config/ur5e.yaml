@@ -57,6 +57,12 @@ controller:
     # (pinocchio RNEA on urdf/ur5e.urdf; test/test_config.py re-checks it). 5 rad/s^2 also
     # reaches full speed in 0.63 s, ample for a task at 0.25 m/s.
     limits.ddq_max: [5.0, 5.0, 5.0, 10.0, 10.0, 10.0]
+    # Jerk, used by method viability_jerk only (the others ignore it). UR publishes none, for
+    # its own trajectory generation either. 40 ddq_max per joint: the acceleration ramps from 0
+    # to its limit in 25 ms (12.5 control periods, as long as servoj's default 0.03 s
+    # lookahead would smooth it anyway), at most 8 % of the limit per period; the task itself
+    # needs 3 rad/s^3 (p99 with invariance) and only its goal switches ask for more.
+    limits.dddq_max: [200.0, 200.0, 200.0, 400.0, 400.0, 400.0]
 
     # Eq. (32): K = 10 I, D = 2 sqrt(K) (linear x y z, then angular). The discrete loop is
     # stable for K dt^2 < 1 and K dt / 2 < D < 2 / dt: K < 2.5e5, D < 1000 at 500 Hz.

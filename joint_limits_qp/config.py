@@ -89,6 +89,8 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'limits.q_max': Parameter('double[]', None, 'enforced upper position limits, rad'),
     'limits.dq_max': Parameter('double[]', None, 'velocity limits |dq| <= dq_max, rad/s'),
     'limits.ddq_max': Parameter('double[]', None, 'acceleration limits |ddq| <= ddq_max, rad/s^2'),
+    'limits.dddq_max': Parameter(
+        'double[]', [], 'jerk limits |dddq| <= dddq_max, rad/s^3 (viability_jerk); empty: none'),
     'robot_limits.q_min': Parameter('double[]', None, "the robot's own lower position limits"),
     'robot_limits.q_max': Parameter('double[]', None, "the robot's own upper position limits"),
     'gains.stiffness': Parameter('double[]', [10.0] * 6, 'K of eq. (32), [linear 3, angular 3]'),
@@ -188,7 +190,8 @@ class ControllerConfig:
             q_min=self.limits.q_min if q_min is None else q_min,
             q_max=self.limits.q_max if q_max is None else q_max,
             dq_max=self.limits.dq_max, ddq_max=self.limits.ddq_max,
-            dq_min=self.limits.dq_min, ddq_min=self.limits.ddq_min, names=self.joint_names)
+            dq_min=self.limits.dq_min, ddq_min=self.limits.ddq_min, names=self.joint_names,
+            dddq_max=self.limits.dddq_max)
         values = dict(self.__dict__)
         values['limits'] = limits
         return ControllerConfig(**values)
@@ -421,7 +424,7 @@ def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits)
 def _limit_keys(error, section):
     """The keys a :class:`JointLimits` error is about (its fields, as the file spells them)."""
     text = str(error)
-    fields = [f for f in ('q_min', 'q_max', 'dq_max', 'ddq_max', 'dq_min', 'ddq_min')
+    fields = [f for f in ('q_min', 'q_max', 'dq_max', 'ddq_max', 'dq_min', 'ddq_min', 'dddq_max')
               if f' {f} ' in f' {text.replace(":", " ").replace(",", " ")} ']
     keys = []
     for f in fields:
@@ -564,9 +567,13 @@ def _controller(document, overrides) -> ControllerConfig:
         raise ConfigError(f'{node}: {_limit_keys(error, "robot_limits")}: {error}') from None
     try:
         limits = JointLimits(q_min=v['limits.q_min'], q_max=v['limits.q_max'],
-                             dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names)
+                             dq_max=v['limits.dq_max'], ddq_max=v['limits.ddq_max'], names=names,
+                             dddq_max=v['limits.dddq_max'] or None)
     except JointLimitsQPError as error:
         raise ConfigError(f'{node}: {_limit_keys(error, "limits")}: {error}') from None
+    if v['method'] == 'viability_jerk' and limits.dddq_max is None:
+        raise ConfigError(f'{node}: method viability_jerk needs limits.dddq_max (the jerk '
+                          'limits, rad/s^3, one per joint), which is empty')
     for i, name in enumerate(names):
         if limits.q_min[i] < robot.q_min[i] or limits.q_max[i] > robot.q_max[i]:
             raise ConfigError(
@@ -624,6 +631,19 @@ def _controller(document, overrides) -> ControllerConfig:
                     f'{never_binds[i]:.4g} rad/s^2 ((limits.dq_max - dq_min) / dt at {rate:g} '
                     'Hz: one step of it would cross the whole velocity range, so it never '
                     'binds)')
+    if limits.dddq_max is not None:
+        # One step's change of acceleration, dddq_max dt, must be resolved next to ddq_max
+        # (above eps ddq_max) and must not cross the whole acceleration range (then it never
+        # binds).
+        swing = limits.ddq_max - limits.ddq_min
+        for i, name in enumerate(names):
+            _below(node, 'limits.dddq_max', limits.dddq_max[i],
+                   EPS * max(limits.ddq_max[i], -limits.ddq_min[i]) / dt,
+                   f'eps ddq_max / dt at {rate:g} Hz: one step of it would not change the '
+                   'acceleration', index=name)
+            _above(node, 'limits.dddq_max', limits.dddq_max[i], swing[i] / dt,
+                   f'(ddq_max - ddq_min) / dt at {rate:g} Hz: one step of it would cross the '
+                   'whole acceleration range, so it never binds', index=name)
     try:
         gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
         regularisation = Regularisation(

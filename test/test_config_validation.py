@@ -111,6 +111,20 @@ BAD_FILES = {
                               r"tool_frame: frame 'gripper' is not in the model"),
     'missing URDF': ({'urdf': '/no/such/robot.urdf'},
                      r"urdf: URDF file '/no/such/robot\.urdf' does not exist"),
+    # the jerk limits (viability_jerk)
+    'zero jerk limit': ({'limits.dddq_max': [200.0, 0.0, 200.0, 400.0, 400.0, 400.0]},
+                        r"limits\.dddq_max: dddq_max must be positive: joint 1 "
+                        r"\('shoulder_lift_joint'\)"),
+    'five jerk limits': ({'limits.dddq_max': [200.0] * 5},
+                         r'limits\.dddq_max needs 6 values, got 5'),
+    'jerk limit that never binds': (
+        {'limits.dddq_max': [200.0, 200.0, 6000.0, 400.0, 400.0, 400.0]},
+        r'limits\.dddq_max\[elbow_joint\] 6000 is above 5e\+03 \(\(ddq_max - ddq_min\) / dt'),
+    'jerk limit below the rounding': (
+        {'limits.dddq_max': [1e-13, 200.0, 200.0, 400.0, 400.0, 400.0]},
+        r'limits\.dddq_max\[shoulder_pan_joint\] 1e-13 is below 5\.55e-13 \(eps ddq_max'),
+    'viability_jerk without a jerk limit': ({'method': 'viability_jerk', 'limits.dddq_max': None},
+                                            r'method viability_jerk needs limits\.dddq_max'),
 }
 
 
@@ -121,6 +135,15 @@ def test_a_bad_file_is_refused_naming_the_key(tmp_path, name):
         load_config(write(tmp_path, changes))
     assert '\n' not in str(raised.value)
     assert str(raised.value).startswith('controller: ')
+
+
+def test_the_jerk_limits_are_parsed():
+    config = load_config(overrides=['method=viability_jerk'])
+    assert list(config.limits.dddq_max) == PARAMETERS['limits.dddq_max']
+    assert list(config.with_limits(config.robot_q_min).limits.dddq_max) == list(
+        config.limits.dddq_max)
+    # Empty: no jerk limit, and every other method runs as before.
+    assert load_config(overrides=['limits.dddq_max=[]']).limits.dddq_max is None
 
 
 def test_the_default_file_passes_the_new_checks():

@@ -25,7 +25,8 @@ import pytest
 
 CONFIG = load_config()
 JOINT_FIELDS = {'q_min', 'q_max', 'max_violation_rad', 'closest_to_upper_rad',
-                'closest_to_lower_rad', 'max_abs_velocity', 'max_abs_acceleration'}
+                'closest_to_lower_rad', 'max_abs_velocity', 'max_abs_acceleration',
+                'max_abs_jerk', 'max_jerk_over_limit'}
 LIFT, ELBOW = 'shoulder_lift_joint', 'elbow_joint'
 
 
@@ -44,6 +45,7 @@ def runs():
     """The other runs, in memory only (no bag): faster."""
     return {
         'viability': run_pick_and_place(method='viability', figure=False)[0],
+        'viability_jerk': run_pick_and_place(method='viability_jerk', figure=False)[0],
         'naive': run_pick_and_place(method='naive', figure=False)[0],
         'ignored': run_pick_and_place(ignore_task_limits=True, figure=False)[0],
     }
@@ -105,6 +107,30 @@ def test_viability_holds_the_limits_and_reaches_every_goal(runs):
     assert summary['goals_reached'] == summary['goals_total'] == 4
     for name in (LIFT, ELBOW):
         assert summary['joints'][name]['closest_to_upper_rad'] < 1e-4, name
+
+
+def test_jerk_limited_viability_keeps_the_jerk_limit_and_reaches_every_goal(default_run, runs):
+    summary = runs['viability_jerk']
+    assert summary['method'] == 'viability_jerk'
+    assert worst_violation(summary) == 0.0
+    assert summary['goals_reached'] == summary['goals_total'] == 4
+    for i, (name, joint) in enumerate(summary['joints'].items()):
+        assert joint['max_abs_jerk'] <= CONFIG.limits.dddq_max[i] * (1.0 + 1e-9), name
+        assert joint['max_jerk_over_limit'] <= 1.0 + 1e-9, name
+    # The limit binds (the goal switches and the braking at q_max ask for more) ...
+    assert summary['joints'][LIFT]['max_jerk_over_limit'] > 0.99
+    # ... where invariance, which ignores it, goes far beyond it.
+    _, invariance = default_run
+    assert invariance['joints'][LIFT]['max_jerk_over_limit'] > 5.0
+
+
+def test_jerk_summary_by_hand():
+    # From rest: 0 -> 1 -> -1 -> NaN (no command) -> 2 at dt = 0.5 s, limits 4 and 8.
+    ddq = [[1.0, 0.0], [-1.0, 0.0], [float('nan'), float('nan')], [2.0, 4.0]]
+    joints = pick_and_place.jerk_summary(['a', 'b'], ddq, 0.5, [4.0, 8.0])
+    assert joints['a'] == {'max_abs_jerk': 4.0, 'max_jerk_over_limit': 1.0}
+    assert joints['b'] == {'max_abs_jerk': 0.0, 'max_jerk_over_limit': 0.0}
+    assert pick_and_place.jerk_summary(['a', 'b'], ddq, 0.5)['a']['max_jerk_over_limit'] is None
 
 
 def test_naive_bounds_overshoot(runs):

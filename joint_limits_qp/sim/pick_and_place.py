@@ -28,7 +28,9 @@ Outputs in ``--out DIR``:
   against their limits (dashed);
 - ``summary.json``: ``method``, ``goals_reached``, ``goals_total``, ``joints`` (per joint:
   ``q_min``, ``q_max``, ``max_violation_rad``, ``closest_to_upper_rad``,
-  ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``), ``goals`` (the
+  ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``, ``max_abs_jerk``
+  and ``max_jerk_over_limit``, the largest ``|ddq_k - ddq_{k-1}| / dt`` over
+  ``limits.dddq_max``: :func:`jerk_summary`), ``goals`` (the
   tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
   ``max``), and the run's ``path_error`` (largest distance between the reference and the
   commanded tool pose: the tracking cost of the limits and of the regularisation),
@@ -59,7 +61,8 @@ DRIVER_VIEW_TOLERANCE = 1e-6
 
 def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--method', default=None,
-                        help='bound method (naive, psap, cbf, invariance, viability); '
+                        help='bound method (naive, psap, cbf, invariance, viability, '
+                             'viability_jerk); '
                              "default: the configuration's (invariance, p = 2)")
     parser.add_argument('--config', type=Path, default=None,
                         help='ROS 2 parameter file (default: config/ur5e.yaml)')
@@ -104,6 +107,30 @@ def joint_summary(names, q, dq, ddq, q_min, q_max):
             'closest_to_lower_rad': max(0.0, -below),
             'max_abs_velocity': float(np.max(np.abs(dq[:, i]))),
             'max_abs_acceleration': float(np.nanmax(np.abs(ddq[:, i]))),
+        }
+    return joints
+
+
+def jerk_summary(names, ddq, dt, dddq_max=None):
+    """Per joint: the largest commanded jerk ``max |ddq_k - ddq_{k-1}| / dt`` and its ratio.
+
+    ``ddq`` is ``(ticks, n)``, one commanded acceleration per tick from rest (``ddq_{-1} = 0``,
+    as the control loop starts); a difference with a tick without a command (NaN) is skipped.
+    ``max_jerk_over_limit`` is ``max_abs_jerk / dddq_max`` (above 1: the jerk limit was
+    exceeded), ``None`` without a jerk limit.
+    """
+    import numpy as np
+    ddq = np.asarray(ddq, dtype=float)
+    previous = np.vstack((np.zeros((1, ddq.shape[1])), ddq[:-1]))
+    jerk = np.abs(ddq - previous) / dt
+    joints = {}
+    for i, name in enumerate(names):
+        valid = jerk[np.isfinite(jerk[:, i]), i]
+        largest = float(valid.max()) if valid.size else 0.0
+        joints[name] = {
+            'max_abs_jerk': largest,
+            'max_jerk_over_limit': (None if dddq_max is None
+                                    else largest / float(dddq_max[i])),
         }
     return joints
 
@@ -164,13 +191,17 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
             recorder.close()
     trace = simulator.trace()
     simulated = simulator.t
+    joints = joint_summary(config.joint_names, trace.q, trace.dq, trace.ddq,
+                           config.limits.q_min, config.limits.q_max)
+    for name, jerk in jerk_summary(config.joint_names, trace.ddq, config.dt,
+                                   config.limits.dddq_max).items():
+        joints[name].update(jerk)
     summary = {
         'method': config.method,
         'method_parameters': config.params_for(),
         'goals_reached': sum(o.reached for o in outcomes),
         'goals_total': len(outcomes),
-        'joints': joint_summary(config.joint_names, trace.q, trace.dq, trace.ddq,
-                                config.limits.q_min, config.limits.q_max),
+        'joints': joints,
         'goals': [{
             'name': o.name, 'reached': o.reached, 'sent_s': o.sent,
             'reached_s': o.reached_at, 'position_error_m': o.position_error,
@@ -256,6 +287,11 @@ def run(args) -> int:
               f'{joint["closest_to_upper_rad"]:.3g} rad, max violation '
               f'{joint["max_violation_rad"]:.3g} rad')
     worst = max(j['max_violation_rad'] for j in summary['joints'].values())
+    ratios = [j['max_jerk_over_limit'] for j in summary['joints'].values()]
+    if None not in ratios:
+        jerk = max(summary['joints'].items(), key=lambda item: item[1]['max_jerk_over_limit'])
+        print(f'  largest jerk over its limit: {jerk[1]["max_jerk_over_limit"]:.6g} x dddq_max '
+              f'({jerk[0]}: {jerk[1]["max_abs_jerk"]:.4g} rad/s^3)')
     print(f'  largest limit violation over all joints: {worst:.3g} rad; largest path error '
           f'{summary["path_error"]["position_max_m"] * 1e3:.3g} mm, '
           f'{summary["path_error"]["orientation_max_rad"]:.3g} rad')
