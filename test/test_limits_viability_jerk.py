@@ -250,8 +250,8 @@ def test_far_from_the_limits_the_bounds_are_the_jerk_box(jerk, dt):
 @pytest.mark.parametrize('dt', (0.001, 0.004, 0.016))
 @pytest.mark.parametrize('jerk', JERKS)
 def test_the_bounds_end_where_viability_ends(jerk, dt):
-    # Where the upper bound is inside the jerk box, a little more is not viable: the interval
-    # is not needlessly small (to the bisection's resolution), and admissibility is monotone.
+    # Where the upper bound is inside the jerk box, a little more (1e-6 of the jerk step) is
+    # not viable: the interval is not needlessly small, and admissibility is monotone.
     limits = with_jerk(PAPER_JERK, jerk)
     rng = np.random.default_rng(7)
     q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 1000)
@@ -262,7 +262,7 @@ def test_the_bounds_end_where_viability_ends(jerk, dt):
     inside = upper < np.minimum(ddq_prev + step, 20.0) - 1e-9
     inside &= upper > np.maximum(ddq_prev - step, -20.0) + 1e-9
     assert inside.sum() >= 3
-    more = upper + 1e-5 * step
+    more = upper + 1e-6 * step
     _, beyond = check_step(stacked, dt, q, dq, ddq_prev, more)
     q1, dq1 = integrate(q, dq, more, dt)
     in_limits = (np.abs(dq1) <= 3.14) & (q1 <= 2.09)

@@ -59,17 +59,21 @@ def with_bench_jerk(name, limits):
     return limits
 
 
-def bounds_per_method(limits, dt, states: Sequence, steps: int, params_of) -> Dict[str, dict]:
+def bounds_per_method(limits, dt, states: Sequence, steps: int, params_of,
+                      previous: Sequence = None) -> Dict[str, dict]:
     """``bounds(q, dq)`` of every method alone, on ``states`` (cycled).
 
     A method that needs a jerk limit (``viability_jerk``) gets :data:`BENCH_JERK_PER_ACCELERATION`
-    times each joint's ``ddq_max`` when the limits have none (the configuration has none yet);
-    it is timed without the previous acceleration, i.e. from zero.
+    times each joint's ``ddq_max`` when the limits have none, and ``previous``, the acceleration
+    commanded before each state (zero when not given), as ``bounds(q, dq, ddq_prev)``.
     """
     out = {}
     for name in METHODS:
         method = make(name, with_bench_jerk(name, limits), dt, **params_of(name))
-        out[name] = _dist(time_calls(method.bounds, states, steps))
+        inputs = states
+        if method.uses_previous_acceleration and previous is not None:
+            inputs = [(q, dq, ddq) for (q, dq), ddq in zip(states, previous, strict=True)]
+        out[name] = _dist(time_calls(method.bounds, inputs, steps))
     return out
 
 
@@ -178,8 +182,16 @@ def joint_space_growth(sizes, steps, record_steps, dt=0.002):
         run = run_joint_space(n, record_steps, dt)
         states = list(zip(run.q, run.dq, strict=True))
         for name in METHODS:
-            method = make(name, with_bench_jerk(name, run.limits), dt,
-                          **({'p': 2.0} if name == 'invariance' else {}))
+            if METHODS[name].uses_previous_acceleration:
+                # The states of its own loop (a jerk-limited run brakes earlier and holds at
+                # the limits), with the previous acceleration.
+                own = run_joint_space(n, record_steps, dt, method=name, params={},
+                                      jerk_per_acceleration=BENCH_JERK_PER_ACCELERATION)
+                method = make(name, own.limits, dt)
+                inputs = list(zip(own.q, own.dq, own.ddq_prev, strict=True))
+                bounds[name].append(_dist(time_calls(method.bounds, inputs, steps)))
+                continue
+            method = make(name, run.limits, dt, **({'p': 2.0} if name == 'invariance' else {}))
             bounds[name].append(_dist(time_calls(method.bounds, states, steps)))
         problems = list(zip(run.reference, run.lower, run.upper, strict=True))
         solver = JointSpaceQP(n)

@@ -107,7 +107,7 @@ def bench_ur5e(steps: int, config_path, log) -> tuple:
     log('  timing every bound method')
     states = [(q, dq) for q, dq, _ in workload.cartesian_inputs(run)]
     per_method = cases.bounds_per_method(config.limits, config.dt, states, steps,
-                                         config.params_for)
+                                         config.params_for, workload.previous_accelerations(run))
     result = {
         'method': config.method,
         'method_parameters': config.params_for(),

@@ -30,6 +30,7 @@ sequences as ``array.array('d')`` as rclpy delivers them, converted with
 """
 
 from array import array
+import dataclasses
 import math
 import time
 from types import SimpleNamespace
@@ -276,6 +277,14 @@ def cartesian_inputs(run: LoopRun) -> list:
             if run.points[k] is not None and np.isfinite(run.q[k, 0])]
 
 
+def previous_accelerations(run: LoopRun) -> list:
+    """The acceleration commanded before each step of :func:`cartesian_inputs` (0 at first)."""
+    zero = np.zeros(run.q.shape[1])
+    return [np.nan_to_num(run.acceleration[k - 1]) if k else zero
+            for k in range(len(run.points))
+            if run.points[k] is not None and np.isfinite(run.q[k, 0])]
+
+
 class JointSpaceRun(NamedTuple):
     """A joint-space closed loop of ``n`` joints: states, references and bounds per step."""
 
@@ -285,6 +294,7 @@ class JointSpaceRun(NamedTuple):
     reference: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    ddq_prev: Optional[np.ndarray] = None
 
 
 def random_limits(n: int, seed: int = 0) -> JointLimits:
@@ -295,33 +305,41 @@ def random_limits(n: int, seed: int = 0) -> JointLimits:
 
 
 def run_joint_space(n: int, steps: int, dt: float = 0.002, seed: int = 0,
-                    method: str = 'invariance', params: Optional[dict] = None) -> JointSpaceRun:
+                    method: str = 'invariance', params: Optional[dict] = None,
+                    jerk_per_acceleration: Optional[float] = None) -> JointSpaceRun:
     """The joint-space task of eqs. (28)-(29) for ``n`` joints, closed in form (clipping).
 
     Targets switch every second, uniformly over 1.3 times the position range, so that about a
-    quarter of them lie beyond a limit; gains ``K = 100``, ``D = 20``.
+    quarter of them lie beyond a limit; gains ``K = 100``, ``D = 20``. With
+    ``jerk_per_acceleration`` the limits get ``dddq_max = jerk_per_acceleration * ddq_max``
+    and the bounds the previous acceleration (recorded as ``ddq_prev``).
     """
     rng = np.random.default_rng(seed + 1)
     limits = random_limits(n, seed)
+    if jerk_per_acceleration is not None:
+        limits = dataclasses.replace(limits, dddq_max=jerk_per_acceleration * limits.ddq_max)
     bounds = make(method, limits, dt, **({'p': 2.0} if params is None else params))
     middle = 0.5 * (limits.q_min + limits.q_max)
     half = 0.5 * (limits.q_max - limits.q_min)
     q = middle.copy()
     dq = np.zeros(n)
-    arrays = {name: np.empty((steps, n)) for name in ('q', 'dq', 'reference', 'lower', 'upper')}
+    ddq = np.zeros(n)
+    names = ('q', 'dq', 'reference', 'lower', 'upper', 'ddq_prev')
+    arrays = {name: np.empty((steps, n)) for name in names}
     switch = max(1, round(1.0 / dt))
     target = middle
     for k in range(steps):
         if k % switch == 0:
             target = middle + 1.3 * half * rng.uniform(-1.0, 1.0, n)
-        lower, upper = bounds.bounds(q, dq)
+        lower, upper = bounds.bounds(q, dq, ddq)
         reference = joint_space_reference(target, q, dq, 100.0, 20.0)
-        arrays['q'][k], arrays['dq'][k] = q, dq
+        arrays['q'][k], arrays['dq'][k], arrays['ddq_prev'][k] = q, dq, ddq
         arrays['reference'][k], arrays['lower'][k], arrays['upper'][k] = reference, lower, upper
-        q, dq = integrate(q, dq, clip_solution(reference, lower, upper), dt)
+        ddq = clip_solution(reference, lower, upper)
+        q, dq = integrate(q, dq, ddq, dt)
     return JointSpaceRun(limits, **arrays)
 
 
-__all__ = ['JointSpaceRun', 'LoopRun', 'cartesian_inputs', 'chain_setup',
+__all__ = ['JointSpaceRun', 'LoopRun', 'cartesian_inputs', 'chain_setup', 'previous_accelerations',
            'joint_state_message', 'random_limits', 'record_qp_problems', 'run_joint_space',
            'run_loop', 'ur5e_setup']

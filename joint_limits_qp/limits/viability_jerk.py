@@ -69,9 +69,19 @@ acceleration is always admissible and the bounds below are never empty.
 is computed as above, in closed form), intersected with the position bounds within the step
 (33)-(36) and the velocity bounds (3). Whether the next state's stop passes the upper limit is
 monotone in the acceleration (the more acceleration now, the farther the stop; checked by the
-property tests), so the admissible set is an interval whose end is found by a vectorised
-bisection with a fixed number of iterations, all joints and both sides at once (the mirrored
-layout of :func:`~joint_limits_qp.limits.base.prioritized_mirrored`). The bisection keeps
+property tests), so the admissible set is an interval. Its end is the root of the *margin*
+(the room the stop leaves to the limit), which is continuous and piecewise *linear* in the
+acceleration: with the integer numbers of steps of the phases fixed, every formula above is
+linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves away, where
+the secants are merely close). The joints that fail a quick sufficient test (:meth:`_far`) are
+searched together in two vectorised passes of fixed size (:meth:`viable_bound`): a grid
+across the jerk box with the margin's slopes, then the roots of the lines through the bracket's
+ends and of its secant; a second such search, only for the joints whose bracket still holds two
+breaks of the slope, makes the end exact to a few rounding units (within ``2e-9 d`` on the
+property tests' states; ``2e-7 d`` at worst, by :data:`_PULLBACK`). Only
+candidates evaluated admissible are returned, so the bounds are sound whatever the margin's
+shape: at most four evaluations of the closed-form stop per call, all joints and both sides at
+once (the mirrored layout of :func:`~joint_limits_qp.limits.base.prioritized_mirrored`), keeping
 the admissible end, so the bounds are sound to rounding. Outside the viable set (a fault, a
 bad start) the conflicting bounds are resolved by priority: the acceleration limits, then the
 jerk box, then the velocity and position bounds
@@ -91,7 +101,10 @@ from ..errors import PreconditionError
 
 #: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
 #: with two twins :data:`_TWIN` of their spacing below and above (the slopes of the margin).
-_CANDIDATES = 16
+#: With 8, about one joint in ten near a limit needs the second search (two breaks of the
+#: slope in its bracket); 16 halve that but double the arrays, which costs more once many
+#: joints are near their limits (n = 100).
+_CANDIDATES = 8
 _TWIN = 1e-2
 #: How far (fractions of the jerk box) the second pass also pulls each root back, so that
 #: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
@@ -126,23 +139,22 @@ def target_acceleration(u):
 def _ramp_position(n, u0, a0):
     r"""Position after ``n`` steps of the ramp ``alpha_l = a0 - l`` from velocity ``u0``.
 
-    :math:`n u_0 + \sum_{l=1}^n (a_0 - l)(n - l + 1/2)`.
+    :math:`n u_0 + \sum_{l=1}^n (a_0 - l)(n - l + 1/2)
+    = n \left(u_0 + \tfrac{n a_0}{2} - \tfrac{(n + 1)(2 n + 1)}{12}\right)`.
     """
-    return (n * u0 + n * a0 * (n + 0.5) - (a0 + n + 0.5) * n * (n + 1.0) * 0.5
-            + n * (n + 1.0) * (2.0 * n + 1.0) / 6.0)
+    return n * (u0 + n * (0.5 * a0) - (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
 
 
 def _back_position(w):
     r"""Position travelled by ramping back to rest from the velocity ``w >= 0`` on the stop.
 
     From ``alpha = -s``, ``s = G^{-1}(w)``: ``N = ceil(s)`` steps ``alpha_l = c + l``,
-    ``c = -s - 1``: :math:`N w + \sum_{l=1}^N (c + l)(N - l + 1/2)`.
+    ``c = -s - 1``: :math:`N w + \sum_{l=1}^N (c + l)(N - l + 1/2)
+    = N \left(w + \tfrac{c N}{2} + \tfrac{(N + 1)(2 N + 1)}{12}\right)`.
     """
     s = g_inverse(w)
     n = np.ceil(s)
-    c = -s - 1.0
-    return (n * w + c * n * (n + 0.5) + (n + 0.5 - c) * n * (n + 1.0) * 0.5
-            - n * (n + 1.0) * (2.0 * n + 1.0) / 6.0)
+    return n * (w - (0.5 * n) * (s + 1.0) + (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
 
 
 def stop_summary(u0, a0, beta):
@@ -168,8 +180,9 @@ def stop_summary(u0, a0, beta):
     c = a0 + f
     k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
     root = np.ceil(a0 + np.sqrt(np.maximum(a0 * a0 + k0, 0.0)))
-    d1 = u0 - np.where(a0 <= 1.0, g_of(np.maximum(1.0 - a0, 0.0)),
-                       -g_of(np.maximum(a0 - 1.0, 0.0)))
+    # u*(a0 - 1) = sign(1 - a0) G(|1 - a0|), G's odd extension.
+    ramp = 1.0 - a0
+    d1 = u0 - np.sign(ramp) * g_of(np.abs(ramp))
     # D(1) = u0 - u*(a0 - 1); D is constant while a0 - j >= 1, so j* = 1 or the root.
     j_star = np.where(d1 <= 0.0, 1.0, np.maximum(j_n, root))
     j_h = np.maximum(np.ceil(a0 + beta), 1.0)
@@ -328,7 +341,9 @@ class JerkViabilityBounds(BoundMethod):
 
         The result is the largest candidate evaluated admissible (at least ``g``), so the
         bounds are sound to rounding whatever the margin's shape; they are tight wherever the
-        bracket holds at most one break of the margin's slope.
+        bracket holds at most one break of the margin's slope. Where the bracket left by
+        pass 2 is still wider than :data:`_CONVERGED` (two breaks), passes 1 and 2 run once
+        more within it, for those rows only.
         """
         far = self._far(x, v, top)
         if far.all():
