@@ -633,17 +633,12 @@ def _controller(document, overrides) -> ControllerConfig:
                     'binds)')
     if limits.dddq_max is not None:
         # One step's change of acceleration, dddq_max dt, must be resolved next to ddq_max
-        # (above eps ddq_max) and must not cross the whole acceleration range (then it never
-        # binds).
-        swing = limits.ddq_max - limits.ddq_min
+        # (a larger jerk limit than (ddq_max - ddq_min) / dt merely never binds).
         for i, name in enumerate(names):
             _below(node, 'limits.dddq_max', limits.dddq_max[i],
                    EPS * max(limits.ddq_max[i], -limits.ddq_min[i]) / dt,
                    f'eps ddq_max / dt at {rate:g} Hz: one step of it would not change the '
                    'acceleration', index=name)
-            _above(node, 'limits.dddq_max', limits.dddq_max[i], swing[i] / dt,
-                   f'(ddq_max - ddq_min) / dt at {rate:g} Hz: one step of it would cross the '
-                   'whole acceleration range, so it never binds', index=name)
     try:
         gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
         regularisation = Regularisation(

@@ -117,9 +117,6 @@ BAD_FILES = {
                         r"\('shoulder_lift_joint'\)"),
     'five jerk limits': ({'limits.dddq_max': [200.0] * 5},
                          r'limits\.dddq_max needs 6 values, got 5'),
-    'jerk limit that never binds': (
-        {'limits.dddq_max': [200.0, 200.0, 6000.0, 400.0, 400.0, 400.0]},
-        r'limits\.dddq_max\[elbow_joint\] 6000 is above 5e\+03 \(\(ddq_max - ddq_min\) / dt'),
     'jerk limit below the rounding': (
         {'limits.dddq_max': [1e-13, 200.0, 200.0, 400.0, 400.0, 400.0]},
         r'limits\.dddq_max\[shoulder_pan_joint\] 1e-13 is below 5\.55e-13 \(eps ddq_max'),
