@@ -25,10 +25,20 @@ then for each dependency, in sorted order and depth first, each type once: a new
 80 ``=``, a line ``MSG: pkg/Type`` (the name as the field declares it) and the dependency's text.
 This is the MCAP schema data of encoding ``ros2msg`` that rosbag2_storage_mcap, Foxglove,
 mcap_ros2 and rosbags all parse.
+
+:func:`fields` parses a definition into its fields (constants left out) the way rosidl turns a
+``.msg`` into IDL members, and :func:`type_hash` computes from them the ``RIHS01_`` type hash of
+REP-2011 as Jazzy's ``rosidl_generator_type_description`` does (``calculate_type_hash``: the
+type description and its referenced types, sorted by name, default values removed, as compact
+JSON, SHA-256). The hashes are derived here, not copied; ``test/test_recording_rosbag2.py``
+checks them against the ``share/<pkg>/msg/<Type>.json`` files of a ROS 2 Jazzy build when one is
+there. ``ros2 bag record`` stores them as the channels' ``topic_type_hash``.
 """
 
+import hashlib
+import json
 import re
-from typing import Dict, Tuple
+from typing import Dict, List, Mapping, NamedTuple, Optional, Tuple
 
 BUILTIN_INTERFACES_TIME = """\
 # This message communicates ROS Time defined here:
@@ -210,6 +220,16 @@ KeyValue[] values
 """
 
 
+STD_MSGS_STRING = """\
+# This was originally provided as an example message.
+# It is deprecated as of Foxy
+# It is recommended to create your own semantically meaningful message.
+# However if you would like to continue using this please use the equivalent in example_msgs.
+
+string data
+"""
+
+
 DIAGNOSTIC_MSGS_DIAGNOSTIC_ARRAY = """\
 # This message is used to send diagnostic information about the state of the robot.
 std_msgs/Header header # for timestamp
@@ -224,6 +244,7 @@ MSG_DEFINITIONS: Dict[str, str] = {
     'std_msgs/msg/MultiArrayDimension': STD_MSGS_MULTI_ARRAY_DIMENSION,
     'std_msgs/msg/MultiArrayLayout': STD_MSGS_MULTI_ARRAY_LAYOUT,
     'std_msgs/msg/Float64MultiArray': STD_MSGS_FLOAT64_MULTI_ARRAY,
+    'std_msgs/msg/String': STD_MSGS_STRING,
     'sensor_msgs/msg/JointState': SENSOR_MSGS_JOINT_STATE,
     'geometry_msgs/msg/Point': GEOMETRY_MSGS_POINT,
     'geometry_msgs/msg/Quaternion': GEOMETRY_MSGS_QUATERNION,
@@ -292,3 +313,141 @@ def full_text(msgtype: str) -> str:
     if normalize_type(msgtype) not in MSG_DEFINITIONS:
         raise KeyError(f'no message definition for {msgtype!r}')
     return append(msgtype)
+
+
+def definitions_from_text(msgtype: str, text: str) -> Dict[str, str]:
+    """Split a ``ros2msg`` full text (as :func:`full_text` makes) into one text per type.
+
+    Args:
+        msgtype: the top-level type, ``pkg/msg/Type``.
+        text: its definition, then each dependency after a separator line and ``MSG: pkg/Type``.
+
+    Returns:
+        ``{pkg/msg/Type: text}`` of the top-level type and every type the text defines.
+    """
+    parts = re.split(r'\n?={80}\nMSG: ([A-Za-z0-9_/]+)\n', text)
+    found = {normalize_type(msgtype): parts[0]}
+    for name, body in zip(parts[1::2], parts[2::2], strict=True):
+        found[normalize_type(name)] = body
+    return found
+
+
+class Field(NamedTuple):
+    """One field of a message definition, as rosidl makes it an IDL member.
+
+    Attributes:
+        name: the field's name.
+        base: a primitive type (``float64``, ``string``, ...) or a message type ``pkg/msg/Type``.
+        sequence: ``True`` for ``T[]`` and ``T[<=N]``.
+        size: ``N`` of ``T[N]`` (a fixed array) or of ``T[<=N]`` (a bound); ``None`` otherwise.
+        string_bound: ``N`` of ``string<=N``; 0 when unbounded.
+        default: the default value as written (``float64 w 1``: ``'1'``), else ``None``.
+    """
+
+    name: str
+    base: str
+    sequence: bool = False
+    size: Optional[int] = None
+    string_bound: int = 0
+    default: Optional[str] = None
+
+    @property
+    def is_array(self) -> bool:
+        """Whether the field holds several values (a fixed array or a sequence)."""
+        return self.sequence or self.size is not None
+
+
+_FIELD_LINE = re.compile(
+    r'([A-Za-z][A-Za-z0-9_/]*)(?:<=(\d+))?(?:\[(<=)?(\d*)\])?\s+([A-Za-z][A-Za-z0-9_]*)\s*(=)?\s*(.*)')
+
+
+def fields(msgtype: str, definitions: Mapping[str, str] = MSG_DEFINITIONS) -> List[Field]:
+    """The fields of ``msgtype``'s definition, in order; constants (``NAME=value``) left out.
+
+    A type named without a package is the package's own (``Pose`` in geometry_msgs), ``Header``
+    is ``std_msgs/msg/Header``.
+
+    Raises:
+        KeyError: naming the type when ``definitions`` lacks it.
+        ValueError: a line that is no field.
+    """
+    msgtype = normalize_type(msgtype)
+    if msgtype not in definitions:
+        raise KeyError(f'no message definition for {msgtype!r}')
+    package = msgtype.split('/')[0]
+    found = []
+    for line in definitions[msgtype].splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        match = _FIELD_LINE.match(line)
+        if match is None:
+            raise ValueError(f'{msgtype}: not a field: {line!r}')
+        base, string_bound, bounded, size, name, constant, rest = match.groups()
+        if constant:
+            continue
+        if base not in _PRIMITIVES:
+            if base == 'Header':
+                base = 'std_msgs/Header'
+            base = normalize_type(base if '/' in base else f'{package}/{base}')
+        if size == '' and bounded:
+            raise ValueError(f'{msgtype}: a bounded sequence without its bound: {line!r}')
+        found.append(Field(name, base, sequence=size == '' or bool(bounded),
+                           size=int(size) if size else None,
+                           string_bound=int(string_bound or 0), default=rest or None))
+    return found
+
+
+#: rosidl's FIELD_TYPE ids (type_description_interfaces/msg/FieldType) of the .msg primitives:
+#: ``char`` is ``uint8`` in IDL, ``byte`` is ``octet``.
+_FIELD_TYPE_IDS = {'int8': 2, 'uint8': 3, 'char': 3, 'int16': 4, 'uint16': 5, 'int32': 6,
+                   'uint32': 7, 'int64': 8, 'uint64': 9, 'float32': 10, 'float64': 11,
+                   'bool': 15, 'byte': 16, 'string': 17, 'wstring': 18}
+_NESTED_TYPE_ID = 1
+_BOUNDED_STRING_IDS = {'string': 21, 'wstring': 22}
+#: Added to the value type's id: a fixed array, a bounded, an unbounded sequence.
+_ARRAY_ID_OFFSET, _BOUNDED_ID_OFFSET, _SEQUENCE_ID_OFFSET = 48, 96, 144
+
+
+def _type_description(msgtype: str, definitions: Mapping[str, str]) -> Dict:
+    described = []
+    for item in fields(msgtype, definitions):
+        if item.base in _FIELD_TYPE_IDS:
+            type_id = _FIELD_TYPE_IDS[item.base]
+            if item.string_bound:
+                type_id = _BOUNDED_STRING_IDS[item.base]
+        else:
+            type_id = _NESTED_TYPE_ID
+        if item.sequence:
+            type_id += _BOUNDED_ID_OFFSET if item.size is not None else _SEQUENCE_ID_OFFSET
+        elif item.size is not None:
+            type_id += _ARRAY_ID_OFFSET
+        described.append({'name': item.name, 'type': {
+            'type_id': type_id, 'capacity': item.size or 0,
+            'string_capacity': item.string_bound,
+            'nested_type_name': '' if item.base in _FIELD_TYPE_IDS else item.base}})
+    return {'type_name': normalize_type(msgtype), 'fields': described}
+
+
+def type_hash(msgtype: str, definitions: Mapping[str, str] = MSG_DEFINITIONS) -> str:
+    """The REP-2011 type hash ``RIHS01_<sha256>`` of ``msgtype``, as Jazzy computes it.
+
+    rosidl_generator_type_description's ``calculate_type_hash``: the type's description and
+    the descriptions of every type it refers to (recursively, sorted by name), without default
+    values, dumped as JSON with ``', '`` and ``': '`` separators, hashed with SHA-256.
+
+    Raises:
+        KeyError: naming the type when it (or a type it uses) is not in ``definitions``.
+    """
+    top = _type_description(msgtype, definitions)
+    referenced: Dict[str, Dict] = {}
+    pending = [f['type']['nested_type_name'] for f in top['fields']]
+    while pending:
+        name = pending.pop()
+        if name and name not in referenced:
+            referenced[name] = _type_description(name, definitions)
+            pending.extend(f['type']['nested_type_name'] for f in referenced[name]['fields'])
+    hashable = {'type_description': top,
+                'referenced_type_descriptions': [referenced[k] for k in sorted(referenced)]}
+    text = json.dumps(hashable, ensure_ascii=True, allow_nan=False, separators=(', ', ': '))
+    return 'RIHS01_' + hashlib.sha256(text.encode('utf-8')).hexdigest()

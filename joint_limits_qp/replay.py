@@ -72,7 +72,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import BagError, InvalidStateError, JointLimitsQPError
-from .recording import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
+from .topics import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
 
 MODES = ('open-loop', 'closed-loop')
 TIMINGS = ('rate', 'commands')
@@ -154,8 +154,8 @@ def load_session(bag, joint_names: Sequence[str], topics: Topics = Topics(),
     Raises:
         BagError: the bag cannot be read, lacks the topics, or holds unusable messages (named).
     """
+    from .bag import BagReader
     from .messages import command_from_msg, joint_state_from_msg, JointOrder, pose_goal_from_msg
-    from .recording import BagReader
 
     wanted = (topics.joint_states, topics.goal, topics.commands)
     reader = BagReader(bag, wanted)
@@ -249,7 +249,7 @@ def load_session(bag, joint_names: Sequence[str], topics: Topics = Topics(),
 
 
 def _missing_topic(bag, topic, what, option, report) -> str:
-    from .recording import BagReader
+    from .bag import BagReader
 
     try:
         everything = BagReader(bag)

@@ -33,8 +33,8 @@ COMMAND_TOPIC = '/forward_position_controller/commands'
 
 def controller_bags(folder: Path):
     """``(path, commands)`` of the bags under ``folder`` that the controller made."""
+    from joint_limits_qp.bag import BagReader
     from joint_limits_qp.errors import BagError
-    from joint_limits_qp.recording import BagReader
     import numpy as np
 
     for path in sorted(folder.rglob('*.mcap')):
@@ -57,8 +57,8 @@ def controller_bags(folder: Path):
 def every_controller_bag_is_continuous(tmp_path_factory):
     yield
     try:
+        from joint_limits_qp.bag import BagReader  # noqa: F401 (mcap is there)
         from joint_limits_qp.config import load_config
-        from joint_limits_qp.recording import BagReader  # noqa: F401 (mcap is there)
     except ImportError:
         return       # the numpy-only run: no bags made, no reader to read them
     limits = load_config().limits

@@ -23,8 +23,8 @@ import os
 from pathlib import Path
 import struct
 
+from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.msg_definitions import full_text
-from joint_limits_qp.recording import McapRecorder
 from mcap.data_stream import RecordBuilder
 from mcap.records import Chunk, Header
 import numpy as np

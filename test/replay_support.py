@@ -20,10 +20,10 @@ A short run to the pick pose of the pick-and-place (its first goal), long enough
 
 import textwrap
 
+from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.config import load_config, load_fake_hardware_config, load_task_config
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.fake_hardware import FakeHardware
-from joint_limits_qp.recording import McapRecorder
 from joint_limits_qp.sim.closed_loop import Simulator
 from joint_limits_qp.state import PoseGoal
 import numpy as np

@@ -27,10 +27,10 @@ import struct
 import subprocess
 import sys
 
+from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.cli import main
 from joint_limits_qp.config import default_config_path
 from joint_limits_qp.messages import joint_state_to_dict
-from joint_limits_qp.recording import McapRecorder
 from joint_limits_qp.replay import replay_bag
 from joint_limits_qp.state import JointStateSample
 import numpy as np

@@ -28,16 +28,15 @@ import sys
 import textwrap
 import time
 
-from joint_limits_qp.bag_info import bag_info
-from joint_limits_qp.bag_recover import recover
+from joint_limits_qp.bag import bag_info, BagReader, recover
 from joint_limits_qp.cli import main
 from joint_limits_qp.errors import BagError
-from joint_limits_qp.recording import BagReader
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.highlevel.anyreader import AnyReaderError
 from rosbags.typesys import get_typestore, Stores
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import hostile_bags  # noqa: E402
@@ -49,7 +48,7 @@ STORE = get_typestore(Stores.ROS2_JAZZY)
 RECORDER = textwrap.dedent("""
     import sys, time
     import numpy as np
-    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.bag import McapRecorder
     from joint_limits_qp.state import JointStateSample
     NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
              'wrist_2_joint', 'wrist_3_joint')
@@ -109,7 +108,13 @@ def test_killed_recordings_recover_to_files_rosbags_opens(tmp_path):
         assert rosbags_messages(fixed) == seen, (run, seconds)
         again, fixed_report = project_messages(fixed)
         assert again == seen and fixed_report.complete and not fixed_report.needs_recovery
-        assert fixed_report.metadata == {'recording': {'run': 'killed'}}
+        assert sorted(fixed_report.metadata) == ['recording', 'rosbag2']
+        assert fixed_report.metadata['recording'] == {'run': 'killed'}
+        # rosbag2's record is the recovered file's: the killed one's said 0 messages.
+        rosbag2 = yaml.safe_load(fixed_report.metadata['rosbag2']['serialized_metadata'])
+        assert rosbag2['message_count'] == len(seen) and rosbag2['ros_distro'] == 'jazzy'
+        assert {t['topic_metadata']['name']: t['message_count']
+                for t in rosbag2['topics_with_message_count']} == result.topics
         with AnyReader([fixed], default_typestore=STORE) as reader:   # and it decodes
             connection = next(c for c in reader.connections if c.topic == '/joint_states')
             last = list(reader.messages(connections=[connection]))[-1]
@@ -196,7 +201,8 @@ def test_info_of_no_bag_is_one_line(tmp_path, capsys):
 
 
 def test_the_bag_commands_import_nothing_heavy_for_the_parser():
-    code = ('import sys; import joint_limits_qp.bag_info, joint_limits_qp.bag_recover; '
+    code = ('import sys; import joint_limits_qp.bag.info_command; '
+            'import joint_limits_qp.bag.recover_command; '
             "print(sorted(m for m in ('mcap', 'numpy', 'mcap_ros2', 'zstandard') "
             'if m in sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,

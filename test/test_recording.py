@@ -29,6 +29,8 @@ import subprocess
 import sys
 import textwrap
 
+from joint_limits_qp.bag import BagReader, BagReadReport, McapRecorder, read_messages
+from joint_limits_qp.bag.writer import _sigint_held_back
 from joint_limits_qp.errors import BagError, InvalidStateError
 from joint_limits_qp.fake_hardware import FakeHardware
 from joint_limits_qp.messages import (
@@ -39,19 +41,14 @@ from joint_limits_qp.messages import (
     pose_goal_from_msg,
 )
 from joint_limits_qp.msg_definitions import full_text, MSG_DEFINITIONS
-from joint_limits_qp.recording import (
-    _sigint_held_back,
-    BagReader,
-    BagReadReport,
+from joint_limits_qp.state import PoseGoal
+from joint_limits_qp.topics import (
     BOUNDS_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
     GOAL_TOPIC,
     JOINT_STATES_TOPIC,
-    McapRecorder,
-    read_messages,
 )
-from joint_limits_qp.state import PoseGoal
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -191,8 +188,8 @@ def test_full_text_concatenates_dependencies_as_rosbag2_does():
     assert headers == ['MSG: geometry_msgs/Pose', 'MSG: geometry_msgs/Point',
                        'MSG: geometry_msgs/Quaternion', 'MSG: std_msgs/Header',
                        'MSG: builtin_interfaces/Time']
-    with pytest.raises(KeyError, match='std_msgs/msg/String'):
-        full_text('std_msgs/msg/String')
+    with pytest.raises(KeyError, match='std_msgs/msg/Bool'):
+        full_text('std_msgs/msg/Bool')
 
 
 # -- our reader -------------------------------------------------------------------------------
@@ -241,7 +238,9 @@ def test_metadata_records_are_reported(tmp_path):
         bag.write_command(0.0, HOME)
     reader = BagReader(path)
     reader.read_all()
-    assert reader.report.metadata == {'joint_limits_qp': {'method': 'viability', 'p': '2'}}
+    metadata = reader.report.metadata
+    assert sorted(metadata) == ['joint_limits_qp', 'rosbag2']   # rosbag2's own record too
+    assert metadata['joint_limits_qp'] == {'method': 'viability', 'p': '2'}
 
 
 # -- losing nothing ---------------------------------------------------------------------------
@@ -268,7 +267,7 @@ def test_finalised_when_an_exception_ends_the_run(tmp_path):
 CHILD = textwrap.dedent("""
     import json, sys, time
     import numpy as np
-    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.bag import McapRecorder
     count = 0
     try:
         with McapRecorder(sys.argv[1]) as bag:
@@ -322,7 +321,7 @@ def test_sigkill_loses_at_most_the_unfinished_chunk(tmp_path):
 SLOW_CHILD = textwrap.dedent("""
     import sys, time
     import numpy as np
-    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.bag import McapRecorder
     period = None if sys.argv[4] == 'none' else float(sys.argv[4])
     with McapRecorder(sys.argv[1], flush_period=period) as bag:
         for k in range(int(sys.argv[2])):
@@ -552,9 +551,10 @@ def test_recorder_refuses_what_it_cannot_write_and_stays_usable(tmp_path):
         bag.write_command(0.0, HOME)
         with pytest.raises(BagError, match='is std_msgs/msg/Float64MultiArray'):
             bag.write(COMMAND_TOPIC, 'sensor_msgs/msg/JointState', {}, 0.1)
-        with pytest.raises(BagError, match="no message definition for 'std_msgs/msg/String'"):
-            bag.write('/text', 'std_msgs/msg/String', {'data': 'x'}, 0.1)
-        bag.register_type('std_msgs/msg/String', 'string data\n')
+        with pytest.raises(BagError, match="no message definition for 'std_msgs/msg/Bool'"):
+            bag.write('/flag', 'std_msgs/msg/Bool', {'data': True}, 0.1)
+        bag.register_type('std_msgs/msg/Bool', 'bool data\n')
+        bag.write('/flag', 'std_msgs/Bool', {'data': True}, 0.15)
         bag.write('/text', 'std_msgs/String', {'data': 'hello'}, 0.2)
         with pytest.raises(BagError, match='does not fit'):
             bag.write('/other', 'std_msgs/msg/Float64MultiArray', {'data': 'abc'}, 0.3)
@@ -571,11 +571,13 @@ def test_recorder_refuses_what_it_cannot_write_and_stays_usable(tmp_path):
     messages = list(read_messages(path, report=report))
     assert report.complete, report.describe()
     assert [m.topic for m in messages] == [
-        COMMAND_TOPIC, '/text', '/my/goal', DIAGNOSTICS_TOPIC, BOUNDS_TOPIC, BOUNDS_TOPIC]
-    assert messages[1].message.data == 'hello' and messages[1].msgtype == 'std_msgs/msg/String'
-    assert messages[3].message.status[0].level == 1  # WARN
-    assert bag.counts == {COMMAND_TOPIC: 1, '/text': 1, '/my/goal': 1, DIAGNOSTICS_TOPIC: 1,
-                          BOUNDS_TOPIC: 2}
+        COMMAND_TOPIC, '/flag', '/text', '/my/goal', DIAGNOSTICS_TOPIC, BOUNDS_TOPIC,
+        BOUNDS_TOPIC]
+    assert messages[1].message.data is True and messages[1].msgtype == 'std_msgs/msg/Bool'
+    assert messages[2].message.data == 'hello' and messages[2].msgtype == 'std_msgs/msg/String'
+    assert messages[4].message.status[0].level == 1  # WARN
+    assert bag.counts == {COMMAND_TOPIC: 1, '/flag': 1, '/text': 1, '/my/goal': 1,
+                          DIAGNOSTICS_TOPIC: 1, BOUNDS_TOPIC: 2}
 
 
 def test_recorder_arguments_checked(tmp_path):
@@ -583,8 +585,11 @@ def test_recorder_arguments_checked(tmp_path):
         McapRecorder(tmp_path / 'x.mcap', compression='gzip')
     with pytest.raises(BagError, match='chunk_size'):
         McapRecorder(tmp_path / 'x.mcap', chunk_size=10)
+    with pytest.raises(BagError, match='exists; a bag folder is never overwritten'):
+        McapRecorder(tmp_path)  # an existing folder
+    (tmp_path / 'file.mcap').write_text('')
     with pytest.raises(BagError, match='cannot create'):
-        McapRecorder(tmp_path)  # a folder
+        McapRecorder(tmp_path / 'file.mcap' / 'x.mcap')
     for compression in ('lz4', 'none'):
         with McapRecorder(tmp_path / f'{compression}.mcap', compression=compression) as bag:
             bag.write_command(0.0, HOME)

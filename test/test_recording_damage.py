@@ -25,7 +25,7 @@ import sys
 import time
 import tracemalloc
 
-from joint_limits_qp.recording import BagReader, MAX_ERRORS, ReadLimits
+from joint_limits_qp.bag import BagReader, MAX_ERRORS, ReadLimits
 from mcap.reader import make_reader
 import numpy as np
 import pytest

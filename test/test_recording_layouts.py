@@ -12,20 +12,26 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The recorder's fixed-layout encoding writes exactly the bytes mcap_ros2's encoder writes.
+"""The recorder's CDR encoding writes exactly the bytes mcap_ros2's writer writes.
 
-``McapRecorder`` encodes the joint states, commands and bounds of a known layout by patching
-mcap_ros2's encoding of that layout (``recording._Template``). The same messages written with
-that path switched off (every message through mcap_ros2's ``write_message``) must give the same
-message records, byte for byte, whatever the values (NaN, infinities, -0.0, subnormals), names,
-frame ids, lengths and stamps, also when the layout changes during the run.
+``McapRecorder`` encodes messages itself (:mod:`joint_limits_qp.bag.layouts`): the joint
+states, commands and bounds of a known layout by patching the layout's encoding (``Template``),
+every other message with the package's definition-driven encoder. The same messages written
+three ways must give the same message records, byte for byte, whatever the values (NaN,
+infinities, -0.0, subnormals), names, frame ids, lengths and stamps, also when the layout
+changes during the run: with the fixed layouts, with them switched off (the generic encoder),
+and by mcap_ros2's public ``Writer.write_message`` given the same message dicts.
 """
+
+import copy
 
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
-from joint_limits_qp.recording import McapRecorder
+from joint_limits_qp.bag import McapRecorder
+from joint_limits_qp.msg_definitions import full_text
 from joint_limits_qp.state import JointStateSample
 from mcap.reader import make_reader
+from mcap_ros2.writer import Writer as Ros2Writer
 import numpy as np
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True, width=64)
@@ -41,16 +47,35 @@ def _raw(path):
 
 
 def _write_both(tmp_path, write):
-    """Run ``write(bag)`` on a recorder with the fixed layouts and one without; both raw lists."""
-    fast, generic = tmp_path / 'fast.mcap', tmp_path / 'generic.mcap'
+    """``write(bag)`` three ways; the raw message lists (equal when the encodings are)."""
+    fast, generic, reference = (tmp_path / 'fast.mcap', tmp_path / 'generic.mcap',
+                                tmp_path / 'mcap_ros2.mcap')
     with McapRecorder(fast) as bag:
         write(bag)
         used = [template for template in bag._templates.values() if template is not None]
+    calls = []
     with McapRecorder(generic) as bag:
-        bag._ros2_channels = None   # every message through mcap_ros2's write_message
+        bag.fixed_layouts = False   # every message through the generic encoder
+        write_generic = bag.write
+
+        def capture(topic, msgtype, message, t, publish_time=None):
+            calls.append((topic, msgtype, copy.deepcopy(message), t))
+            write_generic(topic, msgtype, message, t, publish_time)
+
+        bag.write = capture
         write(bag)
         assert not bag._templates
-    return _raw(fast), _raw(generic), used
+    with open(reference, 'wb') as stream:
+        writer = Ros2Writer(stream)
+        schemas = {}
+        for topic, msgtype, message, t in calls:
+            if msgtype not in schemas:
+                schemas[msgtype] = writer.register_msgdef(msgtype, full_text(msgtype))
+            writer.write_message(topic, schemas[msgtype], message, log_time=round(t * 1e9))
+        writer.finish()
+    ours = _raw(fast)
+    assert _raw(generic) == ours
+    return ours, _raw(reference), used
 
 
 @st.composite

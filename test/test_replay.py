@@ -220,7 +220,7 @@ def test_drivers_view_of_recorded_and_replayed_commands(bag, tmp_path, capsys):
 
 def test_drivers_view_of_commands_logged_out_of_phase(tmp_path):
     """Commands of a smooth ramp logged with a jitter: the driver holds and jumps."""
-    from joint_limits_qp.recording import McapRecorder
+    from joint_limits_qp.bag import McapRecorder
     from joint_limits_qp.replay import commands_driver_view
     from replay_support import pick_goal
 

@@ -21,7 +21,7 @@ reported too, because on a shared machine the wall time includes other processes
 
 Replay: the pick-and-place bag fed back to the controller. With
 :mod:`joint_limits_qp.replay` present, its API is used; otherwise the replay is done here with
-the same parts (:func:`~joint_limits_qp.recording.read_messages`, the message conversion,
+the same parts (:func:`~joint_limits_qp.bag.read_messages`, the message conversion,
 :class:`~joint_limits_qp.messages.JointOrder` inside ``ControlLoop.step``), and the result says
 so.
 """
@@ -31,7 +31,7 @@ from pathlib import Path
 import time
 from typing import Optional
 
-from ..recording import GOAL_TOPIC, JOINT_STATES_TOPIC
+from ..topics import GOAL_TOPIC, JOINT_STATES_TOPIC
 
 
 def simulator(out, quick: bool, config_path=None) -> dict:
@@ -76,8 +76,8 @@ def _first_goal(out, config_path):
     import numpy as np
 
     from .workload import ur5e_setup
+    from ..bag import McapRecorder
     from ..config import load_fake_hardware_config, load_task_config
-    from ..recording import McapRecorder
     from ..sim.closed_loop import Simulator
     from ..sim.pick_and_place import BAG_NAME
 
@@ -148,10 +148,10 @@ def _count(outcome, names) -> Optional[int]:
 
 
 def _replay_here(bag, config_path) -> dict:
+    from ..bag import BagReadReport, read_messages
     from ..config import load_config
     from ..control_loop import ControlLoop
     from ..messages import joint_state_from_msg, pose_goal_from_msg
-    from ..recording import BagReadReport, read_messages
 
     config = load_config(config_path)
     loop = ControlLoop.from_config(config)

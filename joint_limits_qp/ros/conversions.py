@@ -17,7 +17,7 @@
 The contents of every message come from :mod:`joint_limits_qp.messages` (``*_to_dict``), the
 code the simulator's recorder uses: :func:`msg_from_dict` only copies such a dict into an rclpy
 message, field by field, and :func:`msg_to_dict` turns a received message into the plain dict
-that :class:`~joint_limits_qp.recording.McapRecorder` writes. Sequence fields are assigned as
+that :class:`~joint_limits_qp.bag.McapRecorder` writes. Sequence fields are assigned as
 lists (``tolist()``), which rclpy takes with ``ROS_PYTHON_CHECK_FIELDS=1`` too. The 500 Hz
 messages (the command, the bounds, the joint state) are filled directly, reusing one message
 and a precomputed layout.
@@ -46,13 +46,15 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from ..messages import bounds_to_dict
 
-JOINT_STATES_TOPIC = '/joint_states'
-COMMAND_TOPIC = '/forward_position_controller/commands'
-DIAGNOSTICS_TOPIC = '/diagnostics'
-#: The controller's own topics, relative to its node name (``/controller/goal_pose``, ...).
-GOAL_TOPIC = '~/goal_pose'
-BOUNDS_TOPIC = '~/bounds'
-STATUS_TOPIC = '~/status'
+# The controller's own topics are relative to its node name (``/controller/goal_pose``, ...).
+from ..topics import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+)
+from ..topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
+from ..topics import NODE_GOAL_TOPIC as GOAL_TOPIC
+from ..topics import NODE_STATUS_TOPIC as STATUS_TOPIC
 
 
 def _qos(depth, reliable=True, latched=False):

@@ -36,7 +36,7 @@ driver's controller manager:
   every ``diagnostics_period`` s on ``/diagnostics`` (status ``joint_limits_qp: fake_hardware
   driver view``, WARN once a step exceeded ``dq_max dt``, a protective stop on a UR) and
   logged when the node shuts down;
-- with ``record_path`` set, an MCAP bag (:class:`~joint_limits_qp.recording.McapRecorder`) gets
+- with ``record_path`` set, an MCAP bag (:class:`~joint_limits_qp.bag.McapRecorder`) gets
   the joint states it publishes and every command sent (each message as it was, from a
   subscription of its own with a queue of 100, as ``ros2 bag record`` would see them; the
   hardware's own subscription keeps only the newest), plus the goal, ``/diagnostics`` (the
@@ -74,20 +74,19 @@ from .parameters import (
     FAKE_HARDWARE_RANGES,
 )
 from .runner import run_node
+from ..bag import LATCHED, McapRecorder
 from ..config import FAKE_HARDWARE_PARAMETERS, load_config, Parameter
 from ..errors import ConfigError, JointLimitsQPError
 from ..fake_hardware import FakeHardware, symmetric_limits
 from ..messages import diagnostics_to_dict
-from ..recording import (
+from ..topics import (
     BOUNDS_TYPE,
     COMMAND_TYPE,
     DIAGNOSTICS_TYPE,
     GOAL_TYPE,
     JOINT_STATE_TYPE,
-    McapRecorder,
+    STATUS_TYPE,
 )
-
-STATUS_TYPE = 'std_msgs/msg/String'
 
 #: The command subscription: ros2_control's (RELIABLE, KEEP_LAST(1), VOLATILE): the newest
 #: command only, compatible with the controller's reliable publisher.
@@ -109,7 +108,8 @@ string data
 """
 
 NODE_PARAMETERS = {
-    'record_path': Parameter('string', '', 'MCAP file to record to; empty: no recording'),
+    'record_path': Parameter('string', '', 'bag to record to: a .mcap file, or a bag folder '
+                             '(NAME/NAME_0.mcap, metadata.yaml); empty: no recording'),
     'goal_topic': Parameter('string', '/controller/goal_pose', 'recorded: the goal topic'),
     'bounds_topic': Parameter('string', '/controller/bounds', 'recorded: the bounds topic'),
     'status_topic': Parameter('string', '/controller/status', 'recorded: the status topic'),
@@ -215,7 +215,8 @@ class FakeHardwareNode(Node):
     def _start_recording(self, path: Path):
         topics = {name: self.resolve_topic_name(self._declared.extra_value(name))
                   for name in ('goal_topic', 'bounds_topic', 'status_topic')}
-        self.recorder = McapRecorder(path, goal_topic=topics['goal_topic'], metadata={
+        self.recorder = McapRecorder(path, goal_topic=topics['goal_topic'],
+                                     qos={topics['status_topic']: LATCHED}, metadata={
             'joint_limits_qp': {'node': self.get_fully_qualified_name(),
                                 'rate': repr(self.config.rate),
                                 'joint_names': ' '.join(self.config.joint_names)}})

@@ -60,9 +60,7 @@ from ..control_loop import ERROR, REACHED, STOPPING, TRACKING, WAITING
 from ..errors import JointLimitsQPError
 from ..messages import pose_goal_to_dict
 from ..state import PoseGoal
-
-GOAL_TOPIC = '/controller/goal_pose'
-STATUS_TOPIC = '/controller/status'
+from ..topics import GOAL_TOPIC, STATUS_TOPIC
 
 NODE_PARAMETERS = {
     'accept_timeout': Parameter('double', 2.0, 'longest wait for a goal to be accepted, s'),

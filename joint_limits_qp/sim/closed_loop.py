@@ -21,7 +21,7 @@ Each tick at ``t_k = k dt`` (the controller's period):
 3. its position command goes to the fake hardware, which integrates it over ``dt``.
 
 Everything the ROS node would publish is recorded to an optional
-:class:`~joint_limits_qp.recording.McapRecorder`: ``/joint_states`` and the command every tick,
+:class:`~joint_limits_qp.bag.McapRecorder`: ``/joint_states`` and the command every tick,
 the goals when sent, the bounds every tick and ``/diagnostics`` every ``diagnostics_period``
 (and whenever the status changes or a warning appears). The trajectories are kept in memory
 for the summary and the figure (:class:`Trace`).
@@ -85,7 +85,7 @@ class Simulator:
     Args:
         loop: the control loop.
         hardware: the fake hardware (same joint names, same ``dt``).
-        recorder: an open :class:`~joint_limits_qp.recording.McapRecorder`, or ``None``.
+        recorder: an open :class:`~joint_limits_qp.bag.McapRecorder`, or ``None``.
         diagnostics_period: seconds between ``/diagnostics`` messages.
         capacity: ticks to preallocate (grows when exceeded).
 

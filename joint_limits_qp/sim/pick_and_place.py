@@ -125,11 +125,11 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     import numpy as np
 
     from .closed_loop import Simulator
+    from ..bag import McapRecorder
     from ..config import load_config, load_fake_hardware_config, load_task_config
     from ..control_loop import ControlLoop
     from ..fake_hardware import FakeHardware
     from ..limits import make
-    from ..recording import McapRecorder
     from ..state import PoseGoal
 
     overrides = list(overrides)

@@ -16,23 +16,42 @@
 
 A recording killed (SIGKILL, power cut) has no summary and ends inside a chunk; a damaged one
 has records that other tools stop at. Both are read with the project's damage-tolerant
-:class:`~joint_limits_qp.recording.BagReader`, and everything it reads is written anew with the
-``mcap`` library's writer: the original schemas, channels (topic, encoding, metadata) and
-metadata records, every message with its log time, publish time, sequence and bytes as recorded
-(nothing is decoded or re-encoded), in chunks with their message indexes, then the summary
-(schemas, channels, statistics, chunk and metadata indexes, summary offsets), the footer and the
-end magic. rosbags, ``ros2 bag`` and Foxglove open the result.
+:class:`~joint_limits_qp.bag.reader.BagReader`, and everything it reads is written anew with the
+``mcap`` library's writer: the original schemas, channels (topic, encoding, metadata: the
+recorded QoS and type hashes) and metadata records, every message with its log time, publish
+time, sequence and bytes as recorded (nothing is decoded or re-encoded), in chunks with their
+message indexes, then the summary (schemas, channels, statistics, chunk and metadata indexes,
+summary offsets), the footer and the end magic. rosbag2's ``rosbag2`` record is written anew
+for what the file now holds (its counts and times; the ROS distribution and custom data of the
+bag's last such record, if it had one). rosbags, ``ros2 bag`` and Foxglove open the result.
 
 The output is written to a temporary file next to it and renamed when complete, so an
 interrupted recovery leaves no half-written file; it is then read back and must hold exactly
 the messages written.
 """
 
-import argparse
 from dataclasses import dataclass
 import os
 from pathlib import Path
-from typing import Dict, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from mcap.writer import CompressionType, IndexType, Writer
+import yaml
+
+from .reader import BagReader, BagReadReport, ReadLimits
+from .rosbag2 import (
+    bag_metadata,
+    dump,
+    METADATA_RECORD,
+    parse_qos_profiles,
+    QOS_KEY,
+    ROS_DISTRO,
+    SERIALIZED_METADATA,
+    TopicRecord,
+    TYPE_HASH_KEY,
+)
+from .writer import LIBRARY
+from ..errors import BagError
 
 #: Uncompressed bytes per chunk of the recovered file (rosbag2's MCAP default is of this size).
 CHUNK_SIZE = 1024 * 1024
@@ -52,26 +71,21 @@ class Recovery:
     out: Path
     messages: int
     topics: Dict[str, int]
-    report: object
+    report: BagReadReport
 
 
-def recover(bag, out, limits=None) -> Recovery:
+def recover(bag, out, limits: Optional[ReadLimits] = None) -> Recovery:
     """Write everything readable in ``bag`` to a valid, indexed MCAP file ``out``.
 
     Args:
         bag: a ``.mcap`` file or a rosbag2 folder (its files are written into one).
         out: the ``.mcap`` to write (replaced if it exists; parent folders created).
-        limits: a :class:`~joint_limits_qp.recording.ReadLimits` (default limits).
+        limits: a :class:`~joint_limits_qp.bag.reader.ReadLimits` (default limits).
 
     Raises:
         BagError: no bag at ``bag``, ``out`` is the bag itself or inside it, ``out`` cannot be
             written, or the written file does not read back as written.
     """
-    from mcap.writer import CompressionType, IndexType, Writer
-
-    from .errors import BagError
-    from .recording import BagReader
-
     bag, out = Path(bag), Path(out)
     source = bag.resolve()
     target = out.resolve()
@@ -88,12 +102,14 @@ def recover(bag, out, limits=None) -> Recovery:
     schemas: Dict[Tuple, int] = {}
     channels: Dict[Tuple, int] = {}
     topics: Dict[str, int] = {}
+    records: Dict[str, Dict[str, Any]] = {}
+    times: List[int] = []
     try:
         with stream:
             writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD,
                             index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
                             use_summary_offsets=True, enable_crcs=True)
-            writer.start(profile='ros2', library='joint_limits_qp bag recover')
+            writer.start(profile='ros2', library=f'{LIBRARY} bag recover')
             for message in reader.raw():
                 schema, channel, record = message.schema, message.channel, message.record
                 schema_key = (schema.name, schema.encoding, bytes(schema.data))
@@ -110,8 +126,16 @@ def recover(bag, out, limits=None) -> Recovery:
                 writer.add_message(channel_id, log_time=record.log_time, data=record.data,
                                    publish_time=record.publish_time, sequence=record.sequence)
                 topics[channel.topic] = topics.get(channel.topic, 0) + 1
-            for name, data in reader.report.metadata.items():
+                records.setdefault(channel.topic, {'msgtype': message.msgtype,
+                                                   'metadata': channel.metadata})
+                times.append(record.log_time)
+            metadata = dict(reader.report.metadata)
+            rosbag2 = _rosbag2_record(metadata.pop(METADATA_RECORD, None), records, topics,
+                                      min(times, default=None), max(times, default=None),
+                                      out.name)
+            for name, data in metadata.items():
                 writer.add_metadata(name, data)
+            writer.add_metadata(METADATA_RECORD, rosbag2)
             writer.finish()
         _check(partial, topics)
         os.replace(partial, out)
@@ -121,11 +145,31 @@ def recover(bag, out, limits=None) -> Recovery:
     return Recovery(out, sum(topics.values()), topics, reader.report)
 
 
+def _rosbag2_record(previous: Optional[Mapping[str, str]], channels: Dict[str, Dict[str, Any]],
+                    counts: Dict[str, int], start_ns: Optional[int], end_ns: Optional[int],
+                    name: str) -> Dict[str, str]:
+    """rosbag2's metadata record of the recovered file."""
+    distro, custom = ROS_DISTRO, None
+    try:
+        known = yaml.safe_load((previous or {}).get(SERIALIZED_METADATA, '')) or {}
+        distro = str(known.get('ros_distro') or distro)
+        custom = known.get('custom_data') or None
+    except (yaml.YAMLError, AttributeError):
+        pass    # an unreadable record: what the recovered file holds is written anyway
+    topics = []
+    for topic, entry in channels.items():
+        try:
+            qos = parse_qos_profiles(entry['metadata'].get(QOS_KEY, ''))
+        except (yaml.YAMLError, KeyError, TypeError, ValueError):
+            qos = []
+        topics.append(TopicRecord(topic, entry['msgtype'], qos,
+                                  entry['metadata'].get(TYPE_HASH_KEY, ''), counts[topic]))
+    metadata = bag_metadata([name], topics, start_ns, end_ns, custom, distro)
+    return {SERIALIZED_METADATA: dump(metadata)}
+
+
 def _check(path: Path, topics: Dict[str, int]):
     """The written file must read back complete, with the counts written."""
-    from .errors import BagError
-    from .recording import BagReader
-
     reader = BagReader(path)
     got: Dict[str, int] = {}
     for message in reader.raw():
@@ -133,24 +177,3 @@ def _check(path: Path, topics: Dict[str, int]):
     if got != topics or not reader.report.complete:
         raise BagError(f'{path}: the recovered file does not read back as written '
                        f'({reader.report.describe()}); nothing was replaced')
-
-
-def add_arguments(parser: argparse.ArgumentParser):
-    """The command's arguments."""
-    parser.add_argument('bag', type=Path, help='the damaged or unfinished bag: a .mcap file '
-                        'or a rosbag2 folder')
-    parser.add_argument('--out', type=Path, required=True,
-                        help='the .mcap file to write (not the bag itself)')
-
-
-def run(args) -> int:
-    """Recover, then say what was written and what the damaged bag had lost."""
-    result = recover(args.bag, args.out)
-    report = result.report
-    print(f'{result.out}: {result.messages} messages on {len(result.topics)} topics written '
-          '(summary, chunk index, statistics and footer)')
-    if report.complete:
-        print(f'{args.bag} was complete: nothing was lost')
-    else:
-        print(f'{args.bag}: {report.describe()}')
-    return 0

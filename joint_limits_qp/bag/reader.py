@@ -12,34 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ROS 2 bags in MCAP: a recorder that loses nothing, and a reader that survives damage.
+"""The reader: every message a ROS 2 MCAP bag still holds, in bounded time and memory.
 
-Writing (:class:`McapRecorder`) uses mcap_ros2's writer: profile ``ros2``, schemas named
-``pkg/msg/Type`` of encoding ``ros2msg`` whose data are the Jazzy ``.msg`` texts with their
-dependencies (:mod:`joint_limits_qp.msg_definitions`), messages in CDR, a Statistics record and
-the summary. That is what rosbag2_storage_mcap needs, so ``ros2 bag info FILE.mcap`` and
-``ros2 bag play FILE.mcap`` open the bare file, and Foxglove opens it too.
-
-What survives what:
-
-- the ``with`` block ending normally, by an exception or by Ctrl-C (KeyboardInterrupt): the file
-  is finalised (last chunk, summary, footer) in ``__exit__``; a second Ctrl-C while finalising is
-  held back until the file is complete. An unclosed recorder is finalised when garbage-collected
-  or at interpreter exit.
-- SIGKILL, a power cut, ``os._exit``: nothing runs. Messages are grouped in chunks, each
-  written out when it holds ``chunk_size`` bytes (uncompressed, 32 KiB by default) or when a
-  message comes ``flush_period`` (50 ms by default) of recorded time after the last one written
-  out, and handed to the operating system at once (no user-space buffer). The file then holds
-  every message but those of the chunk being filled: less than 50 ms of recorded time, whatever
-  the topics' rates and sizes (for log times that do not go backwards). The file has no
-  summary; :func:`read_messages` reads it and says so, and ``python -m joint_limits_qp bag
-  recover`` rewrites it into a file every tool opens.
-
-Reading (:func:`read_messages`, :class:`BagReader`) walks the records of the file itself with
-mcap's record parsers and decodes with mcap_ros2's decoder. It does not need the summary, so it
-reads files that were never finalised, cut short or damaged: it yields every message it can
-decode and fills a :class:`BagReadReport` with what it could not (bytes unread, chunks that
-failed their CRC, the time span of a cut chunk, undecodable messages). It is bounded on hostile
+:func:`read_messages` and :class:`BagReader` walk the records of the file itself with mcap's
+record parsers and decode with mcap_ros2's decoder. They do not need the summary, so they read
+files that were never finalised, cut short or damaged: they yield every message they can decode
+and fill a :class:`BagReadReport` with what they could not (bytes unread, chunks that failed
+their CRC, the time span of a cut chunk, undecodable messages). They are bounded on hostile
 files (:class:`ReadLimits`): zeros and garbage are scanned at disk speed for the next chunk
 whose header checks out, and reading resumes there; no chunk inflates past its declared size
 nor past 64 MiB; a record's length running past the end is reported and skipped; messages
@@ -52,12 +31,9 @@ import contextlib
 from dataclasses import dataclass, field, fields
 import errno
 import io
-import math
 import os
 from pathlib import Path
-import signal
 import struct
-import threading
 from typing import (
     Any,
     Callable,
@@ -67,58 +43,26 @@ from typing import (
     List,
     NamedTuple,
     Optional,
-    Sequence,
     Tuple,
     Union,
 )
-import weakref
 import zlib
 
 import lz4.frame
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema, Statistics
-from mcap.writer import CompressionType
 from mcap_ros2.decoder import DecoderFactory
-from mcap_ros2.writer import Writer as Ros2Writer
-import numpy as np
+import yaml
 import zstandard
 
-from .errors import BagError, InvalidStateError
-from .messages import (
-    bounds_to_dict,
-    command_to_dict,
-    DIAGNOSTIC_LEVELS,
-    diagnostics_to_dict,
-    joint_state_to_dict,
-    pose_goal_to_dict,
-    stamp_to_dict,
-)
-from .msg_definitions import full_text, MSG_DEFINITIONS, normalize_type
-from .state import JointStateSample, PoseGoal
-
-JOINT_STATES_TOPIC = '/joint_states'
-COMMAND_TOPIC = '/forward_position_controller/commands'
-GOAL_TOPIC = '/controller/goal_pose'
-DIAGNOSTICS_TOPIC = '/diagnostics'
-BOUNDS_TOPIC = '/controller/bounds'
-
-JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-COMMAND_TYPE = 'std_msgs/msg/Float64MultiArray'
-GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
-DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-BOUNDS_TYPE = 'std_msgs/msg/Float64MultiArray'
-
-#: Uncompressed bytes per chunk at most.
-CHUNK_SIZE = 32 * 1024
-#: Recorded seconds after which the chunk being filled is written out: what a SIGKILL can cost
-#: at most, whatever the topics' rates and sizes.
-FLUSH_PERIOD = 0.05
+from .layouts import joint_state_sizes
+from ..errors import BagError
+from ..msg_definitions import normalize_type
+from ..topics import COMMAND_TYPE, DIAGNOSTICS_TYPE, GOAL_TYPE, JOINT_STATE_TYPE
 
 _MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, summary_crc
-_COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
-                 'none': CompressionType.NONE}
 
 #: What the reader holds in memory at most, per record (see :class:`ReadLimits`).
 MAX_CHUNK_BYTES = 64 * 1024 * 1024
@@ -160,472 +104,6 @@ class ReadLimits:
         """The byte limit of one message of ``msgtype``."""
         return self.message_bytes.get(msgtype, self.max_chunk_bytes)
 
-
-# -- writing ------------------------------------------------------------------------------------
-
-class _WriteThrough(io.BufferedWriter):
-    """A file that hands every write to the OS at once.
-
-    mcap's writer writes whole records (a finished chunk and its indexes at a time); buffering
-    them in user space would leave the last chunk in the process's memory, lost on SIGKILL.
-    """
-
-    def write(self, data):
-        count = super().write(data)
-        self.flush()
-        return count
-
-
-@contextlib.contextmanager
-def _sigint_held_back():
-    """Delay a Ctrl-C until the block is done (only in the main thread, default handler)."""
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
-        yield
-        return
-    received = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if received:
-            raise KeyboardInterrupt
-
-
-def _finish(writer: Ros2Writer, stream: io.BufferedWriter):
-    try:
-        writer.finish()
-    finally:
-        stream.close()
-
-
-def _finish_quietly(writer: Ros2Writer, stream: io.BufferedWriter):
-    with contextlib.suppress(Exception):
-        _finish(writer, stream)
-
-
-_STAMP = struct.Struct('<II')  # builtin_interfaces/Time as mcap_ros2 writes it (sec, nanosec)
-_F64 = np.dtype('<f8')
-#: Layouts kept per message type; a session has one or two (more would be a new frame id or
-#: joint set each message, which then take the generic path).
-_MAX_TEMPLATES = 8
-
-
-class _Template:
-    r"""mcap_ros2's CDR encoding of one fixed message layout, and where its numbers go in it.
-
-    The session's periodic messages keep one layout for the whole run: the same frame id, joint
-    names and array lengths; only the stamp and the float64 values change. In CDR, where each
-    field lands (and the padding before it) depends only on the lengths of what precedes it, so
-    a message of the same layout is mcap_ros2's encoding of any message of that layout with the
-    stamp and the float64 sequences overwritten in place: the same bytes (tested against
-    mcap_ros2 in test/test_recording.py), in ~1 us instead of mcap_ros2's ~10-25 us of pure
-    Python per message.
-
-    The offsets are found, not computed: the template is encoded by mcap_ros2 with sentinel
-    values, each of which must occur exactly once; a probe with other values is then encoded
-    both ways and must come out identical, else the layout is not used (``build`` returns
-    ``None``) and its messages take the generic path.
-    """
-
-    __slots__ = ('_data', '_stamp', '_slots')
-
-    def __init__(self, data: bytes, stamp: Optional[int], slots: Sequence[Tuple[int, int]]):
-        self._data = data
-        self._stamp = stamp
-        self._slots = tuple(slots)
-
-    @classmethod
-    def build(cls, encode: Callable[[Any], bytes],
-              make: Callable[[Optional[Dict[str, int]], List[List[float]]], Any],
-              stamped: bool, sizes: Sequence[int]) -> Optional['_Template']:
-        """The template of the layout that ``make(stamp, arrays)`` builds, or ``None``.
-
-        Args:
-            encode: mcap_ros2's encoder of the type.
-            make: the message (as the generic path builds it) for a stamp dict (``None`` when
-                not ``stamped``) and one list of floats per variable float64 sequence.
-            stamped: whether the message has a header stamp to patch.
-            sizes: the lengths of the variable float64 sequences.
-        """
-        def sentinels(offset):
-            # Distinct doubles no real field holds (exponent -900), one per value.
-            return [[math.ldexp(1.0 + (offset + 64 * j + i) * 2.0 ** -30, -900)
-                     for i in range(size)] for j, size in enumerate(sizes)]
-
-        stamp = {'sec': 0x5A3C5A3C, 'nanosec': 987654321} if stamped else None
-        arrays = sentinels(1)
-        try:
-            data = encode(make(stamp, arrays))
-        except Exception:  # the generic path raises the proper error for this message
-            return None
-
-        def where(pattern):
-            at = data.find(pattern)
-            return at if at >= 0 and data.find(pattern, at + 1) < 0 else None
-
-        stamp_at = where(_STAMP.pack(stamp['sec'], stamp['nanosec'])) if stamped else None
-        slots = [(where(struct.pack(f'<{len(values)}d', *values)) if values else 0, len(values))
-                 for values in arrays]
-        if (stamped and stamp_at is None) or any(at is None for at, _ in slots):
-            return None
-        template = cls(data, stamp_at, slots)
-        probe_stamp = {'sec': 1234567, 'nanosec': 89} if stamped else None
-        probe = [[(-1.0) ** i * (i + 1.5) * math.pi for i in range(size)] for size in sizes]
-        expected = encode(make(probe_stamp, probe))
-        got = template.encode(probe_stamp, [np.array(values, dtype=_F64) for values in probe])
-        return template if got == expected else None
-
-    def encode(self, stamp: Optional[Dict[str, int]], arrays: Sequence[np.ndarray]) -> bytes:
-        """The message for ``stamp`` and the float64 sequences (``'<f8'`` arrays of the sizes).
-
-        The callers guarantee the sizes (they are part of the layout's key): a wrong one would
-        change the message's length.
-        """
-        data = bytearray(self._data)
-        if self._stamp is not None:
-            _STAMP.pack_into(data, self._stamp, stamp['sec'], stamp['nanosec'])
-        for (at, size), values in zip(self._slots, arrays, strict=True):
-            if size:
-                data[at:at + 8 * size] = values.tobytes()
-        return bytes(data)
-
-
-def _log_time_ns(t: float) -> int:
-    if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0.0):
-        raise InvalidStateError(f'log time {t!r} s: must be finite and >= 0')
-    return round(t * 1e9)
-
-
-class McapRecorder:
-    """Records a session to a ROS 2 MCAP bag (see the module for what survives a crash).
-
-    Use it as a context manager::
-
-        with McapRecorder(out / 'session.mcap') as bag:
-            bag.write_joint_state(t, sample)
-            bag.write_command(t, q_cmd)
-
-    Times ``t`` are seconds (the package's clock, e.g. simulated time from 0) and become the
-    messages' ``log_time`` and ``publish_time`` in nanoseconds.
-
-    Args:
-        path: the ``.mcap`` file to write (replaced if it exists; parent folders created).
-        goal_topic: topic of the goal poses.
-        chunk_size: uncompressed bytes per chunk at most.
-        flush_period: recorded seconds after which the chunk being filled is written out,
-            even if not full; ``None``: only full chunks are. What a SIGKILL can lose is what
-            was written since, less than this much recorded time (log times that do not go
-            backwards).
-        compression: ``'zstd'`` (rosbag2's default for MCAP), ``'lz4'`` or ``'none'``.
-        diagnostics_name: ``DiagnosticStatus.name`` of the controller's diagnostics.
-        hardware_id: ``DiagnosticStatus.hardware_id``.
-        metadata: MCAP metadata records to write first, ``{name: {key: value}}`` (strings),
-            e.g. the method and configuration of the run.
-
-    Raises:
-        BagError: the file cannot be created, or a bad argument.
-    """
-
-    def __init__(self, path: Union[str, Path], *, goal_topic: str = GOAL_TOPIC,
-                 chunk_size: int = CHUNK_SIZE, compression: str = 'zstd',
-                 diagnostics_name: str = 'joint_limits_qp: controller', hardware_id: str = '',
-                 metadata: Optional[Dict[str, Dict[str, str]]] = None,
-                 flush_period: Optional[float] = FLUSH_PERIOD):
-        if compression not in _COMPRESSIONS:
-            raise BagError(f'compression {compression!r}: expected one of {list(_COMPRESSIONS)}')
-        if not isinstance(chunk_size, int) or chunk_size < 1024:
-            raise BagError(f'chunk_size={chunk_size!r}: expected an integer >= 1024 bytes')
-        _check_topic(goal_topic)
-        if flush_period is not None and not (isinstance(flush_period, (int, float))
-                                             and 0 < flush_period < math.inf):
-            raise BagError(f'flush_period={flush_period!r}: expected seconds > 0, or None')
-        self._flush_ns = None if flush_period is None else max(1, round(flush_period * 1e9))
-        self._flushed_ns: Optional[int] = None
-        self.path = Path(path)
-        self.goal_topic = goal_topic
-        self.diagnostics_name = diagnostics_name
-        self.hardware_id = hardware_id
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            raw = open(self.path, 'wb', buffering=0)  # closed by _finish
-        except OSError as err:
-            raise BagError(f'{self.path}: cannot create ({err.strerror or err})') from None
-        self._stream = _WriteThrough(raw)
-        self._writer = Ros2Writer(self._stream, chunk_size=chunk_size,
-                                  compression=_COMPRESSIONS[compression])
-        self._finalizer = weakref.finalize(self, _finish_quietly, self._writer, self._stream)
-        self._schemas: Dict[str, Any] = {}
-        self._topic_types: Dict[str, str] = {}
-        self._extra_definitions: Dict[str, str] = {}
-        self._counts: Dict[str, int] = {}
-        self._closed = False
-        # mcap_ros2's writer has no call that takes bytes already encoded: its mcap writer,
-        # channel ids and encoders are used for the fixed layouts (_Template). Should a later
-        # mcap_ros2 rename them, every message takes the generic path.
-        self._mcap = getattr(self._writer, '_writer', None)
-        self._ros2_channels = getattr(self._writer, '_channel_ids', None)
-        self._ros2_encoders = getattr(self._writer, '_encoders', None)
-        if not (hasattr(self._mcap, 'add_message') and isinstance(self._ros2_channels, dict)
-                and isinstance(self._ros2_encoders, dict)):
-            self._ros2_channels = None
-        if not hasattr(self._mcap, 'flush'):
-            raise BagError('this mcap library has no Writer.flush (mcap >= 1.2 needed for '
-                           'flush_period); pass flush_period=None')
-        self._templates: Dict[tuple, Optional[_Template]] = {}
-        for name, data in (metadata or {}).items():
-            self.add_metadata(name, data)
-
-    # -- context manager and closing ------------------------------------------------------------
-
-    def __enter__(self) -> 'McapRecorder':
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> bool:
-        self.close()
-        return False
-
-    def close(self):
-        """Finalise the file (last chunk, summary, footer) and close it; safe to call twice."""
-        if self._closed:
-            return
-        self._closed = True
-        self._finalizer.detach()
-        with _sigint_held_back():
-            _finish(self._writer, self._stream)
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` ran."""
-        return self._closed
-
-    @property
-    def counts(self) -> Dict[str, int]:
-        """Messages written so far, per topic."""
-        return dict(self._counts)
-
-    # -- generic writing ------------------------------------------------------------------------
-
-    def register_type(self, msgtype: str, definition: str):
-        """Make a type outside :mod:`~joint_limits_qp.msg_definitions` writable.
-
-        Args:
-            msgtype: ``pkg/msg/Type``.
-            definition: its full ``ros2msg`` text, dependencies included.
-        """
-        self._extra_definitions[normalize_type(msgtype)] = definition
-
-    def _schema(self, msgtype: str):
-        schema = self._schemas.get(msgtype)
-        if schema is None:
-            if msgtype in self._extra_definitions:
-                text = self._extra_definitions[msgtype]
-            elif msgtype in MSG_DEFINITIONS:
-                text = full_text(msgtype)
-            else:
-                raise BagError(f'no message definition for {msgtype!r}: known are '
-                               f'{sorted(MSG_DEFINITIONS)}; see McapRecorder.register_type')
-            schema = self._writer.register_msgdef(msgtype, text)
-            self._schemas[msgtype] = schema
-        return schema
-
-    def write(self, topic: str, msgtype: str, message: Any, t: float,
-              publish_time: Optional[float] = None):
-        """Write one message given as a dict (or an object with the message's fields).
-
-        Args:
-            topic: the topic, e.g. ``/joint_states``; one type per topic.
-            msgtype: ``pkg/msg/Type`` (``pkg/Type`` is accepted).
-            message: the fields, as :mod:`joint_limits_qp.messages` builds them.
-            t: log time, seconds.
-            publish_time: publish time, seconds (default ``t``).
-
-        Raises:
-            BagError: recorder closed, a topic already written with another type, no definition
-                for the type, or a message that does not fit the type (nothing is written).
-            InvalidStateError: a negative or non-finite time.
-        """
-        if self._closed:
-            raise BagError(f'{self.path}: recorder closed, cannot write {topic}')
-        msgtype = normalize_type(msgtype)
-        known = self._topic_types.get(topic)
-        if known is None:
-            _check_topic(topic)
-        elif known != msgtype:
-            raise BagError(f'topic {topic} is {known}, cannot write a {msgtype} on it')
-        log_time = _log_time_ns(t)
-        publish = log_time if publish_time is None else _log_time_ns(publish_time)
-        schema = self._schema(msgtype)
-        # mcap_ros2 registers the channel before encoding: the topic is taken even if this
-        # message fails to encode.
-        self._topic_types[topic] = msgtype
-        try:
-            self._writer.write_message(topic, schema, message, log_time=log_time,
-                                       publish_time=publish)
-        except (ValueError, TypeError, AttributeError, KeyError, struct.error) as err:
-            raise BagError(f'{topic}: message does not fit {msgtype}: {err}') from None
-        self._counts[topic] = self._counts.get(topic, 0) + 1
-        self._maybe_flush(log_time)
-
-    def _maybe_flush(self, log_time: int):
-        """Write the chunk being filled out once ``flush_period`` of recorded time passed."""
-        if self._flush_ns is None:
-            return
-        if self._flushed_ns is None:
-            self._flushed_ns = log_time
-        elif log_time - self._flushed_ns >= self._flush_ns:
-            self._mcap.flush()
-            self._flushed_ns = log_time
-
-    def add_metadata(self, name: str, data: Dict[str, str]):
-        """Write an MCAP metadata record (string keys and values), e.g. the run's settings."""
-        if self._closed:
-            raise BagError(f'{self.path}: recorder closed, cannot add metadata {name!r}')
-        self._writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
-
-    # -- fixed layouts -------------------------------------------------------------------------
-
-    def _template(self, topic: str, msgtype: str, key: tuple, make, stamped: bool,
-                  sizes: Sequence[int]) -> Optional[_Template]:
-        """The template of a layout, once the topic's first message went the generic way.
-
-        That first message registers the schema, the channel and mcap_ros2's encoder, and
-        checks the topic's type; ``None`` means: take the generic path.
-        """
-        channels = self._ros2_channels
-        if channels is None or topic not in channels or self._topic_types.get(topic) != msgtype:
-            return None
-        try:
-            return self._templates[key]
-        except KeyError:
-            pass
-        if len(self._templates) >= _MAX_TEMPLATES:
-            return None
-        encoder = self._ros2_encoders.get(self._schemas[msgtype].id)
-        template = None if encoder is None else _Template.build(encoder, make, stamped, sizes)
-        self._templates[key] = template
-        return template
-
-    def _write_encoded(self, topic: str, data: bytes, t: float):
-        """Write a message already encoded for a topic that has its channel."""
-        if self._closed:
-            raise BagError(f'{self.path}: recorder closed, cannot write {topic}')
-        log_time = _log_time_ns(t)
-        self._mcap.add_message(channel_id=self._ros2_channels[topic], log_time=log_time,
-                               data=data, publish_time=log_time, sequence=0)
-        self._counts[topic] += 1
-        self._maybe_flush(log_time)
-
-    # -- the session's topics -------------------------------------------------------------------
-
-    def write_joint_state(self, t: float, sample: JointStateSample, frame_id: str = ''):
-        """``/joint_states`` (sensor_msgs/msg/JointState), stamped with ``sample.stamp``."""
-        try:
-            position = np.asarray(sample.position, dtype=_F64)
-            velocity = None if sample.velocity is None else np.asarray(sample.velocity,
-                                                                       dtype=_F64)
-            names = tuple(sample.names)
-        except (TypeError, ValueError):
-            position = velocity = names = None
-        if position is not None and position.ndim == 1 and (
-                velocity is None or velocity.ndim == 1):
-            sizes = (position.size, 0 if velocity is None else velocity.size)
-
-            def make(stamp, arrays):
-                msg = joint_state_to_dict(sample, frame_id)
-                msg['header']['stamp'] = stamp
-                msg['position'], msg['velocity'] = arrays
-                return msg
-
-            template = self._template(JOINT_STATES_TOPIC, JOINT_STATE_TYPE,
-                                      ('joint_state', frame_id, names, sizes), make, True, sizes)
-            if template is not None:
-                self._write_encoded(JOINT_STATES_TOPIC, template.encode(
-                    stamp_to_dict(sample.stamp), (position, velocity)), t)
-                return
-        self.write(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, joint_state_to_dict(sample, frame_id), t)
-
-    def write_command(self, t: float, positions):
-        """``/forward_position_controller/commands`` (std_msgs/msg/Float64MultiArray)."""
-        values = np.asarray(positions, dtype=_F64)
-        if values.ndim == 1:
-            template = self._template(
-                COMMAND_TOPIC, COMMAND_TYPE, ('command', values.size),
-                lambda stamp, arrays: command_to_dict(arrays[0]), False, (values.size,))
-            if template is not None:
-                self._write_encoded(COMMAND_TOPIC, template.encode(None, (values,)), t)
-                return
-        self.write(COMMAND_TOPIC, COMMAND_TYPE, command_to_dict(positions), t)
-
-    def write_goal(self, t: float, goal: PoseGoal):
-        """The goal topic (geometry_msgs/msg/PoseStamped), stamped with ``goal.stamp``."""
-        self.write(self.goal_topic, GOAL_TYPE, pose_goal_to_dict(goal), t)
-
-    def write_diagnostics(self, t: float, method: str, solve_time_us: float, lower, upper,
-                          status: str = 'OK', extra: Optional[Dict[str, Any]] = None, *,
-                          level: Optional[int] = None, deadline_misses: Optional[int] = None):
-        """The controller's diagnostics, on standard types only.
-
-        - ``/diagnostics`` (diagnostic_msgs/msg/DiagnosticArray): one status named
-          ``diagnostics_name`` whose message is ``status`` and whose key-values are ``method``,
-          ``solve_time_us``, ``status``, ``deadline_misses`` (when given), then ``extra`` in its
-          order (floats written with ``repr``, so they read back exactly);
-        - ``/controller/bounds`` (std_msgs/msg/Float64MultiArray): the active acceleration
-          bounds, the n lower then the n upper values, with a ``bound`` x ``joint`` layout.
-
-        Args:
-            t: time, seconds (header stamp and log time of both messages).
-            method: the bound method's name.
-            solve_time_us: the QP's solve time, microseconds.
-            lower: lower acceleration bounds, controller joint order.
-            upper: upper acceleration bounds.
-            status: short status text (``'OK'``, the solver's status, a warning).
-            extra: more key-values.
-            level: the DiagnosticStatus level (0 OK, 1 WARN, 2 ERROR, 3 STALE); by default
-                ``status`` when it names a level, else OK.
-            deadline_misses: steps over the control period so far.
-        """
-        if level is None:
-            level = DIAGNOSTIC_LEVELS.get(str(status).upper(), 0)
-        values: List[Tuple[str, Any]] = [('method', method), ('solve_time_us', solve_time_us),
-                                         ('status', status)]
-        if deadline_misses is not None:
-            values.append(('deadline_misses', int(deadline_misses)))
-        values.extend((extra or {}).items())
-        bounds = bounds_to_dict(lower, upper)  # checked before anything is written
-        self.write(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, diagnostics_to_dict(
-            t, self.diagnostics_name, str(status), values, level=level,
-            hardware_id=self.hardware_id), t)
-        self.write(BOUNDS_TOPIC, BOUNDS_TYPE, bounds, t)
-
-    def write_bounds(self, t: float, lower, upper):
-        """``/controller/bounds`` alone, for callers that write ``/diagnostics`` less often.
-
-        ROS convention publishes ``/diagnostics`` at about 1 Hz (diagnostic_aggregator); the
-        bounds change every step.
-        """
-        lower_values = np.asarray(lower, dtype=_F64)
-        upper_values = np.asarray(upper, dtype=_F64)
-        size = lower_values.size
-        if lower_values.ndim == 1 and upper_values.shape == (size,) and size:
-            template = self._template(
-                BOUNDS_TOPIC, BOUNDS_TYPE, ('bounds', size),
-                lambda stamp, arrays: bounds_to_dict(*arrays), False, (size, size))
-            if template is not None:
-                self._write_encoded(BOUNDS_TOPIC, template.encode(
-                    None, (lower_values, upper_values)), t)
-                return
-        self.write(BOUNDS_TOPIC, BOUNDS_TYPE, bounds_to_dict(lower, upper), t)
-
-
-def _check_topic(topic: str):
-    if not isinstance(topic, str) or not topic.startswith('/') or topic.endswith('/') \
-            or any(c.isspace() for c in topic):
-        raise BagError(f'topic {topic!r}: expected an absolute ROS name like /joint_states')
-
-
-# -- reading ------------------------------------------------------------------------------------
 
 class RawMessage(NamedTuple):
     """One message as recorded, undecoded (see :meth:`BagReader.raw`)."""
@@ -793,8 +271,6 @@ def _bag_files(path: Path, report: BagReadReport) -> Tuple[List[Path], Optional[
             raise BagError(f'{path}: a folder without metadata.yaml or .mcap files')
         report.notes.append(f'{path}: no metadata.yaml, reading its {len(files)} .mcap file(s)')
         return files, None
-    import yaml  # only for folders: a bare .mcap needs no YAML
-
     try:
         info = yaml.safe_load(metadata_file.read_text())['rosbag2_bagfile_information']
     except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
@@ -1468,7 +944,7 @@ class BagReader:
             return (f'is {_size(len(data))}, above the limit of {_size(limit)} for '
                     f'{msgtype}')
         if msgtype == JOINT_STATE_TYPE:
-            joints = _joint_state_sizes(data, self.limits.max_joints)
+            joints = joint_state_sizes(data, self.limits.max_joints)
             if joints is not None:
                 return (f'has {joints} joints, above the limit of {self.limits.max_joints} '
                         '(max_joints)')
@@ -1494,34 +970,6 @@ class BagReader:
     def read_all(self) -> List[BagMessage]:
         """All messages as a list (the report is then complete)."""
         return list(self)
-
-
-def _joint_state_sizes(data: bytes, limit: int) -> Optional[int]:
-    """The first array length above ``limit`` of a JointState's CDR, else ``None``.
-
-    Walks the header and the names (at most ``limit`` of them) to the lengths of name,
-    position, velocity and effort; a message too short to hold them is left to the decoder.
-    """
-    try:
-        at = 4 + 8                                      # encapsulation, stamp
-        at += 4 + struct.unpack_from('<I', data, at)[0]  # frame_id
-        at = 4 + -(-(at - 4) // 4) * 4
-        names, = struct.unpack_from('<I', data, at)
-        if names > limit:
-            return names
-        at += 4
-        for _ in range(names):
-            at += 4 + struct.unpack_from('<I', data, at)[0]
-            at = 4 + -(-(at - 4) // 4) * 4
-        for _ in range(3):
-            at = 4 + -(-(at - 4) // 4) * 4
-            count, = struct.unpack_from('<I', data, at)
-            if count > limit:
-                return count
-            at = 4 + -(-(at + 4 - 4) // 8) * 8 + 8 * count
-    except struct.error:
-        return None
-    return None
 
 
 def read_messages(path: Union[str, Path], topics: Optional[Iterable[str]] = None,

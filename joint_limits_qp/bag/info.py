@@ -15,33 +15,40 @@
 """``python -m joint_limits_qp bag info BAG``: what ``ros2 bag info`` prints, for damaged bags too.
 
 Topics, types, message counts, rates, the time span, and what the reader found wrong
-(:class:`~joint_limits_qp.recording.BagReadReport`): whether the bag is complete, what was lost,
+(:class:`~joint_limits_qp.bag.reader.BagReadReport`): whether the bag is complete, what was lost,
 and whether it needs ``bag recover`` to open in other tools. The messages are counted, not
 decoded, so a long bag takes seconds; damage costs a scan at disk speed (see
 ``docs/recording.md``).
 """
 
-import argparse
-import json
 from pathlib import Path
 from typing import Any, Dict, Optional
+
+import yaml
+
+from .reader import _size, BagReader, ReadLimits
+from .rosbag2 import (
+    METADATA_RECORD,
+    parse_qos_profiles,
+    QOS_KEY,
+    SERIALIZED_METADATA,
+    TYPE_HASH_KEY,
+)
 
 #: Problems printed in full; the rest are counted.
 SHOWN_ERRORS = 10
 
 
-def bag_info(path, limits=None) -> Dict[str, Any]:
+def bag_info(path, limits: Optional[ReadLimits] = None) -> Dict[str, Any]:
     """What a bag holds and what is wrong with it, as a JSON-ready dict.
 
     Args:
         path: a ``.mcap`` file or a rosbag2 folder.
-        limits: a :class:`~joint_limits_qp.recording.ReadLimits` (default limits).
+        limits: a :class:`~joint_limits_qp.bag.reader.ReadLimits` (default limits).
 
     Raises:
         BagError: no bag at ``path`` (missing, empty, not MCAP).
     """
-    from .recording import BagReader
-
     reader = BagReader(path, limits=limits)
     topics: Dict[str, Dict[str, Any]] = {}
     for message in reader.raw():
@@ -50,7 +57,9 @@ def bag_info(path, limits=None) -> Dict[str, Any]:
         if entry is None:
             topics[message.topic] = entry = {
                 'type': message.msgtype, 'count': 0, 'first_ns': t, 'last_ns': t,
-                'serialization': message.channel.message_encoding}
+                'serialization': message.channel.message_encoding,
+                'qos': _qos(message.channel.metadata),
+                'type_hash': message.channel.metadata.get(TYPE_HASH_KEY) or None}
         entry['count'] += 1
         entry['first_ns'] = min(entry['first_ns'], t)
         entry['last_ns'] = max(entry['last_ns'], t)
@@ -71,6 +80,7 @@ def bag_info(path, limits=None) -> Dict[str, Any]:
         'duration_s': None if first is None else (last - first) * 1e-9,
         'topics': dict(sorted(topics.items())),
         'metadata': sorted(report.metadata),
+        'ros_distro': _ros_distro(report.metadata),
         'complete': report.complete,
         'needs_recovery': report.needs_recovery,
         'summary_missing': report.summary_missing,
@@ -85,19 +95,36 @@ def bag_info(path, limits=None) -> Dict[str, Any]:
     }
 
 
+def _qos(metadata: Dict[str, str]) -> Optional[list]:
+    """The recorded publishers' QoS, ``[{reliability, durability}, ...]``; ``None``: unknown."""
+    try:
+        profiles = parse_qos_profiles(metadata.get(QOS_KEY, ''))
+    except (yaml.YAMLError, KeyError, TypeError, ValueError):
+        return None
+    return [{'reliability': p.reliability, 'durability': p.durability} for p in profiles] or None
+
+
+def _ros_distro(metadata: Dict[str, Dict[str, str]]) -> Optional[str]:
+    """The ``ros_distro`` of rosbag2's metadata record, if the bag has one."""
+    try:
+        known = yaml.safe_load(metadata[METADATA_RECORD][SERIALIZED_METADATA])
+        return str(known['ros_distro']) or None
+    except (KeyError, TypeError, yaml.YAMLError):
+        return None
+
+
 def _seconds(ns: Optional[int]) -> str:
     return 'none' if ns is None else f'{ns * 1e-9:.6f} s'
 
 
 def format_info(info: Dict[str, Any], bag: str = 'BAG') -> str:
     """The text ``bag info`` prints for :func:`bag_info`'s dict."""
-    from .recording import _size
-
     duration = info['duration_s']
     lines = [
         f"Files:             {', '.join(Path(f).name for f in info['files'])}",
         f"Bag size:          {_size(info['bytes'])}",
         'Storage id:        mcap',
+        f"ROS Distro:        {info['ros_distro'] or 'unknown'}",
         f"Duration:          {'none' if duration is None else f'{duration:.6f} s'}",
         f"Start:             {_seconds(info['start_ns'])}",
         f"End:               {_seconds(info['end_ns'])}",
@@ -110,7 +137,8 @@ def format_info(info: Dict[str, Any], bag: str = 'BAG') -> str:
         rate = 'n/a' if entry['rate_hz'] is None else f"{entry['rate_hz']:.1f} Hz"
         lines.append(f"{'Topic information: ' if k == 0 else ' ' * 19}Topic: {topic:<{width}} | "
                      f"Type: {entry['type']} | Count: {entry['count']} | Rate: {rate} | "
-                     f"Serialization Format: {entry['serialization']}")
+                     f"Serialization Format: {entry['serialization']} | QoS: "
+                     f"{_qos_text(entry['qos'])}")
     if not info['topics']:
         lines.append('Topic information: none')
     if info['metadata']:
@@ -134,15 +162,7 @@ def format_info(info: Dict[str, Any], bag: str = 'BAG') -> str:
     return '\n'.join(lines)
 
 
-def add_arguments(parser: argparse.ArgumentParser):
-    """The command's arguments."""
-    parser.add_argument('bag', type=Path, help='a ROS 2 MCAP bag: a .mcap file or a rosbag2 '
-                        'folder with metadata.yaml')
-    parser.add_argument('--json', action='store_true', help='print the information as JSON')
-
-
-def run(args) -> int:
-    """Print the bag's information; 0 even when the bag is damaged (that is information)."""
-    info = bag_info(args.bag)
-    print(json.dumps(info, indent=2) if args.json else format_info(info, str(args.bag)))
-    return 0
+def _qos_text(qos: Optional[list]) -> str:
+    if not qos:
+        return 'unknown'
+    return ', '.join(f"{p['reliability']} {p['durability']}" for p in qos)

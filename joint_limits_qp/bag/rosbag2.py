@@ -1,0 +1,272 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What ``ros2 bag record -s mcap`` (rosbag2 0.26.5, Jazzy) writes besides the messages.
+
+- Each channel's metadata: ``offered_qos_profiles``, the QoS of the topic's publishers as
+  rosbag2_storage serialises them (``serialize_rclcpp_qos_vector``: a YAML sequence of
+  profiles, policies by name), and ``topic_type_hash``, the type's ``RIHS01_`` hash
+  (:func:`~joint_limits_qp.msg_definitions.type_hash`). ``ros2 bag play`` offers the recorded
+  QoS (a latched topic is replayed latched); without it, its default (reliable, volatile).
+- A metadata record named ``rosbag2`` whose ``serialized_metadata`` is the bag's metadata (the
+  ``BagMetadata`` YAML of version 9: counts, times, files, topics with their QoS, ``ros_distro``)
+  written when the file opens and again when it closes; ``ros2 bag info FILE.mcap`` reads the
+  last one (``ROS Distro: jazzy``).
+- For a bag folder, ``metadata.yaml``: the same YAML under ``rosbag2_bagfile_information``,
+  next to ``<folder name>_0.mcap``.
+
+The YAML is written as yaml-cpp's ``YAML::Dump`` writes it (block style, two-space indents,
+``""`` for empty strings, ``~`` for null), so the files compare with rosbag2's own; any YAML
+parser reads it. The QoS profiles are those a subscriber discovers over DDS, as rosbag2 records
+them: the reliability, durability, deadline, lifespan and liveliness of the publisher; history
+``unknown`` and depth 0 (DDS discovery does not carry them; ``ros2 bag play`` uses its own).
+"""
+
+from dataclasses import dataclass
+import json
+import re
+from typing import Any, Dict, List, Mapping, Optional, Sequence
+
+import yaml
+
+from ..topics import (
+    BOUNDS_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    GOAL_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_TOPIC,
+)
+
+#: The version of rosbag2's BagMetadata that rosbag2 0.26.5 writes.
+METADATA_VERSION = 9
+#: The distribution the recorded definitions and hashes are those of.
+ROS_DISTRO = 'jazzy'
+#: The name of rosbag2's MCAP metadata record, and its key.
+METADATA_RECORD = 'rosbag2'
+SERIALIZED_METADATA = 'serialized_metadata'
+#: Channel metadata keys.
+QOS_KEY = 'offered_qos_profiles'
+TYPE_HASH_KEY = 'topic_type_hash'
+#: RMW_DURATION_INFINITE as rosbag2 writes it: ``{sec: 9223372036, nsec: 854775807}``.
+INFINITE = (9223372036, 854775807)
+#: A start time no message has (rosbag2's ``nanoseconds::max()`` before the first message).
+NO_START = 2 ** 63 - 1
+
+_HISTORIES = ('unknown', 'keep_last', 'keep_all', 'system_default')
+_RELIABILITIES = ('reliable', 'best_effort', 'system_default', 'best_available', 'unknown')
+_DURABILITIES = ('volatile', 'transient_local', 'system_default', 'best_available', 'unknown')
+_LIVELINESSES = ('automatic', 'manual_by_topic', 'system_default', 'best_available', 'unknown')
+
+
+@dataclass(frozen=True)
+class QosProfile:
+    """One publisher's QoS as rosbag2 records it (policy names as rmw spells them).
+
+    Durations are ``(sec, nsec)``; :data:`INFINITE` for none.
+    """
+
+    reliability: str = 'reliable'
+    durability: str = 'volatile'
+    history: str = 'unknown'
+    depth: int = 0
+    deadline: tuple = INFINITE
+    lifespan: tuple = INFINITE
+    liveliness: str = 'automatic'
+    liveliness_lease_duration: tuple = INFINITE
+    avoid_ros_namespace_conventions: bool = False
+
+    def __post_init__(self):
+        for name, allowed in (('history', _HISTORIES), ('reliability', _RELIABILITIES),
+                              ('durability', _DURABILITIES), ('liveliness', _LIVELINESSES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f'QoS {name} {getattr(self, name)!r}: expected one of '
+                                 f'{", ".join(allowed)}')
+
+    def as_dict(self) -> Dict[str, Any]:
+        """The profile as rosbag2 serialises it (its keys in its order)."""
+        def duration(value):
+            return {'sec': int(value[0]), 'nsec': int(value[1])}
+
+        return {'history': self.history, 'depth': int(self.depth),
+                'reliability': self.reliability, 'durability': self.durability,
+                'deadline': duration(self.deadline), 'lifespan': duration(self.lifespan),
+                'liveliness': self.liveliness,
+                'liveliness_lease_duration': duration(self.liveliness_lease_duration),
+                'avoid_ros_namespace_conventions': bool(self.avoid_ros_namespace_conventions)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> 'QosProfile':
+        """A profile from rosbag2's serialisation (of version 9: policies by name)."""
+        def duration(value):
+            return (int(value['sec']), int(value['nsec']))
+
+        return cls(reliability=str(data['reliability']), durability=str(data['durability']),
+                   history=str(data['history']), depth=int(data['depth']),
+                   deadline=duration(data['deadline']), lifespan=duration(data['lifespan']),
+                   liveliness=str(data['liveliness']),
+                   liveliness_lease_duration=duration(data['liveliness_lease_duration']),
+                   avoid_ros_namespace_conventions=bool(
+                       data['avoid_ros_namespace_conventions']))
+
+
+#: Reliable and volatile: every publisher of the package's nodes but the status.
+RELIABLE = QosProfile()
+#: Reliable and transient local ("latched"): the controller's ``~/status``.
+LATCHED = QosProfile(durability='transient_local')
+
+#: What the package's publishers offer on the session's topics (the fake hardware's and the
+#: driver's ``/joint_states``, the controller's commands, bounds, diagnostics and latched
+#: status, the goal sender's goals); the recorder writes these unless told otherwise.
+OFFERED_QOS: Dict[str, QosProfile] = {
+    JOINT_STATES_TOPIC: RELIABLE,
+    COMMAND_TOPIC: RELIABLE,
+    GOAL_TOPIC: RELIABLE,
+    DIAGNOSTICS_TOPIC: RELIABLE,
+    BOUNDS_TOPIC: RELIABLE,
+    STATUS_TOPIC: LATCHED,
+}
+
+
+# -- yaml-cpp's emitter, for the values rosbag2 writes ------------------------------------------
+
+_PLAIN = re.compile(r'[A-Za-z0-9_/.][A-Za-z0-9_/.\-]*')
+_RESERVED = frozenset(('~', 'null', 'true', 'false', 'yes', 'no', 'on', 'off', 'y', 'n'))
+
+
+def _scalar(value: Any) -> str:
+    if value is None:
+        return '~'
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, int):
+        return str(value)
+    text = str(value)
+    if text == '':
+        return '""'
+    if _PLAIN.fullmatch(text) and text.lower() not in _RESERVED:
+        return text
+    return json.dumps(text)
+
+
+def _emit(value: Any, indent: int, lines: List[str]):
+    pad = ' ' * indent
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if isinstance(item, dict) and item:
+                lines.append(f'{pad}{key}:')
+                _emit(item, indent + 2, lines)
+            elif isinstance(item, list) and item:
+                lines.append(f'{pad}{key}:')
+                _emit(item, indent + 2, lines)
+            elif isinstance(item, list):
+                lines.append(f'{pad}{key}:')
+                lines.append(f'{pad}  []')
+            elif isinstance(item, dict):
+                lines.append(f'{pad}{key}:')
+                lines.append(f'{pad}  {{}}')
+            else:
+                lines.append(f'{pad}{key}: {_scalar(item)}')
+    elif isinstance(value, list):
+        if not value:
+            lines.append(f'{pad}[]')
+        for item in value:
+            if isinstance(item, (dict, list)) and item:
+                nested: List[str] = []
+                _emit(item, indent + 2, nested)
+                lines.append(f'{pad}- {nested[0][indent + 2:]}')
+                lines.extend(nested[1:])
+            else:
+                lines.append(f'{pad}- {_scalar(item)}')
+    else:
+        lines.append(f'{pad}{_scalar(value)}')
+
+
+def dump(value: Any) -> str:
+    """``value`` (dicts, lists, strings, ints, bools, ``None``) as ``YAML::Dump`` writes it."""
+    lines: List[str] = []
+    _emit(value, 0, lines)
+    return '\n'.join(lines)
+
+
+def qos_profiles_yaml(profiles: Sequence[QosProfile]) -> str:
+    """A channel's ``offered_qos_profiles`` (``serialize_rclcpp_qos_vector``, version 9)."""
+    return dump([profile.as_dict() for profile in profiles])
+
+
+def parse_qos_profiles(text: str) -> List[QosProfile]:
+    """The profiles of an ``offered_qos_profiles`` string (version 9); ``[]`` when empty."""
+    if not text.strip():
+        return []
+    return [QosProfile.from_dict(item) for item in yaml.safe_load(text) or []]
+
+
+@dataclass
+class TopicRecord:
+    """One topic of the bag metadata."""
+
+    name: str
+    msgtype: str
+    offered_qos: Sequence[QosProfile]
+    type_hash: str
+    message_count: int = 0
+    serialization_format: str = 'cdr'
+
+
+def bag_metadata(files: Sequence[str], topics: Sequence[TopicRecord], start_ns: Optional[int],
+                 end_ns: Optional[int], custom_data: Optional[Mapping[str, str]] = None,
+                 ros_distro: str = ROS_DISTRO) -> Dict[str, Any]:
+    """rosbag2's ``BagMetadata`` (version 9) of an MCAP bag, as a dict in rosbag2's key order.
+
+    Args:
+        files: the bag's file names (relative to the bag folder).
+        topics: its topics, with their message counts.
+        start_ns: log time of the first message (``None``: no message yet).
+        end_ns: log time of the last message.
+        custom_data: ``ros2 bag record --custom-data`` entries.
+        ros_distro: ``ROS_DISTRO`` of the recording.
+    """
+    count = sum(topic.message_count for topic in topics)
+    start = NO_START if start_ns is None else int(start_ns)
+    duration = 0 if start_ns is None or end_ns is None else int(end_ns) - int(start_ns)
+    return {
+        'version': METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': count,
+        'topics_with_message_count': [{
+            'topic_metadata': {
+                'name': topic.name,
+                'type': topic.msgtype,
+                'serialization_format': topic.serialization_format,
+                'offered_qos_profiles': [p.as_dict() for p in topic.offered_qos],
+                'type_description_hash': topic.type_hash,
+            },
+            'message_count': int(topic.message_count),
+        } for topic in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': list(files),
+        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}
+                  for name in files[:1]],
+        'custom_data': dict(custom_data) if custom_data else None,
+        'ros_distro': ros_distro,
+    }
+
+
+def metadata_yaml(metadata: Mapping[str, Any]) -> str:
+    """The ``metadata.yaml`` of a bag folder for :func:`bag_metadata`'s dict."""
+    return dump({'rosbag2_bagfile_information': dict(metadata)}) + '\n'
