@@ -35,7 +35,7 @@ COMMANDS = (
      'the UR5e pick-and-place of Section 4, simulated at 500 Hz and recorded to MCAP'),
     ('sim faults', 'joint_limits_qp.sim.faults',
      'fault injection in the closed loop (stale, NaN, glitches, bad goals, ...)'),
-    ('replay', 'joint_limits_qp.replay',
+    ('replay', 'joint_limits_qp.replay.cli',
      'feed a recorded ROS 2 MCAP bag to the controller offline'),
     ('bag info', 'joint_limits_qp.bag.info_command',
      "topics, counts, rates and damage of a bag (what 'ros2 bag info' prints)"),

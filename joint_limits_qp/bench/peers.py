@@ -44,49 +44,7 @@ from typing import Optional
 import numpy as np
 
 from .stats import Distribution
-
-
-def limits_report(q, dq, ddq, limits, dt) -> dict:
-    r"""How far a run went past each limit, and how much its accelerations chattered.
-
-    Excursions are the largest amount by which the position, the velocity or the acceleration
-    went beyond its limit (0 when it stayed inside), per joint and overall. The chattering
-    index is :math:`\sum_k |\ddot q_k - \ddot q_{k-1}|` (rad/s^2), per joint and summed over
-    the joints; ``chattering_per_s`` divides it by the run's duration, so that runs of
-    different lengths compare.
-    """
-    q = np.asarray(q, dtype=float)
-    dq = np.asarray(dq, dtype=float)
-    ddq = np.asarray(ddq, dtype=float)
-    keep = np.isfinite(q).all(axis=1) & np.isfinite(ddq).all(axis=1)
-    q, dq, ddq = q[keep], dq[keep], ddq[keep]
-
-    def excursion(values, low, high):
-        above = np.max(values - high, axis=0)
-        below = np.max(low - values, axis=0)
-        return np.maximum(np.maximum(above, below), 0.0)
-
-    position = excursion(q, limits.q_min, limits.q_max)
-    velocity = excursion(dq, limits.dq_min, limits.dq_max)
-    acceleration = excursion(ddq, limits.ddq_min, limits.ddq_max)
-    chatter = np.sum(np.abs(np.diff(ddq, axis=0)), axis=0)
-    duration = q.shape[0] * dt
-    names = list(limits.names) if limits.names else [f'joint_{i}' for i in range(limits.n)]
-    return {
-        'steps': int(q.shape[0]),
-        'duration_s': duration,
-        'position_excursion_rad': float(position.max()),
-        'velocity_excursion_rad_s': float(velocity.max()),
-        'acceleration_excursion_rad_s2': float(acceleration.max()),
-        'chattering_index': float(chatter.sum()),
-        'chattering_per_s': float(chatter.sum() / duration) if duration else 0.0,
-        'peak_abs_acceleration_rad_s2': float(np.max(np.abs(ddq))) if ddq.size else 0.0,
-        'joints': {name: {'position_excursion_rad': float(position[i]),
-                          'velocity_excursion_rad_s': float(velocity[i]),
-                          'acceleration_excursion_rad_s2': float(acceleration[i]),
-                          'chattering_index': float(chatter[i])}
-                   for i, name in enumerate(names)},
-    }
+from ..metrics import limits_report
 
 
 def pink_version() -> Optional[str]:

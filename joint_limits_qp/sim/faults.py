@@ -602,6 +602,7 @@ class FaultScenario:
 
         from ..errors import InvalidParameterError
         from ..limits import make
+        from ..metrics import peak_abs_ratio
 
         if name not in CASES:
             raise InvalidParameterError(
@@ -635,12 +636,12 @@ class FaultScenario:
         commands = np.vstack([run.q0] + run.commands)
         dq_max = np.maximum(limits.dq_max, -limits.dq_min)
         ddq_max = np.maximum(limits.ddq_max, -limits.ddq_min)
-        velocity = float(np.max(np.abs(np.array(run.velocities)) / dq_max))
-        acceleration = float(np.max(np.abs(np.array(run.accelerations)) / ddq_max))
+        velocity = peak_abs_ratio(np.array(run.velocities), dq_max)
+        acceleration = peak_abs_ratio(np.array(run.accelerations), ddq_max)
         steps = np.diff(commands, axis=0) / run.dt
-        command_velocity = float(np.max(np.abs(steps) / dq_max))
-        command_acceleration = float(np.max(np.abs(np.diff(steps, axis=0)) / run.dt / ddq_max))
-        hardware_velocity = float(np.max(np.abs(np.diff(q, axis=0)) / run.dt / dq_max))
+        command_velocity = peak_abs_ratio(steps, dq_max)
+        command_acceleration = peak_abs_ratio(np.diff(steps, axis=0) / run.dt, ddq_max)
+        hardware_velocity = peak_abs_ratio(np.diff(q, axis=0) / run.dt, dq_max)
         if took is not None:
             recovery = f'home (sent at {sent_at:.2f} s) reached in {took:.2f} s'
         else:

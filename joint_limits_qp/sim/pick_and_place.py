@@ -75,39 +75,6 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
 
 
-def _percentiles(values):
-    import numpy as np
-    values = np.asarray(values, dtype=float)
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return {'p50': 0.0, 'p99': 0.0, 'max': 0.0}
-    return {'p50': float(np.percentile(values, 50)), 'p99': float(np.percentile(values, 99)),
-            'max': float(values.max())}
-
-
-def joint_summary(names, q, dq, ddq, q_min, q_max):
-    """Per joint: the limits, the largest excursion past them, the closest approach, peaks.
-
-    ``max_violation_rad`` is 0 when the joint stayed inside; ``closest_to_*_rad`` is 0 when it
-    reached (or passed) that limit.
-    """
-    import numpy as np
-    joints = {}
-    for i, name in enumerate(names):
-        above = float(np.max(q[:, i] - q_max[i]))
-        below = float(np.max(q_min[i] - q[:, i]))
-        joints[name] = {
-            'q_min': float(q_min[i]),
-            'q_max': float(q_max[i]),
-            'max_violation_rad': max(0.0, above, below),
-            'closest_to_upper_rad': max(0.0, -above),
-            'closest_to_lower_rad': max(0.0, -below),
-            'max_abs_velocity': float(np.max(np.abs(dq[:, i]))),
-            'max_abs_acceleration': float(np.nanmax(np.abs(ddq[:, i]))),
-        }
-    return joints
-
-
 def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
                        ignore_task_limits=False, figure=True):
     """Run the task; write the bag, the figure and the summary into ``out`` (if given).
@@ -130,6 +97,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     from ..control_loop import ControlLoop
     from ..fake_hardware import FakeHardware
     from ..limits import make
+    from ..metrics import joint_summary, percentiles
     from ..state import PoseGoal
 
     overrides = list(overrides)
@@ -178,8 +146,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         'path_error': {
             'position_max_m': float(np.nanmax(trace.position_error)),
             'orientation_max_rad': float(np.nanmax(trace.orientation_error))},
-        'step_time_us': _percentiles(trace.step_time_us),
-        'qp_solve_time_us': _percentiles(trace.solve_time_us),
+        'step_time_us': percentiles(trace.step_time_us),
+        'qp_solve_time_us': percentiles(trace.solve_time_us),
         'driver_view': {**hardware.driver_view.as_dict(),
                         'tolerance': DRIVER_VIEW_TOLERANCE},
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
