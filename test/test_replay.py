@@ -15,6 +15,7 @@
 """``replay``: modes, timing, topics, report fields, figure, ``--method all``, determinism."""
 
 import json
+from types import SimpleNamespace
 
 from command_support import assert_continuous
 from joint_limits_qp.cli import main
@@ -22,6 +23,8 @@ from joint_limits_qp.config import load_config
 from joint_limits_qp.errors import BagError
 from joint_limits_qp.limits import METHODS
 from joint_limits_qp.replay import load_session, replay, replay_bag, Topics
+from joint_limits_qp.replay.report import jerk_figures
+from joint_limits_qp.replay.table import format_table
 from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
@@ -89,10 +92,12 @@ def test_method_all_table(bag, tmp_path, capsys):
     header = next(i for i, line in enumerate(lines) if line.startswith('method'))
     rows = lines[header + 2:header + 2 + len(CONFIGURABLE)]
     assert [row.split()[0] for row in rows] == CONFIGURABLE
-    for word in ('violation', 'closest', 'max|dq|', 'max|ddq|', 'chatter', 'p50', 'p99',
+    for word in ('violation', 'closest', 'max|dq|', 'max|ddq|', 'jerk', 'chatter', 'p50', 'p99',
                  'goals'):
         assert word in lines[header]
     report = json.loads((tmp_path / 'replay.json').read_text())
+    for row in report['table']:
+        assert row['max_abs_jerk'] == report['methods'][row['method']]['max_abs_jerk'] > 0.0
     assert report['method'] == 'all' and list(report['methods']) == CONFIGURABLE
     invariance = next(r for r in report['table'] if r['method'] == 'invariance')
     assert invariance['command_difference_rad'] == 0.0     # the method that recorded the bag
@@ -259,3 +264,42 @@ def test_a_bag_with_a_joint_at_1e20_rad_reads_completely_but_its_states_are_refu
     assert report['resynchronisations'] == 0
     command = result.runs['invariance'].command
     assert np.isfinite(command).all() and np.abs(command).max() < 7.0
+
+
+def test_jerk_of_the_commanded_accelerations(bag):
+    result = replay_bag(bag, 'psap')
+    run, report = result.runs['psap'], result.report
+    # Independently: consecutive steps that both have a command, |ddq_k - ddq_k-1| / dt.
+    ddq = run.acceleration
+    both = np.isfinite(ddq[1:]).all(axis=1) & np.isfinite(ddq[:-1]).all(axis=1)
+    expected = float(np.max(np.abs(ddq[1:] - ddq[:-1])[both]) / CONFIG.dt)
+    assert report['max_abs_jerk'] == pytest.approx(expected, rel=1e-12) and expected > 0.0
+    limit = getattr(CONFIG.limits, 'dddq_max', None)
+    if limit is None:
+        assert report['jerk_limit_ratio'] is None
+    else:
+        per_joint = np.max(np.abs(ddq[1:] - ddq[:-1])[both], axis=0) / CONFIG.dt
+        assert report['jerk_limit_ratio'] == pytest.approx(
+            float(np.max(per_joint / np.broadcast_to(np.abs(limit), per_joint.shape))))
+
+
+def test_jerk_ratio_over_a_configured_limit_and_the_table_unit():
+    ddq = np.array([[0.0, 0.0], [1.0, -2.0], [np.nan, np.nan], [50.0, 0.0], [49.0, 0.5]])
+    without = SimpleNamespace(dt=0.5, limits=SimpleNamespace())
+    # |1 - 0| / 0.5 = 2, |-2 - 0| / 0.5 = 4; the NaN row breaks the sequence (no 49 / 0.5).
+    assert jerk_figures(ddq, without) == (4.0, None)
+    scalar = SimpleNamespace(dt=0.5, limits=SimpleNamespace(dddq_max=8.0))
+    assert jerk_figures(ddq, scalar) == (4.0, 0.5)
+    per_joint = SimpleNamespace(dt=0.5, limits=SimpleNamespace(dddq_max=[2.0, 16.0]))
+    assert jerk_figures(ddq, per_joint) == (4.0, 1.0)     # joint 1: 2 / 2
+    for unusable in (0.0, np.inf, np.nan, [1.0, 2.0, 3.0]):   # no ratio, the peak still
+        assert jerk_figures(ddq, SimpleNamespace(dt=0.5, limits=SimpleNamespace(
+            dddq_max=unusable))) == (4.0, None)
+    row = {'method': 'naive', 'max_violation_rad': 0.0, 'closest_approach_rad': 0.1,
+           'max_abs_velocity': 1.0, 'max_abs_acceleration': 2.0, 'velocity_limit_ratio': 0.5,
+           'acceleration_limit_ratio': 0.5, 'chattering_index': 1.0, 'step_p50_us': 10.0,
+           'step_p99_us': 20.0, 'goals_reached': 1, 'goals_sent': 1,
+           'command_difference_rad': None, 'max_abs_jerk': 1234.0, 'jerk_limit_ratio': None}
+    assert 'rad/s3' in format_table([row]) and '1.23e+03' in format_table([row])
+    table = format_table([{**row, 'jerk_limit_ratio': 0.25}])
+    assert 'x lim' in table and ' 0.25 ' in table
