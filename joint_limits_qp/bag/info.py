@@ -26,7 +26,7 @@ from typing import Any, Dict, Optional
 
 import yaml
 
-from .reader import _size, BagReader, ReadLimits
+from .reader import BagReader, ReadLimits, size_text
 from .rosbag2 import (
     METADATA_RECORD,
     parse_qos_profiles,
@@ -122,7 +122,7 @@ def format_info(info: Dict[str, Any], bag: str = 'BAG') -> str:
     duration = info['duration_s']
     lines = [
         f"Files:             {', '.join(Path(f).name for f in info['files'])}",
-        f"Bag size:          {_size(info['bytes'])}",
+        f"Bag size:          {size_text(info['bytes'])}",
         'Storage id:        mcap',
         f"ROS Distro:        {info['ros_distro'] or 'unknown'}",
         f"Duration:          {'none' if duration is None else f'{duration:.6f} s'}",

@@ -345,7 +345,7 @@ _ZEROS_VIEW = memoryview(bytes(_BLOCK + _PEEK))
 _MAX_RATIO = {'zstd': 44_000, 'lz4': 256}
 
 
-def _size(count: int) -> str:
+def size_text(count: int) -> str:
     for unit, scale in (('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
         if count >= scale:
             return f'{count / scale:.1f} {unit}'
@@ -436,8 +436,8 @@ class _FileReader:
             self.error('footer points outside the file; summary ignored', footer_at)
             return False
         if footer_at - summary_start > self.limits.max_record_bytes:
-            self.error(f'summary of {_size(footer_at - summary_start)} is above the limit of '
-                       f'{_size(self.limits.max_record_bytes)} (max_record_bytes); summary '
+            self.error(f'summary of {size_text(footer_at - summary_start)} is above the limit of '
+                       f'{size_text(self.limits.max_record_bytes)} (max_record_bytes); summary '
                        'ignored', summary_start)
             return False
         section = self._read_at(summary_start, footer_at - summary_start)
@@ -522,11 +522,11 @@ class _FileReader:
         kind = 'zeros' if zeros and what == 'no MCAP record' else what
         self.report.bytes_unread += stop - offset
         if resume is None:
-            self.error(f'{kind}: {_size(stop - offset)} up to the end of the '
+            self.error(f'{kind}: {size_text(stop - offset)} up to the end of the '
                        f'{"summary" if end < self.size - len(_MAGIC) else "file"} '
                        'hold no chunk and are skipped', offset)
         else:
-            self.error(f'{kind}: {_size(stop - offset)} skipped, reading resumes at the '
+            self.error(f'{kind}: {size_text(stop - offset)} skipped, reading resumes at the '
                        f'chunk at byte {resume}', offset)
         return resume
 
@@ -569,8 +569,8 @@ class _FileReader:
                                f'{content}: read by its fields', position)
                 length = content
                 if length > limits.max_chunk_bytes + limits.max_chunk_bytes // 8 + 4096:
-                    self.error(f'chunk of {_size(length)} is above the limit of '
-                               f'{_size(limits.max_chunk_bytes)} (max_chunk_bytes): skipped '
+                    self.error(f'chunk of {size_text(length)} is above the limit of '
+                               f'{size_text(limits.max_chunk_bytes)} (max_chunk_bytes): skipped '
                                'unread', position)
                     self.report.bytes_unread += 9 + length
                     self.report._add_lost_range(*struct.unpack_from('<QQ', head, 9))
@@ -601,9 +601,9 @@ class _FileReader:
                 position += 9 + length  # not selected, or above its type's limit: never read
                 continue
             elif length > limits.max_record_bytes:
-                self.error(f'record (opcode {opcode:#04x}) of {_size(length)} is above the limit '
-                           f'of {_size(limits.max_record_bytes)} (max_record_bytes): skipped '
-                           'unread', position)
+                self.error(f'record (opcode {opcode:#04x}) of {size_text(length)} is above the '
+                           f'limit of {size_text(limits.max_record_bytes)} (max_record_bytes): '
+                           'skipped unread', position)
                 self.report.bytes_unread += 9 + length
                 position += 9 + length
                 continue
@@ -706,15 +706,15 @@ def _inflate(chunk: Chunk, limit: int) -> bytes:
     compression = chunk.compression
     packed = len(chunk.data)
     if declared > limit:
-        raise _Damaged(f'declares {_size(declared)} uncompressed, above the limit of '
-                       f'{_size(limit)} (max_chunk_bytes); not decompressed')
+        raise _Damaged(f'declares {size_text(declared)} uncompressed, above the limit of '
+                       f'{size_text(limit)} (max_chunk_bytes); not decompressed')
     if compression in ('', 'none'):
         if packed != declared:
             raise _Damaged(f'uncompressed, but declares {declared} bytes for {packed}')
         return chunk.data
     if declared > _MAX_RATIO[compression] * packed + 64:
-        raise _Damaged(f'declares {_size(declared)} from {_size(packed)} of {compression}, '
-                       'more than it can inflate to')
+        raise _Damaged(f'declares {size_text(declared)} from {size_text(packed)} of '
+                       f'{compression}, more than it can inflate to')
     try:
         if compression == 'zstd':
             framed = zstandard.frame_content_size(chunk.data)
@@ -913,7 +913,7 @@ class BagReader:
                 return False
             report.too_large += 1
             reader.message_error(f'{channel.topic}: a message at log time {log_time} ns is '
-                                 f'{_size(size)}, above the limit of {_size(limit)} for '
+                                 f'{size_text(size)}, above the limit of {size_text(limit)} for '
                                  f'{msgtype}: skipped')
             return True
 
@@ -941,7 +941,7 @@ class BagReader:
         """Why a message is above the limits (checked before decoding), or ``None``."""
         limit = self.limits.message_limit(msgtype)
         if len(data) > limit:
-            return (f'is {_size(len(data))}, above the limit of {_size(limit)} for '
+            return (f'is {size_text(len(data))}, above the limit of {size_text(limit)} for '
                     f'{msgtype}')
         if msgtype == JOINT_STATE_TYPE:
             joints = joint_state_sizes(data, self.limits.max_joints)
