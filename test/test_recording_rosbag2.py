@@ -125,11 +125,11 @@ def test_channels_carry_the_publishers_qos_and_the_type_hash(session):
 
 
 def test_qos_profiles_serialise_as_rosbag2_does():
-    # rosbag2_storage's serialize_rclcpp_qos_vector of a latched publisher, as a subscriber
-    # discovers it over DDS (history and depth are not part of discovery).
+    # What rosbag2 0.26.5 recorded for an rclpy publisher of the latched status (reliable,
+    # transient local, keep last 1) over rmw_cyclonedds (the channel's offered_qos_profiles).
     assert qos_profiles_yaml([LATCHED]) == textwrap.dedent("""\
-        - history: unknown
-          depth: 0
+        - history: keep_last
+          depth: 1
           reliability: reliable
           durability: transient_local
           deadline:
@@ -144,7 +144,7 @@ def test_qos_profiles_serialise_as_rosbag2_does():
             nsec: 854775807
           avoid_ros_namespace_conventions: false""")
     assert qos_profiles_yaml([]) == '[]' and parse_qos_profiles('') == []
-    two = [RELIABLE, QosProfile(reliability='best_effort', depth=5, history='keep_last')]
+    two = [RELIABLE, QosProfile(reliability='best_effort', depth=0, history='unknown')]
     assert parse_qos_profiles(qos_profiles_yaml(two)) == two
     with pytest.raises(ValueError, match='durability'):
         QosProfile(durability='latched')

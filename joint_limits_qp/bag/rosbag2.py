@@ -27,10 +27,12 @@
   next to ``<folder name>_0.mcap``.
 
 The YAML is written as yaml-cpp's ``YAML::Dump`` writes it (block style, two-space indents,
-``""`` for empty strings, ``~`` for null), so the files compare with rosbag2's own; any YAML
-parser reads it. The QoS profiles are those a subscriber discovers over DDS, as rosbag2 records
-them: the reliability, durability, deadline, lifespan and liveliness of the publisher; history
-``unknown`` and depth 0 (DDS discovery does not carry them; ``ros2 bag play`` uses its own).
+``""`` for empty strings, ``~`` for null): byte for byte what ``ros2 bag record`` wrote for the
+same publishers here (``test_ros_rosbag2.py``); any YAML parser reads it. The QoS profiles are
+those rosbag2 discovers for the publishers (``get_publishers_info_by_topic``): with
+rmw_cyclonedds on Jazzy, history and depth included (``keep_last``, 10 for the package's
+publishers, 1 for the latched status); ``ros2 bag play`` offers the first profile with its
+default history.
 """
 
 from dataclasses import dataclass
@@ -79,8 +81,8 @@ class QosProfile:
 
     reliability: str = 'reliable'
     durability: str = 'volatile'
-    history: str = 'unknown'
-    depth: int = 0
+    history: str = 'keep_last'
+    depth: int = 10
     deadline: tuple = INFINITE
     lifespan: tuple = INFINITE
     liveliness: str = 'automatic'
@@ -121,10 +123,10 @@ class QosProfile:
                        data['avoid_ros_namespace_conventions']))
 
 
-#: Reliable and volatile: every publisher of the package's nodes but the status.
+#: Reliable, volatile, depth 10: every publisher of the package's nodes but the status.
 RELIABLE = QosProfile()
-#: Reliable and transient local ("latched"): the controller's ``~/status``.
-LATCHED = QosProfile(durability='transient_local')
+#: Reliable, transient local ("latched"), depth 1: the controller's ``~/status``.
+LATCHED = QosProfile(durability='transient_local', depth=1)
 
 #: What the package's publishers offer on the session's topics (the fake hardware's and the
 #: driver's ``/joint_states``, the controller's commands, bounds, diagnostics and latched
@@ -268,5 +270,5 @@ def bag_metadata(files: Sequence[str], topics: Sequence[TopicRecord], start_ns: 
 
 
 def metadata_yaml(metadata: Mapping[str, Any]) -> str:
-    """The ``metadata.yaml`` of a bag folder for :func:`bag_metadata`'s dict."""
-    return dump({'rosbag2_bagfile_information': dict(metadata)}) + '\n'
+    """A bag folder's ``metadata.yaml`` (no final newline, as rosbag2 writes it)."""
+    return dump({'rosbag2_bagfile_information': dict(metadata)})
