@@ -29,7 +29,7 @@ from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.msg_definitions import full_text
-from joint_limits_qp.state import JointStateSample
+from joint_limits_qp.state import JointStateSample, PoseGoal
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as Ros2Writer
 import numpy as np
@@ -145,3 +145,26 @@ def test_layout_changes_during_a_run_byte_for_byte(tmp_path):
     fast, generic, used = _write_both(tmp_path, write)
     assert fast == generic
     assert len(used) == 8   # 4 joint-state layouts, 2 commands, 2 bounds
+
+
+TEXT = st.text(max_size=20)   # any unicode: the CDR length counts UTF-8 bytes and the NUL
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(name=TEXT, message=TEXT, hardware=TEXT, frame=TEXT, status=TEXT,
+       values=st.lists(st.tuples(TEXT, st.one_of(TEXT, FLOATS, st.integers(-2**40, 2**40))),
+                       max_size=5),
+       level=st.integers(0, 3), position=st.lists(FLOATS, min_size=3, max_size=3))
+def test_strings_goals_and_diagnostics_byte_for_byte(tmp_path, name, message, hardware, frame,
+                                                    status, values, level, position):
+    def write(bag):
+        bag.diagnostics_name, bag.hardware_id = name, hardware
+        bag.write_diagnostics(0.0, message, 1.5, -np.ones(3), np.ones(3), status=status,
+                              extra=dict(values), level=level)
+        bag.write_goal(0.002, PoseGoal(0.002, frame, np.array(position),
+                                       np.array([0.0, 0.0, 0.0, 1.0])))
+        bag.write('/text', 'std_msgs/msg/String', {'data': status}, 0.004)
+
+    ours, reference, _ = _write_both(tmp_path, write)
+    assert ours == reference
