@@ -595,3 +595,17 @@ def test_recorder_arguments_checked(tmp_path):
             bag.write_command(0.0, HOME)
         with AnyReader([tmp_path / f'{compression}.mcap']) as reader:
             assert reader.message_count == 1
+
+
+def test_recursive_and_unparsable_definitions_are_refused(tmp_path):
+    with McapRecorder(tmp_path / 'types.mcap') as bag:
+        with pytest.raises(BagError, match=r'contains itself \(my_msgs/msg/A -> my_msgs/msg/A\)'):
+            bag.register_type('my_msgs/msg/A', 'A child\n')
+        with pytest.raises(BagError, match='my_msgs/msg/B -> my_msgs/msg/A'):
+            bag.register_type('my_msgs/msg/A', 'B b\n' + '=' * 80 + '\nMSG: my_msgs/B\nA[] a\n')
+        with pytest.raises(BagError, match='definition unusable'):
+            bag.register_type('my_msgs/msg/C', 'not a field line !\n')
+        with pytest.raises(BagError, match='definition unusable'):
+            bag.register_type('my_msgs/msg/D', 'my_msgs/Missing m\n')
+        bag.write_command(0.0, HOME)    # still usable
+    assert BagReader(tmp_path / 'types.mcap').read_all()[0].topic == COMMAND_TOPIC

@@ -120,15 +120,19 @@ class _TypeEncoder:
     """The encoder of one type (and, through ``nested``, of the types it uses)."""
 
     def __init__(self, msgtype: str, definitions: Mapping[str, str],
-                 known: Dict[str, '_TypeEncoder']):
+                 known: Dict[str, '_TypeEncoder'], using: Tuple[str, ...] = ()):
         self.msgtype = msgtype
         known[msgtype] = self
         self.fields = fields(msgtype, definitions)
+        using = using + (msgtype,)
         for item in self.fields:
             if item.base == 'wstring':
                 raise BagError(f'{msgtype}.{item.name}: wstring fields are not supported')
+            if item.base in using:   # ROS 2 has no recursive types; encoding would not end
+                raise BagError(f'{msgtype}.{item.name}: {item.base} contains itself '
+                               f'({" -> ".join(using + (item.base,))})')
             if item.base not in _STRUCTS and item.base != 'string' and item.base not in known:
-                _TypeEncoder(item.base, definitions, known)
+                _TypeEncoder(item.base, definitions, known, using)
         self.known = known
 
     def write(self, buffer: _Buffer, message: Any):
