@@ -124,15 +124,6 @@ def test_jerk_limited_viability_keeps_the_jerk_limit_and_reaches_every_goal(defa
     assert invariance['joints'][LIFT]['max_jerk_over_limit'] > 5.0
 
 
-def test_jerk_summary_by_hand():
-    # From rest: 0 -> 1 -> -1 -> NaN (no command) -> 2 at dt = 0.5 s, limits 4 and 8.
-    ddq = [[1.0, 0.0], [-1.0, 0.0], [float('nan'), float('nan')], [2.0, 4.0]]
-    joints = pick_and_place.jerk_summary(['a', 'b'], ddq, 0.5, [4.0, 8.0])
-    assert joints['a'] == {'max_abs_jerk': 4.0, 'max_jerk_over_limit': 1.0}
-    assert joints['b'] == {'max_abs_jerk': 0.0, 'max_jerk_over_limit': 0.0}
-    assert pick_and_place.jerk_summary(['a', 'b'], ddq, 0.5)['a']['max_jerk_over_limit'] is None
-
-
 def test_naive_bounds_overshoot(runs):
     """The failure of Section 2: (3)-(5) cannot stop a joint arriving at speed in one step."""
     summary = runs['naive']

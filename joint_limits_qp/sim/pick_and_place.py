@@ -30,7 +30,7 @@ Outputs in ``--out DIR``:
   ``q_min``, ``q_max``, ``max_violation_rad``, ``closest_to_upper_rad``,
   ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``, ``max_abs_jerk``
   and ``max_jerk_over_limit``, the largest ``|ddq_k - ddq_{k-1}| / dt`` over
-  ``limits.dddq_max``: :func:`jerk_summary`), ``goals`` (the
+  ``limits.dddq_max``: :func:`~joint_limits_qp.metrics.jerk_summary`), ``goals`` (the
   tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
   ``max``), and the run's ``path_error`` (largest distance between the reference and the
   commanded tool pose: the tracking cost of the limits and of the regularisation),
@@ -78,63 +78,6 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
 
 
-def _percentiles(values):
-    import numpy as np
-    values = np.asarray(values, dtype=float)
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return {'p50': 0.0, 'p99': 0.0, 'max': 0.0}
-    return {'p50': float(np.percentile(values, 50)), 'p99': float(np.percentile(values, 99)),
-            'max': float(values.max())}
-
-
-def joint_summary(names, q, dq, ddq, q_min, q_max):
-    """Per joint: the limits, the largest excursion past them, the closest approach, peaks.
-
-    ``max_violation_rad`` is 0 when the joint stayed inside; ``closest_to_*_rad`` is 0 when it
-    reached (or passed) that limit.
-    """
-    import numpy as np
-    joints = {}
-    for i, name in enumerate(names):
-        above = float(np.max(q[:, i] - q_max[i]))
-        below = float(np.max(q_min[i] - q[:, i]))
-        joints[name] = {
-            'q_min': float(q_min[i]),
-            'q_max': float(q_max[i]),
-            'max_violation_rad': max(0.0, above, below),
-            'closest_to_upper_rad': max(0.0, -above),
-            'closest_to_lower_rad': max(0.0, -below),
-            'max_abs_velocity': float(np.max(np.abs(dq[:, i]))),
-            'max_abs_acceleration': float(np.nanmax(np.abs(ddq[:, i]))),
-        }
-    return joints
-
-
-def jerk_summary(names, ddq, dt, dddq_max=None):
-    """Per joint: the largest commanded jerk ``max |ddq_k - ddq_{k-1}| / dt`` and its ratio.
-
-    ``ddq`` is ``(ticks, n)``, one commanded acceleration per tick from rest (``ddq_{-1} = 0``,
-    as the control loop starts); a difference with a tick without a command (NaN) is skipped.
-    ``max_jerk_over_limit`` is ``max_abs_jerk / dddq_max`` (above 1: the jerk limit was
-    exceeded), ``None`` without a jerk limit.
-    """
-    import numpy as np
-    ddq = np.asarray(ddq, dtype=float)
-    previous = np.vstack((np.zeros((1, ddq.shape[1])), ddq[:-1]))
-    jerk = np.abs(ddq - previous) / dt
-    joints = {}
-    for i, name in enumerate(names):
-        valid = jerk[np.isfinite(jerk[:, i]), i]
-        largest = float(valid.max()) if valid.size else 0.0
-        joints[name] = {
-            'max_abs_jerk': largest,
-            'max_jerk_over_limit': (None if dddq_max is None
-                                    else largest / float(dddq_max[i])),
-        }
-    return joints
-
-
 def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
                        ignore_task_limits=False, figure=True):
     """Run the task; write the bag, the figure and the summary into ``out`` (if given).
@@ -152,11 +95,12 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     import numpy as np
 
     from .closed_loop import Simulator
+    from ..bag import McapRecorder
     from ..config import load_config, load_fake_hardware_config, load_task_config
     from ..control_loop import ControlLoop
     from ..fake_hardware import FakeHardware
     from ..limits import make
-    from ..recording import McapRecorder
+    from ..metrics import jerk_summary, joint_summary, percentiles
     from ..state import PoseGoal
 
     overrides = list(overrides)
@@ -209,8 +153,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         'path_error': {
             'position_max_m': float(np.nanmax(trace.position_error)),
             'orientation_max_rad': float(np.nanmax(trace.orientation_error))},
-        'step_time_us': _percentiles(trace.step_time_us),
-        'qp_solve_time_us': _percentiles(trace.solve_time_us),
+        'step_time_us': percentiles(trace.step_time_us),
+        'qp_solve_time_us': percentiles(trace.solve_time_us),
         'driver_view': {**hardware.driver_view.as_dict(),
                         'tolerance': DRIVER_VIEW_TOLERANCE},
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
