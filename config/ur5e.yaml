@@ -8,7 +8,8 @@ controller:
   ros__parameters:
     joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint,
                   wrist_2_joint, wrist_3_joint]
-    urdf: ''                      # empty: the package's urdf/ur5e.urdf
+    urdf: ''                      # empty: urdf/ur5e.urdf (the node: robot_description)
+    tf_prefix: ''                 # the UR driver's tf_prefix, added to the names below
     base_frame: base_link         # goals, J and the tool pose are in this frame
     tool_frame: tool0
     rate: 500.0                   # Hz, the UR e-series control rate; dt = 2 ms
@@ -26,11 +27,10 @@ controller:
     psap.p: 100.0                 # Section 3's choice
     cbf.alpha: 15.0               # Section 3's choice (alpha_1 = alpha_2 = alpha_3)
 
-    # The robot's own position limits (ur_description joint_limits.yaml: +-2 pi, elbow +-pi).
-    robot_limits.q_min: [-6.283185307179586, -6.283185307179586, -3.141592653589793,
-                         -6.283185307179586, -6.283185307179586, -6.283185307179586]
-    robot_limits.q_max: [6.283185307179586, 6.283185307179586, 3.141592653589793,
-                         6.283185307179586, 6.283185307179586, 6.283185307179586]
+    # The robot's own position, velocity and effort limits come from its URDF (the
+    # robot_description topic on the robot, urdf/ur5e.urdf in the simulator: +-2 pi, elbow
+    # +-pi; pi rad/s): robot_limits.q_min/q_max and limits.dq_max may override them (within
+    # the URDF's), this file adds only what the task needs.
 
     # Enforced position limits: conservative task limits for the pick-and-place of Section 4
     # (like the paper, "carefully adjusted" to keep the arm clear of the base and the table):
@@ -46,9 +46,6 @@ controller:
     limits.q_min: [-3.141592653589793, -3.141592653589793, 0.3, -5.0, -2.8,
                    -6.283185307179586]
     limits.q_max: [3.141592653589793, 0.15, 2.0, 0.0, -0.35, 6.283185307179586]
-    # Velocity: pi rad/s for every joint (ur_description joint_limits.yaml, the UR5e manual).
-    limits.dq_max: [3.141592653589793, 3.141592653589793, 3.141592653589793,
-                    3.141592653589793, 3.141592653589793, 3.141592653589793]
     # Acceleration: UR publishes none (has_acceleration_limits: false). Chosen so that the
     # torque they need stays within the effort limits with margin for a payload: with every
     # joint at its acceleration limit at once (all 64 sign combinations), at rest, over 1500

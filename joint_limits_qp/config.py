@@ -78,6 +78,9 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
                      'wrist_1_joint', 'wrist_2_joint', 'wrist_3_joint'],
         "joints in the order of the position command (the UR driver's)"),
     'urdf': Parameter('string', '', "URDF file; empty: the package's urdf/ur5e.urdf"),
+    'tf_prefix': Parameter(
+        'string', '', "prefix of every joint and frame name (the UR driver's tf_prefix); "
+        'joint_names, base_frame and tool_frame are given without it'),
     'base_frame': Parameter('string', 'base_link', 'frame of goals, J and the tool pose'),
     'tool_frame': Parameter('string', 'tool0', 'the controlled frame'),
     'rate': Parameter('double', 500.0, 'control rate, Hz; dt = 1/rate in eqs. (1)-(36)'),
@@ -87,10 +90,13 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'invariance.p': Parameter('double', 2.0, 'invariance horizon factor, >= 1 (paper: 2)'),
     'limits.q_min': Parameter('double[]', None, 'enforced lower position limits, rad'),
     'limits.q_max': Parameter('double[]', None, 'enforced upper position limits, rad'),
-    'limits.dq_max': Parameter('double[]', None, 'velocity limits |dq| <= dq_max, rad/s'),
+    'limits.dq_max': Parameter(
+        'double[]', [], "velocity limits |dq| <= dq_max, rad/s; empty: the URDF's"),
     'limits.ddq_max': Parameter('double[]', None, 'acceleration limits |ddq| <= ddq_max, rad/s^2'),
-    'robot_limits.q_min': Parameter('double[]', None, "the robot's own lower position limits"),
-    'robot_limits.q_max': Parameter('double[]', None, "the robot's own upper position limits"),
+    'robot_limits.q_min': Parameter(
+        'double[]', [], "the robot's own lower position limits, rad; empty: the URDF's"),
+    'robot_limits.q_max': Parameter(
+        'double[]', [], "the robot's own upper position limits, rad; empty: the URDF's"),
     'gains.stiffness': Parameter('double[]', [10.0] * 6, 'K of eq. (32), [linear 3, angular 3]'),
     'gains.damping': Parameter('double[]', [], 'D of eq. (32); empty: 2 sqrt(K)'),
     'regularisation.damping': Parameter('double', 1e-4, 'lambda^2 on ||ddq||^2 at a singularity'),
@@ -172,6 +178,9 @@ class ControllerConfig:
     resync_threshold: float
     joint_state_timeout: float
     parameters: Dict[str, Any] = field(repr=False)
+    #: The :class:`~joint_limits_qp.model.RobotModel` the configuration was validated against
+    #: (its joint names and frames with ``tf_prefix``); reused by a change of parameters.
+    model: Any = field(default=None, repr=False, compare=False)
 
     @property
     def dt(self) -> float:
@@ -382,21 +391,48 @@ def _group_overrides(overrides) -> Dict[str, Dict[str, Any]]:
     return grouped
 
 
-def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits):
-    """The URDF loads with these joints and frames, and its limits bound the configured ones.
+def _robot_model(node, v, names, model=None):
+    """The robot: ``model`` (a description already parsed), else the ``urdf`` file's.
 
-    Limits in degrees (or deg/s) where radians are meant exceed the URDF's by a factor of 57.
+    Either way its joints and frames (``tf_prefix`` applied) must exist.
     """
     from .model import RobotModel
     try:
-        model = RobotModel.from_urdf(v['urdf'] or None, joint_names=names,
-                                     base_frame=v['base_frame'], tool_frame=v['tool_frame'])
+        if model is not None:   # a RobotModel, or the pin.Model of a parsed description
+            return RobotModel(getattr(model, 'model', model), joint_names=names,
+                              base_frame=v['base_frame'], tool_frame=v['tool_frame'])
+        return RobotModel.from_urdf(v['urdf'] or None, joint_names=names,
+                                    base_frame=v['base_frame'], tool_frame=v['tool_frame'])
     except JointLimitsQPError as error:
         text = str(error)
         key = 'urdf' if 'URDF' in text else 'joint_names' if 'frame' not in text else (
             'base_frame' if f"frame {v['base_frame']!r}" in text else 'tool_frame')
+        if key == 'joint_names' and v['tf_prefix']:
+            text += f" (tf_prefix {v['tf_prefix']!r})"
         raise ConfigError(f'{node}: {key}: {text}') from None
 
+
+def _urdf_defaults(node, v, names, model):
+    """``robot_limits.q_min/q_max`` and ``limits.dq_max`` from the URDF where not given."""
+    for key, values, what in (('robot_limits.q_min', model.q_min, 'lower position limit'),
+                              ('robot_limits.q_max', model.q_max, 'upper position limit'),
+                              ('limits.dq_max', model.dq_max, 'velocity limit')):
+        if v[key]:
+            continue
+        bad = [name for name, value in zip(names, values, strict=True) if not (
+            math.isfinite(float(value)) and (key != 'limits.dq_max' or value > 0.0))]
+        if bad or (key.startswith('robot_limits') and np.any(model.q_min >= model.q_max)):
+            raise ConfigError(
+                f'{node}: {key}: the URDF gives no usable {what} for {bad or list(names)}; '
+                'set the key')
+        v[key] = [float(value) for value in values]
+
+
+def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits, model):
+    """The URDF's limits bound the configured ones.
+
+    Limits in degrees (or deg/s) where radians are meant exceed the URDF's by a factor of 57.
+    """
     def hint(value, bound):
         return ' (in degrees? limits are in rad and rad/s)' if abs(value) > 10.0 * abs(
             bound) else ''
@@ -540,7 +576,9 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
            f'{where}')
 
 
-def _controller(document, overrides) -> ControllerConfig:
+def _controller(document, overrides, model=None) -> ControllerConfig:
+    from .model import prefixed
+
     node = 'controller'
     raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
     names = raw.get('joint_names', CONTROLLER_PARAMETERS['joint_names'].default)
@@ -548,7 +586,15 @@ def _controller(document, overrides) -> ControllerConfig:
     if not names or len(set(names)) != len(names):
         raise ConfigError(f'{node}: joint_names must be distinct and non-empty, got {names}')
     n = len(names)
-    v = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    given = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    # The driver's tf_prefix on every joint and frame name, once, here; the URDF's limits where
+    # the file has none. ``parameters`` keeps the values as given.
+    v = dict(given)
+    names = list(prefixed(v['tf_prefix'], names))
+    v['base_frame'], v['tool_frame'] = prefixed(v['tf_prefix'], (v['base_frame'],
+                                                                 v['tool_frame']))
+    model = _robot_model(node, v, names, model)
+    _urdf_defaults(node, v, names, model)
     rate = _positive(node, 'rate', v['rate'])
     if rate < 1.0:
         raise ConfigError(f'{node}: rate must be >= 1 Hz, got {rate!r} (the rate is in Hz, '
@@ -573,7 +619,7 @@ def _controller(document, overrides) -> ControllerConfig:
                 f'{node}: limits.q_min/limits.q_max of {name!r} '
                 f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within '
                 f'robot_limits.q_min/robot_limits.q_max [{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
-    model = _check_against_urdf(node, v, names, robot, limits)
+    _check_against_urdf(node, v, names, robot, limits, model)
     highest = max_rate(limits)
     if rate > highest:
         raise ConfigError(
@@ -650,19 +696,26 @@ def _controller(document, overrides) -> ControllerConfig:
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters=v)
+        parameters=given, model=model)
 
 
-def config_from_parameters(parameters: Dict[str, Any]) -> ControllerConfig:
+def config_from_parameters(parameters: Dict[str, Any], model=None) -> ControllerConfig:
     """Validate a ``controller`` parameter dictionary (the keys of the file's section).
 
-    What the ROS node uses to check a whole parameter set, e.g. after ``ros2 param set``,
-    without a file.
+    What the ROS node uses to check a whole parameter set without a file.
+
+    Args:
+        parameters: the section's keys and values.
+        model: a :class:`~joint_limits_qp.model.RobotModel` or ``pin.Model`` of the robot's
+            description (the ``robot_description`` topic's, or a previous configuration's
+            ``model``): used
+            instead of parsing ``urdf`` (its joints and frames are looked up again, with
+            ``tf_prefix``).
 
     Raises:
         ConfigError: as :func:`load_config`, naming the key.
     """
-    return _controller({'controller': {'ros__parameters': dict(parameters)}}, {})
+    return _controller({'controller': {'ros__parameters': dict(parameters)}}, {}, model)
 
 
 def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:

@@ -165,6 +165,34 @@ class RobotModel:
             raise InvalidParameterError(f'cannot parse URDF {str(path)!r}: {error}') from None
         return cls(model, joint_names, base_frame, tool_frame)
 
+    @classmethod
+    def from_urdf_string(cls, text: str, joint_names: Optional[Sequence[str]] = None,
+                         base_frame: str = 'base_link', tool_frame: str = 'tool0',
+                         source: str = 'robot_description') -> 'RobotModel':
+        """Parse a URDF given as text (``robot_description``) with pinocchio.
+
+        Only the kinematic tree, the limits and the inertias are read; meshes (``package://``
+        URIs) are not opened, so the description of the UR driver or robot_state_publisher
+        loads as it is.
+
+        Args:
+            text: the URDF (XML).
+            joint_names: the controller's joint order (default: the model's).
+            base_frame: as for the constructor.
+            tool_frame: as for the constructor.
+            source: where the text came from, for the error messages.
+
+        Raises:
+            InvalidParameterError: empty text or a URDF that does not parse.
+        """
+        if not isinstance(text, str) or not text.strip():
+            raise InvalidParameterError(f'the URDF from {source} is empty')
+        try:
+            model = pin.buildModelFromXML(text)
+        except (RuntimeError, ValueError) as error:
+            raise InvalidParameterError(f'cannot parse the URDF from {source}: {error}') from None
+        return cls(model, joint_names, base_frame, tool_frame)
+
     def _frame_id(self, name):
         if not self.model.existFrame(name):
             frames = [f.name for f in self.model.frames]
@@ -221,6 +249,15 @@ class RobotModel:
         return self._base_inverse * pin.updateFramePlacement(self.model, self.data, frame_id)
 
 
+def prefixed(tf_prefix: str, names: Sequence[str]) -> tuple:
+    """``names`` with the UR driver's ``tf_prefix`` in front (``ur_`` + ``shoulder_pan_joint``).
+
+    The driver's description prefixes every joint and link with ``tf_prefix``; the controller
+    takes the names of its parameter file unprefixed and adds the prefix to each.
+    """
+    return tuple(tf_prefix + name for name in names)
+
+
 def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.pi,
                  dq_limit: float = math.pi, effort_limit: float = 100.0) -> RobotModel:
     """A programmatic ``n``-DoF revolute arm (7 and 12 DoF for the benchmarks), with limits.
@@ -261,4 +298,5 @@ def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.p
     return RobotModel(model, base_frame='base_link', tool_frame='tool0')
 
 
-__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path', 'serial_chain']
+__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path', 'prefixed',
+           'serial_chain']

@@ -17,8 +17,10 @@
 import copy
 import itertools
 import math
+from xml.etree import ElementTree
 
 from joint_limits_qp.config import (
+    config_from_parameters,
     CONTROLLER_PARAMETERS,
     default_config_path,
     load_config,
@@ -28,13 +30,25 @@ from joint_limits_qp.config import (
 )
 from joint_limits_qp.errors import ConfigError
 from joint_limits_qp.limits import METHODS
-from joint_limits_qp.model import RobotModel, UR5E_JOINTS
+from joint_limits_qp.model import default_urdf_path, RobotModel, UR5E_JOINTS
 import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
 
 DOCUMENT = yaml.safe_load(default_config_path().read_text())
+#: The controller keys the file leaves to the URDF.
+FROM_THE_URDF = ('robot_limits.q_min', 'robot_limits.q_max', 'limits.dq_max')
+
+
+def prefixed_urdf(prefix):
+    """The package's URDF with ``prefix`` on every link and joint name (the driver's tf_prefix)."""
+    text = default_urdf_path().read_text()
+    root = ElementTree.fromstring(text)
+    for element in list(root.iter('link')) + list(root.iter('joint')):
+        name = element.get('name')
+        text = text.replace(f'"{name}"', f'"{prefix}{name}"')
+    return text
 
 
 def write(tmp_path, document):
@@ -88,8 +102,11 @@ def test_file_is_a_ros2_parameter_file():
             if isinstance(value, list):
                 assert len({type(v) for v in value}) <= 1, key   # ROS arrays are homogeneous
     controller = DOCUMENT['controller']['ros__parameters']
-    assert set(controller) == set(CONTROLLER_PARAMETERS)
+    # The robot's own limits are the URDF's: the file holds what the task adds.
+    assert set(controller) == set(CONTROLLER_PARAMETERS) - set(FROM_THE_URDF)
     for key, spec in CONTROLLER_PARAMETERS.items():
+        if key in FROM_THE_URDF:
+            continue
         value = controller[key]
         if spec.type == 'double':
             assert type(value) is float, key
@@ -119,12 +136,37 @@ def test_unknown_key_is_named_with_a_suggestion(tmp_path):
         load_config(path)
 
 
-@pytest.mark.parametrize('key', ['limits.q_min', 'limits.q_max', 'limits.dq_max',
-                                 'limits.ddq_max', 'robot_limits.q_max'])
+@pytest.mark.parametrize('key', ['limits.q_min', 'limits.q_max', 'limits.ddq_max'])
 def test_missing_limits_are_refused(tmp_path, key):
     path = with_controller(tmp_path, **{key.replace('.', '__'): None})
     with pytest.raises(ConfigError, match=f'missing required key {key!r}'):
         load_config(path)
+
+
+def test_the_robot_limits_are_the_urdfs_unless_given(tmp_path):
+    config = load_config()
+    model = RobotModel.from_urdf()
+    np.testing.assert_array_equal(config.robot_q_min, model.q_min)
+    np.testing.assert_array_equal(config.robot_q_max, model.q_max)
+    np.testing.assert_array_equal(config.limits.dq_max, model.dq_max)
+    assert all(config.parameters[key] == [] for key in FROM_THE_URDF)   # as given
+    slower = with_controller(tmp_path, limits__dq_max=[3.0] * 6,
+                             robot_limits__q_max=[6.0, 6.0, 3.0, 6.0, 6.0, 2 * math.pi])
+    config = load_config(slower)
+    np.testing.assert_array_equal(config.limits.dq_max, 3.0)
+    assert config.robot_q_max[2] == 3.0
+
+
+def test_a_urdf_without_a_velocity_limit_needs_the_key(tmp_path):
+    text = default_urdf_path().read_text()
+    assert text.count('velocity="3.141592653589793"') == 6
+    urdf = tmp_path / 'no_velocity.urdf'
+    urdf.write_text(text.replace('velocity="3.141592653589793"', 'velocity="0.0"', 1))
+    with pytest.raises(ConfigError, match=r"limits\.dq_max: the URDF gives no usable velocity "
+                                          r"limit for \['shoulder_pan_joint'\]; set the key"):
+        load_config(overrides=[f'urdf={urdf}'])
+    config = load_config(overrides=[f'urdf={urdf}', f'limits.dq_max={[3.0] * 6}'])
+    assert config.limits.dq_max[0] == 3.0
 
 
 def test_q_min_not_below_q_max_is_refused_with_the_joint(tmp_path):
@@ -254,3 +296,44 @@ def test_task_refusals(tmp_path):
     del document['pick_and_place']['ros__parameters']['place.position']
     with pytest.raises(ConfigError, match="missing required key 'place.position'"):
         load_task_config(write(tmp_path, document))
+
+
+def test_tf_prefix_applies_to_the_joints_and_frames():
+    text = prefixed_urdf('ur_')
+    model = pin.buildModelFromXML(text)
+    parameters = dict(DOCUMENT['controller']['ros__parameters'], tf_prefix='ur_')
+    config = config_from_parameters(parameters, model=model)
+    assert config.joint_names == tuple('ur_' + name for name in UR5E_JOINTS)
+    assert (config.model.base_frame, config.model.tool_frame) == ('ur_base_link', 'ur_tool0')
+    assert config.parameters['base_frame'] == 'base_link'   # as given
+    plain = load_config()
+    np.testing.assert_array_equal(config.limits.q_max, plain.limits.q_max)
+    q = np.array([0.1, -1.2, 1.3, -1.5, -1.6, 0.2])
+    np.testing.assert_allclose(config.model.pose(q).homogeneous,
+                               plain.model.pose(q).homogeneous, atol=1e-15)
+    # The unprefixed names are not in a prefixed description: the message names the prefix.
+    with pytest.raises(ConfigError, match=r"joint_names: joint 'shoulder_pan_joint' is not in "
+                                          r".*\(tf_prefix ''\)|joint_names: joint"):
+        config_from_parameters(dict(parameters, tf_prefix=''), model=model)
+    with pytest.raises(ConfigError, match=r"joint 'xx_shoulder_pan_joint' is not in the "
+                                          r"model.*\(tf_prefix 'xx_'\)"):
+        config_from_parameters(dict(parameters, tf_prefix='xx_'), model=model)
+
+
+def test_a_model_given_is_used_instead_of_the_urdf_file():
+    # A calibration that moves tool0 by 5 mm: the configuration (and the loop) use it.
+    text = default_urdf_path().read_text()
+    root = ElementTree.fromstring(text)
+    joint = next(j for j in root.iter('joint') if j.find('child').get('link') == 'tool0')
+    origin = joint.find('origin')
+    xyz = [float(v) for v in origin.get('xyz').split()]
+    xyz[2] += 0.005
+    origin.set('xyz', ' '.join(repr(v) for v in xyz))
+    moved = RobotModel.from_urdf_string(ElementTree.tostring(root, encoding='unicode'))
+    parameters = DOCUMENT['controller']['ros__parameters']
+    config = config_from_parameters(parameters, model=moved)
+    assert config.model is not moved and config.model.model is moved.model
+    q = np.array([0.1, -1.2, 1.3, -1.5, -1.6, 0.2])
+    nominal = load_config().model.pose(q)
+    shift = np.linalg.norm(config.model.pose(q).translation - nominal.translation)
+    assert shift == pytest.approx(0.005, abs=1e-12)

@@ -31,7 +31,12 @@ import pytest
 import yaml
 
 DOCUMENT = yaml.safe_load(default_config_path().read_text())
-PARAMETERS = DOCUMENT['controller']['ros__parameters']
+PARAMETERS = dict(DOCUMENT['controller']['ros__parameters'])
+# The robot's limits come from the URDF where the file has none (it has none for these).
+_URDF = load_config().model
+PARAMETERS.setdefault('robot_limits.q_min', _URDF.q_min.tolist())
+PARAMETERS.setdefault('robot_limits.q_max', _URDF.q_max.tolist())
+PARAMETERS.setdefault('limits.dq_max', _URDF.dq_max.tolist())
 DEGREES = 180.0 / math.pi
 
 
@@ -61,10 +66,7 @@ BAD_FILES = {
     # missing limits
     'no q_min': ({'limits.q_min': None}, r"missing required key 'limits\.q_min'"),
     'no q_max': ({'limits.q_max': None}, r"missing required key 'limits\.q_max'"),
-    'no dq_max': ({'limits.dq_max': None}, r"missing required key 'limits\.dq_max'"),
     'no ddq_max': ({'limits.ddq_max': None}, r"missing required key 'limits\.ddq_max'"),
-    'no robot q_min': ({'robot_limits.q_min': None},
-                       r"missing required key 'robot_limits\.q_min'"),
     # inconsistent limits
     'q_min == q_max': ({'limits.q_min': [-3.0, 0.15, 0.3, -5.0, -2.8, -6.0]},
                        r"q_min must be below q_max: joint 1 \('shoulder_lift_joint'\)"),
