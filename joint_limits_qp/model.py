@@ -185,13 +185,7 @@ class RobotModel:
         Raises:
             InvalidParameterError: empty text or a URDF that does not parse.
         """
-        if not isinstance(text, str) or not text.strip():
-            raise InvalidParameterError(f'the URDF from {source} is empty')
-        try:
-            model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as error:
-            raise InvalidParameterError(f'cannot parse the URDF from {source}: {error}') from None
-        return cls(model, joint_names, base_frame, tool_frame)
+        return cls(parse_urdf_string(text, source), joint_names, base_frame, tool_frame)
 
     def _frame_id(self, name):
         if not self.model.existFrame(name):
@@ -249,6 +243,20 @@ class RobotModel:
         return self._base_inverse * pin.updateFramePlacement(self.model, self.data, frame_id)
 
 
+def parse_urdf_string(text: str, source: str = 'robot_description') -> pin.Model:
+    """The ``pin.Model`` of a URDF given as text (kinematics, limits, inertias; no meshes).
+
+    Raises:
+        InvalidParameterError: empty text or a URDF that does not parse, naming ``source``.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise InvalidParameterError(f'the URDF from {source} is empty')
+    try:
+        return pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError) as error:
+        raise InvalidParameterError(f'cannot parse the URDF from {source}: {error}') from None
+
+
 def prefixed(tf_prefix: str, names: Sequence[str]) -> tuple:
     """``names`` with the UR driver's ``tf_prefix`` in front (``ur_`` + ``shoulder_pan_joint``).
 
@@ -298,5 +306,5 @@ def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.p
     return RobotModel(model, base_frame='base_link', tool_frame='tool0')
 
 
-__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path', 'prefixed',
-           'serial_chain']
+__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path',
+           'parse_urdf_string', 'prefixed', 'serial_chain']

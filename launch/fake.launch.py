@@ -15,7 +15,12 @@
 """The whole loop on a laptop: fake hardware + controller (+ an MCAP recording, + the goals).
 
 ``ros2 launch joint_limits_qp fake.launch.py [method:=viability] [record:=true
-record_path:=run.mcap] [pick_and_place:=true]``
+record_path:=run.mcap] [pick_and_place:=true] [use_sim_time:=true]``
+
+The package's ``robot_description`` node publishes ``urdf/ur5e.urdf`` on ``/robot_description``
+(as robot_state_publisher would), the controller takes its model from there and is configured
+and activated at start (``autostart:=false``: ``ros2 lifecycle set /controller configure``,
+then ``activate``). ``use_sim_time:=true`` puts every node on ``/clock``.
 """
 
 from launch import LaunchDescription
@@ -23,6 +28,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 
@@ -34,6 +40,8 @@ def generate_launch_description():
     log_level = LaunchConfiguration('log_level')
     ros_arguments = ['--log-level', log_level]
     arguments = ['--realtime-priority', LaunchConfiguration('realtime_priority')]
+    sim_time = {'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
+                                               value_type=bool)}
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -65,22 +73,42 @@ def generate_launch_description():
             description='run the fake hardware and the controller SCHED_FIFO at this priority '
                         '(0: no; needs the permission)'),
         DeclareLaunchArgument(
+            'autostart', default_value='true',
+            description='configure and activate the controller at start (false: ros2 '
+                        'lifecycle set /controller configure, then activate)'),
+        DeclareLaunchArgument(
+            'use_sim_time', default_value='false',
+            description='every node on /clock (a /clock publisher, or ros2 bag play --clock '
+                        '500; the nodes wait for it)'),
+        DeclareLaunchArgument(
+            'urdf_file', default_value=PathJoinSubstitution(
+                [FindPackageShare('joint_limits_qp'), 'urdf', 'ur5e.urdf']),
+            description="the URDF published on /robot_description (the controller's model)"),
+        DeclareLaunchArgument(
             'log_level', default_value='info', description='log level of the nodes'),
         Node(
-            package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file, {'record_path': record_path}], arguments=arguments,
-            ros_arguments=ros_arguments, output='screen', condition=IfCondition(record)),
+            package='joint_limits_qp', executable='robot_description',
+            name='robot_description_publisher', output='screen',
+            parameters=[{'urdf_file': LaunchConfiguration('urdf_file')}, sim_time],
+            ros_arguments=ros_arguments),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file], arguments=arguments, ros_arguments=ros_arguments,
-            output='screen', condition=UnlessCondition(record)),
+            parameters=[params_file, {'record_path': record_path}, sim_time],
+            arguments=arguments, ros_arguments=ros_arguments, output='screen',
+            condition=IfCondition(record)),
+        Node(
+            package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
+            parameters=[params_file, sim_time], arguments=arguments,
+            ros_arguments=ros_arguments, output='screen', condition=UnlessCondition(record)),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
-            parameters=[params_file, {'method': method,
-                                      'step_trigger': LaunchConfiguration('step_trigger')}],
+            parameters=[params_file, {
+                'method': method, 'step_trigger': LaunchConfiguration('step_trigger'),
+                'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool)},
+                sim_time],
             arguments=arguments, ros_arguments=ros_arguments, output='screen'),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
-            parameters=[params_file], ros_arguments=ros_arguments, output='screen',
+            parameters=[params_file, sim_time], ros_arguments=ros_arguments, output='screen',
             condition=IfCondition(LaunchConfiguration('pick_and_place'))),
     ])

@@ -14,16 +14,29 @@
 
 """The controller alone, next to the Universal Robots ROS 2 driver.
 
-Start the driver first (its own launch: robot_ip, ur_type, ...) with
-``initial_joint_controller:=forward_position_controller``, or switch to it with
-``ros2 control switch_controllers --deactivate scaled_joint_trajectory_controller --activate
-forward_position_controller``; then ``ros2 launch joint_limits_qp ur5e.launch.py``.
+Start the driver first (its own launch: robot_ip, ur_type, ...); it publishes the robot's URDF
+(with its factory calibration) on ``/robot_description``, which the controller takes its model
+and limits from. Then the commands need ``forward_position_controller`` active, one of two ways:
+
+1. by hand: start the driver with ``initial_joint_controller:=forward_position_controller``, or
+   ``ros2 control switch_controllers --deactivate scaled_joint_trajectory_controller --activate
+   forward_position_controller``; then ``ros2 launch joint_limits_qp ur5e.launch.py``;
+2. by the controller: ``ros2 launch joint_limits_qp ur5e.launch.py
+   switch_controller:=forward_position_controller`` - its ``activate`` transition asks the
+   controller manager to activate it (and deactivate ``switch_from``,
+   scaled_joint_trajectory_controller by default) and streams only once it is active.
+
+The controller is a lifecycle node, configured and activated at start (``autostart:=false``:
+``ros2 lifecycle set /controller configure``, then ``activate``); ``ros2 lifecycle set
+/controller deactivate`` brakes the arm to rest within the limits and stops the commands.
+With ``tf_prefix:=ur_`` (the driver's) every joint and frame name gets the prefix.
 """
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 
@@ -40,6 +53,27 @@ def generate_launch_description():
             description='bound method: naive, psap, cbf, invariance or viability (overrides '
                         'the parameter file; changeable later with ros2 param set)'),
         DeclareLaunchArgument(
+            'autostart', default_value='true',
+            description='configure and activate the controller at start (false: ros2 '
+                        'lifecycle set /controller configure, then activate)'),
+        DeclareLaunchArgument(
+            'use_sim_time', default_value='false',
+            description='run on /clock (a simulator, or ros2 bag play --clock 500)'),
+        DeclareLaunchArgument(
+            'tf_prefix', default_value='',
+            description="the driver's tf_prefix, put in front of every joint and frame name"),
+        DeclareLaunchArgument(
+            'robot_description_source', default_value='topic',
+            description="where the URDF comes from: topic (/robot_description, the driver's) "
+                        'or file (the urdf parameter of the parameter file)'),
+        DeclareLaunchArgument(
+            'switch_controller', default_value='',
+            description='on activate, ask the controller manager to activate this controller '
+                        '(forward_position_controller) first; empty: switch yourself'),
+        DeclareLaunchArgument(
+            'switch_from', default_value='scaled_joint_trajectory_controller',
+            description='the controllers that switch deactivates (comma-separated)'),
+        DeclareLaunchArgument(
             'joint_states_topic', default_value='/joint_states',
             description="the driver's joint states (sensor_msgs/msg/JointState)"),
         DeclareLaunchArgument(
@@ -53,8 +87,17 @@ def generate_launch_description():
             'log_level', default_value='info', description='log level of the controller'),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
-            parameters=[LaunchConfiguration('params_file'),
-                        {'method': LaunchConfiguration('method')}],
+            parameters=[LaunchConfiguration('params_file'), {
+                'method': LaunchConfiguration('method'),
+                'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool),
+                'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
+                                               value_type=bool),
+                'tf_prefix': ParameterValue(LaunchConfiguration('tf_prefix'), value_type=str),
+                'robot_description_source': LaunchConfiguration('robot_description_source'),
+                'switch_controller': ParameterValue(LaunchConfiguration('switch_controller'),
+                                                    value_type=str),
+                'switch_from': ParameterValue(LaunchConfiguration('switch_from'),
+                                              value_type=str)}],
             remappings=[
                 ('/joint_states', LaunchConfiguration('joint_states_topic')),
                 ('/forward_position_controller/commands', LaunchConfiguration('command_topic')),

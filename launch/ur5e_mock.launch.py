@@ -26,8 +26,11 @@
   ``forward_position_controller`` (``config/ur5e_mock_controllers.yaml``), both started by the
   controller manager's ``spawner``, as the driver starts them with
   ``initial_joint_controller:=forward_position_controller``;
-- the ``controller`` (``config/ur5e.yaml``; it reads its URDF from the package) and, with
-  ``pick_and_place:=true``, the goal sender.
+- the ``controller`` (``config/ur5e.yaml``), its model and limits from the same
+  ``/robot_description``, configured and activated at start (``autostart``); with
+  ``switch_controller:=forward_position_controller`` its activation asks the controller
+  manager for that controller (already active here: the switch is checked, not needed) and,
+  with ``pick_and_place:=true``, the goal sender.
 
 Needs ros2_control (controller_manager, mock_components, joint_state_broadcaster,
 position_controllers), xacro and ur_description: ``ros-jazzy-ros2-control``,
@@ -105,6 +108,17 @@ def generate_launch_description():
             'pick_and_place', default_value='false',
             description='also start the goal sender, which plays the pick_and_place goals'),
         DeclareLaunchArgument(
+            'autostart', default_value='true',
+            description='configure and activate the controller at start (false: ros2 '
+                        'lifecycle set /controller configure, then activate)'),
+        DeclareLaunchArgument(
+            'switch_controller', default_value='',
+            description='on activate, ask the controller manager to activate this controller '
+                        '(forward_position_controller) and stream once it is active'),
+        DeclareLaunchArgument(
+            'use_sim_time', default_value='false',
+            description='the joint_limits_qp nodes on /clock'),
+        DeclareLaunchArgument(
             'log_level', default_value='info', description='log level of the nodes'),
         Node(
             package='joint_limits_qp', executable='robot_description',
@@ -131,13 +145,20 @@ def generate_launch_description():
                                                 value_type=int),
                 'gc_rate': ParameterValue(LaunchConfiguration('gc_rate'), value_type=float),
                 'min_step_interval': ParameterValue(LaunchConfiguration('min_step_interval'),
-                                                    value_type=float)}],
+                                                    value_type=float),
+                'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool),
+                'switch_controller': ParameterValue(LaunchConfiguration('switch_controller'),
+                                                    value_type=str),
+                'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
+                                               value_type=bool)}],
             arguments=['--realtime-priority', LaunchConfiguration('realtime_priority'),
                        '--cpus', LaunchConfiguration('cpus')],
             ros_arguments=['--log-level', log_level], output='screen',
             condition=IfCondition(LaunchConfiguration('controller'))),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
-            parameters=[params_file], ros_arguments=['--log-level', log_level],
+            parameters=[params_file, {'use_sim_time': ParameterValue(
+                LaunchConfiguration('use_sim_time'), value_type=bool)}],
+            ros_arguments=['--log-level', log_level],
             output='screen', condition=IfCondition(LaunchConfiguration('pick_and_place'))),
     ])

@@ -41,6 +41,7 @@ from joint_limits_qp.config import (  # noqa: E402
 )
 from joint_limits_qp.model import RobotModel  # noqa: E402
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
+from joint_limits_qp.ros.description_node import DescriptionNode  # noqa: E402
 from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
@@ -181,15 +182,19 @@ def system():
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     params = ['--ros-args', '--params-file', str(default_config_path()),
               '-p', f'rate:={RATE}']
+    # The model from /robot_description (the package's URDF, published as
+    # robot_state_publisher does); configured and activated by autostart.
+    description = DescriptionNode(context=context)
     controller = ControllerNode(context=context, cli_args=params + [
-        '-p', 'step_trigger:=joint_state', '-r', f'/joint_states:={RELAY}'])
+        '-p', 'step_trigger:=joint_state', '-p', 'autostart:=true',
+        '-r', f'/joint_states:={RELAY}'])
     hardware = FakeHardwareNode(context=context, cli_args=params)
     helper = rclpy.create_node('test_helper', context=context)
     relay = Relay(helper)
     relay.mode = 'block'
     observer = Observer(helper)
     executor = SingleThreadedExecutor(context=context)
-    for node in (controller, hardware, helper):
+    for node in (description, controller, hardware, helper):
         executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
@@ -197,7 +202,7 @@ def system():
         yield controller, hardware, relay, observer
     finally:
         executor.shutdown(timeout_sec=2.0)
-        for node in (controller, hardware, helper):
+        for node in (description, controller, hardware, helper):
             node.destroy_node()
         rclpy.shutdown(context=context)
         thread.join(timeout=2.0)
@@ -222,6 +227,8 @@ def check_commands(q, dt=DT, tol=1e-6, positions=True):
 
 def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
     controller, hardware, relay, observer = system
+    observer.wait_status(('waiting',), 20.0)     # configured and activated: no state yet
+    assert controller.lifecycle_state == 'active'
     time.sleep(0.5)
     assert observer.status == 'waiting'
     assert observer.commands_since(0.0).size == 0

@@ -39,6 +39,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
+import launch_ros.actions  # noqa: E402
 import launch_testing.actions  # noqa: E402, F811
 import launch_testing.asserts  # noqa: E402
 from rcl_interfaces.srv import GetParameters  # noqa: E402
@@ -67,6 +68,10 @@ Q = np.array([0.1, -1.5, 1.4, -1.6, -1.5, 0.2])      # a pose within the task li
 def generate_test_description():
     return LaunchDescription([
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
+        # The driver's /robot_description (here the package's URDF, as robot_state_publisher
+        # would publish it): the controller's model.
+        launch_ros.actions.Node(package='joint_limits_qp', executable='robot_description',
+                                output='screen'),
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(f'{SHARE}/launch/ur5e.launch.py'),
             launch_arguments={'method': 'viability', 'joint_states_topic': '/ur/joint_states',

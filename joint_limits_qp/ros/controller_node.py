@@ -12,20 +12,48 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``controller`` node: :class:`~joint_limits_qp.control_loop.ControlLoop` at ``rate`` Hz.
+"""The ``controller`` lifecycle node: the :class:`~joint_limits_qp.control_loop.ControlLoop`.
 
-``ros2 run joint_limits_qp controller --ros-args --params-file config/ur5e.yaml``
+``ros2 run joint_limits_qp controller --ros-args --params-file config/ur5e.yaml -p
+autostart:=true`` (the launch files set ``autostart``; without it the node waits, unconfigured,
+for ``ros2 lifecycle set /controller configure`` and ``activate``).
+
+The lifecycle (a managed node, rclpy.lifecycle):
+
+- ``configure``: the robot's model and the parameters. The URDF comes from the
+  ``robot_description`` topic (std_msgs/String, reliable + transient local, as
+  robot_state_publisher and the UR driver publish it, with the robot's calibration), the
+  node logs that it waits for it; with ``robot_description_source:=file`` it is the ``urdf``
+  parameter's file (empty: the package's ``urdf/ur5e.urdf``). The robot's position and
+  velocity limits are the URDF's; the parameter file adds the task's. ``tf_prefix`` is put on
+  every joint and frame name. The publishers, subscriptions and timers are created here.
+- ``activate``: a fresh loop, whose commanded state starts at the first valid joint state
+  received after the activation (its position, its velocity clipped into the limits: at rest
+  from rest), so the first command is the measured pose, whatever the arm did while inactive
+  (freedrive, another controller). With ``switch_controller`` set, the node first asks the
+  controller manager to activate that controller (controller_manager_msgs/SwitchController,
+  deactivating ``switch_from``) and sends nothing until the switch succeeded.
+- ``deactivate``: brakes from the commanded state to rest, each joint within the method's
+  acceleration bounds (:meth:`ControlLoop.brake`), one command per period, then stops
+  publishing commands; the transition returns once at rest. The arm holds the last command.
+- ``cleanup`` / ``shutdown``: the loop, the model, the publishers, subscriptions, timers and
+  clients are released (``shutdown`` from ``active`` brakes first).
+
+With ``autostart`` the node configures and activates itself as soon as it can (the URDF
+received). The status (``~/status``) is ``unconfigured`` / ``inactive`` outside ``active``.
 
 Each step hands the newest ``/joint_states`` (or none) and the newest accepted goal to
-:meth:`ControlLoop.step`, with the time on the node's clock (the clock of the joint states'
-stamps), and publishes what it returns:
+:meth:`ControlLoop.step`, with the time on the node's clock (sim time with ``use_sim_time``;
+the clock of the joint states' stamps), and publishes what it returns:
 the position command on ``/forward_position_controller/commands`` (six values in the order of
 ``joint_names``, the driver's), the active acceleration bounds on ``~/bounds``, the status on
 ``~/status`` when it changes. Everything the arm does is decided by the loop: it sends nothing
 before a complete, finite joint state, then holds; it brakes within the acceleration limits and
 holds when the joint states are incomplete, non-finite or older than ``state.timeout``, and
 resumes on fresh data; it refuses non-finite goals and goals in another frame. This node adds
-the refusal of goals out of reach (:class:`~joint_limits_qp.ros.reach.ReachCheck`).
+the refusal of goals out of reach (:class:`~joint_limits_qp.reach.ReachCheck`) and of joint
+states whose ``header.stamp`` is older than ``state.timeout + stamp_tolerance`` or ahead of the
+clock by more than ``stamp_tolerance`` (:class:`~joint_limits_qp.stamp_age.StampAge`).
 
 When a step runs (``step_trigger``):
 
@@ -45,28 +73,34 @@ When a step runs (``step_trigger``):
   the jitter makes updates that get no new command and updates that get two (the hardware
   holds one cycle and jumps the next). Measured in docs/ros.md.
 
+Every time the node judges (the watchdog, the half-period rule, the loop's timeouts and
+splines) is on the node's clock; only the timing statistics (step durations, CPU time) are
+wall-clock measurements.
+
 A step never raises: an exception from the loop (or from publishing) is caught, the loop's
 braking step (:meth:`ControlLoop.brake`, within the acceleration limits) is published instead (or
 the last command again where the loop has none), the status becomes ``error`` and the traceback
 is logged (once per second at most).
 
 Topics (remappable): subscribes ``/joint_states`` (sensor_msgs/JointState, best effort: matches
-joint_state_broadcaster) and ``~/goal_pose`` (geometry_msgs/PoseStamped); publishes
-``/forward_position_controller/commands`` (std_msgs/Float64MultiArray, reliable), ``~/bounds``
-(std_msgs/Float64MultiArray, 6 lower then 6 upper, rad/s^2), ``~/status`` (std_msgs/String,
-latched) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, ``diagnostics_rate`` Hz: method,
-bounds, solve and step times, deadline misses, the measured step period and jitter, watchdog
-steps, exceptions and braking fallbacks). ``bounds_rate`` (Hz, default ``rate``) thins
-``~/bounds`` out.
+joint_state_broadcaster), ``~/goal_pose`` (geometry_msgs/PoseStamped) and ``robot_description``;
+publishes ``/forward_position_controller/commands`` (std_msgs/Float64MultiArray, reliable),
+``~/bounds`` (std_msgs/Float64MultiArray, 6 lower then 6 upper, rad/s^2), ``~/status``
+(std_msgs/String, latched) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray,
+``diagnostics_rate`` Hz: method, bounds, solve and step times, deadline misses, the measured
+step period and jitter, watchdog steps, exceptions and braking fallbacks). ``bounds_rate``
+(Hz, default ``rate``) thins ``~/bounds`` out.
 
 Parameters: those of ``config/ur5e.yaml``'s ``controller`` section (see
 :mod:`joint_limits_qp.ros.parameters`). ``method``, the methods' parameters, the gains, the
 regularisation, the trajectory speeds, the tolerances and the state thresholds can be changed
 at run time (``ros2 param set /controller method viability``): the new values are validated by
-building the configuration with the core (a refusal carries its message as the reason), and
-take effect at the next step; the commanded state carries over, so the command does not jump.
+building the configuration with the core against the model configured (no URDF is parsed; a
+refusal carries its message as the reason), and take effect at the next step; the commanded
+state carries over, so the command does not jump.
 """
 
+import functools
 import gc
 import math
 import re
@@ -78,7 +112,7 @@ from typing import List, Optional
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter as RosParameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -89,6 +123,8 @@ from .conversions import (
     BOUNDS_TOPIC,
     COMMAND_QOS,
     COMMAND_TOPIC,
+    DESCRIPTION_QOS,
+    DESCRIPTION_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     GOAL_QOS,
@@ -106,17 +142,36 @@ from .parameters import (
     CONTROLLER_READ_ONLY,
     DeclaredParameters,
 )
-from .reach import ReachCheck
 from .runner import run_node
+from .switching import ControllerSwitch
 from .timing import TimingStats
 from ..config import CONTROLLER_PARAMETERS, ControllerConfig, Parameter
 from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..limits import METHODS
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
+from ..model import parse_urdf_string
+from ..reach import ReachCheck
+from ..stamp_age import StampAge
 
 #: The node's own parameters (not in the parameter file, which the simulator reads too).
 NODE_PARAMETERS = {
+    'autostart': Parameter(
+        'bool', False, 'configure and activate at start (as soon as the URDF is there)'),
+    'robot_description_source': Parameter(
+        'string', 'topic', 'where the URDF comes from: topic (robot_description, the '
+        "default) or file (the urdf parameter; empty: the package's urdf/ur5e.urdf)"),
+    'stamp_tolerance': Parameter(
+        'double', 0.05, 'joint states stamped more than state.timeout + this in the past, or '
+        'this in the future, are refused, s (clock offset between machines and latency)'),
+    'switch_controller': Parameter(
+        'string', '', 'on activate, ask the controller manager to activate this controller '
+        '(forward_position_controller) and stream only once it is active (empty: do not)'),
+    'switch_from': Parameter(
+        'string', '', 'controllers the switch deactivates, comma-separated '
+        '(scaled_joint_trajectory_controller; empty: none)'),
+    'controller_manager': Parameter(
+        'string', '/controller_manager', "the controller manager's node (for the switch)"),
     'diagnostics_rate': Parameter('double', 10.0, '/diagnostics messages per second'),
     'step_trigger': Parameter(
         'string', 'joint_state',
@@ -134,8 +189,14 @@ NODE_PARAMETERS = {
         'integer', 5000, 'steps kept for the timing percentiles in /diagnostics'),
 }
 
-#: The values of ``step_trigger``.
+#: The values of ``step_trigger`` and ``robot_description_source``.
 STEP_TRIGGERS = ('joint_state', 'timer')
+DESCRIPTION_SOURCES = ('topic', 'file')
+
+#: Node states in ``~/status`` outside ``active`` (the loop's statuses inside).
+UNCONFIGURED = 'unconfigured'
+INACTIVE = 'inactive'
+SWITCHING = 'switching'
 
 #: Periods without a joint-state-triggered step before the watchdog steps.
 WATCHDOG_PERIODS = 1.5
@@ -151,17 +212,38 @@ _METHOD_KEYS = frozenset(['method'] + [key for key in CONTROLLER_PARAMETERS
 WARN_PERIOD = 1.0
 _NUMBERS = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf')
 
+_SUCCESS = TransitionCallbackReturn.SUCCESS
+_FAILURE = TransitionCallbackReturn.FAILURE
 
-class ControllerNode(Node):
+
+def _transition(callback):
+    """A transition callback whose exception is logged with its traceback (rclpy drops it)."""
+    @functools.wraps(callback)
+    def logged(self, state):
+        try:
+            return callback(self, state)
+        except Exception:   # noqa: BLE001 (rclpy turns it into ERROR without a word)
+            self.get_logger().error(
+                f'{callback.__name__} raised:\n{traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+    return logged
+
+
+class ControllerNode(LifecycleNode):
     """The controller (see the module).
 
     Args:
         node_name: the node's name (``controller``; the parameter file's section).
-        **kwargs: passed to ``rclpy.node.Node`` (``context``, ``cli_args``,
+        **kwargs: passed to ``rclpy.lifecycle.LifecycleNode`` (``context``, ``cli_args``,
             ``parameter_overrides``, ...).
 
+    Attributes:
+        lifecycle_state: ``unconfigured``, ``inactive``, ``active`` or ``finalized``.
+        config: the configuration (``None`` while unconfigured).
+        loop: the control loop (``None`` while unconfigured).
+
     Raises:
-        ConfigError: an invalid parameter value (named).
+        ConfigError: an invalid value of one of the node's own parameters (named).
     """
 
     def __init__(self, node_name: str = 'controller', **kwargs):
@@ -169,76 +251,308 @@ class ControllerNode(Node):
         self._declared = DeclaredParameters(
             self, CONTROLLER_PARAMETERS, controller_defaults(), CONTROLLER_READ_ONLY,
             CONTROLLER_RANGES, extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
-        self.config: ControllerConfig = controller_config(self._declared.values())
-        diagnostics_rate = float(self._declared.extra_value('diagnostics_rate'))
-        if not diagnostics_rate > 0.0:
-            raise ConfigError(f'diagnostics_rate must be > 0, got {diagnostics_rate!r}')
-        self.step_trigger = str(self._declared.extra_value('step_trigger'))
+        extra = self._declared.extra_value
+        self._diagnostics_rate = float(extra('diagnostics_rate'))
+        if not self._diagnostics_rate > 0.0:
+            raise ConfigError(f'diagnostics_rate must be > 0, got {self._diagnostics_rate!r}')
+        self.step_trigger = str(extra('step_trigger'))
         if self.step_trigger not in STEP_TRIGGERS:
             raise ConfigError(f'step_trigger must be one of {", ".join(STEP_TRIGGERS)}, got '
                               f'{self.step_trigger!r}')
-        bounds_rate = float(self._declared.extra_value('bounds_rate'))
-        if not (bounds_rate >= 0.0 and math.isfinite(bounds_rate)):
-            raise ConfigError(f'bounds_rate must be >= 0, got {bounds_rate!r}')
-        self.loop = ControlLoop.from_config(self.config)
-        self._reach = ReachCheck(self.loop.model)
-        self.period = self.config.dt
-        self.timing = TimingStats(self.period,
-                                  int(self._declared.extra_value('timing_window')))
-        self._bounds_every = (1 if bounds_rate == 0.0 else
-                              max(1, round(self.config.rate / bounds_rate)))
-        self._watchdog_after = WATCHDOG_PERIODS * self.period
-        self._min_interval = (float(self._declared.extra_value('min_step_interval'))
-                              * self.period)
-        self._last_triggered = -math.inf   # perf_counter of the last valid joint state
-        self._last_step = -math.inf        # perf_counter of the last step
+        self._bounds_rate = float(extra('bounds_rate'))
+        if not (self._bounds_rate >= 0.0 and math.isfinite(self._bounds_rate)):
+            raise ConfigError(f'bounds_rate must be >= 0, got {self._bounds_rate!r}')
+        self.description_source = str(extra('robot_description_source'))
+        if self.description_source not in DESCRIPTION_SOURCES:
+            raise ConfigError(
+                f'robot_description_source must be one of {", ".join(DESCRIPTION_SOURCES)}, '
+                f'got {self.description_source!r}')
+        self._stamp_tolerance = float(extra('stamp_tolerance'))
+        StampAge(1.0, self._stamp_tolerance)   # refuses a bad tolerance now, named
+        self.lifecycle_state = UNCONFIGURED
+        self.config: Optional[ControllerConfig] = None
+        self.loop: Optional[ControlLoop] = None
+        self._entities = []          # what configure creates and cleanup destroys
+        self._switch: Optional[ControllerSwitch] = None
+        self._streaming = False
+        self._autostart = bool(extra('autostart'))
+        self._description: Optional[str] = None    # the newest robot_description text
+        self._description_model = None             # its parsed pin.Model (for configure)
+        self.descriptions_received = 0
+        self._pending: Optional[ControllerConfig] = None
+        self._warned = {}
+        self._reset_counters()
+        self._status_pub = self.create_publisher(String, STATUS_TOPIC, STATUS_QOS)
+        self._status_msg = String()
+        self.status = None
+        self._set_status(UNCONFIGURED)
+        if self.description_source == 'topic':
+            self.create_subscription(String, DESCRIPTION_TOPIC, self._on_description,
+                                     DESCRIPTION_QOS)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        gc_rate = float(extra('gc_rate'))
+        if gc_rate > 0.0:
+            gc.disable()   # the process's collector: the node runs in a process of its own
+            self._gc_timer = self.create_timer(1.0 / gc_rate, self._collect_garbage)
+        if self.description_source == 'topic':
+            self.get_logger().info(
+                f'waiting for the URDF on {self.resolve_topic_name(DESCRIPTION_TOPIC)} '
+                '(std_msgs/String, transient local; robot_state_publisher or the driver '
+                'publish it)' + ('' if self._autostart else
+                                 '; then: ros2 lifecycle set /controller configure'))
+        if self._autostart and self.description_source == 'file':
+            self._autostart_timer = self.create_timer(0.0, self._on_autostart)
+
+    def _reset_counters(self):
+        self._last_triggered = -math.inf   # node-clock time of the last valid joint state
+        self._last_step = -math.inf        # node-clock time of the last step
         self.watchdog_steps = 0
         self.joint_states_deferred = 0
         self.step_exceptions = 0
         self._last_exception = ''
-
         self._measured = None
         self._goal = None
-        self._pending: Optional[ControllerConfig] = None
-        self.status = WAITING
         self.last_result: Optional[StepResult] = None
         self.goals_accepted = 0
         self.goals_refused = 0
         self.joint_states_refused = 0
         self._last_warning = ''
-        self._warned = {}
 
+    def _seconds(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def _on_autostart(self):
+        self._autostart_timer.cancel()
+        self.destroy_timer(self._autostart_timer)
+        self._start_up()
+
+    def _start_up(self):
+        """``autostart``: configure, then activate."""
+        self._autostart = False
+        if self.lifecycle_state == UNCONFIGURED:
+            self.trigger_configure()
+        if self.lifecycle_state == INACTIVE:
+            self.trigger_activate()
+
+    def _on_description(self, msg: String):
+        self.descriptions_received += 1
+        try:
+            model = parse_urdf_string(msg.data, self.resolve_topic_name(DESCRIPTION_TOPIC))
+        except JointLimitsQPError as exc:
+            self.get_logger().error(f'robot_description refused: {exc}')
+            return
+        self._description, self._description_model = msg.data, model
+        self.get_logger().info(
+            f'robot_description: {len(msg.data)} characters, {model.nq} joints'
+            + ('' if self.lifecycle_state == UNCONFIGURED else
+               ' (used from the next configure)'))
+        if self._autostart:
+            self._start_up()
+
+    def _model_for_configure(self):
+        if self.description_source == 'file':
+            return None       # controller_config parses the urdf parameter's file
+        if self._description_model is None:
+            raise ConfigError(
+                f'no URDF received on {self.resolve_topic_name(DESCRIPTION_TOPIC)} yet (is '
+                'robot_state_publisher or the driver running? or robot_description_source:='
+                'file for the urdf parameter)')
+        return self._description_model
+
+    @_transition
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            config = controller_config(self._declared.values(), self._model_for_configure())
+            loop = ControlLoop.from_config(config, model=config.model)
+        except JointLimitsQPError as exc:
+            self.get_logger().error(f'configure failed: {exc}')
+            return _FAILURE
+        self.config, self.loop = config, loop
+        self._reach = ReachCheck(loop.model)
+        self._stamp_age = StampAge(config.joint_state_timeout, self._stamp_tolerance)
+        self.period = config.dt
+        self._period_ns = config.dt * 1e9
+        self._timing_window = int(self._declared.extra_value('timing_window'))
+        self.timing = TimingStats(self.period, self._timing_window)
+        self._bounds_every = (1 if self._bounds_rate == 0.0 else
+                              max(1, round(config.rate / self._bounds_rate)))
+        self._watchdog_after = WATCHDOG_PERIODS * self.period
+        self._min_interval = (float(self._declared.extra_value('min_step_interval'))
+                              * self.period)
+        self._reset_counters()
         self._command = Float64MultiArray()
-        self._bounds = bounds_msg(self.loop.n)
+        self._bounds = bounds_msg(loop.n)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, COMMAND_QOS)
         self._bounds_pub = self.create_publisher(Float64MultiArray, BOUNDS_TOPIC, BOUNDS_QOS)
-        self._status_pub = self.create_publisher(String, STATUS_TOPIC, STATUS_QOS)
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                                 JOINT_STATE_SUBSCRIPTION_QOS)
-        self.create_subscription(PoseStamped, GOAL_TOPIC, self._on_goal, GOAL_QOS)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self._status_pub.publish(String(data=self.status))
-        self._status_msg = String()
-        self._timer = self.create_timer(self.period, self._on_timer)
-        self._diagnostics_timer = self.create_timer(1.0 / diagnostics_rate,
-                                                    self._publish_diagnostics)
-        gc_rate = float(self._declared.extra_value('gc_rate'))
-        if gc_rate > 0.0:
-            gc.disable()   # the process's collector: the node runs in a process of its own
-            self._gc_timer = self.create_timer(1.0 / gc_rate, self._collect_garbage)
+        self._entities = [
+            self._command_pub, self._bounds_pub, self._diagnostics_pub,
+            self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                                     JOINT_STATE_SUBSCRIPTION_QOS),
+            self.create_subscription(PoseStamped, GOAL_TOPIC, self._on_goal, GOAL_QOS),
+            self.create_timer(self.period, self._on_timer),
+            self.create_timer(1.0 / self._diagnostics_rate, self._publish_diagnostics)]
+        target = str(self._declared.extra_value('switch_controller'))
+        self._switch = None
+        if target:
+            self._switch = ControllerSwitch(
+                self, str(self._declared.extra_value('controller_manager')), target,
+                [name.strip() for name in str(self._declared.extra_value('switch_from')).split(',')
+                 if name.strip()])
+        self.lifecycle_state = INACTIVE
+        self._set_status(INACTIVE)
         self.get_logger().info(
-            f'{self.config.rate:g} Hz, step on {self.step_trigger}, method {self.loop.method} '
-            f'{self.loop.method_params}, '
-            f'joints {list(self.loop.joint_names)}, goals in {self.loop.base_frame!r} on '
-            f'{self.resolve_topic_name(GOAL_TOPIC)}; waiting for '
-            f'{self.resolve_topic_name(JOINT_STATES_TOPIC)}')
+            f'configured: {config.rate:g} Hz, step on {self.step_trigger}, method '
+            f'{loop.method} {loop.method_params}, joints {list(loop.joint_names)}, goals in '
+            f'{loop.base_frame!r} on {self.resolve_topic_name(GOAL_TOPIC)}, the URDF from '
+            + ('robot_description' if self.description_source == 'topic' else
+               repr(config.urdf or 'urdf/ur5e.urdf')))
+        return _SUCCESS
+
+    @_transition
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            # A fresh loop: its commanded state starts at the next valid joint state.
+            self.loop = ControlLoop.from_config(self.config, model=self.config.model)
+        except JointLimitsQPError as exc:
+            self.get_logger().error(f'activate failed: {exc}')
+            return _FAILURE
+        self._reach = ReachCheck(self.loop.model)
+        self._reset_counters()
+        self.timing = TimingStats(self.period, self._timing_window)
+        self.lifecycle_state = 'active'
+        if self._switch is not None:
+            self._set_status(SWITCHING)
+            self._switch.request(self._on_switched)
+            self.get_logger().info(
+                f'activating: asked {self._switch.manager} to activate '
+                f'{self._switch.target}; streaming once it is active')
+        else:
+            self._start_streaming()
+        return _SUCCESS
+
+    def _on_switched(self, ok: bool, text: str):
+        if self.lifecycle_state != 'active':
+            return
+        if ok:
+            self.get_logger().info(text)
+            self._start_streaming()
+        else:
+            self.get_logger().error(f'{text}: not streaming (deactivate, fix, activate)')
+            self._set_status(ERROR)
+
+    def _start_streaming(self):
+        self._measured = None
+        self._goal = None
+        self._streaming = True
+        self._set_status(WAITING)
+        self.get_logger().info(
+            f'active: waiting for {self.resolve_topic_name(JOINT_STATES_TOPIC)}; the '
+            'command starts at the measured state')
+
+    def _brake_to_rest(self, reason: str) -> int:
+        """Brake from the commanded state to rest within the bounds, one command a period.
+
+        Paced on the wall clock (the executor is busy with this transition). Returns the
+        number of braking commands sent.
+        """
+        loop = self.loop
+        if loop is None or not loop.initialised or not self._streaming:
+            return 0
+        self._streaming = False
+        _, dq = loop.commanded_state
+        limits = loop.limits
+        # Each joint sheds at least ddq_min = min(|ddq_min|, ddq_max) dt a step (more where
+        # the position bounds allow less braking: those plan a stop within the limits, so a
+        # few periods more); a hard cap keeps the transition bounded whatever happens.
+        slowest = float(min(limits.ddq_max.min(), (-limits.ddq_min).min()))
+        steps = min(int(math.ceil(float(abs(dq).max()) / (slowest * loop.dt))) + 10,
+                    int(10.0 / loop.dt))
+        t = self._seconds()
+        deadline = time.perf_counter()
+        sent = 0
+        for _ in range(steps):
+            t += loop.dt
+            result = loop.brake(t, reason)
+            if result.command is None:
+                break
+            self._command.data = result.command.tolist()
+            self._command_pub.publish(self._command)
+            sent += 1
+            if not float(abs(result.velocity).max()) > 0.0:
+                break
+            deadline += loop.dt
+            pause = deadline - time.perf_counter()
+            if pause > 0.0:
+                time.sleep(pause)
+        return sent
+
+    @_transition
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        sent = self._brake_to_rest('deactivating')
+        self._streaming = False
+        if self._switch is not None:
+            self._switch.cancel()
+        self.lifecycle_state = INACTIVE
+        self._set_status(INACTIVE)
+        at = ('' if self.loop is None or not self.loop.initialised else
+              f' at {[round(v, 6) for v in self.loop.commanded_state[0].tolist()]}')
+        self.get_logger().info(f'deactivated: braked to rest in {sent} commands{at}; '
+                               'no more commands')
+        return _SUCCESS
+
+    def _release(self):
+        self._streaming = False
+        for entity in self._entities:
+            if hasattr(entity, 'cancel'):      # a timer
+                entity.cancel()
+                self.destroy_timer(entity)
+            elif hasattr(entity, 'publish'):
+                self.destroy_publisher(entity)
+            else:
+                self.destroy_subscription(entity)
+        self._entities = []
+        if self._switch is not None:
+            self._switch.destroy()
+            self._switch = None
+        self.config = self.loop = None
+        self._pending = None
+
+    @_transition
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        self.lifecycle_state = UNCONFIGURED
+        self._set_status(UNCONFIGURED)
+        self.get_logger().info('cleaned up: unconfigured')
+        return _SUCCESS
+
+    @_transition
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.lifecycle_state == 'active':
+            self._brake_to_rest('shutting down')
+        self._release()
+        self.lifecycle_state = 'finalized'
+        self._set_status('finalized')
+        return _SUCCESS
+
+    @_transition
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error(f'a transition from {state.label} raised: releasing all')
+        self._release()
+        self.lifecycle_state = UNCONFIGURED
+        self._set_status(UNCONFIGURED)
+        return _SUCCESS
 
     # -- input -------------------------------------------------------------------------------
 
     def _on_joint_state(self, msg: JointState):
+        if not self._streaming:
+            return
+        now = self._seconds()
         try:
             measured = joint_state_from_msg(msg)
         except InvalidStateError as exc:
@@ -246,8 +560,12 @@ class ControllerNode(Node):
             self.joint_states_refused += 1
             self._warn(f'joint state refused: {exc}', throttle=True)
             return
+        stale = self._stamp_age.check(measured.stamp, now)
+        if stale is not None:
+            self.joint_states_refused += 1
+            self._warn(f'joint state refused: {stale}', throttle=True)
+            return
         if self.step_trigger == 'joint_state':
-            now = time.perf_counter()
             self._last_triggered = now
             if now - self._last_step >= self._min_interval:
                 self._measured = None
@@ -257,14 +575,20 @@ class ControllerNode(Node):
         self._measured = measured
 
     def _on_timer(self):
+        if not self._streaming:
+            return
         if (self.step_trigger == 'timer'
-                or time.perf_counter() - self._last_triggered > self._watchdog_after):
+                or self._seconds() - self._last_triggered > self._watchdog_after):
             if self.step_trigger != 'timer':
                 self.watchdog_steps += 1
             measured, self._measured = self._measured, None
             self._step(measured)
 
     def _on_goal(self, msg: PoseStamped):
+        if not self._streaming:
+            self.goals_refused += 1
+            self._warn(f'goal refused: the controller is {self.status}, not streaming')
+            return
         try:
             goal = pose_goal_from_msg(msg)
             if goal.frame_id == self.loop.base_frame:   # other frames: the loop refuses them
@@ -278,10 +602,10 @@ class ControllerNode(Node):
     # -- the step ----------------------------------------------------------------------------
 
     def _step(self, measured):
-        start = self._last_step = time.perf_counter()
+        start = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
-        t = self.get_clock().now().nanoseconds * 1e-9
+        t = self._last_step = self._seconds()
         try:
             self._publish(self.loop.step(t, measured, goal), goal)
         except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
@@ -373,7 +697,8 @@ class ControllerNode(Node):
         timing = self.timing.summary()
         values = [('method', self.loop.method),
                   ('method_parameters', repr(self.loop.method_params)),
-                  ('status', self.status)]
+                  ('status', self.status), ('lifecycle_state', self.lifecycle_state),
+                  ('robot_description_source', self.description_source)]
         if result is not None:
             values += [('solve_time_us', result.solve_time_us),
                        ('step_time_us', result.step_time_us)]
@@ -406,7 +731,9 @@ class ControllerNode(Node):
         return values
 
     def _publish_diagnostics(self):
-        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.loop is None:
+            return
+        now = self._seconds()
         message = self.status
         level = _LEVELS.get(self.status, 1)
         if self.status == WAITING:
@@ -420,15 +747,21 @@ class ControllerNode(Node):
     # -- parameters --------------------------------------------------------------------------
 
     def _validate_parameters(self, parameters: List[RosParameter]) -> SetParametersResult:
+        if self.config is None:
+            return SetParametersResult(successful=True)   # validated by configure
         try:
-            self._pending = controller_config(self._declared.values(parameters))
+            # Against the configured model: no URDF is parsed on the way.
+            self._pending = controller_config(self._declared.values(parameters),
+                                              self.config.model)
         except JointLimitsQPError as exc:
             self._pending = None
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: List[RosParameter]):
-        config = self._pending or controller_config(self._declared.values())
+        if self.config is None:
+            return
+        config = self._pending or controller_config(self._declared.values(), self.config.model)
         self._pending = None
         old = self.config.parameters
         changed = {key for key, value in config.parameters.items() if old.get(key) != value}

@@ -33,7 +33,8 @@ QoS:
   process (tens of ms on a loaded laptop) delays commands instead of dropping them: each one is
   integrated and recorded;
 - ``~/status`` is latched: reliable, transient local, depth 1, so a late subscriber (the goal
-  sender, ``ros2 topic echo``) gets the current status at once;
+  sender, ``ros2 topic echo``) gets the current status at once; so is ``robot_description``
+  (robot_state_publisher's profile), published and subscribed with it;
 - goals, diagnostics and bounds are reliable, depth 10.
 """
 
@@ -53,6 +54,8 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 GOAL_TOPIC = '~/goal_pose'
 BOUNDS_TOPIC = '~/bounds'
 STATUS_TOPIC = '~/status'
+#: The robot's URDF (std_msgs/String), as robot_state_publisher and the UR driver publish it.
+DESCRIPTION_TOPIC = 'robot_description'
 
 
 def _qos(depth, reliable=True, latched=False):
@@ -70,6 +73,8 @@ GOAL_QOS = _qos(10)
 #: The fake hardware's (and its recorder's) subscriptions to the 500 Hz topics: 0.2 s of backlog.
 BACKLOG_QOS = _qos(100)
 STATUS_QOS = _qos(1, latched=True)
+#: robot_state_publisher's profile for ``robot_description``: reliable, transient local, 1.
+DESCRIPTION_QOS = _qos(1, latched=True)
 DIAGNOSTICS_QOS = _qos(10)
 BOUNDS_QOS = DIAGNOSTICS_QOS
 
@@ -161,5 +166,6 @@ def time_msg_fields(nanoseconds: int) -> Dict[str, int]:
 __all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_TOPIC',
            'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
            'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
-           'STATUS_QOS', 'STATUS_TOPIC', 'bounds_layout', 'bounds_msg', 'fill_msg',
+           'STATUS_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS', 'DESCRIPTION_TOPIC', 'bounds_layout',
+           'bounds_msg', 'fill_msg',
            'msg_from_dict', 'msg_to_dict', 'time_msg_fields']

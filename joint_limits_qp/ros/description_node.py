@@ -14,27 +14,27 @@
 
 """The ``robot_description`` node: publishes a URDF on ``/robot_description``, latched.
 
-``ros2 run joint_limits_qp robot_description --ros-args -p robot_description:="$(xacro ...)"``
+``ros2 run joint_limits_qp robot_description [--ros-args -p robot_description:="$(xacro ...)"]``
 
-What robot_state_publisher does for the controller manager, and nothing else (no TF): the
-parameter ``robot_description`` (a URDF string) as ``std_msgs/msg/String`` on
-``/robot_description``, reliable, transient local, depth 1, so the controller manager gets it
+What robot_state_publisher does for the controller manager and the controller, and nothing
+else (no TF): the parameter ``robot_description`` (a URDF string) - or, when it is empty, the
+file ``urdf_file`` (empty: the package's ``urdf/ur5e.urdf``) - as ``std_msgs/msg/String`` on
+``/robot_description``, reliable, transient local, depth 1, so every subscriber gets it
 whenever it subscribes. For machines without robot_state_publisher; where it is installed it
 does the same job.
 """
 
+from pathlib import Path
 import sys
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from .conversions import STATUS_QOS
+from .conversions import DESCRIPTION_QOS, DESCRIPTION_TOPIC
 from .runner import run_node
 from ..errors import ConfigError
-
-#: The controller manager's topic (``robot_description`` in its namespace).
-DESCRIPTION_TOPIC = 'robot_description'
+from ..model import default_urdf_path
 
 
 class DescriptionNode(Node):
@@ -52,11 +52,21 @@ class DescriptionNode(Node):
         super().__init__(node_name, **kwargs)
         text = self.declare_parameter(
             'robot_description', '', ParameterDescriptor(
-                description='the URDF to publish', read_only=True)).value
+                description='the URDF to publish (empty: urdf_file)', read_only=True)).value
+        path = self.declare_parameter(
+            'urdf_file', '', ParameterDescriptor(
+                description="the URDF file to publish when robot_description is empty "
+                            "(empty: the package's urdf/ur5e.urdf)", read_only=True)).value
         if not text:
-            raise ConfigError('robot_description: the parameter is empty')
-        # Reliable, transient local, depth 1: the latched profile of the status topic.
-        self._publisher = self.create_publisher(String, DESCRIPTION_TOPIC, STATUS_QOS)
+            path = Path(path) if path else default_urdf_path()
+            try:
+                text = path.read_text()
+            except OSError as exc:
+                raise ConfigError(f'urdf_file: cannot read {str(path)!r}: {exc}') from None
+        if not text.strip():
+            raise ConfigError('robot_description: the URDF is empty')
+        # Reliable, transient local, depth 1: robot_state_publisher's profile.
+        self._publisher = self.create_publisher(String, DESCRIPTION_TOPIC, DESCRIPTION_QOS)
         self._publisher.publish(String(data=text))
         self.get_logger().info(
             f'{len(text)} characters on {self.resolve_topic_name(DESCRIPTION_TOPIC)}')

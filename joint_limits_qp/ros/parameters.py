@@ -64,8 +64,9 @@ ROS_TYPES = {
 #: Controller parameters fixed at start-up: the robot, its frames, the rate and the limits
 #: (the bounds, the model and the timer are built for them).
 CONTROLLER_READ_ONLY = frozenset((
-    'joint_names', 'urdf', 'base_frame', 'tool_frame', 'rate', 'limits.q_min', 'limits.q_max',
-    'limits.dq_max', 'limits.ddq_max', 'robot_limits.q_min', 'robot_limits.q_max'))
+    'joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate', 'limits.q_min',
+    'limits.q_max', 'limits.dq_max', 'limits.ddq_max', 'robot_limits.q_min',
+    'robot_limits.q_max'))
 
 #: Closed ranges of scalar controller parameters, checked by rclpy before the callbacks (NaN
 #: fails them too). Lower ends are the natural bounds where they are closed (``p >= 1``);
@@ -194,16 +195,17 @@ class DeclaredParameters:
 
 # -- building the core's configurations from parameter values --------------------------------
 
-def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
+def controller_config(values: Mapping[str, Any], model=None) -> ControllerConfig:
     """The validated :class:`~joint_limits_qp.config.ControllerConfig` of parameter values.
 
-    The same validation as :func:`~joint_limits_qp.config.load_config` (without reading a
-    file: this runs on every parameter change, between two control steps, in about 0.5 ms).
+    The same validation as :func:`~joint_limits_qp.config.load_config`, without reading a
+    file, against ``model`` (the configured robot, or the ``robot_description`` just parsed)
+    when given, else the ``urdf`` parameter's file.
 
     Raises:
         ConfigError: an invalid value; the message names the key.
     """
-    return core_config.config_from_parameters(values)
+    return core_config.config_from_parameters(values, model)
 
 
 def _through_file(loader, node: str, values: Mapping[str, Any]):

@@ -19,8 +19,8 @@
 The goals are the ``pick_and_place`` section of the parameter file (``waypoints``, each with
 ``NAME.position`` and ``NAME.orientation`` in ``frame_id``), validated by
 :func:`~joint_limits_qp.config.load_task_config`'s code. The node waits until the controller
-subscribes to the goal topic and reports a status other than ``waiting`` (it has joint states),
-then for each waypoint publishes a ``geometry_msgs/msg/PoseStamped`` on
+subscribes to the goal topic and reports ``holding`` or ``reached`` (it is active and has joint
+states), then for each waypoint publishes a ``geometry_msgs/msg/PoseStamped`` on
 ``/controller/goal_pose`` and follows the controller's latched ``/controller/status``:
 
 - ``tracking`` means the goal was accepted; without it within ``accept_timeout`` s the goal was
@@ -32,11 +32,11 @@ then for each waypoint publishes a ``geometry_msgs/msg/PoseStamped`` on
   sent (as the simulator does).
 
 It exits with 0 when every goal was reached, 1 otherwise. Remap the two topics to drive a
-controller of another name.
+controller of another name. Every wait is on the node's clock (sim time with
+``use_sim_time``).
 """
 
 import sys
-import time
 from typing import List, Optional
 
 from geometry_msgs.msg import PoseStamped
@@ -56,13 +56,16 @@ from .parameters import (
     waypoint_parameters,
 )
 from ..config import Parameter, TASK_PARAMETERS
-from ..control_loop import ERROR, REACHED, STOPPING, TRACKING, WAITING
+from ..control_loop import ERROR, HOLDING, REACHED, STOPPING, TRACKING
 from ..errors import JointLimitsQPError
 from ..messages import pose_goal_to_dict
 from ..state import PoseGoal
 
 GOAL_TOPIC = '/controller/goal_pose'
 STATUS_TOPIC = '/controller/status'
+
+#: The controller's statuses in which it takes a first goal: active, with joint states.
+READY = (HOLDING, REACHED)
 
 NODE_PARAMETERS = {
     'accept_timeout': Parameter('double', 2.0, 'longest wait for a goal to be accepted, s'),
@@ -126,7 +129,7 @@ class PickAndPlaceNode(Node):
             f'{self._publisher.topic_name}')
 
     def _now(self) -> float:
-        return time.monotonic()
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_status(self, msg: String):
         self.status = msg.data
@@ -165,8 +168,7 @@ class PickAndPlaceNode(Node):
         if self.done.done():
             return
         if self._index < 0:
-            if (self._publisher.get_subscription_count() > 0 and self.status is not None
-                    and self.status != WAITING):
+            if self._publisher.get_subscription_count() > 0 and self.status in READY:
                 self._send(0)
             return
         outcome = self.outcomes[-1]
