@@ -26,6 +26,9 @@ controller:
     invariance.p: 2.0
     psap.p: 100.0                 # Section 3's choice
     cbf.alpha: 15.0               # Section 3's choice (alpha_1 = alpha_2 = alpha_3)
+    cbf.alpha1: 0.0               # each alone (0: cbf.alpha)
+    cbf.alpha2: 0.0
+    cbf.alpha3: 0.0
 
     # The robot's own position, velocity and effort limits come from its URDF (the
     # robot_description topic on the robot, urdf/ur5e.urdf in the simulator: +-2 pi, elbow

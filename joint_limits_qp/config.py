@@ -42,6 +42,7 @@ Sections: ``controller`` (:class:`ControllerConfig`), ``fake_hardware``
 Section 4 task). Other nodes' sections are left alone.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 import difflib
 import math
@@ -87,6 +88,9 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'method': Parameter('string', 'invariance', f'bound method: {", ".join(METHODS)}'),
     'psap.p': Parameter('double', 100.0, 'PSAP horizon in steps, >= 1 (Section 3: 100)'),
     'cbf.alpha': Parameter('double', 15.0, 'CBF alpha_1 = alpha_2 = alpha_3, > 0 (Section 3: 15)'),
+    'cbf.alpha1': Parameter('double', 0.0, 'CBF alpha_1 alone, > 0; 0: cbf.alpha'),
+    'cbf.alpha2': Parameter('double', 0.0, 'CBF alpha_2 alone, > 0; 0: cbf.alpha'),
+    'cbf.alpha3': Parameter('double', 0.0, 'CBF alpha_3 alone, > 0; 0: cbf.alpha'),
     'invariance.p': Parameter('double', 2.0, 'invariance horizon factor, >= 1 (paper: 2)'),
     'limits.q_min': Parameter('double[]', None, 'enforced lower position limits, rad'),
     'limits.q_max': Parameter('double[]', None, 'enforced upper position limits, rad'),
@@ -118,6 +122,9 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
         'double', 0.05, 'max |q_measured - q_command|, rad, before re-synchronising'),
     'state.timeout': Parameter('double', 0.1, 'joint states older than this stop the arm, s'),
 }
+
+#: Doubles whose 0 means "not set" (a ROS double always has a value).
+_ZERO_IS_UNSET = frozenset(('cbf.alpha1', 'cbf.alpha2', 'cbf.alpha3'))
 
 #: Lengths that are not one per joint.
 _FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6}
@@ -576,6 +583,64 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
            f'{where}')
 
 
+def _method_parameters(node, v, limits: JointLimits, rate: float, methods):
+    """``{method: {name: value}}`` of ``methods``, each built once to validate it.
+
+    ``cbf.alpha1..3`` of 0 stand for ``cbf.alpha``.
+    """
+    dt = 1.0 / rate
+    method_parameters = {}
+    for method in methods:
+        params = {}
+        for name in accepted_parameters(method):
+            key = f'{method}.{name}'
+            if key in v and not (key in _ZERO_IS_UNSET and v[key] == 0.0):
+                params[name] = v[key]
+        if params.get('p', 1.0) > 1.0 / EPS:
+            # A horizon of more than 2^52 steps: the loop's time does not resolve p dt, and
+            # the squares (ddq p dt)^2 of the bounds overflow from 1e154 on.
+            raise ConfigError(f'{node}: {method}.p {params["p"]:g} is above {1.0 / EPS:.3g} '
+                              '(1 / eps: a horizon of p dt is no longer resolved by the time)')
+        try:
+            # Limits refused below (an acceleration limit that never binds) may overflow the
+            # constants of a method built here only to validate it.
+            with np.errstate(over='ignore'):
+                make(method, limits, dt, **params)
+        except PreconditionError as error:
+            # Only the configured method must fit the rate; switching to another one at run
+            # time (set_method, ros2 param set) is refused then, by its constructor.
+            if method == v['method']:
+                raise ConfigError(
+                    f'{node}: rate {rate:g} Hz is too low for method {method!r} with these '
+                    f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
+                ) from None
+        except JointLimitsQPError as error:
+            named = [f'{method}.{name}' for name in params if str(error).startswith(name)]
+            key = f' ({named[0]})' if named else ''
+            raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
+        method_parameters[method] = params
+    return method_parameters
+
+
+def _task_parts(node, v):
+    """The gains, the regularisation and the spline parameters of the values ``v``."""
+    try:
+        gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
+        regularisation = Regularisation(
+            v['regularisation.damping'], v['regularisation.posture_weight'],
+            v['regularisation.posture_damping'], v['regularisation.task_weights'],
+            v['regularisation.damping_min'], v['regularisation.posture_weight_min'],
+            v['regularisation.manipulability_threshold'])
+        spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
+                                  v['trajectory.min_duration'])
+    except JointLimitsQPError as error:
+        text = str(error)
+        if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
+            text = 'trajectory.' + text
+        raise ConfigError(f'{node}: {text}') from None
+    return gains, regularisation, spline
+
+
 def _controller(document, overrides, model=None) -> ControllerConfig:
     from .model import prefixed
 
@@ -628,36 +693,7 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
             f'{min(np.min(limits.ddq_max), np.min(-limits.ddq_min)):g} rad/s^2): beyond it the '
             'rounding of the positions, amplified by 2 / dt^2, exceeds it')
     dt = 1.0 / rate
-    method_parameters = {}
-    for method in METHODS:
-        params = {}
-        for name in accepted_parameters(method):
-            key = f'{method}.{name}'
-            if key in v:
-                params[name] = v[key]
-        if params.get('p', 1.0) > 1.0 / EPS:
-            # A horizon of more than 2^52 steps: the loop's time does not resolve p dt, and
-            # the squares (ddq p dt)^2 of the bounds overflow from 1e154 on.
-            raise ConfigError(f'{node}: {method}.p {params["p"]:g} is above {1.0 / EPS:.3g} '
-                              '(1 / eps: a horizon of p dt is no longer resolved by the time)')
-        try:
-            # Limits refused below (an acceleration limit that never binds) may overflow the
-            # constants of a method built here only to validate it.
-            with np.errstate(over='ignore'):
-                make(method, limits, dt, **params)
-        except PreconditionError as error:
-            # Only the configured method must fit the rate; switching to another one at run
-            # time (set_method, ros2 param set) is refused then, by its constructor.
-            if method == v['method']:
-                raise ConfigError(
-                    f'{node}: rate {rate:g} Hz is too low for method {method!r} with these '
-                    f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
-                ) from None
-        except JointLimitsQPError as error:
-            named = [f'{method}.{name}' for name in params if str(error).startswith(name)]
-            key = f' ({named[0]})' if named else ''
-            raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
-        method_parameters[method] = params
+    method_parameters = _method_parameters(node, v, limits, rate, METHODS)
     # An acceleration limit above (dq_max - dq_min) / dt never binds (one step of it crosses
     # the whole velocity range, and (3) is tighter), and its square overflows the constants
     # of (25)/(27) at 1e300.
@@ -670,20 +706,7 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
                     f'{never_binds[i]:.4g} rad/s^2 ((limits.dq_max - dq_min) / dt at {rate:g} '
                     'Hz: one step of it would cross the whole velocity range, so it never '
                     'binds)')
-    try:
-        gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
-        regularisation = Regularisation(
-            v['regularisation.damping'], v['regularisation.posture_weight'],
-            v['regularisation.posture_damping'], v['regularisation.task_weights'],
-            v['regularisation.damping_min'], v['regularisation.posture_weight_min'],
-            v['regularisation.manipulability_threshold'])
-        spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
-                                  v['trajectory.min_duration'])
-    except JointLimitsQPError as error:
-        text = str(error)
-        if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
-            text = 'trajectory.' + text
-        raise ConfigError(f'{node}: {text}') from None
+    gains, regularisation, spline = _task_parts(node, v)
     _check_numerics(node, rate, limits, model, gains, regularisation, spline)
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
@@ -716,6 +739,74 @@ def config_from_parameters(parameters: Dict[str, Any], model=None) -> Controller
         ConfigError: as :func:`load_config`, naming the key.
     """
     return _controller({'controller': {'ros__parameters': dict(parameters)}}, {}, model)
+
+
+#: Sections whose keys a running controller changes in place (:func:`update_config`).
+RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'trajectory', 'goal',
+                                             'state'})
+#: Keys fixed once configured: the robot, its frames, the rate and the limits (the model, the
+#: bounds and the timer are built for them).
+FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate',
+                        'limits.q_min', 'limits.q_max', 'limits.dq_max', 'limits.ddq_max',
+                        'robot_limits.q_min', 'robot_limits.q_max'))
+
+
+def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> ControllerConfig:
+    """``config`` with ``changes`` applied, validating only what they touch.
+
+    What ``ros2 param set`` needs between two control steps: each changed key's type, the
+    methods whose parameters changed (each built once; the others are kept), the gains, the
+    regularisation and the spline parameters when one of their keys changed (with the
+    numerical checks of :func:`_check_numerics` against ``config.model``: no URDF is parsed),
+    the tolerances and thresholds. A key of another section is validated with the whole
+    configuration (:func:`config_from_parameters` against ``config.model``). The result is the
+    configuration :func:`config_from_parameters` gives for the same values (tested).
+
+    Raises:
+        ConfigError: a bad value, named as the file's validation names it; a key of
+            :data:`FIXED_KEYS` (changed only by configuring again); an unknown key.
+    """
+    node = 'controller'
+    v = dict(config.parameters)
+    count = len(config.joint_names)
+    sections = set()
+    for key, value in changes.items():
+        spec = CONTROLLER_PARAMETERS.get(key)
+        if spec is None:
+            raise ConfigError(f'{node}: unknown key {key!r}{_suggest(key, CONTROLLER_PARAMETERS)}')
+        if key in FIXED_KEYS:
+            raise ConfigError(f'{node}: {key} is fixed once configured (cleanup, set it, '
+                              'configure again)')
+        fixed = _FIXED_LENGTHS.get(key, count) if spec.type == 'double[]' else None
+        v[key] = _check_type(node, key, _coerce(spec, value), spec, fixed)
+        sections.add('method' if key == 'method' else key.split('.')[0])
+    if not sections:
+        return config
+    if not sections <= RUNTIME_SECTIONS | {'method'}:
+        return config_from_parameters(v, config.model)
+    if v['method'] not in METHODS:
+        raise ConfigError(
+            f'{node}: method {v["method"]!r} is not one of {", ".join(METHODS)}'
+            f'{_suggest(v["method"], METHODS)}')
+    methods = [m for m in METHODS if m in sections or (m == v['method'] and 'method' in sections)]
+    method_parameters = dict(config.method_parameters)
+    method_parameters.update(_method_parameters(node, v, config.limits, config.rate, methods))
+    gains, regularisation, spline = config.gains, config.regularisation, config.spline
+    if sections & {'gains', 'regularisation', 'trajectory'}:
+        gains, regularisation, spline = _task_parts(node, v)
+        _check_numerics(node, config.rate, config.limits, config.model, gains, regularisation,
+                        spline)
+    for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
+                'state.resync_threshold', 'state.timeout'):
+        if key in changes:
+            _positive(node, key, v[key])
+    return dataclasses.replace(
+        config, method=v['method'], method_parameters=method_parameters, gains=gains,
+        regularisation=regularisation, spline=spline,
+        position_tolerance=v['goal.position_tolerance'],
+        orientation_tolerance=v['goal.orientation_tolerance'],
+        resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
+        parameters=v)
 
 
 def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:
@@ -872,7 +963,8 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
     return TaskConfig(v['frame_id'], tuple(waypoints), v['goal_timeout'], v['settle_time'])
 
 
-__all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FAKE_HARDWARE_PARAMETERS',
+__all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FIXED_KEYS', 'RUNTIME_SECTIONS',
+           'update_config', 'config_from_parameters', 'FAKE_HARDWARE_PARAMETERS',
            'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',
            'default_config_path', 'load_config', 'load_fake_hardware_config',
            'load_task_config', 'parse_override']

@@ -198,6 +198,9 @@ def system():
         executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
+    end = time.monotonic() + 30.0
+    while controller.lifecycle_state != 'active' and time.monotonic() < end:
+        time.sleep(0.01)
     try:
         yield controller, hardware, relay, observer
     finally:
@@ -206,6 +209,15 @@ def system():
             node.destroy_node()
         rclpy.shutdown(context=context)
         thread.join(timeout=2.0)
+
+
+@pytest.fixture
+def running(system):
+    """The system with the joint states flowing and the controller holding (any test order)."""
+    controller, hardware, relay, observer = system
+    relay.mode = 'forward'
+    observer.wait_status(('holding', 'reached'), 30.0)
+    return system
 
 
 def check_commands(q, dt=DT, tol=1e-6, positions=True):
@@ -249,8 +261,8 @@ def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
     np.testing.assert_allclose(q, np.tile(HOME, (len(q), 1)), atol=1e-9)
 
 
-def test_goal_is_reached_within_the_limits(system):
-    controller, hardware, relay, observer = system
+def test_goal_is_reached_within_the_limits(running):
+    controller, hardware, relay, observer = running
     pick = TASK['pick']
     t0 = time.monotonic()
     observer.send_goal(pick.position, pick.quaternion_xyzw)
@@ -274,8 +286,8 @@ def test_goal_is_reached_within_the_limits(system):
                                rtol=0, atol=1e-6)
 
 
-def test_method_switches_at_run_time_without_a_jump(system):
-    controller, hardware, relay, observer = system
+def test_method_switches_at_run_time_without_a_jump(running):
+    controller, hardware, relay, observer = running
     home = TASK['home']
     t0 = time.monotonic()
     observer.send_goal(home.position, home.quaternion_xyzw)
@@ -302,10 +314,10 @@ def test_method_switches_at_run_time_without_a_jump(system):
     assert diagnostics['method_parameters'] == repr({'p': 1.5})
 
 
-def test_every_method_can_be_switched_to_while_moving(system):
+def test_every_method_can_be_switched_to_while_moving(running):
     # naive, psap and cbf do not guarantee the position limits (the paper's point), so this
     # runs away from them, 10 cm around home; the command stays continuous whatever is active.
-    controller, hardware, relay, observer = system
+    controller, hardware, relay, observer = running
     home = TASK['home']
     t0 = time.monotonic()
     observer.send_goal(home.position - np.array([0.0, 0.0, 0.1]), home.quaternion_xyzw)
@@ -334,8 +346,8 @@ def test_every_method_can_be_switched_to_while_moving(system):
     ('limits.q_max', [1.0] * 6, 'read-only'),
 ])
 def test_invalid_parameters_are_refused_and_the_node_keeps_running(
-        system, name, value, needle):
-    controller, hardware, relay, observer = system
+        running, name, value, needle):
+    controller, hardware, relay, observer = running
     before = controller.get_parameter(name).value
     method = controller.loop.method
     result = observer.set_parameter(name, value)
@@ -348,6 +360,24 @@ def test_invalid_parameters_are_refused_and_the_node_keeps_running(
     time.sleep(0.2)
     assert len(observer.commands_since(t0)) > 0.5 * 0.2 * RATE
     assert observer.status in ('holding', 'reached')
+
+
+def test_cbf_alphas_are_set_one_by_one(running):
+    controller, hardware, relay, observer = running
+    for name, value in (('cbf.alpha1', 5.0), ('cbf.alpha2', 20.0), ('cbf.alpha3', 30.0)):
+        result = observer.set_parameter(name, value)
+        assert result.successful, result.reason
+    assert controller.config.method_parameters['cbf'] == {
+        'alpha': 15.0, 'alpha1': 5.0, 'alpha2': 20.0, 'alpha3': 30.0}
+    result = observer.set_parameter('cbf.alpha2', -1.0)      # out of its range
+    assert not result.successful
+    result = observer.set_parameter('method', 'cbf')
+    assert result.successful, result.reason
+    assert controller.loop.method_params == {'alpha1': 5.0, 'alpha2': 20.0, 'alpha3': 30.0}
+    for name in ('cbf.alpha1', 'cbf.alpha2', 'cbf.alpha3'):
+        assert observer.set_parameter(name, 0.0).successful     # 0: back to cbf.alpha
+    assert observer.set_parameter('method', 'invariance').successful
+    assert controller.config.method_parameters['cbf'] == {'alpha': 15.0}
 
 
 def test_parameters_have_descriptors():
@@ -378,8 +408,8 @@ def test_parameters_have_descriptors():
     ('base_link', (math.nan, 0.0, 0.3), 'non-finite'),
     ('base_link', (3.0, 0.0, 0.3), 'out of reach'),
 ])
-def test_bad_goals_are_refused_with_a_warning(system, frame, position, needle):
-    controller, hardware, relay, observer = system
+def test_bad_goals_are_refused_with_a_warning(running, frame, position, needle):
+    controller, hardware, relay, observer = running
     goal = TASK['pick']
     t0 = time.monotonic()
     observer.send_goal(goal.position if position is None else position,
@@ -391,8 +421,8 @@ def test_bad_goals_are_refused_with_a_warning(system, frame, position, needle):
     assert np.abs(q - q[0]).max() < 1e-4     # holding (settling by microradians), not moving
 
 
-def test_stale_joint_states_brake_and_hold_then_resume(system):
-    controller, hardware, relay, observer = system
+def test_stale_joint_states_brake_and_hold_then_resume(running):
+    controller, hardware, relay, observer = running
     intermediate = TASK['intermediate']
     t0 = time.monotonic()
     observer.send_goal(intermediate.position, intermediate.quaternion_xyzw)
@@ -425,8 +455,8 @@ def test_stale_joint_states_brake_and_hold_then_resume(system):
     assert observer.logs_since(t1, 'non-finite position')
 
 
-def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(system):
-    controller, hardware, relay, observer = system
+def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(running):
+    controller, hardware, relay, observer = running
     home = TASK['home']
     observer.send_goal(home.position, home.quaternion_xyzw)
     observer.wait_status(('tracking',), 2.0)

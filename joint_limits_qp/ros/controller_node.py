@@ -141,14 +141,15 @@ from .parameters import (
     CONTROLLER_RANGES,
     CONTROLLER_READ_ONLY,
     DeclaredParameters,
+    plain,
 )
 from .runner import run_node
 from .switching import ControllerSwitch
 from .timing import TimingStats
-from ..config import CONTROLLER_PARAMETERS, ControllerConfig, Parameter
+from ..config import CONTROLLER_PARAMETERS, ControllerConfig, Parameter, update_config
 from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
-from ..limits import METHODS
+from ..loop_parameters import apply_to_loop
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
 from ..model import parse_urdf_string
 from ..reach import ReachCheck
@@ -203,10 +204,6 @@ WATCHDOG_PERIODS = 1.5
 
 #: ``DiagnosticStatus.level`` per loop status (as the simulator records it).
 _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
-
-#: Parameter groups and the loop setter that applies them.
-_METHOD_KEYS = frozenset(['method'] + [key for key in CONTROLLER_PARAMETERS
-                                       if key.split('.')[0] in METHODS])
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
@@ -749,10 +746,11 @@ class ControllerNode(LifecycleNode):
     def _validate_parameters(self, parameters: List[RosParameter]) -> SetParametersResult:
         if self.config is None:
             return SetParametersResult(successful=True)   # validated by configure
+        changes = {p.name: plain(p.value) for p in parameters
+                   if p.name in CONTROLLER_PARAMETERS and p.type_ != RosParameter.Type.NOT_SET}
         try:
-            # Against the configured model: no URDF is parsed on the way.
-            self._pending = controller_config(self._declared.values(parameters),
-                                              self.config.model)
+            # Only what changed, against the configured model: no URDF parse, no full rebuild.
+            self._pending = update_config(self.config, changes)
         except JointLimitsQPError as exc:
             self._pending = None
             return SetParametersResult(successful=False, reason=str(exc))
@@ -761,25 +759,12 @@ class ControllerNode(LifecycleNode):
     def _apply_parameters(self, parameters: List[RosParameter]):
         if self.config is None:
             return
-        config = self._pending or controller_config(self._declared.values(), self.config.model)
+        config = self._pending or self.config
         self._pending = None
-        old = self.config.parameters
-        changed = {key for key, value in config.parameters.items() if old.get(key) != value}
+        changed = apply_to_loop(self.loop, self.config, config)
         if not changed:
             return
-        loop = self.loop
-        if changed & _METHOD_KEYS:
-            loop.set_method(config.method, **config.params_for())
-        if any(key.startswith('gains.') for key in changed):
-            loop.set_gains(config.gains.stiffness, config.gains.damping)
-        if any(key.startswith('regularisation.') for key in changed):
-            loop.set_regularisation(config.regularisation)
-        if any(key.startswith('trajectory.') for key in changed):
-            loop.set_spline_parameters(config.spline)
-        loop.position_tolerance = config.position_tolerance
-        loop.orientation_tolerance = config.orientation_tolerance
-        loop.resync_threshold = config.resync_threshold
-        loop.joint_state_timeout = config.joint_state_timeout
+        self._stamp_age = StampAge(config.joint_state_timeout, self._stamp_tolerance)
         self.config = config
         self.get_logger().info(
             'parameters set: ' + ', '.join(f'{key}={config.parameters[key]!r}'

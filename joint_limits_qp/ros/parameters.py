@@ -62,11 +62,8 @@ ROS_TYPES = {
 }
 
 #: Controller parameters fixed at start-up: the robot, its frames, the rate and the limits
-#: (the bounds, the model and the timer are built for them).
-CONTROLLER_READ_ONLY = frozenset((
-    'joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate', 'limits.q_min',
-    'limits.q_max', 'limits.dq_max', 'limits.ddq_max', 'robot_limits.q_min',
-    'robot_limits.q_max'))
+#: (the bounds, the model and the timer are built for them): the core's FIXED_KEYS.
+CONTROLLER_READ_ONLY = core_config.FIXED_KEYS
 
 #: Closed ranges of scalar controller parameters, checked by rclpy before the callbacks (NaN
 #: fails them too). Lower ends are the natural bounds where they are closed (``p >= 1``);
@@ -76,6 +73,9 @@ CONTROLLER_RANGES: Dict[str, Tuple[float, float]] = {
     'rate': (1.0, 10000.0),
     'psap.p': (1.0, 1.0e6),
     'cbf.alpha': (0.0, 1.0e6),
+    'cbf.alpha1': (0.0, 1.0e6),
+    'cbf.alpha2': (0.0, 1.0e6),
+    'cbf.alpha3': (0.0, 1.0e6),
     'invariance.p': (1.0, 1.0e6),
     'regularisation.damping': (0.0, 1.0e3),
     'regularisation.posture_weight': (0.0, 1.0e3),
