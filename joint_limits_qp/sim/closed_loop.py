@@ -37,6 +37,7 @@ import numpy as np
 from ..control_loop import ControlLoop, StepResult
 from ..errors import InvalidParameterError
 from ..fake_hardware import FakeHardware
+from ..goal_sequence import GoalOutcome
 from ..state import PoseGoal
 
 
@@ -61,22 +62,6 @@ class Trace:
     position_error: np.ndarray
     orientation_error: np.ndarray
     status: List[str]
-
-
-@dataclass(frozen=True)
-class GoalOutcome:
-    """How one goal went: sent at ``sent``, reached at ``reached_at`` (``None`` if not)."""
-
-    name: str
-    goal: PoseGoal
-    sent: float
-    reached_at: Optional[float]
-    position_error: float
-    orientation_error: float
-
-    @property
-    def reached(self) -> bool:
-        return self.reached_at is not None
 
 
 class Simulator:
@@ -248,8 +233,9 @@ class Simulator:
             if not result.goal_reached:
                 reached_at = None
             position_error, orientation_error = self.loop.goal_error(self.hardware.position)
-            outcomes.append(GoalOutcome(name, goal, sent, reached_at, position_error,
-                                        orientation_error))
+            outcomes.append(GoalOutcome(name, sent, reached_at=reached_at, goal=goal,
+                                        position_error=position_error,
+                                        orientation_error=orientation_error))
         return outcomes
 
 

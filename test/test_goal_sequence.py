@@ -1,0 +1,118 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""GoalSequence: the goal sender's logic (the pick_and_place node's), driven by statuses."""
+
+import math
+
+from joint_limits_qp.config import load_task_config
+from joint_limits_qp.errors import InvalidParameterError
+from joint_limits_qp.goal_sequence import GoalSequence
+import pytest
+
+TASK = load_task_config()
+
+
+def sequence(**times):
+    values = {'accept_timeout': 2.0, 'goal_timeout': 30.0, 'settle_time': 0.2}
+    values.update(times)
+    return GoalSequence(TASK.waypoints, TASK.frame_id, **values)
+
+
+def run_to_goal(seq, now, goal_index):
+    """Accept and reach the current goal; returns the time and the next goal sent."""
+    seq.on_status('tracking', now)
+    assert seq.tick(now + 0.1)[0] is None
+    seq.on_status('reached', now + 1.0)
+    assert seq.tick(now + 1.1)[0] is None            # not settled yet
+    goal, messages = seq.tick(now + 1.3)
+    assert seq.outcomes[goal_index].reached
+    return now + 1.3, goal, messages
+
+
+def test_it_waits_for_a_ready_controller_then_sends_every_goal_in_order():
+    seq = sequence()
+    assert seq.tick(0.0) == (None, [])                # no status yet
+    for status in ('unconfigured', 'inactive', 'waiting'):
+        seq.on_status(status, 0.0)
+        assert seq.tick(0.1)[0] is None
+    seq.on_status('holding', 0.2)
+    assert seq.tick(0.3, ready=False)[0] is None      # nobody subscribes to the goals yet
+    goal, messages = seq.tick(0.4)
+    assert goal.frame_id == TASK.frame_id and (goal.position == TASK.waypoints[0].position).all()
+    assert goal.stamp == 0.4 and 'goal 1/4' in messages[0][1]
+    now = 0.4
+    for index in range(len(TASK.waypoints)):
+        now, goal, messages = run_to_goal(seq, now, index)
+        if index + 1 < len(TASK.waypoints):
+            assert (goal.position == TASK.waypoints[index + 1].position).all()
+    assert goal is None and seq.done and seq.all_reached
+    assert messages[-1] == ('info', '4/4 goals reached')
+    assert [o.name for o in seq.outcomes] == [w.name for w in TASK.waypoints]
+    assert all(o.accepted is not None and o.reached_at > o.sent for o in seq.outcomes)
+
+
+def test_a_goal_not_accepted_stops_the_sequence():
+    seq = sequence(accept_timeout=2.0)
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    assert seq.tick(1.9)[0] is None and not seq.done
+    goal, messages = seq.tick(2.1)
+    assert goal is None and seq.done and not seq.all_reached
+    assert 'not accepted within 2 s' in seq.outcomes[0].failure
+    assert messages[0][0] == 'error'
+
+
+@pytest.mark.parametrize('status', ['stopping', 'error'])
+def test_a_dropped_goal_stops_the_sequence(status):
+    seq = sequence()
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    seq.on_status(status, 1.0)
+    seq.tick(1.1)
+    assert seq.done and 'dropped by the controller' in seq.outcomes[0].failure
+
+
+def test_a_goal_not_reached_in_time_is_given_up_for_the_next():
+    seq = sequence(goal_timeout=5.0)
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    goal, messages = seq.tick(5.1)
+    assert goal is not None and (goal.position == TASK.waypoints[1].position).all()
+    assert seq.outcomes[0].failure == 'not reached within 5 s' and not seq.outcomes[0].reached
+    assert messages[0][0] == 'warning'
+
+
+def test_a_reached_status_that_flickers_does_not_settle():
+    seq = sequence(settle_time=0.2)
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    seq.on_status('tracking', 0.1)
+    seq.on_status('reached', 1.0)
+    seq.on_status('tracking', 1.1)                    # a re-plan: not reached any more
+    assert seq.tick(1.5)[0] is None and not seq.outcomes[0].reached
+
+
+@pytest.mark.parametrize('times', [
+    {'accept_timeout': -1.0}, {'goal_timeout': math.nan}, {'settle_time': math.inf}])
+def test_bad_times_are_refused(times):
+    with pytest.raises(InvalidParameterError):
+        sequence(**times)
+
+
+def test_no_waypoints_is_refused():
+    with pytest.raises(InvalidParameterError, match='at least one waypoint'):
+        GoalSequence((), 'base_link', 1.0, 1.0, 0.0)
