@@ -875,7 +875,21 @@ def load_fake_hardware_config(path=None, overrides=None) -> FakeHardwareConfig:
     """
     node = 'fake_hardware'
     grouped = _group_overrides(overrides)
-    raw = _section(_read_file(path), node, FAKE_HARDWARE_PARAMETERS, grouped)
+    return _fake_hardware(_section(_read_file(path), node, FAKE_HARDWARE_PARAMETERS, grouped))
+
+
+def fake_hardware_from_parameters(parameters: Mapping[str, Any]) -> FakeHardwareConfig:
+    """Validate a ``fake_hardware`` parameter dictionary (the ROS node's), as the file's.
+
+    Raises:
+        ConfigError: as :func:`load_fake_hardware_config`, naming the key.
+    """
+    return _fake_hardware(_section({'fake_hardware': {'ros__parameters': dict(parameters)}},
+                                   'fake_hardware', FAKE_HARDWARE_PARAMETERS, {}))
+
+
+def _fake_hardware(raw) -> FakeHardwareConfig:
+    node = 'fake_hardware'
     names = _check_type(node, 'joint_names',
                         raw.get('joint_names', FAKE_HARDWARE_PARAMETERS['joint_names'].default),
                         FAKE_HARDWARE_PARAMETERS['joint_names'])
@@ -927,13 +941,35 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
     grouped = _group_overrides(overrides)
     raw = _node_parameters(_read_file(path), node) or {}
     raw.update(grouped.get(node, {}))
+    return _task(raw)
+
+
+def task_from_parameters(parameters: Mapping[str, Any]) -> TaskConfig:
+    """Validate a ``pick_and_place`` parameter dictionary (the ROS node's), as the file's.
+
+    Raises:
+        ConfigError: as :func:`load_task_config`, naming the key.
+    """
+    return _task(dict(parameters))
+
+
+def waypoint_parameters(names) -> Dict[str, Parameter]:
+    """The table entries ``NAME.position`` and ``NAME.orientation`` of each waypoint."""
+    table = {}
+    for name in names:
+        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
+        table[f'{name}.orientation'] = Parameter(
+            'double[]', None, f'{name}: unit quaternion x y z w')
+    return table
+
+
+def _task(raw) -> TaskConfig:
+    node = 'pick_and_place'
     spec_waypoints = TASK_PARAMETERS['waypoints']
     names = _check_type(node, 'waypoints', raw.get('waypoints', spec_waypoints.default),
                         spec_waypoints)
     table = dict(TASK_PARAMETERS)
-    for name in names:
-        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
-        table[f'{name}.orientation'] = Parameter('double[]', None, f'{name}: x y z w')
+    table.update(waypoint_parameters(names))
     for key, value in list(raw.items()):
         if key in table:
             raw[key] = _coerce(table[key], value)
@@ -964,7 +1000,8 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
 
 
 __all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FIXED_KEYS', 'RUNTIME_SECTIONS',
-           'update_config', 'config_from_parameters', 'FAKE_HARDWARE_PARAMETERS',
+           'update_config', 'config_from_parameters', 'fake_hardware_from_parameters',
+           'task_from_parameters', 'waypoint_parameters', 'FAKE_HARDWARE_PARAMETERS',
            'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',
            'default_config_path', 'load_config', 'load_fake_hardware_config',
            'load_task_config', 'parse_override']

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The driver's-view helper of joint_limits_qp/ros/timing.py (no rclpy: runs everywhere)."""
+"""The driver's-view helper of joint_limits_qp/timing.py (no rclpy: runs everywhere)."""
 
 from joint_limits_qp.ros.timing import applied_motion, names_to_order
 import numpy as np

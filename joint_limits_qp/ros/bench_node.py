@@ -64,7 +64,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .timing import applied_motion, names_to_order, TimingStats
+from ..timing import applied_motion, names_to_order, TimingStats
 
 ROOT = Path(__file__).resolve().parents[2]
 PERIOD = 0.002

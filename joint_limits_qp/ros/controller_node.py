@@ -145,7 +145,6 @@ from .parameters import (
 )
 from .runner import run_node
 from .switching import ControllerSwitch
-from .timing import TimingStats
 from ..config import CONTROLLER_PARAMETERS, ControllerConfig, Parameter, update_config
 from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
@@ -154,6 +153,7 @@ from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from
 from ..model import parse_urdf_string
 from ..reach import ReachCheck
 from ..stamp_age import StampAge
+from ..timing import TimingStats
 
 #: The node's own parameters (not in the parameter file, which the simulator reads too).
 NODE_PARAMETERS = {

@@ -28,13 +28,10 @@ controller`` alone runs the UR5e set-up); ``--params-file`` and ``-p`` override 
 """
 
 import math
-from pathlib import Path
-import tempfile
 from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter as RosParameter
-import yaml
 
 from .. import config as core_config
 from ..config import (
@@ -208,22 +205,13 @@ def controller_config(values: Mapping[str, Any], model=None) -> ControllerConfig
     return core_config.config_from_parameters(values, model)
 
 
-def _through_file(loader, node: str, values: Mapping[str, Any]):
-    # The fake hardware's and the task's loaders only read files: write the values as the
-    # parameter file they came from (once, at start-up) so the same validation applies.
-    with tempfile.TemporaryDirectory(prefix='joint_limits_qp_') as folder:
-        path = Path(folder) / 'parameters.yaml'
-        path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)}}))
-        return loader(path)
-
-
 def fake_hardware_config(values: Mapping[str, Any]) -> FakeHardwareConfig:
     """The validated fake-hardware configuration of parameter values.
 
     Raises:
         ConfigError: an invalid value, named.
     """
-    return _through_file(load_fake_hardware_config, 'fake_hardware', values)
+    return core_config.fake_hardware_from_parameters(values)
 
 
 def task_config(values: Mapping[str, Any]) -> TaskConfig:
@@ -232,7 +220,7 @@ def task_config(values: Mapping[str, Any]) -> TaskConfig:
     Raises:
         ConfigError: an invalid value, named.
     """
-    return _through_file(load_task_config, 'pick_and_place', values)
+    return core_config.task_from_parameters(values)
 
 
 # -- defaults: the package's configuration ---------------------------------------------------
@@ -276,14 +264,8 @@ def task_defaults() -> Dict[str, Any]:
     return _package_defaults(lambda: task_values(load_task_config()))
 
 
-def waypoint_parameters(names: Iterable[str]) -> Dict[str, Parameter]:
-    """The table entries ``NAME.position`` and ``NAME.orientation`` of each waypoint."""
-    table = {}
-    for name in names:
-        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
-        table[f'{name}.orientation'] = Parameter(
-            'double[]', None, f'{name}: unit quaternion x y z w')
-    return table
+#: The table entries of each waypoint (the core's table, one source).
+waypoint_parameters = core_config.waypoint_parameters
 
 
 __all__ = ['CONTROLLER_RANGES', 'CONTROLLER_READ_ONLY', 'DeclaredParameters',
