@@ -103,7 +103,6 @@ state carries over, so the command does not jump.
 import functools
 import gc
 import math
-import re
 import sys
 import time
 import traceback
@@ -153,6 +152,7 @@ from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from
 from ..model import parse_urdf_string
 from ..reach import ReachCheck
 from ..stamp_age import StampAge
+from ..throttle import MessageThrottle
 from ..timing import TimingStats
 
 #: The node's own parameters (not in the parameter file, which the simulator reads too).
@@ -207,7 +207,6 @@ _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
-_NUMBERS = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf')
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -277,7 +276,7 @@ class ControllerNode(LifecycleNode):
         self._description_model = None             # its parsed pin.Model (for configure)
         self.descriptions_received = 0
         self._pending: Optional[ControllerConfig] = None
-        self._warned = {}
+        self._throttle = MessageThrottle(WARN_PERIOD)
         self._reset_counters()
         self._status_pub = self.create_publisher(String, STATUS_TOPIC, STATUS_QOS)
         self._status_msg = String()
@@ -676,15 +675,9 @@ class ControllerNode(LifecycleNode):
         self.get_logger().warning(text)
 
     def _throttled(self, text: str) -> bool:
-        # One message of each kind (its text without the numbers) per WARN_PERIOD.
-        kind = _NUMBERS.sub('#', text)
-        now = time.monotonic()
-        if now - self._warned.get(kind, -math.inf) < WARN_PERIOD:
-            return True
-        if len(self._warned) > 64:
-            self._warned.clear()
-        self._warned[kind] = now
-        return False
+        # One message of each kind (its text without the numbers) per WARN_PERIOD, on the
+        # monotonic wall clock (logging is for people: it need not follow sim time).
+        return not self._throttle.allow(text, time.monotonic())
 
     # -- diagnostics -------------------------------------------------------------------------
 
