@@ -415,6 +415,7 @@ def test_use_sim_time_runs_the_loop_and_the_staleness_on_clock(make_system):
     # arm stops after state.timeout.
     driver.wall_stamps = True
     driver.wait_status(('stopping',), 10.0)
-    assert 'ahead of the clock' in dict(controller.diagnostics_values())['last_warning']
+    refusal = dict(controller.diagnostics_values())['last_joint_state_refusal']
+    assert 'ahead of the clock' in refusal, refusal
     driver.wall_stamps = False
     driver.wait_status(('holding', 'reached'), 10.0)

@@ -314,6 +314,7 @@ class ControllerNode(LifecycleNode):
         self.goals_refused = 0
         self.joint_states_refused = 0
         self._last_warning = ''
+        self._last_refusal = ''
 
     def _seconds(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -553,13 +554,11 @@ class ControllerNode(LifecycleNode):
             measured = joint_state_from_msg(msg)
         except InvalidStateError as exc:
             # Not passed on: without a valid state the loop stops after state.timeout.
-            self.joint_states_refused += 1
-            self._warn(f'joint state refused: {exc}', throttle=True)
+            self._refuse_joint_state(str(exc))
             return
         stale = self._stamp_age.check(measured.stamp, now)
         if stale is not None:
-            self.joint_states_refused += 1
-            self._warn(f'joint state refused: {stale}', throttle=True)
+            self._refuse_joint_state(stale)
             return
         if self.step_trigger == 'joint_state':
             self._last_triggered = now
@@ -569,6 +568,11 @@ class ControllerNode(LifecycleNode):
                 return
             self.joint_states_deferred += 1
         self._measured = measured
+
+    def _refuse_joint_state(self, reason: str):
+        self.joint_states_refused += 1
+        self._last_refusal = f'joint state refused: {reason}'
+        self._warn(self._last_refusal, throttle=True)
 
     def _on_timer(self):
         if not self._streaming:
@@ -718,6 +722,8 @@ class ControllerNode(LifecycleNode):
                    ('goal_reached', self.loop.goal_reached)]
         if self._last_warning:
             values.append(('last_warning', self._last_warning))
+        if self._last_refusal:
+            values.append(('last_joint_state_refusal', self._last_refusal))
         return values
 
     def _publish_diagnostics(self):
