@@ -615,7 +615,7 @@ def _method_parameters(node, v, limits: JointLimits, rate: float, methods):
                     f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
                 ) from None
         except JointLimitsQPError as error:
-            named = [f'{method}.{name}' for name in params if str(error).startswith(name)]
+            named = [f'{method}.{name}' for name in params if str(error).startswith(f'{name} ')]
             key = f' ({named[0]})' if named else ''
             raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
         method_parameters[method] = params

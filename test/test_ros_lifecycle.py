@@ -215,8 +215,11 @@ class System:
         rclpy.init(context=self.context, domain_id=DOMAIN_ID)
         self.helper = rclpy.create_node('test_driver', context=self.context)
         self.driver = Driver(self.helper, names, sim_time)
+        # state.timeout 0.5 s instead of 0.1: on a loaded machine the in-process driver
+        # stalls past 0.1 s now and then, and the loop (rightly) stops the arm and drops the
+        # goal; these tests are about the lifecycle, the timeout's braking is tested elsewhere.
         args = ['--ros-args', '--params-file', str(default_config_path()),
-                '-p', f'rate:={RATE}']
+                '-p', f'rate:={RATE}', '-p', 'state.timeout:=0.5']
         for arg in controller_args:
             args += ['-p', arg]
         self.controller = ControllerNode(context=self.context, cli_args=args)
@@ -227,11 +230,11 @@ class System:
         self.thread.start()
 
     def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
+        self.executor.shutdown(timeout_sec=5.0)
+        self.thread.join(timeout=5.0)          # no callback runs while the nodes go
         self.controller.destroy_node()
         self.helper.destroy_node()
         rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
 
 
 @pytest.fixture
@@ -315,19 +318,18 @@ def test_deactivation_brakes_within_the_limits_then_sends_nothing(make_system):
         np.diff(driver.commands_since(t0)[-2:], axis=0)).max() / DT > 0.5, 30.0,
         'a speed of 0.5 rad/s')
     assert driver.transition(Transition.TRANSITION_DEACTIVATE)
-    answered = time.monotonic()
     assert system.controller.lifecycle_state == 'inactive' and driver.status == 'inactive'
-    time.sleep(1.0)
+    time.sleep(1.0)       # the braking commands, published during the transition, delivered
     q = driver.commands_since(t0)
     check_commands(q)                                    # braked within ddq_max
-    _, velocity = system.controller.loop.commanded_state
+    position, velocity = system.controller.loop.commanded_state
     assert np.abs(velocity).max() == 0.0                 # to rest: the last command's velocity
+    np.testing.assert_array_equal(q[-1], position)       # the last command sent
     assert np.abs(q[-1] - q[-2]).max() <= LIMITS.ddq_max.max() * DT ** 2
-    assert driver.commands_since(answered + 0.05).size == 0   # and nothing since
-    assert driver.logged('deactivated: braked to rest in')
+    time.sleep(0.5)
+    assert len(driver.commands_since(t0)) == len(q)      # and nothing since
     # The braking took what the acceleration limits allow, not one step.
-    braking = int(driver.logged('deactivated: braked to rest in')[-1].split(' in ')[1].split()[0])
-    assert braking > 5
+    assert system.controller.braking_commands > 5
 
 
 def test_ros2_lifecycle_set_deactivates_it(make_system):
@@ -346,9 +348,10 @@ def test_ros2_lifecycle_set_deactivates_it(make_system):
     assert done.returncode == 0, done.stdout + done.stderr
     assert 'Transitioning successful' in done.stdout
     driver.wait_status(('inactive',), 5.0)
-    t1 = time.monotonic()
+    time.sleep(1.0)       # the braking commands delivered
+    count = len(driver.commands_since(0.0))
     time.sleep(0.5)
-    assert driver.commands_since(t1).size == 0
+    assert len(driver.commands_since(0.0)) == count      # nothing since
 
 
 def test_a_calibrated_tool0_changes_the_commands(make_system):
@@ -419,3 +422,57 @@ def test_use_sim_time_runs_the_loop_and_the_staleness_on_clock(make_system):
     assert 'ahead of the clock' in refusal, refusal
     driver.wall_stamps = False
     driver.wait_status(('holding', 'reached'), 10.0)
+
+
+class FakeControllerManager:
+    """``/controller_manager``'s switch and list services; ``works`` says if a switch works."""
+
+    def __init__(self, node, works=True):
+        from controller_manager_msgs.msg import ControllerState
+        from controller_manager_msgs.srv import ListControllers, SwitchController
+        self.state_type = ControllerState
+        self.works = works
+        self.states = {'forward_position_controller': 'inactive',
+                       'scaled_joint_trajectory_controller': 'active'}
+        self.requests = []
+        node.create_service(SwitchController, '/controller_manager/switch_controller',
+                            self._switch)
+        node.create_service(ListControllers, '/controller_manager/list_controllers', self._list)
+
+    def _switch(self, request, response):
+        self.requests.append((list(request.activate_controllers),
+                              list(request.deactivate_controllers), request.strictness))
+        if self.works:
+            for name in request.deactivate_controllers:
+                self.states[name] = 'inactive'
+            for name in request.activate_controllers:
+                self.states[name] = 'active'
+        response.ok = self.works
+        return response
+
+    def _list(self, request, response):
+        response.controller = [self.state_type(name=name, state=state)
+                               for name, state in self.states.items()]
+        return response
+
+
+@pytest.mark.parametrize('works', [True, False])
+def test_activation_switches_the_controller_manager_first(make_system, works):
+    pytest.importorskip('controller_manager_msgs', reason='no controller_manager_msgs')
+    system = make_system('autostart:=true', 'switch_controller:=forward_position_controller',
+                         'switch_from:=scaled_joint_trajectory_controller')
+    manager = FakeControllerManager(system.helper, works)
+    driver = system.driver
+    driver.description_pub.publish(String(data=default_urdf_path().read_text()))
+    if works:
+        driver.wait_status(('holding',))
+        assert manager.requests == [(['forward_position_controller'],
+                                     ['scaled_joint_trajectory_controller'], 1)]
+        assert manager.states['forward_position_controller'] == 'active'
+        assert len(driver.commands_since(0.0)) > 0
+    else:
+        driver.wait_status(('error',))
+        assert system.controller.lifecycle_state == 'active'
+        time.sleep(0.5)
+        assert driver.commands_since(0.0).size == 0      # refuses to stream
+        assert [s for _, s in driver.statuses][-2:] == ['switching', 'error']

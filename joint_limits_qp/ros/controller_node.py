@@ -272,6 +272,7 @@ class ControllerNode(LifecycleNode):
         self._switch: Optional[ControllerSwitch] = None
         self._streaming = False
         self._autostart = bool(extra('autostart'))
+        self.braking_commands = 0     # sent by the last deactivation
         self._description: Optional[str] = None    # the newest robot_description text
         self._description_model = None             # its parsed pin.Model (for configure)
         self.descriptions_received = 0
@@ -327,11 +328,11 @@ class ControllerNode(LifecycleNode):
         self._start_up()
 
     def _start_up(self):
-        """``autostart``: configure, then activate."""
-        self._autostart = False
+        """``autostart``: configure, then activate (a failed configure waits for the next URDF)."""
         if self.lifecycle_state == UNCONFIGURED:
             self.trigger_configure()
         if self.lifecycle_state == INACTIVE:
+            self._autostart = False
             self.trigger_activate()
 
     def _on_description(self, msg: String):
@@ -490,7 +491,7 @@ class ControllerNode(LifecycleNode):
 
     @_transition
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        sent = self._brake_to_rest('deactivating')
+        sent = self.braking_commands = self._brake_to_rest('deactivating')
         self._streaming = False
         if self._switch is not None:
             self._switch.cancel()
