@@ -19,10 +19,12 @@ The installed launch file runs the controller in front of ros2_control's control
 as the UR driver), with the ``pick_and_place`` goal sender, on a DDS domain of its own
 (``ROS_DOMAIN_ID``, else a random one in 0-101). The test listens to the broadcaster's
 ``/joint_states`` (one per update: the positions the hardware applied, matched by name) and
-asserts the four goals reached and every position inside the limits; it prints the driver's
-view: updates stepping more than ``dq_max dt`` (a UR protective stop) and the share of updates
-with a second difference beyond ``ddq_max dt^2``, and asserts 0 and below ``MAX_SHARE_OVER`` %
-when told to.
+asserts the four goals reached (the controller configured from the ``/robot_description`` that
+the controller manager reads too, activated through its lifecycle, which switches the controller
+manager to ``forward_position_controller``) and every position inside the limits; it prints the
+driver's view: updates stepping more than ``dq_max dt`` (a UR protective stop) and the share of
+updates with a second difference beyond ``ddq_max dt^2``, and asserts 0 and below
+``MAX_SHARE_OVER`` % when told to.
 The controller runs SCHED_FIFO (launch argument) and the test makes the controller manager's
 other threads SCHED_FIFO too (where permitted), as on a robot PC. The driver's view (no applied
 step above ``dq_max dt``, the share of updates over the acceleration limit, the lost joint states)
@@ -119,8 +121,11 @@ def generate_test_description():
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'ur5e_mock.launch.py')),
+            # The controller's activation asks the controller manager for
+            # forward_position_controller (the spawner's: retried until it is active).
             launch_arguments={'step_trigger': STEP_TRIGGER, 'log_level': 'warn',
                               'realtime_priority': str(CONTROLLER_PRIORITY),
+                              'switch_controller': 'forward_position_controller',
                               'params_file': str(params)}.items()),
         pick_and_place,
         launch_testing.actions.ReadyToTest(),

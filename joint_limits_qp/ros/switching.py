@@ -18,8 +18,10 @@ What ``ros2 control switch_controllers --activate forward_position_controller --
 scaled_joint_trajectory_controller`` does, from the controller's ``activate`` transition:
 ``controller_manager_msgs/srv/SwitchController`` (best effort: a controller already active is
 no error), then ``ListControllers`` to see that the target *is* active and the others are not.
-Only then does the callback say yes; every step is asynchronous (the executor that runs the
-transition must keep spinning for the answers). Without ``controller_manager_msgs`` the
+Only then does the callback say yes. A target not active yet (not loaded or configured: the
+controller manager's spawner may still be at work) is asked again every ``RETRY_PERIOD`` s until
+``SERVICE_TIMEOUT``. Every step is asynchronous (the executor that runs the transition must
+keep spinning for the answers). Without ``controller_manager_msgs`` the
 configuration fails with the package to install.
 """
 
@@ -33,6 +35,8 @@ from ..errors import ConfigError
 SERVICE_TIMEOUT = 10.0
 #: How often the service's readiness is polled, s.
 POLL_PERIOD = 0.05
+#: Seconds between two switches while the target is not active yet.
+RETRY_PERIOD = 0.5
 
 
 class ControllerSwitch:
@@ -110,6 +114,10 @@ class ControllerSwitch:
             return
         states = {c.name: c.state for c in future.result().controller}
         if states.get(self.target) != 'active':
+            if generation == self._generation and self._waited + RETRY_PERIOD < SERVICE_TIMEOUT:
+                self._waited += RETRY_PERIOD      # not loaded or configured yet: again
+                self._timer = self._node.create_timer(RETRY_PERIOD, self._poll)
+                return
             self._answer(generation, False,
                          f'{self.target} is {states.get(self.target, "not loaded")!r} after the '
                          f'switch (controllers: {states})')
@@ -145,4 +153,4 @@ class ControllerSwitch:
         self._node.destroy_client(self._list)
 
 
-__all__ = ['ControllerSwitch', 'POLL_PERIOD', 'SERVICE_TIMEOUT']
+__all__ = ['ControllerSwitch', 'POLL_PERIOD', 'RETRY_PERIOD', 'SERVICE_TIMEOUT']
