@@ -127,7 +127,13 @@ class PickAndPlaceNode(Node):
             self._publisher.publish(msg_from_dict(PoseStamped, pose_goal_to_dict(goal)))
         logger = self.get_logger()
         for level, text in messages:
-            getattr(logger, level)(text)
+            # One call site per severity: rclpy refuses another severity from the same line.
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warning':
+                logger.warning(text)
+            else:
+                logger.info(text)
         if self.sequence.done:
             self._timer.cancel()
             self.done.set_result(self.sequence.outcomes)
