@@ -62,6 +62,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter as RosParameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ..timing import applied_motion, names_to_order, TimingStats
@@ -150,9 +151,9 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
             self.callback_cpu_ns = []
             super().__init__(**kwargs)
 
-        def _step(self):
+        def _step(self, measured):
             cpu = time.thread_time_ns()
-            super()._step()
+            super()._step(measured)
             self.callback_cpu_ns.append(time.thread_time_ns() - cpu)
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
@@ -162,7 +163,11 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
                args=['--ros-args', '--params-file', str(config), '--log-level', 'warn'])
     hardware = sender = None
     try:
-        node = MeasuredController(context=context)
+        # The URDF file (no description publisher here), configured and activated at once.
+        node = MeasuredController(context=context, parameter_overrides=[
+            RosParameter('robot_description_source', value='file')])
+        node.trigger_configure()
+        node.trigger_activate()
         node.timing = TimingStats(node.period, window=int(seconds / node.period) + 1000)
         hardware = _child('fake_hardware_node', env, config)
         sender = _child('pick_and_place_node', env, config)
