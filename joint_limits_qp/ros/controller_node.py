@@ -50,10 +50,11 @@ the position command on ``/forward_position_controller/commands`` (six values in
 ``~/status`` when it changes. Everything the arm does is decided by the loop: it sends nothing
 before a complete, finite joint state, then holds; it brakes within the acceleration limits and
 holds when the joint states are incomplete, non-finite or older than ``state.timeout``, and
-resumes on fresh data; it refuses non-finite goals and goals in another frame. This node adds
-the refusal of goals out of reach (:class:`~joint_limits_qp.reach.ReachCheck`) and of joint
-states whose ``header.stamp`` is older than ``state.timeout + stamp_tolerance`` or ahead of the
-clock by more than ``stamp_tolerance`` (:class:`~joint_limits_qp.stamp_age.StampAge`).
+resumes on fresh data; it refuses non-finite goals, goals in another frame and goals out of
+reach (:class:`~joint_limits_qp.reach.ReachCheck`), as in the simulator and the replay. This node
+adds the refusal of joint states whose ``header.stamp`` is older than ``state.timeout +
+stamp_tolerance`` or ahead of the clock by more than ``stamp_tolerance``
+(:class:`~joint_limits_qp.stamp_age.StampAge`).
 
 When a step runs (``step_trigger``):
 
@@ -150,7 +151,6 @@ from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..loop_parameters import apply_to_loop
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
 from ..model import parse_urdf_string
-from ..reach import ReachCheck
 from ..stamp_age import StampAge
 from ..throttle import MessageThrottle
 from ..timing import TimingStats
@@ -369,7 +369,6 @@ class ControllerNode(LifecycleNode):
             self.get_logger().error(f'configure failed: {exc}')
             return _FAILURE
         self.config, self.loop = config, loop
-        self._reach = ReachCheck(loop.model)
         self._stamp_age = StampAge(config.joint_state_timeout, self._stamp_tolerance)
         self.period = config.dt
         self._period_ns = config.dt * 1e9
@@ -419,7 +418,6 @@ class ControllerNode(LifecycleNode):
         except JointLimitsQPError as exc:
             self.get_logger().error(f'activate failed: {exc}')
             return _FAILURE
-        self._reach = ReachCheck(self.loop.model)
         self._reset_counters()
         self.timing = TimingStats(self.period, self._timing_window)
         self.lifecycle_state = 'active'
@@ -591,9 +589,9 @@ class ControllerNode(LifecycleNode):
             self._warn(f'goal refused: the controller is {self.status}, not streaming')
             return
         try:
+            # Frame, finiteness and reach are the loop's to judge (one data path with the
+            # simulator and the replay); only what is no goal at all stops here.
             goal = pose_goal_from_msg(msg)
-            if goal.frame_id == self.loop.base_frame:   # other frames: the loop refuses them
-                self._reach.check(goal.position)
         except InvalidStateError as exc:
             self.goals_refused += 1
             self._warn(f'goal refused: {exc}')
