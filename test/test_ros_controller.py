@@ -124,6 +124,15 @@ class Observer:
         with self.lock:
             return np.array([q for t, q in self.commands if t >= t0]).reshape(-1, 6)
 
+    def wait_commands(self, t0, count, timeout=20.0):
+        """At least ``count`` commands since ``t0`` (waited for, generously); all of them."""
+        end = time.monotonic() + timeout
+        while len(self.commands_since(t0)) < count and time.monotonic() < end:
+            time.sleep(0.01)
+        q = self.commands_since(t0)
+        assert len(q) >= count, f'{len(q)} commands in {timeout} s, expected {count}'
+        return q
+
     def logs_since(self, t0, needle):
         with self.lock:
             return [text for t, _, text in self.logs if t >= t0 and needle in text]
@@ -254,9 +263,7 @@ def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
     relay.mode = 'forward'
     observer.wait_status(('holding',), 5.0)
     t0 = time.monotonic()
-    time.sleep(0.5)
-    q = observer.commands_since(t0)
-    assert len(q) > 0.5 * 0.5 * RATE
+    q = observer.wait_commands(t0, int(0.5 * RATE))
     # The hold is the measured (initial) pose; the command goes in the driver's order.
     np.testing.assert_allclose(q, np.tile(HOME, (len(q), 1)), atol=1e-9)
 
@@ -356,9 +363,7 @@ def test_invalid_parameters_are_refused_and_the_node_keeps_running(
     after = controller.get_parameter(name).value
     assert np.array_equal(np.asarray(after), np.asarray(before))
     assert controller.loop.method == method
-    t0 = time.monotonic()
-    time.sleep(0.2)
-    assert len(observer.commands_since(t0)) > 0.5 * 0.2 * RATE
+    observer.wait_commands(time.monotonic(), int(0.2 * RATE))     # the commands keep coming
     assert observer.status in ('holding', 'reached')
 
 
@@ -433,15 +438,16 @@ def test_stale_joint_states_brake_and_hold_then_resume(running):
     assert moving > 0.1                                  # rad/s: the arm is moving
     t_block = time.monotonic()
     relay.mode = 'block'
-    observer.wait_status(('stopping',), 1.0)
-    time.sleep(1.5)
+    observer.wait_status(('stopping',), 5.0)
+    time.sleep(1.5)                                      # at rest by then (0.63 s at most)
     q = observer.commands_since(t0)
     check_commands(q)                                    # braked within ddq_max
-    held = observer.commands_since(time.monotonic() - 0.5)
-    assert len(held) > 0.5 * 0.5 * RATE
+    held = observer.wait_commands(time.monotonic(), int(0.5 * RATE))
     assert np.abs(held - held[0]).max() == 0.0           # and holds
     warnings = observer.logs_since(t_block, 'no valid joint state')
-    assert 1 <= len(warnings) <= 3                       # throttled (1 s)
+    blocked = time.monotonic() - t_block
+    # Throttled: one a second (a stalled machine stretches the window, not the rate).
+    assert 1 <= len(warnings) <= 1 + math.ceil(blocked), (len(warnings), blocked)
     relay.mode = 'forward'
     observer.wait_status(('holding',), 2.0)
     assert controller.loop.goal_active is False          # the goal was dropped
@@ -468,22 +474,21 @@ def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(running):
     t0 = time.monotonic()
     controller.loop.step = broken_step           # the instance attribute shadows the method
     try:
-        observer.wait_status(('error',), 1.0)
-        time.sleep(1.5)
-        q = observer.commands_since(t0)
-        assert len(q) > 0.5 * 1.5 * RATE            # the command stream never stopped
+        observer.wait_status(('error',), 5.0)
+        q = observer.wait_commands(t0, int(1.5 * RATE))    # the command stream never stopped
         assert np.isfinite(q).all()
         if hasattr(type(controller.loop), 'brake'):
             check_commands(q)                         # braking within the limits
-            held = observer.commands_since(time.monotonic() - 0.3)
+            held = observer.wait_commands(time.monotonic(), int(0.3 * RATE))
             assert np.abs(held - held[-1]).max() < 1e-9
         else:                                         # no braking step yet: the last command
             assert np.abs(q - q[-1]).max() == 0.0
         logged = observer.logs_since(t0, 'the step raised')
-        assert 1 <= len(logged) <= 3                  # throttled: once per second
+        elapsed = time.monotonic() - t0
+        assert 1 <= len(logged) <= 1 + math.ceil(elapsed)   # throttled: once per second
         assert 'injected fault' in logged[0] and 'Traceback' in logged[0]
         diagnostics = dict(controller.diagnostics_values())
-        assert diagnostics['step_exceptions'] > 0.5 * 1.5 * RATE
+        assert diagnostics['step_exceptions'] >= int(1.5 * RATE)
         assert 'injected fault' in diagnostics['last_exception']
         assert controller.status == 'error'
     finally:
