@@ -42,6 +42,7 @@ Sections: ``controller`` (:class:`ControllerConfig`), ``fake_hardware``
 Section 4 task). Other nodes' sections are left alone.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 import difflib
 import math
@@ -80,21 +81,30 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
                      'wrist_1_joint', 'wrist_2_joint', 'wrist_3_joint'],
         "joints in the order of the position command (the UR driver's)"),
     'urdf': Parameter('string', '', "URDF file; empty: the package's urdf/ur5e.urdf"),
+    'tf_prefix': Parameter(
+        'string', '', "prefix of every joint and frame name (the UR driver's tf_prefix); "
+        'joint_names, base_frame and tool_frame are given without it'),
     'base_frame': Parameter('string', 'base_link', 'frame of goals, J and the tool pose'),
     'tool_frame': Parameter('string', 'tool0', 'the controlled frame'),
     'rate': Parameter('double', 500.0, 'control rate, Hz; dt = 1/rate in eqs. (1)-(36)'),
     'method': Parameter('string', 'invariance', f'bound method: {", ".join(METHODS)}'),
     'psap.p': Parameter('double', 100.0, 'PSAP horizon in steps, >= 1 (Section 3: 100)'),
     'cbf.alpha': Parameter('double', 15.0, 'CBF alpha_1 = alpha_2 = alpha_3, > 0 (Section 3: 15)'),
+    'cbf.alpha1': Parameter('double', 0.0, 'CBF alpha_1 alone, > 0; 0: cbf.alpha'),
+    'cbf.alpha2': Parameter('double', 0.0, 'CBF alpha_2 alone, > 0; 0: cbf.alpha'),
+    'cbf.alpha3': Parameter('double', 0.0, 'CBF alpha_3 alone, > 0; 0: cbf.alpha'),
     'invariance.p': Parameter('double', 2.0, 'invariance horizon factor, >= 1 (paper: 2)'),
     'limits.q_min': Parameter('double[]', None, 'enforced lower position limits, rad'),
     'limits.q_max': Parameter('double[]', None, 'enforced upper position limits, rad'),
-    'limits.dq_max': Parameter('double[]', None, 'velocity limits |dq| <= dq_max, rad/s'),
+    'limits.dq_max': Parameter(
+        'double[]', [], "velocity limits |dq| <= dq_max, rad/s; empty: the URDF's"),
     'limits.ddq_max': Parameter('double[]', None, 'acceleration limits |ddq| <= ddq_max, rad/s^2'),
     'limits.dddq_max': Parameter(
         'double[]', [], 'jerk limits |dddq| <= dddq_max, rad/s^3 (viability_jerk); empty: none'),
-    'robot_limits.q_min': Parameter('double[]', None, "the robot's own lower position limits"),
-    'robot_limits.q_max': Parameter('double[]', None, "the robot's own upper position limits"),
+    'robot_limits.q_min': Parameter(
+        'double[]', [], "the robot's own lower position limits, rad; empty: the URDF's"),
+    'robot_limits.q_max': Parameter(
+        'double[]', [], "the robot's own upper position limits, rad; empty: the URDF's"),
     'gains.stiffness': Parameter('double[]', [10.0] * 6, 'K of eq. (32), [linear 3, angular 3]'),
     'gains.damping': Parameter('double[]', [], 'D of eq. (32); empty: 2 sqrt(K)'),
     'regularisation.damping': Parameter('double', 1e-4, 'lambda^2 on ||ddq||^2 at a singularity'),
@@ -119,6 +129,9 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
         'double', 0.05, 'max |q_measured - q_command|, rad, before re-synchronising'),
     'state.timeout': Parameter('double', 0.1, 'joint states older than this stop the arm, s'),
 }
+
+#: Doubles whose 0 means "not set" (a ROS double always has a value).
+_ZERO_IS_UNSET = frozenset(('cbf.alpha1', 'cbf.alpha2', 'cbf.alpha3'))
 
 #: Lengths that are not one per joint.
 _FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6}
@@ -179,6 +192,9 @@ class ControllerConfig:
     resync_threshold: float
     joint_state_timeout: float
     parameters: Dict[str, Any] = field(repr=False)
+    #: The :class:`~joint_limits_qp.model.RobotModel` the configuration was validated against
+    #: (its joint names and frames with ``tf_prefix``); reused by a change of parameters.
+    model: Any = field(default=None, repr=False, compare=False)
 
     @property
     def dt(self) -> float:
@@ -390,21 +406,48 @@ def _group_overrides(overrides) -> Dict[str, Dict[str, Any]]:
     return grouped
 
 
-def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits):
-    """The URDF loads with these joints and frames, and its limits bound the configured ones.
+def _robot_model(node, v, names, model=None):
+    """The robot: ``model`` (a description already parsed), else the ``urdf`` file's.
 
-    Limits in degrees (or deg/s) where radians are meant exceed the URDF's by a factor of 57.
+    Either way its joints and frames (``tf_prefix`` applied) must exist.
     """
     from .model import RobotModel
     try:
-        model = RobotModel.from_urdf(v['urdf'] or None, joint_names=names,
-                                     base_frame=v['base_frame'], tool_frame=v['tool_frame'])
+        if model is not None:   # a RobotModel, or the pin.Model of a parsed description
+            return RobotModel(getattr(model, 'model', model), joint_names=names,
+                              base_frame=v['base_frame'], tool_frame=v['tool_frame'])
+        return RobotModel.from_urdf(v['urdf'] or None, joint_names=names,
+                                    base_frame=v['base_frame'], tool_frame=v['tool_frame'])
     except JointLimitsQPError as error:
         text = str(error)
         key = 'urdf' if 'URDF' in text else 'joint_names' if 'frame' not in text else (
             'base_frame' if f"frame {v['base_frame']!r}" in text else 'tool_frame')
+        if key == 'joint_names' and v['tf_prefix']:
+            text += f" (tf_prefix {v['tf_prefix']!r})"
         raise ConfigError(f'{node}: {key}: {text}') from None
 
+
+def _urdf_defaults(node, v, names, model):
+    """``robot_limits.q_min/q_max`` and ``limits.dq_max`` from the URDF where not given."""
+    for key, values, what in (('robot_limits.q_min', model.q_min, 'lower position limit'),
+                              ('robot_limits.q_max', model.q_max, 'upper position limit'),
+                              ('limits.dq_max', model.dq_max, 'velocity limit')):
+        if v[key]:
+            continue
+        bad = [name for name, value in zip(names, values, strict=True) if not (
+            math.isfinite(float(value)) and (key != 'limits.dq_max' or value > 0.0))]
+        if bad or (key.startswith('robot_limits') and np.any(model.q_min >= model.q_max)):
+            raise ConfigError(
+                f'{node}: {key}: the URDF gives no usable {what} for {bad or list(names)}; '
+                'set the key')
+        v[key] = [float(value) for value in values]
+
+
+def _check_against_urdf(node, v, names, robot: JointLimits, limits: JointLimits, model):
+    """The URDF's limits bound the configured ones.
+
+    Limits in degrees (or deg/s) where radians are meant exceed the URDF's by a factor of 57.
+    """
     def hint(value, bound):
         return ' (in degrees? limits are in rad and rad/s)' if abs(value) > 10.0 * abs(
             bound) else ''
@@ -548,7 +591,67 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
            f'{where}')
 
 
-def _controller(document, overrides) -> ControllerConfig:
+def _method_parameters(node, v, limits: JointLimits, rate: float, methods):
+    """``{method: {name: value}}`` of ``methods``, each built once to validate it.
+
+    ``cbf.alpha1..3`` of 0 stand for ``cbf.alpha``.
+    """
+    dt = 1.0 / rate
+    method_parameters = {}
+    for method in methods:
+        params = {}
+        for name in accepted_parameters(method):
+            key = f'{method}.{name}'
+            if key in v and not (key in _ZERO_IS_UNSET and v[key] == 0.0):
+                params[name] = v[key]
+        if params.get('p', 1.0) > 1.0 / EPS:
+            # A horizon of more than 2^52 steps: the loop's time does not resolve p dt, and
+            # the squares (ddq p dt)^2 of the bounds overflow from 1e154 on.
+            raise ConfigError(f'{node}: {method}.p {params["p"]:g} is above {1.0 / EPS:.3g} '
+                              '(1 / eps: a horizon of p dt is no longer resolved by the time)')
+        try:
+            # Limits refused below (an acceleration limit that never binds) may overflow the
+            # constants of a method built here only to validate it.
+            with np.errstate(over='ignore'):
+                make(method, limits, dt, **params)
+        except PreconditionError as error:
+            # Only the configured method must fit the rate; switching to another one at run
+            # time (set_method, ros2 param set) is refused then, by its constructor.
+            if method == v['method']:
+                raise ConfigError(
+                    f'{node}: rate {rate:g} Hz is too low for method {method!r} with these '
+                    f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
+                ) from None
+        except JointLimitsQPError as error:
+            named = [f'{method}.{name}' for name in params if str(error).startswith(f'{name} ')]
+            key = f' ({named[0]})' if named else ''
+            raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
+        method_parameters[method] = params
+    return method_parameters
+
+
+def _task_parts(node, v):
+    """The gains, the regularisation and the spline parameters of the values ``v``."""
+    try:
+        gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
+        regularisation = Regularisation(
+            v['regularisation.damping'], v['regularisation.posture_weight'],
+            v['regularisation.posture_damping'], v['regularisation.task_weights'],
+            v['regularisation.damping_min'], v['regularisation.posture_weight_min'],
+            v['regularisation.manipulability_threshold'])
+        spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
+                                  v['trajectory.min_duration'])
+    except JointLimitsQPError as error:
+        text = str(error)
+        if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
+            text = 'trajectory.' + text
+        raise ConfigError(f'{node}: {text}') from None
+    return gains, regularisation, spline
+
+
+def _controller(document, overrides, model=None) -> ControllerConfig:
+    from .model import prefixed
+
     node = 'controller'
     raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
     names = raw.get('joint_names', CONTROLLER_PARAMETERS['joint_names'].default)
@@ -556,7 +659,15 @@ def _controller(document, overrides) -> ControllerConfig:
     if not names or len(set(names)) != len(names):
         raise ConfigError(f'{node}: joint_names must be distinct and non-empty, got {names}')
     n = len(names)
-    v = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    given = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    # The driver's tf_prefix on every joint and frame name, once, here; the URDF's limits where
+    # the file has none. ``parameters`` keeps the values as given.
+    v = dict(given)
+    names = list(prefixed(v['tf_prefix'], names))
+    v['base_frame'], v['tool_frame'] = prefixed(v['tf_prefix'], (v['base_frame'],
+                                                                 v['tool_frame']))
+    model = _robot_model(node, v, names, model)
+    _urdf_defaults(node, v, names, model)
     rate = _positive(node, 'rate', v['rate'])
     if rate < 1.0:
         raise ConfigError(f'{node}: rate must be >= 1 Hz, got {rate!r} (the rate is in Hz, '
@@ -585,7 +696,7 @@ def _controller(document, overrides) -> ControllerConfig:
                 f'{node}: limits.q_min/limits.q_max of {name!r} '
                 f'[{limits.q_min[i]:g}, {limits.q_max[i]:g}] must lie within '
                 f'robot_limits.q_min/robot_limits.q_max [{robot.q_min[i]:g}, {robot.q_max[i]:g}]')
-    model = _check_against_urdf(node, v, names, robot, limits)
+    _check_against_urdf(node, v, names, robot, limits, model)
     highest = max_rate(limits)
     if rate > highest:
         raise ConfigError(
@@ -594,36 +705,7 @@ def _controller(document, overrides) -> ControllerConfig:
             f'{min(np.min(limits.ddq_max), np.min(-limits.ddq_min)):g} rad/s^2): beyond it the '
             'rounding of the positions, amplified by 2 / dt^2, exceeds it')
     dt = 1.0 / rate
-    method_parameters = {}
-    for method in METHODS:
-        params = {}
-        for name in accepted_parameters(method):
-            key = f'{method}.{name}'
-            if key in v:
-                params[name] = v[key]
-        if params.get('p', 1.0) > 1.0 / EPS:
-            # A horizon of more than 2^52 steps: the loop's time does not resolve p dt, and
-            # the squares (ddq p dt)^2 of the bounds overflow from 1e154 on.
-            raise ConfigError(f'{node}: {method}.p {params["p"]:g} is above {1.0 / EPS:.3g} '
-                              '(1 / eps: a horizon of p dt is no longer resolved by the time)')
-        try:
-            # Limits refused below (an acceleration limit that never binds) may overflow the
-            # constants of a method built here only to validate it.
-            with np.errstate(over='ignore'):
-                make(method, limits, dt, **params)
-        except PreconditionError as error:
-            # Only the configured method must fit the rate; switching to another one at run
-            # time (set_method, ros2 param set) is refused then, by its constructor.
-            if method == v['method']:
-                raise ConfigError(
-                    f'{node}: rate {rate:g} Hz is too low for method {method!r} with these '
-                    f'limits (limits.ddq_max, limits.dq_max, limits.q_min/q_max): {error}'
-                ) from None
-        except JointLimitsQPError as error:
-            named = [f'{method}.{name}' for name in params if str(error).startswith(name)]
-            key = f' ({named[0]})' if named else ''
-            raise ConfigError(f'{node}: {method}.*: {error}{key}') from None
-        method_parameters[method] = params
+    method_parameters = _method_parameters(node, v, limits, rate, METHODS)
     # An acceleration limit above (dq_max - dq_min) / dt never binds (one step of it crosses
     # the whole velocity range, and (3) is tighter), and its square overflows the constants
     # of (25)/(27) at 1e300.
@@ -658,6 +740,7 @@ def _controller(document, overrides) -> ControllerConfig:
         if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
             text = 'trajectory.' + text
         raise ConfigError(f'{node}: {text}') from None
+    gains, regularisation, spline = _task_parts(node, v)
     _check_numerics(node, rate, limits, model, gains, regularisation, spline)
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
@@ -670,19 +753,94 @@ def _controller(document, overrides) -> ControllerConfig:
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters=v)
+        parameters=given, model=model)
 
 
-def config_from_parameters(parameters: Dict[str, Any]) -> ControllerConfig:
+def config_from_parameters(parameters: Dict[str, Any], model=None) -> ControllerConfig:
     """Validate a ``controller`` parameter dictionary (the keys of the file's section).
 
-    What the ROS node uses to check a whole parameter set, e.g. after ``ros2 param set``,
-    without a file.
+    What the ROS node uses to check a whole parameter set without a file.
+
+    Args:
+        parameters: the section's keys and values.
+        model: a :class:`~joint_limits_qp.model.RobotModel` or ``pin.Model`` of the robot's
+            description (the ``robot_description`` topic's, or a previous configuration's
+            ``model``): used
+            instead of parsing ``urdf`` (its joints and frames are looked up again, with
+            ``tf_prefix``).
 
     Raises:
         ConfigError: as :func:`load_config`, naming the key.
     """
-    return _controller({'controller': {'ros__parameters': dict(parameters)}}, {})
+    return _controller({'controller': {'ros__parameters': dict(parameters)}}, {}, model)
+
+
+#: Sections whose keys a running controller changes in place (:func:`update_config`).
+RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'trajectory', 'goal',
+                                             'state'})
+#: Keys fixed once configured: the robot, its frames, the rate and the limits (the model, the
+#: bounds and the timer are built for them).
+FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate',
+                        'limits.q_min', 'limits.q_max', 'limits.dq_max', 'limits.ddq_max',
+                        'robot_limits.q_min', 'robot_limits.q_max'))
+
+
+def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> ControllerConfig:
+    """``config`` with ``changes`` applied, validating only what they touch.
+
+    What ``ros2 param set`` needs between two control steps: each changed key's type, the
+    methods whose parameters changed (each built once; the others are kept), the gains, the
+    regularisation and the spline parameters when one of their keys changed (with the
+    numerical checks of :func:`_check_numerics` against ``config.model``: no URDF is parsed),
+    the tolerances and thresholds. A key of another section is validated with the whole
+    configuration (:func:`config_from_parameters` against ``config.model``). The result is the
+    configuration :func:`config_from_parameters` gives for the same values (tested).
+
+    Raises:
+        ConfigError: a bad value, named as the file's validation names it; a key of
+            :data:`FIXED_KEYS` (changed only by configuring again); an unknown key.
+    """
+    node = 'controller'
+    v = dict(config.parameters)
+    count = len(config.joint_names)
+    sections = set()
+    for key, value in changes.items():
+        spec = CONTROLLER_PARAMETERS.get(key)
+        if spec is None:
+            raise ConfigError(f'{node}: unknown key {key!r}{_suggest(key, CONTROLLER_PARAMETERS)}')
+        if key in FIXED_KEYS:
+            raise ConfigError(f'{node}: {key} is fixed once configured (cleanup, set it, '
+                              'configure again)')
+        fixed = _FIXED_LENGTHS.get(key, count) if spec.type == 'double[]' else None
+        v[key] = _check_type(node, key, _coerce(spec, value), spec, fixed)
+        sections.add('method' if key == 'method' else key.split('.')[0])
+    if not sections:
+        return config
+    if not sections <= RUNTIME_SECTIONS | {'method'}:
+        return config_from_parameters(v, config.model)
+    if v['method'] not in METHODS:
+        raise ConfigError(
+            f'{node}: method {v["method"]!r} is not one of {", ".join(METHODS)}'
+            f'{_suggest(v["method"], METHODS)}')
+    methods = [m for m in METHODS if m in sections or (m == v['method'] and 'method' in sections)]
+    method_parameters = dict(config.method_parameters)
+    method_parameters.update(_method_parameters(node, v, config.limits, config.rate, methods))
+    gains, regularisation, spline = config.gains, config.regularisation, config.spline
+    if sections & {'gains', 'regularisation', 'trajectory'}:
+        gains, regularisation, spline = _task_parts(node, v)
+        _check_numerics(node, config.rate, config.limits, config.model, gains, regularisation,
+                        spline)
+    for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
+                'state.resync_threshold', 'state.timeout'):
+        if key in changes:
+            _positive(node, key, v[key])
+    return dataclasses.replace(
+        config, method=v['method'], method_parameters=method_parameters, gains=gains,
+        regularisation=regularisation, spline=spline,
+        position_tolerance=v['goal.position_tolerance'],
+        orientation_tolerance=v['goal.orientation_tolerance'],
+        resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
+        parameters=v)
 
 
 def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:
@@ -751,7 +909,21 @@ def load_fake_hardware_config(path=None, overrides=None) -> FakeHardwareConfig:
     """
     node = 'fake_hardware'
     grouped = _group_overrides(overrides)
-    raw = _section(_read_file(path), node, FAKE_HARDWARE_PARAMETERS, grouped)
+    return _fake_hardware(_section(_read_file(path), node, FAKE_HARDWARE_PARAMETERS, grouped))
+
+
+def fake_hardware_from_parameters(parameters: Mapping[str, Any]) -> FakeHardwareConfig:
+    """Validate a ``fake_hardware`` parameter dictionary (the ROS node's), as the file's.
+
+    Raises:
+        ConfigError: as :func:`load_fake_hardware_config`, naming the key.
+    """
+    return _fake_hardware(_section({'fake_hardware': {'ros__parameters': dict(parameters)}},
+                                   'fake_hardware', FAKE_HARDWARE_PARAMETERS, {}))
+
+
+def _fake_hardware(raw) -> FakeHardwareConfig:
+    node = 'fake_hardware'
     names = _check_type(node, 'joint_names',
                         raw.get('joint_names', FAKE_HARDWARE_PARAMETERS['joint_names'].default),
                         FAKE_HARDWARE_PARAMETERS['joint_names'])
@@ -803,13 +975,35 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
     grouped = _group_overrides(overrides)
     raw = _node_parameters(_read_file(path), node) or {}
     raw.update(grouped.get(node, {}))
+    return _task(raw)
+
+
+def task_from_parameters(parameters: Mapping[str, Any]) -> TaskConfig:
+    """Validate a ``pick_and_place`` parameter dictionary (the ROS node's), as the file's.
+
+    Raises:
+        ConfigError: as :func:`load_task_config`, naming the key.
+    """
+    return _task(dict(parameters))
+
+
+def waypoint_parameters(names) -> Dict[str, Parameter]:
+    """The table entries ``NAME.position`` and ``NAME.orientation`` of each waypoint."""
+    table = {}
+    for name in names:
+        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
+        table[f'{name}.orientation'] = Parameter(
+            'double[]', None, f'{name}: unit quaternion x y z w')
+    return table
+
+
+def _task(raw) -> TaskConfig:
+    node = 'pick_and_place'
     spec_waypoints = TASK_PARAMETERS['waypoints']
     names = _check_type(node, 'waypoints', raw.get('waypoints', spec_waypoints.default),
                         spec_waypoints)
     table = dict(TASK_PARAMETERS)
-    for name in names:
-        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
-        table[f'{name}.orientation'] = Parameter('double[]', None, f'{name}: x y z w')
+    table.update(waypoint_parameters(names))
     for key, value in list(raw.items()):
         if key in table:
             raw[key] = _coerce(table[key], value)
@@ -839,7 +1033,9 @@ def load_task_config(path=None, overrides=None) -> TaskConfig:
     return TaskConfig(v['frame_id'], tuple(waypoints), v['goal_timeout'], v['settle_time'])
 
 
-__all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FAKE_HARDWARE_PARAMETERS',
+__all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FIXED_KEYS', 'RUNTIME_SECTIONS',
+           'update_config', 'config_from_parameters', 'fake_hardware_from_parameters',
+           'task_from_parameters', 'waypoint_parameters', 'FAKE_HARDWARE_PARAMETERS',
            'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',
            'default_config_path', 'load_config', 'load_fake_hardware_config',
            'load_task_config', 'parse_override']

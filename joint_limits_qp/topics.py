@@ -26,6 +26,9 @@ JOINT_STATES_TOPIC = '/joint_states'
 COMMAND_TOPIC = '/forward_position_controller/commands'
 #: Diagnostics (diagnostic_aggregator's input).
 DIAGNOSTICS_TOPIC = '/diagnostics'
+#: The robot's URDF (std_msgs/String, transient-local), as robot_state_publisher and the UR
+#: driver publish it; relative, so that a namespace applies.
+DESCRIPTION_TOPIC = 'robot_description'
 
 #: The controller's node name, and its topics relative to it.
 CONTROLLER_NODE = 'controller'

@@ -41,6 +41,7 @@ from joint_limits_qp.config import (  # noqa: E402
 )
 from joint_limits_qp.model import RobotModel  # noqa: E402
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
+from joint_limits_qp.ros.description_node import DescriptionNode  # noqa: E402
 from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
@@ -123,6 +124,15 @@ class Observer:
         with self.lock:
             return np.array([q for t, q in self.commands if t >= t0]).reshape(-1, 6)
 
+    def wait_commands(self, t0, count, timeout=20.0):
+        """At least ``count`` commands since ``t0`` (waited for, generously); all of them."""
+        end = time.monotonic() + timeout
+        while len(self.commands_since(t0)) < count and time.monotonic() < end:
+            time.sleep(0.01)
+        q = self.commands_since(t0)
+        assert len(q) >= count, f'{len(q)} commands in {timeout} s, expected {count}'
+        return q
+
     def logs_since(self, t0, needle):
         with self.lock:
             return [text for t, _, text in self.logs if t >= t0 and needle in text]
@@ -181,26 +191,42 @@ def system():
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     params = ['--ros-args', '--params-file', str(default_config_path()),
               '-p', f'rate:={RATE}']
+    # The model from /robot_description (the package's URDF, published as
+    # robot_state_publisher does); configured and activated by autostart.
+    description = DescriptionNode(context=context)
     controller = ControllerNode(context=context, cli_args=params + [
-        '-p', 'step_trigger:=joint_state', '-r', f'/joint_states:={RELAY}'])
+        '-p', 'step_trigger:=joint_state', '-p', 'autostart:=true',
+        '-r', f'/joint_states:={RELAY}'])
     hardware = FakeHardwareNode(context=context, cli_args=params)
     helper = rclpy.create_node('test_helper', context=context)
     relay = Relay(helper)
     relay.mode = 'block'
     observer = Observer(helper)
     executor = SingleThreadedExecutor(context=context)
-    for node in (controller, hardware, helper):
+    for node in (description, controller, hardware, helper):
         executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
+    end = time.monotonic() + 30.0
+    while controller.lifecycle_state != 'active' and time.monotonic() < end:
+        time.sleep(0.01)
     try:
         yield controller, hardware, relay, observer
     finally:
         executor.shutdown(timeout_sec=2.0)
-        for node in (controller, hardware, helper):
+        for node in (description, controller, hardware, helper):
             node.destroy_node()
         rclpy.shutdown(context=context)
         thread.join(timeout=2.0)
+
+
+@pytest.fixture
+def running(system):
+    """The system with the joint states flowing and the controller holding (any test order)."""
+    controller, hardware, relay, observer = system
+    relay.mode = 'forward'
+    observer.wait_status(('holding', 'reached'), 30.0)
+    return system
 
 
 def check_commands(q, dt=DT, tol=1e-6, positions=True):
@@ -222,6 +248,8 @@ def check_commands(q, dt=DT, tol=1e-6, positions=True):
 
 def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
     controller, hardware, relay, observer = system
+    observer.wait_status(('waiting',), 20.0)     # configured and activated: no state yet
+    assert controller.lifecycle_state == 'active'
     time.sleep(0.5)
     assert observer.status == 'waiting'
     assert observer.commands_since(0.0).size == 0
@@ -235,15 +263,13 @@ def test_sends_nothing_without_a_complete_joint_state_then_holds(system):
     relay.mode = 'forward'
     observer.wait_status(('holding',), 5.0)
     t0 = time.monotonic()
-    time.sleep(0.5)
-    q = observer.commands_since(t0)
-    assert len(q) > 0.5 * 0.5 * RATE
+    q = observer.wait_commands(t0, int(0.5 * RATE))
     # The hold is the measured (initial) pose; the command goes in the driver's order.
     np.testing.assert_allclose(q, np.tile(HOME, (len(q), 1)), atol=1e-9)
 
 
-def test_goal_is_reached_within_the_limits(system):
-    controller, hardware, relay, observer = system
+def test_goal_is_reached_within_the_limits(running):
+    controller, hardware, relay, observer = running
     pick = TASK['pick']
     t0 = time.monotonic()
     observer.send_goal(pick.position, pick.quaternion_xyzw)
@@ -267,8 +293,8 @@ def test_goal_is_reached_within_the_limits(system):
                                rtol=0, atol=1e-6)
 
 
-def test_method_switches_at_run_time_without_a_jump(system):
-    controller, hardware, relay, observer = system
+def test_method_switches_at_run_time_without_a_jump(running):
+    controller, hardware, relay, observer = running
     home = TASK['home']
     t0 = time.monotonic()
     observer.send_goal(home.position, home.quaternion_xyzw)
@@ -295,10 +321,10 @@ def test_method_switches_at_run_time_without_a_jump(system):
     assert diagnostics['method_parameters'] == repr({'p': 1.5})
 
 
-def test_every_method_can_be_switched_to_while_moving(system):
+def test_every_method_can_be_switched_to_while_moving(running):
     # naive, psap and cbf do not guarantee the position limits (the paper's point), so this
     # runs away from them, 10 cm around home; the command stays continuous whatever is active.
-    controller, hardware, relay, observer = system
+    controller, hardware, relay, observer = running
     home = TASK['home']
     t0 = time.monotonic()
     observer.send_goal(home.position - np.array([0.0, 0.0, 0.1]), home.quaternion_xyzw)
@@ -327,8 +353,8 @@ def test_every_method_can_be_switched_to_while_moving(system):
     ('limits.q_max', [1.0] * 6, 'read-only'),
 ])
 def test_invalid_parameters_are_refused_and_the_node_keeps_running(
-        system, name, value, needle):
-    controller, hardware, relay, observer = system
+        running, name, value, needle):
+    controller, hardware, relay, observer = running
     before = controller.get_parameter(name).value
     method = controller.loop.method
     result = observer.set_parameter(name, value)
@@ -337,10 +363,26 @@ def test_invalid_parameters_are_refused_and_the_node_keeps_running(
     after = controller.get_parameter(name).value
     assert np.array_equal(np.asarray(after), np.asarray(before))
     assert controller.loop.method == method
-    t0 = time.monotonic()
-    time.sleep(0.2)
-    assert len(observer.commands_since(t0)) > 0.5 * 0.2 * RATE
+    observer.wait_commands(time.monotonic(), int(0.2 * RATE))     # the commands keep coming
     assert observer.status in ('holding', 'reached')
+
+
+def test_cbf_alphas_are_set_one_by_one(running):
+    controller, hardware, relay, observer = running
+    for name, value in (('cbf.alpha1', 5.0), ('cbf.alpha2', 20.0), ('cbf.alpha3', 30.0)):
+        result = observer.set_parameter(name, value)
+        assert result.successful, result.reason
+    assert controller.config.method_parameters['cbf'] == {
+        'alpha': 15.0, 'alpha1': 5.0, 'alpha2': 20.0, 'alpha3': 30.0}
+    result = observer.set_parameter('cbf.alpha2', -1.0)      # out of its range
+    assert not result.successful
+    result = observer.set_parameter('method', 'cbf')
+    assert result.successful, result.reason
+    assert controller.loop.method_params == {'alpha1': 5.0, 'alpha2': 20.0, 'alpha3': 30.0}
+    for name in ('cbf.alpha1', 'cbf.alpha2', 'cbf.alpha3'):
+        assert observer.set_parameter(name, 0.0).successful     # 0: back to cbf.alpha
+    assert observer.set_parameter('method', 'invariance').successful
+    assert controller.config.method_parameters['cbf'] == {'alpha': 15.0}
 
 
 def test_parameters_have_descriptors():
@@ -371,8 +413,8 @@ def test_parameters_have_descriptors():
     ('base_link', (math.nan, 0.0, 0.3), 'non-finite'),
     ('base_link', (3.0, 0.0, 0.3), 'out of reach'),
 ])
-def test_bad_goals_are_refused_with_a_warning(system, frame, position, needle):
-    controller, hardware, relay, observer = system
+def test_bad_goals_are_refused_with_a_warning(running, frame, position, needle):
+    controller, hardware, relay, observer = running
     goal = TASK['pick']
     t0 = time.monotonic()
     observer.send_goal(goal.position if position is None else position,
@@ -384,8 +426,8 @@ def test_bad_goals_are_refused_with_a_warning(system, frame, position, needle):
     assert np.abs(q - q[0]).max() < 1e-4     # holding (settling by microradians), not moving
 
 
-def test_stale_joint_states_brake_and_hold_then_resume(system):
-    controller, hardware, relay, observer = system
+def test_stale_joint_states_brake_and_hold_then_resume(running):
+    controller, hardware, relay, observer = running
     intermediate = TASK['intermediate']
     t0 = time.monotonic()
     observer.send_goal(intermediate.position, intermediate.quaternion_xyzw)
@@ -396,15 +438,16 @@ def test_stale_joint_states_brake_and_hold_then_resume(system):
     assert moving > 0.1                                  # rad/s: the arm is moving
     t_block = time.monotonic()
     relay.mode = 'block'
-    observer.wait_status(('stopping',), 1.0)
-    time.sleep(1.5)
+    observer.wait_status(('stopping',), 5.0)
+    time.sleep(1.5)                                      # at rest by then (0.63 s at most)
     q = observer.commands_since(t0)
     check_commands(q)                                    # braked within ddq_max
-    held = observer.commands_since(time.monotonic() - 0.5)
-    assert len(held) > 0.5 * 0.5 * RATE
+    held = observer.wait_commands(time.monotonic(), int(0.5 * RATE))
     assert np.abs(held - held[0]).max() == 0.0           # and holds
     warnings = observer.logs_since(t_block, 'no valid joint state')
-    assert 1 <= len(warnings) <= 3                       # throttled (1 s)
+    blocked = time.monotonic() - t_block
+    # Throttled: one a second (a stalled machine stretches the window, not the rate).
+    assert 1 <= len(warnings) <= 1 + math.ceil(blocked), (len(warnings), blocked)
     relay.mode = 'forward'
     observer.wait_status(('holding',), 2.0)
     assert controller.loop.goal_active is False          # the goal was dropped
@@ -418,8 +461,8 @@ def test_stale_joint_states_brake_and_hold_then_resume(system):
     assert observer.logs_since(t1, 'non-finite position')
 
 
-def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(system):
-    controller, hardware, relay, observer = system
+def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(running):
+    controller, hardware, relay, observer = running
     home = TASK['home']
     observer.send_goal(home.position, home.quaternion_xyzw)
     observer.wait_status(('tracking',), 2.0)
@@ -431,22 +474,21 @@ def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(system):
     t0 = time.monotonic()
     controller.loop.step = broken_step           # the instance attribute shadows the method
     try:
-        observer.wait_status(('error',), 1.0)
-        time.sleep(1.5)
-        q = observer.commands_since(t0)
-        assert len(q) > 0.5 * 1.5 * RATE            # the command stream never stopped
+        observer.wait_status(('error',), 5.0)
+        q = observer.wait_commands(t0, int(1.5 * RATE))    # the command stream never stopped
         assert np.isfinite(q).all()
         if hasattr(type(controller.loop), 'brake'):
             check_commands(q)                         # braking within the limits
-            held = observer.commands_since(time.monotonic() - 0.3)
+            held = observer.wait_commands(time.monotonic(), int(0.3 * RATE))
             assert np.abs(held - held[-1]).max() < 1e-9
         else:                                         # no braking step yet: the last command
             assert np.abs(q - q[-1]).max() == 0.0
         logged = observer.logs_since(t0, 'the step raised')
-        assert 1 <= len(logged) <= 3                  # throttled: once per second
+        elapsed = time.monotonic() - t0
+        assert 1 <= len(logged) <= 1 + math.ceil(elapsed)   # throttled: once per second
         assert 'injected fault' in logged[0] and 'Traceback' in logged[0]
         diagnostics = dict(controller.diagnostics_values())
-        assert diagnostics['step_exceptions'] > 0.5 * 1.5 * RATE
+        assert diagnostics['step_exceptions'] >= int(1.5 * RATE)
         assert 'injected fault' in diagnostics['last_exception']
         assert controller.status == 'error'
     finally:

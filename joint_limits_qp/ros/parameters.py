@@ -28,13 +28,10 @@ controller`` alone runs the UR5e set-up); ``--params-file`` and ``-p`` override 
 """
 
 import math
-from pathlib import Path
-import tempfile
 from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter as RosParameter
-import yaml
 
 from .. import config as core_config
 from ..config import (
@@ -62,10 +59,8 @@ ROS_TYPES = {
 }
 
 #: Controller parameters fixed at start-up: the robot, its frames, the rate and the limits
-#: (the bounds, the model and the timer are built for them).
-CONTROLLER_READ_ONLY = frozenset((
-    'joint_names', 'urdf', 'base_frame', 'tool_frame', 'rate', 'limits.q_min', 'limits.q_max',
-    'limits.dq_max', 'limits.ddq_max', 'robot_limits.q_min', 'robot_limits.q_max'))
+#: (the bounds, the model and the timer are built for them): the core's FIXED_KEYS.
+CONTROLLER_READ_ONLY = core_config.FIXED_KEYS
 
 #: Closed ranges of scalar controller parameters, checked by rclpy before the callbacks (NaN
 #: fails them too). Lower ends are the natural bounds where they are closed (``p >= 1``);
@@ -75,6 +70,9 @@ CONTROLLER_RANGES: Dict[str, Tuple[float, float]] = {
     'rate': (1.0, 10000.0),
     'psap.p': (1.0, 1.0e6),
     'cbf.alpha': (0.0, 1.0e6),
+    'cbf.alpha1': (0.0, 1.0e6),
+    'cbf.alpha2': (0.0, 1.0e6),
+    'cbf.alpha3': (0.0, 1.0e6),
     'invariance.p': (1.0, 1.0e6),
     'regularisation.damping': (0.0, 1.0e3),
     'regularisation.posture_weight': (0.0, 1.0e3),
@@ -194,25 +192,17 @@ class DeclaredParameters:
 
 # -- building the core's configurations from parameter values --------------------------------
 
-def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
+def controller_config(values: Mapping[str, Any], model=None) -> ControllerConfig:
     """The validated :class:`~joint_limits_qp.config.ControllerConfig` of parameter values.
 
-    The same validation as :func:`~joint_limits_qp.config.load_config` (without reading a
-    file: this runs on every parameter change, between two control steps, in about 0.5 ms).
+    The same validation as :func:`~joint_limits_qp.config.load_config`, without reading a
+    file, against ``model`` (the configured robot, or the ``robot_description`` just parsed)
+    when given, else the ``urdf`` parameter's file.
 
     Raises:
         ConfigError: an invalid value; the message names the key.
     """
-    return core_config.config_from_parameters(values)
-
-
-def _through_file(loader, node: str, values: Mapping[str, Any]):
-    # The fake hardware's and the task's loaders only read files: write the values as the
-    # parameter file they came from (once, at start-up) so the same validation applies.
-    with tempfile.TemporaryDirectory(prefix='joint_limits_qp_') as folder:
-        path = Path(folder) / 'parameters.yaml'
-        path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)}}))
-        return loader(path)
+    return core_config.config_from_parameters(values, model)
 
 
 def fake_hardware_config(values: Mapping[str, Any]) -> FakeHardwareConfig:
@@ -221,7 +211,7 @@ def fake_hardware_config(values: Mapping[str, Any]) -> FakeHardwareConfig:
     Raises:
         ConfigError: an invalid value, named.
     """
-    return _through_file(load_fake_hardware_config, 'fake_hardware', values)
+    return core_config.fake_hardware_from_parameters(values)
 
 
 def task_config(values: Mapping[str, Any]) -> TaskConfig:
@@ -230,7 +220,7 @@ def task_config(values: Mapping[str, Any]) -> TaskConfig:
     Raises:
         ConfigError: an invalid value, named.
     """
-    return _through_file(load_task_config, 'pick_and_place', values)
+    return core_config.task_from_parameters(values)
 
 
 # -- defaults: the package's configuration ---------------------------------------------------
@@ -274,14 +264,8 @@ def task_defaults() -> Dict[str, Any]:
     return _package_defaults(lambda: task_values(load_task_config()))
 
 
-def waypoint_parameters(names: Iterable[str]) -> Dict[str, Parameter]:
-    """The table entries ``NAME.position`` and ``NAME.orientation`` of each waypoint."""
-    table = {}
-    for name in names:
-        table[f'{name}.position'] = Parameter('double[]', None, f'{name}: x y z, m')
-        table[f'{name}.orientation'] = Parameter(
-            'double[]', None, f'{name}: unit quaternion x y z w')
-    return table
+#: The table entries of each waypoint (the core's table, one source).
+waypoint_parameters = core_config.waypoint_parameters
 
 
 __all__ = ['CONTROLLER_RANGES', 'CONTROLLER_READ_ONLY', 'DeclaredParameters',
