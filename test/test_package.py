@@ -126,7 +126,8 @@ def test_the_installed_entry_points_are_those_of_setup_py():
 #: The dependency (package.xml key) of each module the package imports unconditionally.
 DEPENDENCY_OF = {
     'ament_index_python': 'ament_index_python', 'diagnostic_msgs': 'diagnostic_msgs',
-    'geometry_msgs': 'geometry_msgs', 'launch': 'launch', 'launch_ros': 'launch_ros',
+    'builtin_interfaces': 'builtin_interfaces', 'geometry_msgs': 'geometry_msgs',
+    'launch': 'launch', 'launch_ros': 'launch_ros', 'lifecycle_msgs': 'lifecycle_msgs',
     'matplotlib': 'python3-matplotlib', 'mcap': 'mcap-ros2-support',
     'mcap_ros2': 'mcap-ros2-support', 'numpy': 'python3-numpy', 'pinocchio': 'pinocchio',
     'proxsuite': 'proxsuite', 'rcl_interfaces': 'rcl_interfaces', 'rclpy': 'rclpy',
