@@ -53,18 +53,25 @@ drift. Both bias the solution away from exact tracking, by about ``(\lambda^2 + 
 relative on a direction of singular value ``\sigma``, so both are kept at small floors away
 from singularities and raised only as the manipulability falls (:class:`Regularisation`);
 docs/ur5e.md reports the measured cost.
+
+Rows. With constraints (:mod:`joint_limits_qp.constraints`: virtual walls, ...) the QP gains
+their rows ``l \le C \ddot q \le u``, each softened by one slack (:class:`~.qp.RowQP`): the
+joint bounds stay the hard box and win wherever the rows conflict with them, and every slack
+used is counted in :attr:`CartesianSolution.slack_used`. Without constraints the QP is the
+:class:`~.qp.BoxQP` above, unchanged.
 """
 
 from dataclasses import dataclass
 import math
-from typing import NamedTuple
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
 
+from .constraints import Constraint
 from .errors import InvalidParameterError
 from .model import RobotModel, TaskKinematics
-from .qp import BoxQP, QPSolution
+from .qp import BoxQP, QPSolution, RowQP, SLACK_TOLERANCE
 from .trajectory import TrajectoryPoint
 
 try:
@@ -193,6 +200,8 @@ class CartesianSolution(NamedTuple):
         manipulability: ``\mu`` at this state.
         damping: the ``\lambda^2`` used.
         posture_weight: the ``w`` used.
+        rows: each constraint's :class:`~.constraints.ConstraintRows` (empty without).
+        slack_used: the rows whose slack was used (they were not met: the joint bounds won).
     """
 
     ddq: np.ndarray
@@ -203,6 +212,17 @@ class CartesianSolution(NamedTuple):
     manipulability: float
     damping: float
     posture_weight: float
+    rows: Tuple = ()
+    slack_used: int = 0
+
+    def used_slacks(self):
+        """``[(label, slack)]`` of the rows whose slack was used this solve."""
+        slack = self.qp.slack
+        if not self.slack_used or slack is None:
+            return []
+        labels = [label for rows in self.rows for label in rows.labels]
+        return [(label, float(value)) for label, value in zip(labels, slack, strict=True)
+                if value > SLACK_TOLERANCE]
 
 
 def pose_error(desired: pin.SE3, actual: pin.SE3) -> np.ndarray:
@@ -218,6 +238,8 @@ class CartesianController:
         model: the robot.
         gains: ``K`` and ``D`` of (32).
         regularisation: ``\lambda^2``, the joint damping task and the task weights.
+        constraints: :class:`~joint_limits_qp.constraints.Constraint` objects whose rows join
+            the QP (:class:`~joint_limits_qp.qp.RowQP`); none: the box QP.
         **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
             The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
             iterations: at most 110 per solve, ~0.5 ms at worst, where the UR5e's solves take
@@ -229,14 +251,17 @@ class CartesianController:
     MAX_ITER_IN = 10
 
     def __init__(self, model: RobotModel, gains: CartesianGains = None,
-                 regularisation: Regularisation = None, **solver_options):
+                 regularisation: Regularisation = None, constraints: Sequence = (),
+                 **solver_options):
         self.model = model
         self.n = model.n
         solver_options.setdefault('max_iter', self.MAX_ITER)
         solver_options.setdefault('max_iter_in', self.MAX_ITER_IN)
         #: The most iterations one solve can take.
         self.max_iterations = solver_options['max_iter'] * (solver_options['max_iter_in'] + 1)
+        self._solver_options = solver_options
         self._qp = BoxQP(self.n, **solver_options)
+        self.set_constraints(constraints)
         # H is built in place each solve (BoxQP keeps its own copy of what it was sent, nothing
         # else keeps H), with its diagonal as a view: one add for the regularisation.
         self._H = np.empty((self.n, self.n))
@@ -252,6 +277,30 @@ class CartesianController:
         self.gains = gains
         self._K = gains.stiffness
         self._D = gains.damping
+
+    def set_constraints(self, constraints: Sequence):
+        """The constraints whose rows join the QP from the next solve on.
+
+        The row QP is sized here, once per set of constraints (a new set starts it cold).
+
+        Raises:
+            InvalidParameterError: an object that is not a constraint, or one for another
+                number of joints.
+        """
+        constraints = tuple(constraints)
+        for constraint in constraints:
+            if not isinstance(constraint, Constraint):
+                raise InvalidParameterError(f'not a constraint: {constraint!r}')
+            if getattr(constraint, 'model', self.model).n != self.n:
+                raise InvalidParameterError(
+                    f'constraint {constraint.name!r} is for another number of joints')
+        self.constraints: Tuple = constraints
+        m = sum(constraint.n_rows for constraint in constraints)
+        self.n_rows = m
+        self._row_qp = RowQP(self.n, m, **self._solver_options) if m else None
+        self._C = np.empty((m, self.n))
+        self._row_lower = np.empty(m)
+        self._row_upper = np.empty(m)
 
     def set_regularisation(self, regularisation: Regularisation):
         if not isinstance(regularisation, Regularisation):
@@ -289,10 +338,30 @@ class CartesianController:
         g = WJ.T.dot(kinematics.drift - ddx_r)
         if posture_weight:
             g += (posture_weight * self._posture_damping) * dq   # -w ddq_p, ddq_p = -D_p dq
-        qp = self._qp.solve(H, g, lower, upper)
+        if self._row_qp is None:
+            qp = self._qp.solve(H, g, lower, upper)
+            rows = ()
+        else:
+            rows = self._rows(q, dq, kinematics)
+            qp = self._row_qp.solve(H, g, lower, upper, self._C, self._row_lower,
+                                    self._row_upper)
         ddq = np.minimum(np.maximum(qp.x, lower), upper)   # np.clip's result, in ~40 % of its time
         return CartesianSolution(ddq, qp, error, ddx_r, kinematics, manipulability, damping,
-                                 posture_weight)
+                                 posture_weight, rows, qp.slack_used)
+
+    def _rows(self, q, dq, kinematics):
+        """Every constraint's rows, stacked into the preallocated ``C``, ``l``, ``u``."""
+        out = []
+        start = 0
+        for constraint in self.constraints:
+            rows = constraint.rows(q, dq, kinematics)
+            stop = start + constraint.n_rows
+            self._C[start:stop] = rows.matrix
+            self._row_lower[start:stop] = rows.lower
+            self._row_upper[start:stop] = rows.upper
+            start = stop
+            out.append(rows)
+        return tuple(out)
 
     def manipulability(self, J) -> float:
         """Yoshikawa's ``sqrt(det(J J^T))`` (``|det J|`` when ``J`` is square)."""

@@ -33,6 +33,8 @@ COMMANDS = (
      'where the in-step position bounds (35)-(36) dominate Algorithm 4 (Fig. 4)'),
     ('sim pick-and-place', 'joint_limits_qp.sim.pick_and_place',
      'the UR5e pick-and-place of Section 4, simulated at 500 Hz and recorded to MCAP'),
+    ('sim walls', 'joint_limits_qp.sim.walls',
+     'the pick-and-place with a virtual wall its motion would cross (distances, slack)'),
     ('sim faults', 'joint_limits_qp.sim.faults',
      'fault injection in the closed loop (stale, NaN, glitches, bad goals, ...)'),
     ('replay', 'joint_limits_qp.replay',

@@ -172,6 +172,8 @@ class ControllerConfig:
     resync_threshold: float
     joint_state_timeout: float
     parameters: Dict[str, Any] = field(repr=False)
+    #: Virtual walls (:class:`~joint_limits_qp.constraints.WallSpec`), from ``walls``.
+    walls: Tuple = ()
 
     @property
     def dt(self) -> float:
@@ -334,7 +336,7 @@ def _read_file(path):
     return document
 
 
-def _section(document, node, table, overrides):
+def _section(document, node, table, overrides, dynamic=None):
     raw = _node_parameters(document, node)
     if raw is None:
         raw = {}
@@ -344,6 +346,11 @@ def _section(document, node, table, overrides):
         if key in table:
             value = _coerce(table[key], value)
         raw[key] = value
+    if dynamic is not None:
+        table = {**table, **dynamic(node, raw)}
+        for key in overrides.get(node, {}):
+            if key in table:
+                raw[key] = _coerce(table[key], raw[key])
     unknown = sorted(set(raw) - set(table))
     if unknown:
         key = unknown[0]
@@ -542,13 +549,14 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
 
 def _controller(document, overrides) -> ControllerConfig:
     node = 'controller'
-    raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
+    raw = _section(document, node, CONTROLLER_PARAMETERS, overrides, _wall_parameters)
     names = raw.get('joint_names', CONTROLLER_PARAMETERS['joint_names'].default)
     names = _check_type(node, 'joint_names', names, CONTROLLER_PARAMETERS['joint_names'])
     if not names or len(set(names)) != len(names):
         raise ConfigError(f'{node}: joint_names must be distinct and non-empty, got {names}')
     n = len(names)
     v = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    wall_values = _fill(node, raw, _wall_parameters(node, raw), None)
     rate = _positive(node, 'rate', v['rate'])
     if rate < 1.0:
         raise ConfigError(f'{node}: rate must be >= 1 Hz, got {rate!r} (the rate is in Hz, '
@@ -642,6 +650,7 @@ def _controller(document, overrides) -> ControllerConfig:
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         _positive(node, key, v[key])
+    walls = _walls(node, wall_values, model, limits, dt)
     return ControllerConfig(
         joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
         tool_frame=v['tool_frame'], rate=rate, method=v['method'],
@@ -650,7 +659,68 @@ def _controller(document, overrides) -> ControllerConfig:
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters=v)
+        parameters={**v, **wall_values}, walls=walls)
+
+
+def _wall_parameters(node, raw) -> Dict[str, Parameter]:
+    """The keys of the virtual walls named in ``walls`` (none without).
+
+    ``walls: [NAME, ...]``; per wall ``wall.NAME.normal`` (3 doubles, base frame, out of the
+    allowed side) and ``wall.NAME.offset`` (m: the plane ``n . p = offset``, ``n``
+    normalised), optionally ``wall.NAME.points`` (frames; default the tool frame),
+    ``wall.NAME.point_offsets`` (3 doubles per point, in the frame's axes; default none),
+    ``wall.NAME.braking`` (m/s^2), ``wall.NAME.method`` and ``wall.NAME.margin`` (m).
+    """
+    spec = Parameter('string[]', [], 'virtual walls n . p <= d; each has wall.NAME.*')
+    table = {'walls': spec}
+    names = _check_type(node, 'walls', raw.get('walls', []), spec)
+    for name in names:
+        key = f'wall.{name}.'
+        table.update({
+            key + 'normal': Parameter('double[]', None, f'{name}: normal n, base frame'),
+            key + 'offset': Parameter('double', None, f'{name}: d of n . p <= d, m'),
+            key + 'points': Parameter('string[]', [], f'{name}: frames kept behind it'),
+            key + 'point_offsets': Parameter('double[]', [], f'{name}: 3 per point, m'),
+            key + 'braking': Parameter('double', 1.0, f'{name}: braking along n, m/s^2'),
+            key + 'method': Parameter('string', 'viability', f'{name}: viability, invariance'),
+            key + 'margin': Parameter('double', 0.0, f'{name}: plane moved inwards by, m'),
+        })
+    return table
+
+
+#: Configurations the braking of a wall is checked over (seeded, like the RNEA check).
+WALL_CHECK_SAMPLES = 1500
+
+
+def _walls(node, v, model, limits: JointLimits, dt) -> Tuple:
+    """The configured walls, built for the model and checked: the joints can brake them."""
+    from .constraints import check_braking, WallSpec
+    from .errors import InvalidParameterError
+    if len(set(v['walls'])) != len(v['walls']):
+        raise ConfigError(f'{node}: walls must be distinct names, got {v["walls"]}')
+    walls = []
+    for name in v['walls']:
+        key = f'wall.{name}.'
+        normal = v[key + 'normal']
+        if len(normal) != 3:
+            raise ConfigError(f'{node}: {key}normal needs 3 values, got {len(normal)}')
+        points = list(v[key + 'points']) or [model.tool_frame]
+        offsets = v[key + 'point_offsets']
+        if offsets and len(offsets) != 3 * len(points):
+            raise ConfigError(f'{node}: {key}point_offsets needs 3 values per point '
+                              f'({3 * len(points)}), got {len(offsets)}')
+        if offsets:
+            points = [(frame, offsets[3 * i:3 * i + 3]) for i, frame in enumerate(points)]
+        spec = WallSpec(name, tuple(normal), v[key + 'offset'], tuple(points),
+                        v[key + 'braking'], v[key + 'method'], v[key + 'margin'])
+        try:
+            wall = spec.build(model, dt)
+            check_braking(wall, limits.ddq_min, limits.ddq_max, limits.q_min, limits.q_max,
+                          samples=WALL_CHECK_SAMPLES)
+        except InvalidParameterError as error:
+            raise ConfigError(f'{node}: {key}*: {error}') from None
+        walls.append(spec)
+    return tuple(walls)
 
 
 def config_from_parameters(parameters: Dict[str, Any]) -> ControllerConfig:

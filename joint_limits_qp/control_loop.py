@@ -83,7 +83,7 @@ timeout; it must be on the clock of the joint states' stamps.
 from dataclasses import dataclass
 import math
 import time
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
@@ -144,6 +144,11 @@ class StepResult:
             QP's (the QP failed or was capped, a non-finite value, a command the gate refused,
             an exception).
         late: the step came more than 1.5 periods after the previous one.
+        rows: the constraints' rows of this step's QP (:class:`~.constraints.ConstraintRows`,
+            at the commanded state the step started from); empty without constraints or
+            without a QP.
+        slack_used: the rows whose slack the QP used (not met as written: the joint bounds
+            won); each is named in ``warnings``.
     """
 
     t: float
@@ -164,6 +169,8 @@ class StepResult:
     resynchronised: bool = False
     fallback: str = ''
     late: bool = False
+    rows: Tuple = ()
+    slack_used: int = 0
 
 
 def goal_pose(goal: PoseGoal) -> pin.SE3:
@@ -209,6 +216,9 @@ class ControlLoop:
             :mod:`joint_limits_qp.command_history`).
         plausibility: the physics checks of joint states (default: the model's URDF limits,
             see :mod:`joint_limits_qp.plausibility`).
+        constraints: constraints whose rows join the Cartesian QP
+            (:mod:`joint_limits_qp.constraints`, e.g. virtual walls), built for this ``model``
+            and ``dt``.
 
     Raises:
         InvalidParameterError, InvalidLimitsError: an invalid argument (named).
@@ -221,7 +231,8 @@ class ControlLoop:
                  spline: Optional[SplineParameters] = None, position_tolerance: float = 1e-3,
                  orientation_tolerance: float = 1e-2, resync_threshold: float = 0.05,
                  joint_state_timeout: float = 0.1, resync_samples: int = 3,
-                 resync_lag: float = 0.05, plausibility: Optional[StatePlausibility] = None):
+                 resync_lag: float = 0.05, plausibility: Optional[StatePlausibility] = None,
+                 constraints: Sequence = ()):
         if limits.n != model.n:
             raise InvalidParameterError(f'{limits.n} joint limits for a {model.n}-joint model')
         if limits.names is not None and tuple(limits.names) != model.joint_names:
@@ -235,7 +246,7 @@ class ControlLoop:
         self.joint_names = model.joint_names
         self.base_frame = model.base_frame
         self._order = JointOrder(model.joint_names)
-        self._controller = CartesianController(model, gains, regularisation)
+        self._controller = CartesianController(model, gains, regularisation, constraints)
         self._bounds = make(method, limits, self.dt, **(method_params or {}))
         self.spline = spline if spline is not None else SplineParameters()
         self.position_tolerance = positive_number('position_tolerance', position_tolerance)
@@ -280,6 +291,10 @@ class ControlLoop:
         self.states_refused = 0
         #: Steps that came more than 1.5 periods after the previous one.
         self.late_steps = 0
+        #: Steps whose QP used the slack of a constraint row (the joint bounds won).
+        self.slack_steps = 0
+        #: Rows whose slack was used, summed over the steps.
+        self.slack_rows = 0
 
     @classmethod
     def from_config(cls, config, model: Optional[RobotModel] = None) -> 'ControlLoop':
@@ -293,13 +308,14 @@ class ControlLoop:
             model = RobotModel.from_urdf(config.urdf or None, joint_names=config.joint_names,
                                          base_frame=config.base_frame,
                                          tool_frame=config.tool_frame)
+        walls = tuple(wall.build(model, config.dt) for wall in getattr(config, 'walls', ()))
         return cls(model, config.limits, config.dt, method=config.method,
                    method_params=config.params_for(), gains=config.gains,
                    regularisation=config.regularisation, spline=config.spline,
                    position_tolerance=config.position_tolerance,
                    orientation_tolerance=config.orientation_tolerance,
                    resync_threshold=config.resync_threshold,
-                   joint_state_timeout=config.joint_state_timeout)
+                   joint_state_timeout=config.joint_state_timeout, constraints=walls)
 
     # -- run-time changes -------------------------------------------------------------------
 
@@ -347,6 +363,23 @@ class ControlLoop:
 
     def set_regularisation(self, regularisation: Regularisation):
         self._controller.set_regularisation(regularisation)
+
+    @property
+    def constraints(self) -> tuple:
+        """The constraints whose rows are in the Cartesian QP."""
+        return self._controller.constraints
+
+    def set_constraints(self, constraints: Sequence):
+        """New constraints (e.g. walls) from the next step on; the commanded state carries over.
+
+        A constraint the current state already violates, or cannot keep with its braking, is
+        not refused: its rows brake along it as hard as the joint bounds allow, with the slack
+        used and reported each step until it is kept again.
+
+        Raises:
+            InvalidParameterError: not a constraint (the old constraints stay).
+        """
+        self._controller.set_constraints(constraints)
 
     def set_spline_parameters(self, spline: SplineParameters):
         """Speed parameters for the goals sent from now on."""
@@ -592,6 +625,14 @@ class ControlLoop:
         if solution is not None:
             values = {'solution': solution.qp, 'solve_time_us': solution.qp.solve_time_us,
                           'tracking_error': solution.error}
+            if solution.rows:
+                values['rows'] = solution.rows
+                if solution.slack_used and solution.qp.solved:
+                    self.slack_steps += 1
+                    self.slack_rows += solution.slack_used
+                    values['slack_used'] = solution.slack_used
+                    warnings.append('constraint rows not met, the joint bounds win: ' + ', '.join(
+                        f'{label} (slack {slack:.3g})' for label, slack in solution.used_slacks()))
         return self._finish(t, self._status(), start, warnings, lower, upper, fallback,
                             late=late, resynchronised=resynchronised, **values)
 

@@ -79,6 +79,20 @@ class TaskKinematics(NamedTuple):
     drift: np.ndarray
 
 
+class PointKinematics(NamedTuple):
+    r"""A point fixed on a link, at one state, in the base frame's axes.
+
+    Attributes:
+        position: ``p`` (3).
+        jacobian: ``J_p`` (3 x n), ``\dot p = J_p \dot q``.
+        drift: ``\dot J_p \dot q`` (3), the point's acceleration with ``ddq = 0``.
+    """
+
+    position: np.ndarray
+    jacobian: np.ndarray
+    drift: np.ndarray
+
+
 class RobotModel:
     """A pinocchio model with the joints in the controller's order and the task frames resolved.
 
@@ -205,6 +219,53 @@ class RobotModel:
             pose = pin.SE3(pose)
         return TaskKinematics(pose, jacobian, drift)
 
+    def frame_index(self, name) -> int:
+        """The pinocchio index of frame ``name``.
+
+        Raises:
+            InvalidParameterError: no such frame (the message lists the model's frames).
+        """
+        return self._frame_id(name)
+
+    def point_kinematics(self, frame_id, offset=None) -> PointKinematics:
+        r"""Position, ``J`` and ``\dot J \dot q`` of a point on a frame, from the last pass.
+
+        Uses the forward pass of the latest :meth:`kinematics` call (its ``(q, dq)``): call
+        that first in the same step. For the point ``p = p_f + r`` with ``r = R_f offset``
+        (``offset`` in the frame's axes), from the frame's ``[v; \omega]`` Jacobian and its
+        classical acceleration ``[a_f; \alpha]`` at ``ddq = 0``:
+
+        .. math::
+
+            J_p = J_v - [r]_\times J_\omega, \qquad
+            \dot J_p \dot q = a_f + \alpha \times r + \omega \times (\omega \times r)
+
+        (rigid-body kinematics; test/test_model.py checks both by finite differences).
+        """
+        model, data = self.model, self.data
+        placement = pin.updateFramePlacement(model, data, frame_id)
+        jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)
+        acceleration = pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA)
+        position = placement.translation.copy()
+        linear = jacobian[:3]
+        drift = acceleration.linear
+        if offset is not None:
+            r = placement.rotation.dot(offset)
+            angular = jacobian[3:]
+            omega = pin.getFrameVelocity(model, data, frame_id, _LWA).angular
+            position += r
+            linear = linear - np.cross(r, angular, axis=0)
+            drift = drift + np.cross(acceleration.angular, r) + np.cross(
+                omega, np.cross(omega, r))
+        if not self._identity_order:
+            linear = linear[:, self._index]
+        if not self._base_is_root:
+            rotation = self._base_rotation_t
+            position = self._base_inverse.act(position)
+            linear = rotation @ linear
+            drift = rotation @ drift
+        return PointKinematics(position, np.array(linear), np.array(drift))
+
     def pose(self, q) -> pin.SE3:
         """The tool frame's pose in the base frame at ``q`` (controller order)."""
         q = np.asarray(q, dtype=float)
@@ -261,4 +322,5 @@ def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.p
     return RobotModel(model, base_frame='base_link', tool_frame='tool0')
 
 
-__all__ = ['RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path', 'serial_chain']
+__all__ = ['PointKinematics', 'RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path',
+           'serial_chain']

@@ -42,6 +42,7 @@ iterations.
 from dataclasses import dataclass
 import math
 import time
+from typing import Optional
 
 import numpy as np
 import proxsuite
@@ -61,6 +62,10 @@ class QPSolution:
             when ``H``, ``g`` or the bounds were not finite (the solver was not called).
         iterations: the solver's iteration count.
         solve_time_us: wall time of the update and solve, in microseconds.
+        slack: :class:`RowQP` only: each row's slack ``sigma_i >= 0`` (in the row's units);
+            ``None`` for a box QP.
+        slack_used: the rows whose slack exceeds :data:`SLACK_TOLERANCE` (the row was not met
+            as written: the joint bounds won); 0 for a box QP.
     """
 
     x: np.ndarray
@@ -68,6 +73,8 @@ class QPSolution:
     status: str
     iterations: int
     solve_time_us: float
+    slack: Optional[np.ndarray] = None
+    slack_used: int = 0
 
     @property
     def solved(self) -> bool:
@@ -170,15 +177,174 @@ class BoxQP:
                           iterations=int(results.info.iter), solve_time_us=elapsed)
 
 
+#: A row's slack above this (in the row's units: m/s^2 for a wall, N m for a torque) counts as
+#: used. proxsuite leaves an unneeded slack at ~1e-12 with the tolerances of :class:`BoxQP`.
+SLACK_TOLERANCE = 1e-8
+
+
+class RowQP:
+    r""":class:`BoxQP` with general linear rows, each softened by its own slack.
+
+    .. math::
+
+        \min_{x, \sigma}\ \tfrac12 x^T H x + g^T x
+            + \sum_i \left(\rho\,\sigma_i + \tfrac{\epsilon}{2}\sigma_i^2\right)
+        \quad\text{s.t.}\quad b_l \le x \le b_u,\quad
+        l - \sigma \le C x \le u + \sigma,\quad \sigma \ge 0
+
+    The box ``b_l <= x <= b_u`` (the joint bounds) is hard; each row ``l_i <= C_i x <= u_i`` has
+    one slack ``sigma_i >= 0`` that relaxes whichever side would be violated, so the QP is
+    feasible whatever the rows ask, and where they conflict with the box the box wins. The
+    linear weight ``rho`` makes the penalty exact: the slack stays at zero whenever the rows can
+    be met inside the box with multipliers below ``rho`` (a row's multiplier is the marginal cost
+    of the task, ~``|H| |Delta x|``: a few units for the Cartesian QP, whose accelerations are
+    boxed to ~10 rad/s^2); the small quadratic ``epsilon`` keeps the Hessian positive
+    definite. Every slack above :data:`SLACK_TOLERANCE` is counted in
+    :attr:`QPSolution.slack_used`.
+
+    In proxsuite (dense, one solver sized once for ``n + m`` variables, the inequality rows
+    and the box, warm-started like :class:`BoxQP` with its iteration caps, settings, cold start
+    after a failed solve and refusal of non-finite input): rows ``[C, -I] z <= u`` for
+    ``z = [x; sigma]`` and, for the two-sided rows only, ``[C, I] z >= l``; an upper-only row
+    (a wall) costs one proxsuite row, a two-sided one (a torque) two.
+
+    Args:
+        n: number of variables ``x``.
+        m: number of rows (>= 1).
+        two_sided: per row, whether it has a lower side (default: every row); an upper-only
+            row must be given ``l = -inf``.
+        slack_weight: ``rho``.
+        slack_curvature: ``epsilon``.
+        eps_abs, max_iter, max_iter_in: as :class:`BoxQP`.
+    """
+
+    NON_FINITE_INPUT = BoxQP.NON_FINITE_INPUT
+
+    def __init__(self, n, m, slack_weight=1e4, slack_curvature=1.0, eps_abs=1e-11,
+                 max_iter=100, max_iter_in=20, two_sided=None):
+        if int(n) != n or n < 1:
+            raise InvalidParameterError(f'a QP needs n >= 1 variables, got {n}')
+        if isinstance(m, bool) or int(m) != m or m < 1:
+            raise InvalidParameterError(f'a row QP needs m >= 1 rows, got {m!r}')
+        for name, value in (('slack_weight', slack_weight),
+                            ('slack_curvature', slack_curvature)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InvalidParameterError(f'{name} must be finite and > 0, got {value!r}')
+        # The box QP's solver settings, for n + m variables and 2 m rows.
+        self._box = BoxQP(n, eps_abs=eps_abs, max_iter=max_iter, max_iter_in=max_iter_in)
+        self.n, self.m = int(n), int(m)
+        n, m = self.n, self.m
+        two_sided = np.ones(m, dtype=bool) if two_sided is None else np.array(two_sided, bool)
+        if two_sided.shape != (m,):
+            raise InvalidParameterError(f'two_sided must have {m} entries, got {two_sided!r}')
+        self._lower_rows = np.flatnonzero(two_sided)     # rows with a lower side
+        self._upper_only = np.flatnonzero(~two_sided)
+        k = m + self._lower_rows.size                    # proxsuite's inequality rows
+        self._k = k
+        settings = self._box._solver.settings
+        self._solver = proxsuite.proxqp.dense.QP(n + m, 0, k, True)
+        for name in ('eps_abs', 'eps_rel', 'check_duality_gap', 'eps_duality_gap_abs',
+                     'eps_duality_gap_rel', 'max_iter', 'max_iter_in', 'initial_guess',
+                     'verbose'):
+            setattr(self._solver.settings, name, getattr(settings, name))
+        # The slacks make every problem feasible and H is positive definite, so proxsuite's
+        # infeasibility detection can only be wrong: with its default (1e-4) it called
+        # "x <= 0.125, x - sigma <= -0.25" primal infeasible under the slack weight 1e4.
+        self._solver.settings.eps_primal_inf = 0.0
+        self._solver.settings.eps_dual_inf = 0.0
+        self._mu_in = self._box._mu_in
+        self._initialized = False
+        self._H = np.zeros((n + m, n + m))
+        self._H[n:, n:] = float(slack_curvature) * np.eye(m)
+        self._g = np.zeros(n + m)
+        self._g[n:] = float(slack_weight)
+        self._C = np.zeros((k, n + m))
+        self._C[:m, n:] = -np.eye(m)
+        self._C[m:, n:] = np.eye(m)[self._lower_rows]
+        self._l = np.full(k, -np.inf)
+        self._u = np.full(k, np.inf)
+        self._l_box = np.zeros(n + m)
+        self._u_box = np.full(n + m, np.inf)
+        self.slack_weight = float(slack_weight)
+
+    def solve(self, H, g, lower, upper, C, row_lower, row_upper) -> QPSolution:
+        """Solve the QP above; ``C`` is ``(m, n)``, ``row_lower``/``row_upper`` may be +-inf.
+
+        Arrays of floats (the hot path converts nothing). A row with ``l > u``, a NaN, or a
+        side infinite the wrong way is refused as non-finite input. The result's ``x`` and
+        ``z_box`` are those of the ``n`` variables; ``slack`` holds ``sigma``.
+        """
+        start = time.perf_counter()
+        n, m = self.n, self.m
+        if C.shape != (m, n) or row_lower.shape != (m,) or row_upper.shape != (m,):
+            raise InvalidParameterError(
+                f'rows of shape {C.shape}, {row_lower.shape}, {row_upper.shape}: expected '
+                f'({m}, {n}), ({m},), ({m},)')
+        flat = C.reshape(-1)
+        with np.errstate(over='ignore', invalid='ignore'):
+            # C finite; no side NaN, no upper side -inf, no lower side +inf (u - l >= 0 is
+            # False for each, and for a crossed row); an upper-only row's l is ignored.
+            finite = (math.isfinite(flat.dot(flat))
+                      and (row_upper - row_lower).min() >= 0.0
+                      and _finite_unguarded(H, g, lower, upper))
+        if not finite:
+            self._initialized = False
+            return QPSolution(x=np.full(n, np.nan), z_box=np.zeros(n),
+                              status=self.NON_FINITE_INPUT, iterations=0,
+                              solve_time_us=(time.perf_counter() - start) * 1e6,
+                              slack=np.full(m, np.nan), slack_used=0)
+        big_H, big_g, big_C = self._H, self._g, self._C
+        big_H[:n, :n] = H
+        big_g[:n] = g
+        big_C[:m, :n] = C
+        if self._lower_rows.size:
+            big_C[m:, :n] = C[self._lower_rows]
+            self._l[m:] = row_lower[self._lower_rows]
+        self._u[:m] = row_upper
+        self._l_box[:n] = lower
+        self._u_box[:n] = upper
+        solver = self._solver
+        if not self._initialized:
+            solver.init(big_H, big_g, None, None, big_C, self._l, self._u, self._l_box,
+                        self._u_box, mu_in=self._mu_in)
+            self._initialized = True
+        else:
+            solver.update(H=big_H, g=big_g, C=big_C, l=self._l, u=self._u, l_box=self._l_box,
+                          u_box=self._u_box, mu_in=self._mu_in)
+        solver.solve()
+        results = solver.results
+        if results.info.iter == 0 and not _complementary(
+                results.x[:n], results.z[self._k:self._k + n], lower, upper):
+            # As in BoxQP: a 0-iteration solve that kept a stale solution; solve cold.
+            settings = solver.settings
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            solver.solve()
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            results = solver.results
+        status = results.info.status.name
+        z = np.array(results.x)
+        if status != 'PROXQP_SOLVED' or not math.isfinite(z.dot(z)):
+            self._initialized = False
+        slack = z[n:]
+        elapsed = (time.perf_counter() - start) * 1e6
+        return QPSolution(x=z[:n], z_box=np.array(results.z[self._k:self._k + n]), status=status,
+                          iterations=int(results.info.iter), solve_time_us=elapsed,
+                          slack=slack, slack_used=int(np.count_nonzero(slack > SLACK_TOLERANCE)))
+
+
 def _finite(H, g, lower, upper) -> bool:
     """Whether every input is finite (sums of squares: ~1 us, and they overflow to inf too)."""
+    with np.errstate(over='ignore', invalid='ignore'):
+        return _finite_unguarded(H, g, lower, upper)
+
+
+def _finite_unguarded(H, g, lower, upper) -> bool:
     g = np.asarray(g, dtype=float)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
     H = np.asarray(H, dtype=float).reshape(-1)
-    with np.errstate(over='ignore', invalid='ignore'):
-        return (math.isfinite(g.dot(g)) and math.isfinite(lower.dot(lower))
-                and math.isfinite(upper.dot(upper)) and math.isfinite(H.dot(H)))
+    return (math.isfinite(g.dot(g)) and math.isfinite(lower.dot(lower))
+            and math.isfinite(upper.dot(upper)) and math.isfinite(H.dot(H)))
 
 
 def _complementary(x, z, lower, upper, tol=1e-9):

@@ -109,8 +109,11 @@ def joint_summary(names, q, dq, ddq, q_min, q_max):
 
 
 def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
-                       ignore_task_limits=False, figure=True):
+                       ignore_task_limits=False, figure=True, wrap_loop=None):
     """Run the task; write the bag, the figure and the summary into ``out`` (if given).
+
+    ``wrap_loop``, optional, is called with the :class:`ControlLoop` and returns what the
+    simulator steps instead (an observer forwarding to it: ``sim walls``).
 
     Returns:
         ``(summary, trace, outcomes)``: the summary dict (as written to ``summary.json``), the
@@ -156,6 +159,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
             'limits_enforced': 'robot' if ignore_task_limits else 'task',
             'config': str(config_path or 'config/ur5e.yaml')}}
         recorder = McapRecorder(out / BAG_NAME, metadata=metadata)
+    if wrap_loop is not None:
+        loop = wrap_loop(loop)
     try:
         simulator = Simulator(loop, hardware, recorder)
         outcomes = simulator.run_goals(goals, task.goal_timeout, task.settle_time, names)

@@ -1,0 +1,41 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Constraints of the Cartesian QP beyond the joint bounds: one small class each.
+
+Each :class:`~joint_limits_qp.constraints.base.Constraint` gives rows ``l <= C ddq <= u`` of the
+QP (:class:`~joint_limits_qp.qp.RowQP`) at each step, with a typed result
+(:class:`~joint_limits_qp.constraints.base.ConstraintRows`); constructors validate and raise
+:class:`~joint_limits_qp.errors.InvalidParameterError`.
+
+- :class:`~joint_limits_qp.constraints.wall.VirtualWall`: a half-space ``n . p <= d`` kept by
+  points on the robot, with the invariance or viability construction along ``n``.
+"""
+
+from .base import Constraint, ConstraintRows
+from .wall import (
+    braking_capacity,
+    BrakingCapacity,
+    check_braking,
+    VirtualWall,
+    wall_acceleration_bound,
+    WALL_METHODS,
+    wall_viable,
+    WallPoint,
+    WallSpec,
+)
+
+__all__ = ['BrakingCapacity', 'Constraint', 'ConstraintRows', 'VirtualWall', 'WALL_METHODS',
+           'WallPoint', 'WallSpec', 'braking_capacity', 'check_braking', 'wall_acceleration_bound',
+           'wall_viable']
