@@ -251,12 +251,17 @@ class RobotModel:
         drift = acceleration.linear
         if offset is not None:
             r = placement.rotation.dot(offset)
-            angular = jacobian[3:]
             omega = pin.getFrameVelocity(model, data, frame_id, _LWA).angular
             position += r
-            linear = linear - np.cross(r, angular, axis=0)
-            drift = drift + np.cross(acceleration.angular, r) + np.cross(
-                omega, np.cross(omega, r))
+            # [r]x as a matrix (np.cross costs ~10x more for 3-vectors).
+            skew = np.array(((0.0, -r[2], r[1]), (r[2], 0.0, -r[0]), (-r[1], r[0], 0.0)))
+            linear = linear - skew.dot(jacobian[3:])
+            # alpha x r = -[r]x alpha.
+            omega_r = -skew.dot(omega)                       # omega x r
+            drift = drift - skew.dot(acceleration.angular) + np.array((
+                omega[1] * omega_r[2] - omega[2] * omega_r[1],
+                omega[2] * omega_r[0] - omega[0] * omega_r[2],
+                omega[0] * omega_r[1] - omega[1] * omega_r[0]))   # omega x (omega x r)
         if not self._identity_order:
             linear = linear[:, self._index]
         if not self._base_is_root:

@@ -49,7 +49,8 @@ def _positive(text):
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    from_sections = ('ur5e', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
+    from_sections = ('ur5e', 'rows', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink',
+                     'tsid')
     parser.add_argument('--out', type=Path, default=Path('out/bench'),
                         help='output folder for bench.json and bench.png (default: out/bench)')
     parser.add_argument('--quick', action='store_true',

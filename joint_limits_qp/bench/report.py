@@ -110,6 +110,14 @@ def table(result: dict) -> List[str]:
                               robot['cartesian_step']))
             lines.append(_row(f'  {robot["robot"]} (n = {robot["n"]}) loop step',
                               robot['loop_step']))
+    rows = result.get('rows')
+    if rows:
+        lines += ['', 'constraint rows in the QP: the loop step (msg conversion + step), '
+                  'interleaved variants', header + '  rows slack goals']
+        for name, entry in rows.items():
+            lines.append(_row(f'  {name}', entry['step']) + f'{entry["rows"]:>6}'
+                         f'{entry["slack_steps"]:>6}{entry["goals_reached"]:>6}')
+            lines.append(_row('    same, thread CPU time', entry['step_cpu']))
     hostile = result.get('hostile')
     if hostile:
         lines += ['', 'hostile input: the step (us), the fallbacks and refusals it counted, and '

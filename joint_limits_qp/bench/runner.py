@@ -34,7 +34,7 @@ from .stats import Distribution, fit_exponent, time_calls
 SCHEMA = 'joint_limits_qp.bench/1'
 SIZES = (1, 6, 12, 30, 100)
 CHAINS = (7, 12)
-SECTIONS = ('ur5e', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
+SECTIONS = ('ur5e', 'rows', 'hostile', 'growth', 'chains', 'sim', 'replay', 'pink', 'tsid')
 
 #: The targets (docs/bench.md says where each comes from): (key, description, limit, unit).
 TARGETS = (
@@ -205,6 +205,9 @@ def run_benchmarks(out: Path, quick: bool = False, steps: Optional[int] = None,
     config = task = None
     if 'ur5e' not in skip:
         result['ur5e'], config, task = bench_ur5e(steps, config_path, log)
+    if 'rows' not in skip:
+        from .rows import bench_rows
+        result['rows'] = bench_rows(min(steps, 30_000), config_path, log)
     if 'hostile' not in skip:
         from ..config import load_config, load_task_config
         from ..model import RobotModel

@@ -84,10 +84,9 @@ def _number(name, value, minimum=None, strictly=True):
         raise InvalidParameterError(f'{name} must be a number, got {value!r}') from None
     if not math.isfinite(number) or (minimum is not None and (
             number <= minimum if strictly else number < minimum)):
-        relation = f'> {minimum:g}' if strictly else f'>= {minimum:g}'
-        raise InvalidParameterError(
-            f'{name} must be finite' + ('' if minimum is None else f' and {relation}')
-            + f', got {value!r}')
+        relation = '' if minimum is None else (
+            f' and > {minimum:g}' if strictly else f' and >= {minimum:g}')
+        raise InvalidParameterError(f'{name} must be finite{relation}, got {value!r}')
     return number
 
 
@@ -214,6 +213,31 @@ class VirtualWall(Constraint):
             for point in points)
         self._limit = self.offset - self.margin
         self._tool_id = model.tool_id
+        self._lower = np.full(self.n_rows, -np.inf)
+        self._lower.setflags(write=False)
+
+    def bound(self, gap, velocity) -> float:
+        """:func:`wall_acceleration_bound` for one point, in scalar arithmetic.
+
+        The hot path: a few points per wall, where numpy's per-call cost dominates; equal to
+        the vectorised bound (tested).
+        """
+        dt, a, v = self.dt, self.braking, velocity
+        if self.method == 'viability':
+            if 0.0 < gap < 0.5 * dt * v:
+                in_step = (v * v) / (-2.0 * gap)                                    # (35)
+            else:
+                in_step = (2.0 / (dt * dt)) * (gap - dt * v)                        # (36)
+            disc = 8.0 * a * (gap - 0.5 * dt * v) + (a * dt) ** 2
+            root = math.sqrt(max(disc, 0.0)) / (2.0 * dt) - (0.5 * a + v / dt)      # Alg. 2
+            return min(in_step, max(root, -v / dt))
+        h = self.p * dt
+        disc = 8.0 * a * (gap - 0.5 * h * v) + (a * h) ** 2
+        bound = min(math.sqrt(max(disc, 0.0)) / (2.0 * h) - (0.5 * a + v / h),       # (25)
+                    (2.0 / (h * h)) * (gap - h * v))                                 # (26)
+        if self.p != 1.0:
+            bound = min(bound, (2.0 / (dt * dt)) * (gap - dt * v))
+        return bound
 
     def _points(self, kinematics):
         """``(positions, jacobians, drifts)`` of the points, stacked: (k, 3), (k, 3, n), (k, 3)."""
@@ -232,19 +256,21 @@ class VirtualWall(Constraint):
         n = self.normal
         k = self.n_rows
         matrix = np.empty((k, self.model.n))
-        s = np.empty(k)
-        drift = np.empty(k)
+        upper = np.empty(k)
+        margin = np.empty(k)
+        viable = np.empty(k, dtype=bool)
+        a = self.braking
         for i, (position, jacobian, point_drift) in enumerate(self._points(kinematics)):
-            matrix[i] = n.dot(jacobian)
-            s[i] = n.dot(position)
-            drift[i] = n.dot(point_drift)
-        velocity = matrix.dot(dq)
-        gap = self._limit - s
-        bound = wall_acceleration_bound(gap, velocity, self.braking, self.dt, self.method,
-                                        self.p)
-        return ConstraintRows(self.name, self.labels, matrix, np.full(k, -np.inf),
-                              bound - drift, self.offset - s,
-                              wall_viable(gap, velocity, self.braking))
+            row = n.dot(jacobian)
+            matrix[i] = row
+            s = float(n.dot(position))
+            v = float(row.dot(dq))
+            gap = self._limit - s
+            upper[i] = self.bound(gap, v) - float(n.dot(point_drift))
+            margin[i] = self.offset - s
+            viable[i] = gap >= 0.0 and (v <= 0.0 or v * v <= 2.0 * a * gap)
+        return ConstraintRows(self.name, self.labels, matrix, self._lower, upper, margin,
+                              viable)
 
     def distances(self, q) -> np.ndarray:
         """``d - n . p(q)`` (m) of each point at ``q`` (not the hot path: its own pass)."""

@@ -33,7 +33,10 @@ NaN (``nan``) or lack a joint (``missing_joint``); starting outside the position
 (``start_at_limit_moving``); an unreachable goal, a goal at 2e153 m, a goal in the wrong frame,
 a goal that changes at every step or every third (``goal_stream``); the method or the gains
 switched at the worst moment; commands dropped between the controller and the hardware, or late
-for their update (``late_ticks``: the hardware holds, then applies the newest).
+for their update (``late_ticks``: the hardware holds, then applies the newest); a virtual wall
+added live 1 mm in front of the tool moving at full speed (``wall_live``: not viable, so the
+wall's row brakes along its normal as hard as the joint bounds allow, its slack used and
+reported, and the joint limits still win).
 
 Each case gives (:class:`CaseResult`): the largest excursion of the hardware's positions past
 the position limits; the largest commanded velocity and acceleration relative to their limits
@@ -73,6 +76,9 @@ POSITION_TOLERANCE = 1e-6
 
 #: Relative tolerance on the velocity and acceleration limits (rounding).
 RATE_TOLERANCE = 1e-9
+
+#: How far in front of the moving tool ``wall_live`` puts its wall, m.
+WALL_AHEAD = 1e-3
 
 
 def add_arguments(parser: argparse.ArgumentParser):
@@ -215,6 +221,11 @@ class CaseResult:
         driver_view: the driver's view of the positions the fake hardware applied at its
             updates (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict`; against the
             velocity and acceleration limits, relative tolerance 1e-6).
+        slack_steps: steps whose QP used the slack of a constraint row (``wall_live``).
+        wall: ``wall_live`` only: ``speed_mps`` (the tool's speed towards the wall when it
+            appeared), ``ahead_m``, ``penetration_m`` (how far the tool went past it, from the
+            hardware's positions), ``braking_mps2`` (the mean deceleration along the normal
+            until the tool stopped), ``behind_at_end`` (back on the allowed side).
     """
 
     case: str
@@ -242,6 +253,8 @@ class CaseResult:
     passed: Optional[bool] = None
     duration_s: float = 0.0
     driver_view: Dict = field(default_factory=dict)
+    slack_steps: int = 0
+    wall: Optional[Dict] = None
 
 
 _NUMBER = re.compile(r'(?<![\w.])[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(?![\w.])|\bnan\b|\binf\b',
@@ -571,6 +584,34 @@ class FaultScenario:
         # 10 in a row (20 ms) at full speed, then 30 % at random.
         return self._drive(method, draws.size, drop=lambda i: i < 10 or draws[i] < 0.3)
 
+    def case_wall_live(self, method):
+        def add_wall(run):
+            import numpy as np
+
+            from ..constraints import VirtualWall
+            q, dq = run.loop.commanded_state
+            kinematics = run.loop.model.kinematics(q, dq)
+            velocity = kinematics.jacobian[:3].dot(dq)
+            speed = float(np.linalg.norm(velocity))
+            normal = velocity / speed
+            run.wall = VirtualWall(run.loop.model, run.dt, normal,
+                                   float(normal.dot(kinematics.pose.translation)) + WALL_AHEAD,
+                                   name='live')
+            run.wall_added = (run.k, speed)
+            run.loop.set_constraints([run.wall])
+        return self._drive(method, 0, at_worst=add_wall)
+
+    def _wall_report(self, run):
+        """The ``wall`` entry of :class:`CaseResult` for ``wall_live``."""
+        import numpy as np
+        k, speed = run.wall_added
+        distances = np.array([run.wall.distances(q)[0] for q in run.q[k:]])
+        stop = int(np.argmin(distances))
+        return {'speed_mps': speed, 'ahead_m': WALL_AHEAD,
+                'penetration_m': float(max(0.0, -distances.min())),
+                'braking_mps2': speed / max(stop * run.dt, run.dt),
+                'behind_at_end': bool(distances[-1] >= -1e-9)}
+
     def _start(self, method, offset, velocity):
         import numpy as np
         q0 = self.home.copy()
@@ -665,7 +706,9 @@ class FaultScenario:
             commands_dropped=run.link.dropped, recovered=took is not None, recovery=recovery,
             warnings=dict(run.warnings), first_warnings=dict(run.first_warnings),
             statuses=[list(s) for s in run.statuses], passed=passed,
-            duration_s=round(run.t, 6), driver_view=run.link.hardware.driver_view.as_dict())
+            duration_s=round(run.t, 6), driver_view=run.link.hardware.driver_view.as_dict(),
+            slack_steps=run.loop.slack_steps,
+            wall=self._wall_report(run) if hasattr(run, 'wall') else None)
 
 
 #: Case name -> what it injects.
@@ -690,6 +733,7 @@ CASES = {
     'switch_method': 'method switched at the worst moment (to viability, or to invariance p=1)',
     'switch_gains': 'stiffness switched from 10 to 100 at the worst moment',
     'commands_dropped': '10 commands dropped in a row at the worst moment, then 30 % for 0.4 s',
+    'wall_live': 'a wall added 1 mm in front of the tool moving at full speed (not viable)',
 }
 
 
