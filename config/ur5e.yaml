@@ -95,6 +95,19 @@ controller:
     # No valid joint state for this long: the arm is brought to rest and the goal dropped.
     state.timeout: 0.1
 
+    # Payload on tool0 (as on the UR's installation screen): mass (kg), centre of mass in
+    # tool0 (m) and the inertia about it (Ixx Iyy Izz Ixy Ixz Iyz, kg m^2; zeros: a point
+    # mass). With a payload (or torque limits on) the configuration checks that every joint
+    # can deliver limits.ddq_max with it (at rest, every joint at an acceleration limit at
+    # once, every sign, 300 configurations): the limits above carry up to ~3 kg at 5 cm.
+    payload.mass: 0.0
+    payload.center_of_mass: [0.0, 0.0, 0.0]
+    payload.inertia: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # Joint torque limits tau_min <= M ddq + h <= tau_max as rows of the QP (the URDF's effort
+    # limits times the scale); the joint bounds win where both cannot hold (reported).
+    torque_limits.enabled: false
+    torque_limits.scale: 1.0
+
 fake_hardware:
   ros__parameters:
     joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint,

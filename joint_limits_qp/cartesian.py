@@ -297,7 +297,10 @@ class CartesianController:
         self.constraints: Tuple = constraints
         m = sum(constraint.n_rows for constraint in constraints)
         self.n_rows = m
-        self._row_qp = RowQP(self.n, m, **self._solver_options) if m else None
+        two_sided = [constraint.two_sided for constraint in constraints
+                     for _ in range(constraint.n_rows)]
+        self._row_qp = RowQP(self.n, m, two_sided=two_sided, **self._solver_options) if (
+            m) else None
         self._C = np.empty((m, self.n))
         self._row_lower = np.empty(m)
         self._row_upper = np.empty(m)

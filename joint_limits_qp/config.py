@@ -111,10 +111,19 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'state.resync_threshold': Parameter(
         'double', 0.05, 'max |q_measured - q_command|, rad, before re-synchronising'),
     'state.timeout': Parameter('double', 0.1, 'joint states older than this stop the arm, s'),
+    'payload.mass': Parameter('double', 0.0, 'payload on the tool frame, kg'),
+    'payload.center_of_mass': Parameter('double[]', [0.0, 0.0, 0.0],
+                                        "payload's centre of mass in the tool frame, m"),
+    'payload.inertia': Parameter('double[]', [], 'Ixx Iyy Izz Ixy Ixz Iyz about the centre of '
+                                 'mass, kg m^2; empty: a point mass'),
+    'torque_limits.enabled': Parameter('bool', False,
+                                       'tau_min <= M ddq + h <= tau_max as rows of the QP'),
+    'torque_limits.scale': Parameter('double', 1.0, "share of the URDF's effort limits, (0, 1]"),
 }
 
 #: Lengths that are not one per joint.
-_FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6}
+_FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6,
+                  'payload.center_of_mass': 3, 'payload.inertia': 6}
 
 FAKE_HARDWARE_PARAMETERS: Dict[str, Parameter] = {
     'joint_names': Parameter('string[]', list(CONTROLLER_PARAMETERS['joint_names'].default),
@@ -174,6 +183,10 @@ class ControllerConfig:
     parameters: Dict[str, Any] = field(repr=False)
     #: Virtual walls (:class:`~joint_limits_qp.constraints.WallSpec`), from ``walls``.
     walls: Tuple = ()
+    #: The payload (:class:`~joint_limits_qp.model.Payload`), ``None`` without one.
+    payload: Any = None
+    #: The share of the effort limits the torque rows keep, ``None`` when they are off.
+    torque_limits: Optional[float] = None
 
     @property
     def dt(self) -> float:
@@ -650,6 +663,15 @@ def _controller(document, overrides) -> ControllerConfig:
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         _positive(node, key, v[key])
+    payload, model = _payload(node, v, model)
+    scale = v['torque_limits.scale']
+    if not (0.0 < scale <= 1.0):
+        raise ConfigError(f'{node}: torque_limits.scale must be in (0, 1], got {scale!r}')
+    if payload is not None or v['torque_limits.enabled']:
+        # Without either, limits.ddq_max is checked against the bare arm's effort limits by
+        # the tests (its range alone is bounded above, by _check_numerics' reasoning).
+        _check_acceleration_torques(node, model, limits,
+                                    scale if v['torque_limits.enabled'] else 1.0)
     walls = _walls(node, wall_values, model, limits, dt)
     return ControllerConfig(
         joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
@@ -659,7 +681,55 @@ def _controller(document, overrides) -> ControllerConfig:
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters={**v, **wall_values}, walls=walls)
+        parameters={**v, **wall_values}, walls=walls, payload=payload,
+        torque_limits=scale if v['torque_limits.enabled'] else None)
+
+
+def _payload(node, v, model):
+    """The configured payload (``None`` for 0 kg) and the model carrying it."""
+    from .model import Payload, RobotModel
+    inertia = v['payload.inertia'] if any(v['payload.inertia']) else None   # zeros: a point
+    if v['payload.mass'] == 0.0 and inertia is None:
+        return None, model
+    try:
+        payload = Payload(v['payload.mass'], v['payload.center_of_mass'], inertia).validated()
+        return payload, RobotModel(model.model, model.joint_names, model.base_frame,
+                                   model.tool_frame, payload)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: {error}') from None
+
+
+#: Configurations the acceleration limits are checked over (seeded), besides the zero and the
+#: stretched ones: the torque each joint needs with every joint at an acceleration limit.
+ACCELERATION_CHECK_SAMPLES = 300
+_checked_accelerations: Dict[tuple, Optional[str]] = {}
+
+
+def _check_acceleration_torques(node, model, limits: JointLimits, scale):
+    """The joints can deliver the acceleration limits with the payload (at rest, every sign).
+
+    The configuration's check of ``limits.ddq_max`` against the URDF's effort limits
+    (:func:`~joint_limits_qp.constraints.check_acceleration_limits`), cached by its inputs.
+    """
+    from .constraints import check_acceleration_limits
+    payload = model.payload
+    key = (str(model.model.name), model.joint_names, model.tool_frame,
+           tuple(limits.ddq_min), tuple(limits.ddq_max), tuple(limits.q_min),
+           tuple(limits.q_max), tuple(model.effort_max), scale,
+           None if payload is None else (payload.mass, tuple(payload.center_of_mass),
+                                         None if payload.inertia is None
+                                         else tuple(payload.inertia)))
+    if key not in _checked_accelerations:
+        try:
+            check_acceleration_limits(model, limits.ddq_min, limits.ddq_max, limits.q_min,
+                                      limits.q_max, scale, samples=ACCELERATION_CHECK_SAMPLES)
+            _checked_accelerations[key] = None
+        except JointLimitsQPError as error:
+            _checked_accelerations[key] = str(error)
+    message = _checked_accelerations[key]
+    if message is not None:
+        raise ConfigError(f'{node}: limits.ddq_max with payload.mass, payload.center_of_mass, '
+                          f'payload.inertia and torque_limits.scale: {message}')
 
 
 def _wall_parameters(node, raw) -> Dict[str, Parameter]:

@@ -91,6 +91,7 @@ import pinocchio as pin
 from .cartesian import CartesianController, CartesianGains, Regularisation
 from .command_gate import CommandGate
 from .command_history import CommandHistory
+from .constraints import TorqueLimits
 from .errors import InvalidParameterError, InvalidStateError
 from .integration import integrate
 from .limits import JointLimits, make
@@ -307,15 +308,22 @@ class ControlLoop:
         if model is None:
             model = RobotModel.from_urdf(config.urdf or None, joint_names=config.joint_names,
                                          base_frame=config.base_frame,
-                                         tool_frame=config.tool_frame)
-        walls = tuple(wall.build(model, config.dt) for wall in getattr(config, 'walls', ()))
+                                         tool_frame=config.tool_frame,
+                                         payload=getattr(config, 'payload', None))
+        payload = getattr(config, 'payload', None)
+        if payload is not None and model.payload != payload:
+            model = RobotModel(model.model, model.joint_names, model.base_frame,
+                               model.tool_frame, payload)
+        constraints = [wall.build(model, config.dt) for wall in getattr(config, 'walls', ())]
+        if getattr(config, 'torque_limits', None) is not None:
+            constraints.append(TorqueLimits(model, config.torque_limits))
         return cls(model, config.limits, config.dt, method=config.method,
                    method_params=config.params_for(), gains=config.gains,
                    regularisation=config.regularisation, spline=config.spline,
                    position_tolerance=config.position_tolerance,
                    orientation_tolerance=config.orientation_tolerance,
                    resync_threshold=config.resync_threshold,
-                   joint_state_timeout=config.joint_state_timeout, constraints=walls)
+                   joint_state_timeout=config.joint_state_timeout, constraints=constraints)
 
     # -- run-time changes -------------------------------------------------------------------
 

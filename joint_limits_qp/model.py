@@ -93,6 +93,57 @@ class PointKinematics(NamedTuple):
     drift: np.ndarray
 
 
+class Payload(NamedTuple):
+    r"""A payload on the tool, as UR robots are configured: mass, centre of mass, inertia.
+
+    Attributes:
+        mass: kg (>= 0).
+        center_of_mass: m, in the tool frame's axes from its origin.
+        inertia: the rotational inertia about the centre of mass in the tool frame's axes,
+            ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]`` (kg m^2), or ``None`` for a point mass.
+    """
+
+    mass: float
+    center_of_mass: Sequence[float] = (0.0, 0.0, 0.0)
+    inertia: Optional[Sequence[float]] = None
+
+    def validated(self) -> 'Payload':
+        """The payload as floats, checked.
+
+        Raises:
+            InvalidParameterError: a negative or non-finite mass, a centre of mass that is not
+                3 finite numbers, an inertia that is not 6 finite numbers forming a positive
+                semi-definite matrix.
+        """
+        try:
+            mass = float(self.mass)
+            com = np.array(self.center_of_mass, dtype=float)
+            inertia = None if self.inertia is None else np.array(self.inertia, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f'payload must be numbers, got {self!r}') from None
+        if not (math.isfinite(mass) and mass >= 0.0):
+            raise InvalidParameterError(f'payload.mass must be finite and >= 0, got {self.mass!r}')
+        if com.shape != (3,) or not np.isfinite(com).all():
+            raise InvalidParameterError(
+                f'payload.center_of_mass must be 3 finite numbers, got {self.center_of_mass!r}')
+        if inertia is not None:
+            if inertia.shape != (6,) or not np.isfinite(inertia).all():
+                raise InvalidParameterError(
+                    f'payload.inertia must be 6 finite numbers (Ixx Iyy Izz Ixy Ixz Iyz), got '
+                    f'{self.inertia!r}')
+            if np.linalg.eigvalsh(_inertia_matrix(inertia)).min() < -1e-12:
+                raise InvalidParameterError(
+                    f'payload.inertia {inertia.tolist()} is not positive semi-definite')
+        # Tuples of floats: payloads compare equal by value.
+        return Payload(mass, tuple(float(x) for x in com),
+                       None if inertia is None else tuple(float(x) for x in inertia))
+
+
+def _inertia_matrix(values):
+    xx, yy, zz, xy, xz, yz = values
+    return np.array(((xx, xy, xz), (xy, yy, yz), (xz, yz, zz)))
+
+
 class RobotModel:
     """A pinocchio model with the joints in the controller's order and the task frames resolved.
 
@@ -102,14 +153,32 @@ class RobotModel:
         base_frame: frame the tool pose, J and the drift are expressed in. It must be fixed to
             the model's root (``base_link`` of the UR5e is the root itself).
         tool_frame: the controlled frame (``tool0``).
+        payload: a :class:`Payload` carried by the tool frame, added to a copy of ``model``
+            (the dynamics: the torque rows and the acceleration check; kinematics unchanged).
 
     Raises:
-        InvalidParameterError: unknown joint or frame, a joint of more than one DoF, or a base
-            frame that moves with the joints.
+        InvalidParameterError: unknown joint or frame, a joint of more than one DoF, a base
+            frame that moves with the joints, or an invalid payload.
     """
 
     def __init__(self, model: pin.Model, joint_names: Optional[Sequence[str]] = None,
-                 base_frame: str = 'base_link', tool_frame: str = 'tool0'):
+                 base_frame: str = 'base_link', tool_frame: str = 'tool0',
+                 payload: Optional[Payload] = None):
+        if payload is not None:
+            if not isinstance(payload, Payload):
+                raise InvalidParameterError(f'payload must be a Payload, got {payload!r}')
+            payload = payload.validated()
+            if not model.existFrame(tool_frame):
+                raise InvalidParameterError(f'frame {tool_frame!r} is not in the model')
+            model = pin.Model(model)        # a copy: the caller's model is left as it was
+            frame = model.frames[model.getFrameId(tool_frame)]
+            rotation = (np.zeros((3, 3)) if payload.inertia is None
+                        else _inertia_matrix(payload.inertia))
+            body = pin.Inertia(payload.mass, np.zeros(3), rotation)
+            model.appendBodyToJoint(frame.parentJoint, body, frame.placement * pin.SE3(
+                np.eye(3), np.array(payload.center_of_mass)))
+        #: The payload added to the model (validated), or ``None``.
+        self.payload = payload
         if model.nq != model.nv:
             raise InvalidParameterError(
                 f'the model has nq = {model.nq} != nv = {model.nv}: only 1-DoF joints supported')
@@ -160,7 +229,8 @@ class RobotModel:
 
     @classmethod
     def from_urdf(cls, path=None, joint_names: Optional[Sequence[str]] = None,
-                  base_frame: str = 'base_link', tool_frame: str = 'tool0') -> 'RobotModel':
+                  base_frame: str = 'base_link', tool_frame: str = 'tool0',
+                  payload: Optional[Payload] = None) -> 'RobotModel':
         """Load a URDF with pinocchio (default ``urdf/ur5e.urdf``, UR driver joint order).
 
         Raises:
@@ -177,7 +247,7 @@ class RobotModel:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as error:
             raise InvalidParameterError(f'cannot parse URDF {str(path)!r}: {error}') from None
-        return cls(model, joint_names, base_frame, tool_frame)
+        return cls(model, joint_names, base_frame, tool_frame, payload)
 
     def _frame_id(self, name):
         if not self.model.existFrame(name):
@@ -327,5 +397,5 @@ def serial_chain(n: int, link_length: float = 0.3, q_limit: float = 2.0 * math.p
     return RobotModel(model, base_frame='base_link', tool_frame='tool0')
 
 
-__all__ = ['PointKinematics', 'RobotModel', 'TaskKinematics', 'UR5E_JOINTS', 'default_urdf_path',
-           'serial_chain']
+__all__ = ['Payload', 'PointKinematics', 'RobotModel', 'TaskKinematics', 'UR5E_JOINTS',
+           'default_urdf_path', 'serial_chain']

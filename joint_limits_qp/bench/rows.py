@@ -14,11 +14,11 @@
 
 """The step with constraint rows in the QP against the step without, in one interleaved run.
 
-Each variant is the UR5e pick-and-place loop of the configuration with other overrides
-(:data:`VARIANTS`: no rows, the ``sim walls`` wall, ...), against its own fake hardware. The
-variants step in lockstep, one tick each in turn (the order rotating every tick), so that the
-machine's load falls on all of them alike; each step is timed as the ROS node calls it
-(message conversion + :meth:`ControlLoop.step`), wall clock and thread CPU time.
+Each variant is the UR5e pick-and-place loop of the configuration with other overrides (no
+rows, the ``sim walls`` wall, torque limits with a payload, both), against its own fake
+hardware. The variants step in lockstep, one tick each in turn (the order rotating every
+tick), so that the machine's load falls on all of them alike; each step is timed as the ROS
+node calls it (message conversion + :meth:`ControlLoop.step`), wall clock and thread CPU time.
 """
 
 import time
@@ -29,10 +29,17 @@ from .workload import joint_state_message
 from ..messages import joint_state_from_msg
 from ..state import PoseGoal
 
+#: The torque-limit variant: a 3 kg payload 5 cm along tool0 and the URDF's effort limits.
+TORQUE_OVERRIDES = (('controller', 'payload.mass', 3.0),
+                    ('controller', 'payload.center_of_mass', [0.0, 0.0, 0.05]),
+                    ('controller', 'torque_limits.enabled', True))
+
 
 def _variants() -> Dict[str, Tuple]:
     from ..sim.walls import WALL_OVERRIDES
-    return {'no rows': (), 'walls (sim walls: 1 wall, 2 points)': tuple(WALL_OVERRIDES)}
+    return {'no rows': (), 'walls (sim walls: 1 wall, 2 points)': tuple(WALL_OVERRIDES),
+            'torque limits (3 kg payload)': TORQUE_OVERRIDES,
+            'walls + torque limits': tuple(WALL_OVERRIDES) + TORQUE_OVERRIDES}
 
 
 class _Lane:

@@ -20,10 +20,18 @@ QP (:class:`~joint_limits_qp.qp.RowQP`) at each step, with a typed result
 :class:`~joint_limits_qp.errors.InvalidParameterError`.
 
 - :class:`~joint_limits_qp.constraints.wall.VirtualWall`: a half-space ``n . p <= d`` kept by
-  points on the robot, with the invariance or viability construction along ``n``.
+  points on the robot, with the invariance or viability construction along ``n``;
+- :class:`~joint_limits_qp.constraints.torque.TorqueLimits`: ``tau_min <= M ddq + h <= tau_max``.
 """
 
 from .base import Constraint, ConstraintRows
+from .torque import (
+    acceleration_torques,
+    AccelerationTorques,
+    check_acceleration_limits,
+    joint_space_dynamics,
+    TorqueLimits,
+)
 from .wall import (
     braking_capacity,
     BrakingCapacity,
@@ -36,6 +44,8 @@ from .wall import (
     WallSpec,
 )
 
-__all__ = ['BrakingCapacity', 'Constraint', 'ConstraintRows', 'VirtualWall', 'WALL_METHODS',
+__all__ = ['AccelerationTorques', 'BrakingCapacity', 'Constraint', 'ConstraintRows',
+           'TorqueLimits', 'VirtualWall', 'WALL_METHODS', 'acceleration_torques',
+           'check_acceleration_limits', 'joint_space_dynamics',
            'WallPoint', 'WallSpec', 'braking_capacity', 'check_braking', 'wall_acceleration_bound',
            'wall_viable']

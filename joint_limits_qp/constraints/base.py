@@ -59,10 +59,13 @@ class Constraint(ABC):
     Attributes:
         name: the constraint's name (in reports).
         n_rows: the number of rows :meth:`rows` returns.
+        two_sided: whether its rows have a lower side (else ``lower`` is ``-inf``: one
+            proxsuite row each instead of two).
     """
 
     name: str = ''
     n_rows: int = 0
+    two_sided: bool = False
 
     @abstractmethod
     def rows(self, q, dq, kinematics) -> ConstraintRows:
