@@ -312,6 +312,10 @@ class ControlLoop:
                                          payload=getattr(config, 'payload', None))
         payload = getattr(config, 'payload', None)
         if payload is not None and model.payload != payload:
+            if model.payload is not None:
+                raise InvalidParameterError(
+                    f'the model carries the payload {model.payload}, the configuration '
+                    f'{payload}')
             model = RobotModel(model.model, model.joint_names, model.base_frame,
                                model.tool_frame, payload)
         constraints = [wall.build(model, config.dt) for wall in getattr(config, 'walls', ())]

@@ -202,3 +202,19 @@ def test_bad_torque_limits_are_refused():
     for scale in (0.0, 1.5, float('nan'), True, '1'):
         with pytest.raises(InvalidParameterError, match='scale'):
             TorqueLimits(model, scale)
+
+
+def test_torque_rows_leave_the_steps_kinematics_to_the_walls():
+    # The torque rows run their own pinocchio pass: a wall after them reads the same
+    # kinematics as a wall alone.
+    from joint_limits_qp.constraints import VirtualWall
+    model = RobotModel.from_urdf(payload=PAYLOAD)
+    wall = VirtualWall(model, 0.002, [0.2, 1.0, 0.3], 0.4, points=['forearm_link'])
+    torque = TorqueLimits(model)
+    q, dq = HOME + 0.3, np.full(6, 0.4)
+    alone = wall.rows(q, dq, model.kinematics(q, dq))
+    kinematics = model.kinematics(q, dq)
+    torque.rows(q, dq, kinematics)
+    after = wall.rows(q, dq, kinematics)
+    np.testing.assert_array_equal(alone.matrix, after.matrix)
+    np.testing.assert_array_equal(alone.upper, after.upper)

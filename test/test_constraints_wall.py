@@ -277,3 +277,51 @@ def test_bad_walls_are_refused_by_name(model, kwargs, match):
     with pytest.raises(InvalidParameterError, match=match):
         VirtualWall(model, arguments.pop('dt'), arguments.pop('normal'),
                     arguments.pop('offset'), **arguments)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.002, 0.008, 0.032]),
+       st.sampled_from(['tool0', 'wrist_2_link', ('forearm_link', (0.0, 0.0, 0.1))]))
+def test_every_qp_solution_from_a_viable_state_keeps_the_wall(model, config, seed, dt, point):
+    # A random state near home moving at up to 0.5 m/s along a random wall's normal, placed so
+    # that the state is viable along s; a random goal; the QP with viability's joint bounds.
+    rng = np.random.default_rng(seed)
+    q = np.clip(HOME + rng.uniform(-0.5, 0.5, 6), config.limits.q_min + 0.05,
+                config.limits.q_max - 0.05)
+    normal = rng.normal(size=3)
+    normal /= np.linalg.norm(normal)
+    braking = 1.0
+    probe = VirtualWall(model, dt, normal, 0.0, points=[point], braking=braking)
+    kinematics = model.kinematics(q, np.zeros(6))
+    c = probe.rows(q, np.zeros(6), kinematics).matrix[0]
+    assume(np.linalg.norm(c) > 0.05)
+    speed = rng.uniform(-0.5, 0.5)
+    dq = c * (speed / c.dot(c))                       # n . J_p dq = speed
+    dq = np.clip(dq, -0.5 * config.limits.dq_max, 0.5 * config.limits.dq_max)
+    v = float(c @ dq)
+    gap = max(v, 0.0) ** 2 / (2.0 * braking) * rng.uniform(1.0, 3.0) + rng.uniform(0.0, 0.05)
+    offset = float(-probe.distances(q)[0]) + gap
+    wall = VirtualWall(model, dt, normal, offset, points=[point], braking=braking)
+    controller = CartesianController(model, constraints=[wall])
+    pose = model.pose(q)
+    goal = TrajectoryPoint(pin.SE3(pose.rotation, pose.translation + rng.uniform(-0.5, 0.5, 3)),
+                           np.zeros(6), np.zeros(6))
+    lower, upper = make('viability', config.limits, dt).bounds(q, dq)
+    solution = controller.solve(q, dq, goal, lower, upper)
+    rows = solution.rows[0]
+    assert rows.viable[0] and solution.qp.solved
+    # What the joints can give along s within the bounds, at this state.
+    capacity = float(np.minimum(c * lower, c * upper).sum())
+    if capacity > rows.upper[0] + 1e-6:
+        assert solution.slack_used == 1           # the row asks for more than the box allows
+        return
+    assert solution.slack_used == 0
+    ddq = solution.ddq
+    dds = float(rows.matrix[0] @ ddq) + (float(wall.bound(rows.margin[0], v)) - rows.upper[0])
+    # Along s (the parabola the construction plans with): inside the step, then viable.
+    assert parabola_extremes(gap, v, dds, dt) >= -1e-9
+    assert wall_viable(gap - v * dt - 0.5 * dds * dt * dt, v + dds * dt, braking, tol=1e-9)
+    # The arm's own s(t): the parabola's plus O(dt^3).
+    inside = min(wall.distances(q + dq * t + 0.5 * ddq * t * t)[0]
+                 for t in np.linspace(0.0, dt, 17)[1:])
+    assert inside >= -1e-9 * (dt / 0.002) ** 3 * 100

@@ -51,14 +51,19 @@ from .base import Constraint, ConstraintRows
 from ..errors import InvalidParameterError
 
 
-def joint_space_dynamics(robot, q, dq):
-    """``(M, h)`` at ``(q, dq)`` in the controller's joint order (its own pinocchio pass)."""
+def joint_space_dynamics(robot, q, dq, data=None):
+    """``(M, h)`` at ``(q, dq)`` in the controller's joint order.
+
+    Its own pinocchio pass, on ``data`` (default the model's: then the step's kinematics in it
+    are overwritten, which :meth:`RobotModel.point_kinematics` reads).
+    """
+    data = robot.data if data is None else data
     qm, dqm = robot._to_model(q), robot._to_model(dq)
-    M = pin.crba(robot.model, robot.data, qm)
+    M = pin.crba(robot.model, data, qm)
     # crba fills the upper triangle (the bindings may mirror it; this does not rely on it).
     M = np.triu(M)
     M += np.triu(M, 1).T
-    h = np.array(pin.nonLinearEffects(robot.model, robot.data, qm, dqm))
+    h = np.array(pin.nonLinearEffects(robot.model, data, qm, dqm))
     if not robot._identity_order:
         index = robot._index
         M = M[np.ix_(index, index)]
@@ -100,10 +105,12 @@ class TorqueLimits(Constraint):
         self.tau_max.setflags(write=False)
         self.labels = tuple(f'{name}/{joint}' for joint in model.joint_names)
         self._viable = np.ones(model.n, dtype=bool)
+        # Its own pinocchio data: the step's forward pass stays intact for the other rows.
+        self._data = model.model.createData()
 
     def rows(self, q, dq, kinematics) -> ConstraintRows:
         """``tau_min - h <= M ddq <= tau_max - h``; the margin is the torque left at rest."""
-        M, h = joint_space_dynamics(self.model, q, dq)
+        M, h = joint_space_dynamics(self.model, q, dq, self._data)
         upper = self.tau_max - h
         lower = -self.tau_max - h
         return ConstraintRows(self.name, self.labels, M, lower, upper,

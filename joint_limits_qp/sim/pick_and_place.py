@@ -36,7 +36,9 @@ Outputs in ``--out DIR``:
   fake hardware applied at its 500 Hz updates, against the task's velocity and acceleration
   limits: ``steps_over`` counts updates whose step exceeds ``dq_max dt``, a UR's protective
   stop, ``second_differences_over`` those whose second difference exceeds ``ddq_max dt^2``;
-  tolerance ``driver_view.tolerance``), ``limits_enforced``, ``simulated_time_s``,
+  tolerance ``driver_view.tolerance``), ``limits_enforced``, ``constraints`` (the names of the
+  QP's constraint rows: walls, torque limits) and ``slack_steps`` (steps whose QP used a row's
+  slack), ``simulated_time_s``,
   ``wall_time_s`` and ``real_time_factor``.
 
 ``--ignore-task-limits`` enforces only the robot's own limits (+-2 pi, elbow +-pi) while the
@@ -188,6 +190,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         'driver_view': {**hardware.driver_view.as_dict(),
                         'tolerance': DRIVER_VIEW_TOLERANCE},
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
+        'constraints': [c.name for c in loop.constraints],
+        'slack_steps': loop.slack_steps,
         'simulated_time_s': simulated,
         'wall_time_s': simulator.wall_time,
         'real_time_factor': simulated / simulator.wall_time if simulator.wall_time else 0.0,
@@ -270,6 +274,9 @@ def run(args) -> int:
           f"second difference {view['worst_second_difference_ratio']:.6g} x ddq_max dt^2, "
           f"{view['second_differences_over']} over "
           f"({view['share_second_differences_over']:.2%})")
+    if summary['constraints']:
+        print(f"  constraint rows ({', '.join(summary['constraints'])}): slack used in "
+              f"{summary['slack_steps']} steps")
     steps = summary['step_time_us']
     print(f'  controller step: p50 {steps["p50"]:.0f} us, p99 {steps["p99"]:.0f} us, max '
           f'{steps["max"]:.0f} us; {summary["simulated_time_s"]:.1f} s simulated in '
