@@ -325,3 +325,22 @@ def test_every_qp_solution_from_a_viable_state_keeps_the_wall(model, config, see
     inside = min(wall.distances(q + dq * t + 0.5 * ddq * t * t)[0]
                  for t in np.linspace(0.0, dt, 17)[1:])
     assert inside >= -1e-9 * (dt / 0.002) ** 3 * 100
+
+
+@pytest.mark.parametrize('gap', [0.0, 5e-324, 2.2250738585e-313, 1e-300, 1e-12])
+def test_next_to_the_wall_at_speed_the_rows_stay_finite_and_the_qp_solves(model, config, gap):
+    # (35) grows as -ds^2 / (2 gap): at a subnormal gap it overflowed to -inf, which the QP
+    # refuses (a braking fallback that ignores the wall). The row is floored instead.
+    q = HOME.copy()
+    kinematics = model.kinematics(q, np.zeros(6))
+    dq = np.linalg.lstsq(kinematics.jacobian, np.r_[1.0, 0, 0, 0, 0, 0], rcond=None)[0]
+    x = kinematics.pose.translation[0]
+    wall = VirtualWall(model, 0.001, [1.0, 0.0, 0.0], x + gap)
+    rows = wall.rows(q, dq, model.kinematics(q, dq))
+    assert np.isfinite(rows.upper).all() and rows.upper[0] >= -1e6
+    controller = CartesianController(model, constraints=[wall])
+    lower, upper = make('viability', config.limits, 0.001).bounds(q, dq)
+    solution = controller.solve(q, dq, TrajectoryPoint(kinematics.pose, np.zeros(6),
+                                                       np.zeros(6)), lower, upper)
+    assert solution.qp.solved and solution.slack_used == 1
+    assert np.isfinite(solution.ddq).all()

@@ -45,7 +45,8 @@ acceleration). The bound ``\ddot s \le U(s, \dot s)`` is one linear row on ``ddq
 
 The guarantee is exact for ``\ddot s`` held over the step. The controller holds ``\ddot q``
 instead, and ``s(t)`` differs from its parabola by at most ``dt^3 / 6 max |\dddot s|``
-(~1e-8 m at 2 ms and the UR5e's speeds); near the wall, where it matters, the approach speed
+(the UR5e pushed into walls: -4e-12 m inside steps at 2 ms, -3.3e-7 m at 32 ms,
+test/test_constraints_wall.py); near the wall, where it matters, the approach speed
 and that difference vanish together, and a state pushed slightly out of the viable set gets
 a bound that brakes a little harder than ``a``, which the joints deliver when ``a`` is below
 what they can (:func:`braking_capacity`). ``margin`` moves the plane inwards for what is left
@@ -66,6 +67,11 @@ from ..errors import InvalidParameterError
 
 #: Bound methods along ``s``.
 WALL_METHODS = ('viability', 'invariance')
+
+#: The most a row asks for along ``-n`` (m/s^2): far beyond any arm, so a row that asks for
+#: more (a state next to the wall at speed: (35) grows without bound as the gap closes) asks
+#: for "as hard as the joints can", with its slack, and stays finite for the QP.
+MAX_ROW_DECELERATION = 1e6
 
 
 class WallPoint(NamedTuple):
@@ -225,7 +231,8 @@ class VirtualWall(Constraint):
         dt, a, v = self.dt, self.braking, velocity
         if self.method == 'viability':
             if 0.0 < gap < 0.5 * dt * v:
-                in_step = (v * v) / (-2.0 * gap)                                    # (35)
+                # As the vectorised bound: the floor keeps a subnormal gap from overflowing.
+                in_step = (v * v) / (-2.0 * max(gap, 1e-300))                       # (35)
             else:
                 in_step = (2.0 / (dt * dt)) * (gap - dt * v)                        # (36)
             disc = 8.0 * a * (gap - 0.5 * dt * v) + (a * dt) ** 2
@@ -252,7 +259,10 @@ class VirtualWall(Constraint):
         return out
 
     def rows(self, q, dq, kinematics) -> ConstraintRows:
-        """One row per point: ``n^T J_p ddq <= U(d - s, ds) - n^T dJ_p dq`` (the module)."""
+        """One row per point: ``n^T J_p ddq <= U(d - s, ds) - n^T dJ_p dq`` (the module).
+
+        The right-hand side is floored at ``-MAX_ROW_DECELERATION``.
+        """
         n = self.normal
         k = self.n_rows
         matrix = np.empty((k, self.model.n))
@@ -266,7 +276,8 @@ class VirtualWall(Constraint):
             s = float(n.dot(position))
             v = float(row.dot(dq))
             gap = self._limit - s
-            upper[i] = self.bound(gap, v) - float(n.dot(point_drift))
+            upper[i] = max(self.bound(gap, v) - float(n.dot(point_drift)),
+                           -MAX_ROW_DECELERATION)
             margin[i] = self.offset - s
             viable[i] = gap >= 0.0 and (v <= 0.0 or v * v <= 2.0 * a * gap)
         return ConstraintRows(self.name, self.labels, matrix, self._lower, upper, margin,
