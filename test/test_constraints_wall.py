@@ -284,7 +284,8 @@ def test_bad_walls_are_refused_by_name(model, kwargs, match):
        st.sampled_from(['tool0', 'wrist_2_link', ('forearm_link', (0.0, 0.0, 0.1))]))
 def test_every_qp_solution_from_a_viable_state_keeps_the_wall(model, config, seed, dt, point):
     # A random state near home moving at up to 0.5 m/s along a random wall's normal, placed so
-    # that the state is viable along s; a random goal; the QP with viability's joint bounds.
+    # that the state is viable along s, close to its boundary; a goal 0.5 m beyond the wall;
+    # the QP with viability's joint bounds. (The row binds in about a quarter of the cases.)
     rng = np.random.default_rng(seed)
     q = np.clip(HOME + rng.uniform(-0.5, 0.5, 6), config.limits.q_min + 0.05,
                 config.limits.q_max - 0.05)
@@ -299,13 +300,13 @@ def test_every_qp_solution_from_a_viable_state_keeps_the_wall(model, config, see
     dq = c * (speed / c.dot(c))                       # n . J_p dq = speed
     dq = np.clip(dq, -0.5 * config.limits.dq_max, 0.5 * config.limits.dq_max)
     v = float(c @ dq)
-    gap = max(v, 0.0) ** 2 / (2.0 * braking) * rng.uniform(1.0, 3.0) + rng.uniform(0.0, 0.05)
+    gap = max(v, 0.0) ** 2 / (2.0 * braking) * rng.uniform(1.0, 1.5) + rng.uniform(0.0, 0.002)
     offset = float(-probe.distances(q)[0]) + gap
     wall = VirtualWall(model, dt, normal, offset, points=[point], braking=braking)
     controller = CartesianController(model, constraints=[wall])
     pose = model.pose(q)
-    goal = TrajectoryPoint(pin.SE3(pose.rotation, pose.translation + rng.uniform(-0.5, 0.5, 3)),
-                           np.zeros(6), np.zeros(6))
+    goal = TrajectoryPoint(pin.SE3(pose.rotation, pose.translation + 0.5 * normal
+                                   + rng.uniform(-0.1, 0.1, 3)), np.zeros(6), np.zeros(6))
     lower, upper = make('viability', config.limits, dt).bounds(q, dq)
     solution = controller.solve(q, dq, goal, lower, upper)
     rows = solution.rows[0]
