@@ -128,13 +128,22 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'state.resync_threshold': Parameter(
         'double', 0.05, 'max |q_measured - q_command|, rad, before re-synchronising'),
     'state.timeout': Parameter('double', 0.1, 'joint states older than this stop the arm, s'),
+    'payload.mass': Parameter('double', 0.0, 'payload on the tool frame, kg'),
+    'payload.center_of_mass': Parameter('double[]', [0.0, 0.0, 0.0],
+                                        "payload's centre of mass in the tool frame, m"),
+    'payload.inertia': Parameter('double[]', [], 'Ixx Iyy Izz Ixy Ixz Iyz about the centre of '
+                                 'mass, kg m^2; empty: a point mass'),
+    'torque_limits.enabled': Parameter('bool', False,
+                                       'tau_min <= M ddq + h <= tau_max as rows of the QP'),
+    'torque_limits.scale': Parameter('double', 1.0, "share of the URDF's effort limits, (0, 1]"),
 }
 
 #: Doubles whose 0 means "not set" (a ROS double always has a value).
 _ZERO_IS_UNSET = frozenset(('cbf.alpha1', 'cbf.alpha2', 'cbf.alpha3'))
 
 #: Lengths that are not one per joint.
-_FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6}
+_FIXED_LENGTHS = {'gains.stiffness': 6, 'gains.damping': 6, 'regularisation.task_weights': 6,
+                  'payload.center_of_mass': 3, 'payload.inertia': 6}
 
 FAKE_HARDWARE_PARAMETERS: Dict[str, Parameter] = {
     'joint_names': Parameter('string[]', list(CONTROLLER_PARAMETERS['joint_names'].default),
@@ -195,6 +204,12 @@ class ControllerConfig:
     #: The :class:`~joint_limits_qp.model.RobotModel` the configuration was validated against
     #: (its joint names and frames with ``tf_prefix``); reused by a change of parameters.
     model: Any = field(default=None, repr=False, compare=False)
+    #: Virtual walls (:class:`~joint_limits_qp.constraints.WallSpec`), from ``walls``.
+    walls: Tuple = ()
+    #: The payload (:class:`~joint_limits_qp.model.Payload`), ``None`` without one.
+    payload: Any = None
+    #: The share of the effort limits the torque rows keep, ``None`` when they are off.
+    torque_limits: Optional[float] = None
 
     @property
     def dt(self) -> float:
@@ -358,7 +373,7 @@ def _read_file(path):
     return document
 
 
-def _section(document, node, table, overrides):
+def _section(document, node, table, overrides, dynamic=None):
     raw = _node_parameters(document, node)
     if raw is None:
         raw = {}
@@ -368,6 +383,11 @@ def _section(document, node, table, overrides):
         if key in table:
             value = _coerce(table[key], value)
         raw[key] = value
+    if dynamic is not None:
+        table = {**table, **dynamic(node, raw)}
+        for key in overrides.get(node, {}):
+            if key in table:
+                raw[key] = _coerce(table[key], raw[key])
     unknown = sorted(set(raw) - set(table))
     if unknown:
         key = unknown[0]
@@ -653,13 +673,14 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
     from .model import prefixed
 
     node = 'controller'
-    raw = _section(document, node, CONTROLLER_PARAMETERS, overrides)
+    raw = _section(document, node, CONTROLLER_PARAMETERS, overrides, _wall_parameters)
     names = raw.get('joint_names', CONTROLLER_PARAMETERS['joint_names'].default)
     names = _check_type(node, 'joint_names', names, CONTROLLER_PARAMETERS['joint_names'])
     if not names or len(set(names)) != len(names):
         raise ConfigError(f'{node}: joint_names must be distinct and non-empty, got {names}')
     n = len(names)
     given = _fill(node, raw, CONTROLLER_PARAMETERS, n)
+    wall_values = _fill(node, raw, _wall_parameters(node, raw), None)
     # The driver's tf_prefix on every joint and frame name, once, here; the URDF's limits where
     # the file has none. ``parameters`` keeps the values as given.
     v = dict(given)
@@ -726,25 +747,21 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
                    EPS * max(limits.ddq_max[i], -limits.ddq_min[i]) / dt,
                    f'eps ddq_max / dt at {rate:g} Hz: one step of it would not change the '
                    'acceleration', index=name)
-    try:
-        gains = CartesianGains(v['gains.stiffness'], v['gains.damping'] or None)
-        regularisation = Regularisation(
-            v['regularisation.damping'], v['regularisation.posture_weight'],
-            v['regularisation.posture_damping'], v['regularisation.task_weights'],
-            v['regularisation.damping_min'], v['regularisation.posture_weight_min'],
-            v['regularisation.manipulability_threshold'])
-        spline = SplineParameters(v['trajectory.linear_speed'], v['trajectory.angular_speed'],
-                                  v['trajectory.min_duration'])
-    except JointLimitsQPError as error:
-        text = str(error)
-        if text.startswith(('linear_speed', 'angular_speed', 'min_duration')):
-            text = 'trajectory.' + text
-        raise ConfigError(f'{node}: {text}') from None
     gains, regularisation, spline = _task_parts(node, v)
     _check_numerics(node, rate, limits, model, gains, regularisation, spline)
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         _positive(node, key, v[key])
+    payload, model = _payload(node, v, model)
+    scale = v['torque_limits.scale']
+    if not (0.0 < scale <= 1.0):
+        raise ConfigError(f'{node}: torque_limits.scale must be in (0, 1], got {scale!r}')
+    if payload is not None or v['torque_limits.enabled']:
+        # Without either, limits.ddq_max is checked against the bare arm's effort limits by
+        # the tests (its range alone is bounded above, by _check_numerics' reasoning).
+        _check_acceleration_torques(node, model, limits,
+                                    scale if v['torque_limits.enabled'] else 1.0)
+    walls = _walls(node, wall_values, model, limits, dt, v['tf_prefix'])
     return ControllerConfig(
         joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
         tool_frame=v['tool_frame'], rate=rate, method=v['method'],
@@ -753,7 +770,120 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters=given, model=model)
+        parameters={**given, **wall_values}, model=model, walls=walls, payload=payload,
+        torque_limits=scale if v['torque_limits.enabled'] else None)
+
+
+def _payload(node, v, model):
+    """The configured payload (``None`` for 0 kg) and the model carrying it."""
+    from .model import Payload, RobotModel
+    inertia = v['payload.inertia'] if any(v['payload.inertia']) else None   # zeros: a point
+    if v['payload.mass'] == 0.0 and inertia is None:
+        return None, model
+    try:
+        payload = Payload(v['payload.mass'], v['payload.center_of_mass'], inertia).validated()
+        return payload, RobotModel(model.model, model.joint_names, model.base_frame,
+                                   model.tool_frame, payload)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: {error}') from None
+
+
+#: Configurations the acceleration limits are checked over (seeded), besides the zero and the
+#: stretched ones: the torque each joint needs with every joint at an acceleration limit.
+ACCELERATION_CHECK_SAMPLES = 300
+_checked_accelerations: Dict[tuple, Optional[str]] = {}
+
+
+def _check_acceleration_torques(node, model, limits: JointLimits, scale):
+    """The joints can deliver the acceleration limits with the payload (at rest, every sign).
+
+    The configuration's check of ``limits.ddq_max`` against the URDF's effort limits
+    (:func:`~joint_limits_qp.constraints.check_acceleration_limits`), cached by its inputs.
+    """
+    from .constraints import check_acceleration_limits
+    payload = model.payload
+    key = (str(model.model.name), model.joint_names, model.tool_frame,
+           tuple(limits.ddq_min), tuple(limits.ddq_max), tuple(limits.q_min),
+           tuple(limits.q_max), tuple(model.effort_max), scale,
+           None if payload is None else (payload.mass, tuple(payload.center_of_mass),
+                                         None if payload.inertia is None
+                                         else tuple(payload.inertia)))
+    if key not in _checked_accelerations:
+        try:
+            check_acceleration_limits(model, limits.ddq_min, limits.ddq_max, limits.q_min,
+                                      limits.q_max, scale, samples=ACCELERATION_CHECK_SAMPLES)
+            _checked_accelerations[key] = None
+        except JointLimitsQPError as error:
+            _checked_accelerations[key] = str(error)
+    message = _checked_accelerations[key]
+    if message is not None:
+        raise ConfigError(f'{node}: limits.ddq_max with payload.mass, payload.center_of_mass, '
+                          f'payload.inertia and torque_limits.scale: {message}')
+
+
+def _wall_parameters(node, raw) -> Dict[str, Parameter]:
+    """The keys of the virtual walls named in ``walls`` (none without).
+
+    ``walls: [NAME, ...]``; per wall ``wall.NAME.normal`` (3 doubles, base frame, out of the
+    allowed side) and ``wall.NAME.offset`` (m: the plane ``n . p = offset``, ``n``
+    normalised), optionally ``wall.NAME.points`` (frames; default the tool frame),
+    ``wall.NAME.point_offsets`` (3 doubles per point, in the frame's axes; default none),
+    ``wall.NAME.braking`` (m/s^2), ``wall.NAME.method`` and ``wall.NAME.margin`` (m).
+    """
+    spec = Parameter('string[]', [], 'virtual walls n . p <= d; each has wall.NAME.*')
+    table = {'walls': spec}
+    names = _check_type(node, 'walls', raw.get('walls', []), spec)
+    for name in names:
+        key = f'wall.{name}.'
+        table.update({
+            key + 'normal': Parameter('double[]', None, f'{name}: normal n, base frame'),
+            key + 'offset': Parameter('double', None, f'{name}: d of n . p <= d, m'),
+            key + 'points': Parameter('string[]', [], f'{name}: frames kept behind it'),
+            key + 'point_offsets': Parameter('double[]', [], f'{name}: 3 per point, m'),
+            key + 'braking': Parameter('double', 1.0, f'{name}: braking along n, m/s^2'),
+            key + 'method': Parameter('string', 'viability', f'{name}: viability, invariance'),
+            key + 'margin': Parameter('double', 0.0, f'{name}: plane moved inwards by, m'),
+        })
+    return table
+
+
+#: Configurations the braking of a wall is checked over (seeded, like the RNEA check).
+WALL_CHECK_SAMPLES = 1500
+
+
+def _walls(node, v, model, limits: JointLimits, dt, tf_prefix='') -> Tuple:
+    """The configured walls, built for the model and checked: the joints can brake them.
+
+    The points' frames are given without ``tf_prefix``, like ``tool_frame``.
+    """
+    from .constraints import check_braking, WallSpec
+    from .errors import InvalidParameterError
+    from .model import prefixed
+    if len(set(v['walls'])) != len(v['walls']):
+        raise ConfigError(f'{node}: walls must be distinct names, got {v["walls"]}')
+    walls = []
+    for name in v['walls']:
+        key = f'wall.{name}.'
+        normal = v[key + 'normal']
+        if len(normal) != 3:
+            raise ConfigError(f'{node}: {key}normal needs 3 values, got {len(normal)}')
+        points = list(prefixed(tf_prefix, v[key + 'points'])) or [model.tool_frame]
+        offsets = v[key + 'point_offsets']
+        if offsets and len(offsets) != 3 * len(points):
+            raise ConfigError(f'{node}: {key}point_offsets needs 3 values per point '
+                              f'({3 * len(points)}), got {len(offsets)}')
+        if offsets:
+            points = [(frame, offsets[3 * i:3 * i + 3]) for i, frame in enumerate(points)]
+        spec = WallSpec(name, tuple(normal), v[key + 'offset'], tuple(points),
+                        v[key + 'braking'], v[key + 'method'], v[key + 'margin'])
+        try:
+            wall = spec.build(model, dt)
+            check_braking(wall, limits.ddq_min, limits.ddq_max, limits.q_min, limits.q_max,
+                          samples=WALL_CHECK_SAMPLES)
+        except InvalidParameterError as error:
+            raise ConfigError(f'{node}: {key}*: {error}') from None
+        walls.append(spec)
+    return tuple(walls)
 
 
 def config_from_parameters(parameters: Dict[str, Any], model=None) -> ControllerConfig:
@@ -782,7 +912,9 @@ RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'traject
 #: bounds and the timer are built for them).
 FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate',
                         'limits.q_min', 'limits.q_max', 'limits.dq_max', 'limits.ddq_max',
-                        'robot_limits.q_min', 'robot_limits.q_max'))
+                        'robot_limits.q_min', 'robot_limits.q_max', 'limits.dddq_max',
+                        'payload.mass', 'payload.center_of_mass', 'payload.inertia',
+                        'torque_limits.enabled', 'torque_limits.scale'))
 
 
 def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> ControllerConfig:
