@@ -847,6 +847,15 @@ def _wall_parameters(node, raw) -> Dict[str, Parameter]:
     return table
 
 
+def wall_parameters(walls: Sequence[str]) -> Dict[str, Parameter]:
+    """The keys of the named walls, ``walls`` itself included: what a ROS node declares.
+
+    Raises:
+        ConfigError: ``walls`` is not a list of strings.
+    """
+    return _wall_parameters('controller', {'walls': list(walls)})
+
+
 #: Configurations the braking of a wall is checked over (seeded, like the RNEA check).
 WALL_CHECK_SAMPLES = 1500
 

@@ -397,6 +397,23 @@ def test_tf_prefix_end_to_end(make_system):
     check_commands(driver.commands_since(t0))
 
 
+def test_walls_of_the_parameters_are_built_into_the_qp_and_fixed(make_system):
+    # The walls' keys are declared from ``walls``: a file's walls are never ignored.
+    system = make_system('autostart:=true', "walls:=['ceiling']",
+                         'wall.ceiling.normal:=[0.0, 0.0, 1.0]', 'wall.ceiling.offset:=1.2')
+    driver = system.driver
+    driver.follow = True
+    driver.description_pub.publish(String(data=default_urdf_path().read_text()))
+    driver.wait_status(('holding',))
+    walls = system.controller.config.walls
+    assert [(w.name, w.normal, w.offset) for w in walls] == [('ceiling', (0.0, 0.0, 1.0), 1.2)]
+    assert [c.name for c in system.controller.loop.constraints] == ['ceiling']
+    result = system.controller.set_parameters(
+        [rclpy.parameter.Parameter('wall.ceiling.offset', value=0.5)])[0]
+    assert not result.successful and 'read-only' in result.reason
+    assert system.controller.config.walls[0].offset == 1.2
+
+
 def test_use_sim_time_runs_the_loop_and_the_staleness_on_clock(make_system):
     system = make_system('autostart:=true', 'use_sim_time:=true', sim_time=True)
     driver = system.driver

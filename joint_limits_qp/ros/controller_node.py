@@ -145,7 +145,13 @@ from .parameters import (
 )
 from .runner import run_node
 from .switching import ControllerSwitch
-from ..config import CONTROLLER_PARAMETERS, ControllerConfig, Parameter, update_config
+from ..config import (
+    CONTROLLER_PARAMETERS,
+    ControllerConfig,
+    Parameter,
+    update_config,
+    wall_parameters,
+)
 from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..loop_parameters import apply_to_loop
@@ -247,6 +253,12 @@ class ControllerNode(LifecycleNode):
         self._declared = DeclaredParameters(
             self, CONTROLLER_PARAMETERS, controller_defaults(), CONTROLLER_READ_ONLY,
             CONTROLLER_RANGES, extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
+        # The walls' keys depend on the names in ``walls``: declared from it, read-only (a
+        # wall is built into the QP when configuring), so that a parameter file's walls are
+        # kept and never silently ignored.
+        names = DeclaredParameters(self, wall_parameters([]), read_only=('walls',))
+        table = wall_parameters(names.values().get('walls', []))
+        self._walls = DeclaredParameters(self, table, read_only=table)
         extra = self._declared.extra_value
         self._diagnostics_rate = float(extra('diagnostics_rate'))
         if not self._diagnostics_rate > 0.0:
@@ -363,7 +375,8 @@ class ControllerNode(LifecycleNode):
     @_transition
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            config = controller_config(self._declared.values(), self._model_for_configure())
+            config = controller_config({**self._declared.values(), **self._walls.values()},
+                                       self._model_for_configure())
             loop = ControlLoop.from_config(config, model=config.model)
         except JointLimitsQPError as exc:
             self.get_logger().error(f'configure failed: {exc}')

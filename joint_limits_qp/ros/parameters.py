@@ -163,6 +163,8 @@ class DeclaredParameters:
         ranges = dict(ranges or {})
         defaults = dict(defaults or {})
         for name, spec in list(self.table.items()) + list(self.extra.items()):
+            if node.has_parameter(name):
+                continue      # declared by an earlier table (the walls' names)
             value = plain(defaults.get(name, spec.default))
             desc = descriptor(name, spec, name in read_only, ranges.get(name))
             if value is None or value == []:
