@@ -70,6 +70,9 @@ def _qos(depth, reliable=True, latched=False):
 JOINT_STATE_SUBSCRIPTION_QOS = _qos(1, reliable=False)
 JOINT_STATE_PUBLISHER_QOS = _qos(10)
 COMMAND_QOS = _qos(10)
+#: The fake hardware's command subscription, as ros2_control's (reliable, keep last 1,
+#: volatile): the newest command only, compatible with the controller's reliable publisher.
+COMMAND_SUBSCRIPTION_QOS = _qos(1)
 GOAL_QOS = _qos(10)
 #: The fake hardware's (and its recorder's) subscriptions to the 500 Hz topics: 0.2 s of backlog.
 BACKLOG_QOS = _qos(100)
@@ -158,15 +161,10 @@ def bounds_msg(count: int) -> Float64MultiArray:
     return Float64MultiArray(layout=bounds_layout(count))
 
 
-def time_msg_fields(nanoseconds: int) -> Dict[str, int]:
-    """``builtin_interfaces/msg/Time`` fields of a time in nanoseconds."""
-    sec, nanosec = divmod(int(nanoseconds), 1_000_000_000)
-    return {'sec': sec, 'nanosec': nanosec}
-
-
-__all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_TOPIC',
+__all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_SUBSCRIPTION_QOS',
+           'COMMAND_TOPIC',
            'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
            'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
            'STATUS_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS', 'DESCRIPTION_TOPIC', 'bounds_layout',
            'bounds_msg', 'fill_msg',
-           'msg_from_dict', 'msg_to_dict', 'time_msg_fields']
+           'msg_from_dict', 'msg_to_dict']

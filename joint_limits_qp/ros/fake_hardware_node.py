@@ -51,12 +51,12 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from .conversions import (
     BACKLOG_QOS,
+    COMMAND_SUBSCRIPTION_QOS,
     COMMAND_TOPIC,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
@@ -87,12 +87,6 @@ from ..topics import (
     JOINT_STATE_TYPE,
     STATUS_TYPE,
 )
-
-#: The command subscription: ros2_control's (RELIABLE, KEEP_LAST(1), VOLATILE): the newest
-#: command only, compatible with the controller's reliable publisher.
-COMMAND_SUBSCRIPTION_QOS = QoSProfile(
-    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
 
 #: The name of the node's own status on ``/diagnostics``.
 DRIVER_VIEW_STATUS = 'joint_limits_qp: fake_hardware driver view'
