@@ -21,10 +21,19 @@ QP (:class:`~joint_limits_qp.qp.RowQP`) at each step, with a typed result
 
 - :class:`~joint_limits_qp.constraints.wall.VirtualWall`: a half-space ``n . p <= d`` kept by
   points on the robot, with the invariance or viability construction along ``n``;
-- :class:`~joint_limits_qp.constraints.torque.TorqueLimits`: ``tau_min <= M ddq + h <= tau_max``.
+- :class:`~joint_limits_qp.constraints.torque.TorqueLimits`: ``tau_min <= M ddq + h <= tau_max``;
+- :class:`~joint_limits_qp.constraints.collision.CollisionDistance`: distances ``d >= d_min``
+  between capsules on the links and obstacles (coal), the same construction along ``d``.
 """
 
 from .base import Constraint, ConstraintRows
+from .collision import (
+    CollisionDistance,
+    CollisionGeometry,
+    CollisionSpec,
+    load_collision_model,
+    parse_collision_model,
+)
 from .torque import (
     acceleration_torques,
     AccelerationTorques,
@@ -44,7 +53,9 @@ from .wall import (
     WallSpec,
 )
 
-__all__ = ['AccelerationTorques', 'BrakingCapacity', 'Constraint', 'ConstraintRows',
+__all__ = ['CollisionDistance', 'CollisionGeometry', 'CollisionSpec', 'load_collision_model',
+           'parse_collision_model',
+           'AccelerationTorques', 'BrakingCapacity', 'Constraint', 'ConstraintRows',
            'TorqueLimits', 'VirtualWall', 'WALL_METHODS', 'acceleration_torques',
            'check_acceleration_limits', 'joint_space_dynamics',
            'WallPoint', 'WallSpec', 'braking_capacity', 'check_braking', 'wall_acceleration_bound',
