@@ -107,6 +107,19 @@ controller:
     # limits times the scale); the joint bounds win where both cannot hold (reported).
     torque_limits.enabled: false
     torque_limits.scale: 1.0
+    # Collision distances d >= min_distance between the links' capsules and the obstacles of
+    # the collision model (urdf/ur5e_collision.yaml: the table, the pedestal, the box of the
+    # pick-and-place) as QP rows, the viability construction along d with the braking
+    # (m/s^2); pairs farther than detection_distance cost nothing. A pair entering it is
+    # viable up to sqrt(2 braking (detection_distance - min_distance - margin)) m/s.
+    collision.enabled: false
+    collision.model: ''
+    collision.obstacles: [table, pedestal, box]
+    collision.min_distance: 0.02
+    collision.detection_distance: 0.25
+    collision.braking: 1.0
+    collision.method: viability
+    collision.margin: 0.0
 
 fake_hardware:
   ros__parameters:

@@ -35,6 +35,8 @@ COMMANDS = (
      'the UR5e pick-and-place of Section 4, simulated at 500 Hz and recorded to MCAP'),
     ('sim walls', 'joint_limits_qp.sim.walls',
      'the pick-and-place with a virtual wall its motion would cross (distances, slack)'),
+    ('sim collision', 'joint_limits_qp.sim.collision',
+     'the pick-and-place with collision distances to the box, table and pedestal'),
     ('sim faults', 'joint_limits_qp.sim.faults',
      'fault injection in the closed loop (stale, NaN, glitches, bad goals, ...)'),
     ('replay', 'joint_limits_qp.replay',

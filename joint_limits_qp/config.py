@@ -119,6 +119,16 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'torque_limits.enabled': Parameter('bool', False,
                                        'tau_min <= M ddq + h <= tau_max as rows of the QP'),
     'torque_limits.scale': Parameter('double', 1.0, "share of the URDF's effort limits, (0, 1]"),
+    'collision.enabled': Parameter('bool', False, 'collision distances d >= d_min as QP rows'),
+    'collision.model': Parameter('string', '', "collision model (YAML); empty: the package's "
+                                 'urdf/ur5e_collision.yaml'),
+    'collision.obstacles': Parameter('string[]', ['table', 'pedestal', 'box'],
+                                     "the model's obstacles in use"),
+    'collision.min_distance': Parameter('double', 0.02, 'd_min, m'),
+    'collision.detection_distance': Parameter('double', 0.25, 'pairs farther cost nothing, m'),
+    'collision.braking': Parameter('double', 1.0, 'relative deceleration along d, m/s^2'),
+    'collision.method': Parameter('string', 'viability', 'viability or invariance along d'),
+    'collision.margin': Parameter('double', 0.0, 'm added to d_min by the rows'),
 }
 
 #: Lengths that are not one per joint.
@@ -187,6 +197,8 @@ class ControllerConfig:
     payload: Any = None
     #: The share of the effort limits the torque rows keep, ``None`` when they are off.
     torque_limits: Optional[float] = None
+    #: Collision distances (:class:`~joint_limits_qp.constraints.CollisionSpec`), ``None`` off.
+    collision: Any = None
 
     @property
     def dt(self) -> float:
@@ -673,6 +685,7 @@ def _controller(document, overrides) -> ControllerConfig:
         _check_acceleration_torques(node, model, limits,
                                     scale if v['torque_limits.enabled'] else 1.0)
     walls = _walls(node, wall_values, model, limits, dt)
+    collision = _collision(node, v, model, dt)
     return ControllerConfig(
         joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
         tool_frame=v['tool_frame'], rate=rate, method=v['method'],
@@ -682,7 +695,24 @@ def _controller(document, overrides) -> ControllerConfig:
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
         parameters={**v, **wall_values}, walls=walls, payload=payload,
-        torque_limits=scale if v['torque_limits.enabled'] else None)
+        torque_limits=scale if v['torque_limits.enabled'] else None, collision=collision)
+
+
+def _collision(node, v, model, dt):
+    """The configured collision distances (``None`` when off), built once to validate them."""
+    if not v['collision.enabled']:
+        return None
+    from .constraints import CollisionSpec
+    spec = CollisionSpec(model=v['collision.model'], obstacles=tuple(v['collision.obstacles']),
+                         min_distance=v['collision.min_distance'],
+                         detection=v['collision.detection_distance'],
+                         braking=v['collision.braking'], method=v['collision.method'],
+                         margin=v['collision.margin'])
+    try:
+        spec.build(model, dt)
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: collision.*: {error}') from None
+    return spec
 
 
 def _payload(node, v, model):

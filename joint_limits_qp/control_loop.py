@@ -321,6 +321,8 @@ class ControlLoop:
         constraints = [wall.build(model, config.dt) for wall in getattr(config, 'walls', ())]
         if getattr(config, 'torque_limits', None) is not None:
             constraints.append(TorqueLimits(model, config.torque_limits))
+        if getattr(config, 'collision', None) is not None:
+            constraints.append(config.collision.build(model, config.dt))
         return cls(model, config.limits, config.dt, method=config.method,
                    method_params=config.params_for(), gains=config.gains,
                    regularisation=config.regularisation, spline=config.spline,
