@@ -118,6 +118,13 @@ def table(result: dict) -> List[str]:
             lines.append(_row(f'  {name}', entry['step']) + f'{entry["rows"]:>6}'
                          f'{entry["slack_steps"]:>6}{entry["goals_reached"]:>6}')
             lines.append(_row('    same, thread CPU time', entry['step_cpu']))
+            if 'collision' in entry:
+                pairs = entry['collision']
+                lines.append(f'    collision: {pairs["pairs_evaluated_per_step"]} pairs '
+                             f'evaluated per step, within detection: at most '
+                             f'{pairs["active_pairs_max"]}, mean '
+                             f'{pairs["active_pairs_mean"]:.2f}, in '
+                             f'{pairs["steps_with_active_pairs"]} steps')
     hostile = result.get('hostile')
     if hostile:
         lines += ['', 'hostile input: the step (us), the fallbacks and refusals it counted, and '

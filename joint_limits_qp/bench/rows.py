@@ -36,10 +36,13 @@ TORQUE_OVERRIDES = (('controller', 'payload.mass', 3.0),
 
 
 def _variants() -> Dict[str, Tuple]:
+    from ..sim.collision import COLLISION_OVERRIDES
     from ..sim.walls import WALL_OVERRIDES
     return {'no rows': (), 'walls (sim walls: 1 wall, 2 points)': tuple(WALL_OVERRIDES),
             'torque limits (3 kg payload)': TORQUE_OVERRIDES,
-            'walls + torque limits': tuple(WALL_OVERRIDES) + TORQUE_OVERRIDES}
+            'walls + torque limits': tuple(WALL_OVERRIDES) + TORQUE_OVERRIDES,
+            'collision (sim collision)': COLLISION_OVERRIDES,
+            'walls + collision': tuple(WALL_OVERRIDES) + COLLISION_OVERRIDES}
 
 
 class _Lane:
@@ -68,6 +71,11 @@ class _Lane:
         self.reached_at = None
         self.goals_reached = 0
         self.fallbacks = 0
+        from ..constraints import CollisionDistance
+        #: The collision constraint, if any, and the pairs within its detection per step.
+        self.collision = next((c for c in self.loop.constraints
+                               if isinstance(c, CollisionDistance)), None)
+        self.active = np.zeros(steps, dtype=np.int64)
 
     def tick(self, k, t):
         msg = joint_state_message(self.hardware.joint_state(t))
@@ -82,6 +90,9 @@ class _Lane:
         result = self.loop.step(t, joint_state_from_msg(msg), goal)
         self.wall_ns[k] = time.perf_counter_ns() - wall0
         self.cpu_ns[k] = time.thread_time_ns() - cpu0
+        if self.collision is not None:
+            self.active[k] = self.collision.active
+            self.collision.active = 0
         self.fallbacks += bool(result.fallback)
         if result.command is not None:
             self.hardware.command(result.command)
@@ -122,4 +133,10 @@ def bench_rows(steps: int, config_path=None, log=print,
             'slack_steps': loop.slack_steps,
             'fallbacks': lane.fallbacks,
         }
+        if lane.collision is not None:
+            out[name]['collision'] = {
+                'pairs_evaluated_per_step': lane.collision.n_rows,
+                'active_pairs_max': int(lane.active.max()),
+                'active_pairs_mean': float(lane.active.mean()),
+                'steps_with_active_pairs': int((lane.active > 0).sum())}
     return out

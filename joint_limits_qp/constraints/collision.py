@@ -71,7 +71,7 @@ import numpy as np
 import pinocchio as pin
 
 from .base import Constraint, ConstraintRows
-from .wall import _number, wall_acceleration_bound, WALL_METHODS
+from .wall import _number, VirtualWall, wall_acceleration_bound, WALL_METHODS
 from ..errors import InvalidParameterError
 
 #: coal's GJK tolerance (m) for the distances of pairs without a closed form.
@@ -344,6 +344,7 @@ class CollisionDistance(Constraint):
             geom.addCollisionPair(pin.CollisionPair(index[first], index[second]))
         self._geom = geom
         self._geom_data = self._new_geometry_data()
+        self._results = list(self._geom_data.distanceResults)
         # The joints the pairs' bodies move with; slot 0 is the world (no motion).
         self._joints = tuple(sorted(set(joints)))
         slot = {joint: i + 1 for i, joint in enumerate(self._joints)}
@@ -374,6 +375,10 @@ class CollisionDistance(Constraint):
         #: Rows active at the last :meth:`rows` (pairs within ``detection``).
         self.active = 0
 
+    def _bound(self, gap, velocity):
+        """:func:`~joint_limits_qp.constraints.wall.wall_acceleration_bound` for one pair."""
+        return VirtualWall.bound(self, gap, velocity)
+
     def _new_geometry_data(self):
         geom_data = pin.GeometryData(self._geom)
         for request in geom_data.distanceRequests:
@@ -394,7 +399,9 @@ class CollisionDistance(Constraint):
         """
         pin.updateGeometryPlacements(self.model.model, data, self._geom, geom_data)
         pin.computeDistances(self._geom, geom_data)
-        results = geom_data.distanceResults
+        # The results' wrappers, kept: indexing coal's vector makes new ones (~4x the cost).
+        results = self._results if geom_data is self._geom_data else list(
+            geom_data.distanceResults)
         distance = np.array([result.min_distance for result in results])
         if pairs is None:
             pairs = range(self.n_rows)
@@ -444,8 +451,12 @@ class CollisionDistance(Constraint):
             drift_a, drift_b = drift[:m], drift[m:]
             approach = rows.dot(dqm)                       # -dd: the speed towards d_min
             gap = distance[active] - (self.min_distance + self.margin)
-            bound = wall_acceleration_bound(gap, approach, self.braking, self.dt, self.method,
-                                            self.p)
+            if m <= 8:       # numpy's per-call cost dominates for a few pairs
+                bound = np.array([self._bound(x, v) for x, v in zip(
+                    gap.tolist(), approach.tolist(), strict=True)])
+            else:
+                bound = wall_acceleration_bound(gap, approach, self.braking, self.dt,
+                                                self.method, self.p)
             matrix[active] = rows if self._order is None else rows[:, self._order]
             upper[active] = bound + (drift_b - drift_a)
             viable[active] = (gap >= 0.0) & ((approach <= 0.0) | (

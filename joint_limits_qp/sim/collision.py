@@ -17,7 +17,9 @@
 The collision model (``urdf/ur5e_collision.yaml``: a capsule per link; the table, the pedestal
 and the box picked, its top 5 cm below the pick pose) with the configuration's ``collision.*``
 keys (:data:`COLLISION_OVERRIDES` turns them on; ``--set`` changes them). Without the rows
-the arm's wrist passes through the box on the way down to the pick.
+the forearm's capsule passes within 7 mm of the pedestal on the way from the pick to the
+intermediate pose (measured with the same model: below the 2 cm minimum); with them it keeps
+the minimum, and the wrist stays 3.5 cm above the box at the pick.
 
 Outputs in ``--out DIR``: those of ``sim pick-and-place`` (the bag, its figure) and
 ``summary.json`` (the pick-and-place summary plus ``collision``: per pair the least distance
