@@ -189,13 +189,13 @@ def run(args) -> int:
           f'{", ".join(entry["obstacles"])}), at most {entry["most_active_pairs"]} within the '
           f'detection distance {entry["detection_distance_m"]:g} m at once, in '
           f'{entry["steps_with_active_pairs"]} steps')
-    print(f'  least distance {entry["least_distance_step_ends_m"]:.4g} m at the step ends, '
-          f'{entry["least_distance_inside_steps_m"]:.4g} m inside steps (min distance '
+    print(f'  least distance {entry["least_distance_step_ends_m"]:.7f} m at the step ends, '
+          f'{entry["least_distance_inside_steps_m"]:.7f} m inside steps (min distance '
           f'{entry["min_distance_m"]:g} m)')
     closest = sorted(entry['pairs'].items(), key=lambda item: item[1][
         'min_distance_inside_steps_m'])[:4]
     for label, pair in closest:
-        print(f'    {label}: {pair["min_distance_inside_steps_m"]:.4g} m')
+        print(f'    {label}: {pair["min_distance_inside_steps_m"]:.5f} m')
     print(f'  slack used in {entry["slack_steps"]} steps ({entry["slack_rows"]} rows)')
     steps = summary['step_time_us']
     print(f'  path error {summary["path_error"]["position_max_m"] * 1e3:.3g} mm; step p50 '
