@@ -360,3 +360,41 @@ def test_adjacent_links_are_refused(model):
         'pairs': [['wrist_1_link', 'forearm_link']]})
     with pytest.raises(InvalidParameterError, match='adjacent links'):
         CollisionDistance(model, 0.002, geometry)
+
+
+# -- configuration and the sim's measurement -----------------------------------------------
+
+def test_the_configuration_builds_the_rows_and_names_bad_keys():
+    from joint_limits_qp.control_loop import ControlLoop
+    from joint_limits_qp.errors import ConfigError
+    assert load_config().collision is None                 # off by default
+    config = load_config(None, [('controller', 'collision.enabled', True),
+                                ('controller', 'collision.obstacles', ['box'])])
+    loop = ControlLoop.from_config(config)
+    (constraint,) = [c for c in loop.constraints if isinstance(c, CollisionDistance)]
+    assert constraint.obstacles == ('box',)
+    assert all(b in constraint.geometry.links or b == 'box' for _, b in constraint.pairs)
+    with pytest.raises(ConfigError, match=r'collision\.\*: .*detection 0\.01 m must exceed'):
+        load_config(None, [('controller', 'collision.enabled', True),
+                           ('controller', 'collision.detection_distance', 0.01)])
+    with pytest.raises(ConfigError, match="obstacle 'shelf'"):
+        load_config(None, [('controller', 'collision.enabled', True),
+                           ('controller', 'collision.obstacles', ['shelf'])])
+
+
+def test_the_sims_measurement_samples_inside_the_steps(model):
+    # The least distance inside a step is the least over its 16 instants of the held motion;
+    # at rest it is the start's.
+    from joint_limits_qp.sim.collision import collision_distances
+    dt = 0.002
+    constraint = CollisionDistance(model, dt, obstacles=['box'])
+    q = np.array([[-1.1, -1.2, 1.9, -2.27, -1.57, 0.0]] * 2)
+    dq = np.array([[0.0, 0.5, -0.5, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    ddq = np.zeros((2, 6))
+    ends, inside = collision_distances(constraint, q, dq, ddq, dt)
+    assert ends.shape == inside.shape == (2, constraint.n_rows)
+    np.testing.assert_allclose(inside[1], ends[1])             # at rest: the same
+    instants = np.array([constraint.distances(q[0] + dq[0] * t) for t in
+                         dt * np.arange(1, 17) / 16])
+    np.testing.assert_allclose(inside[0], instants.min(axis=0))
+    assert np.any(inside[0] < ends[0] - 1e-4)                  # it moved towards the box
