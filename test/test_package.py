@@ -91,9 +91,12 @@ def test_setup_installs_marker_launch_config_urdf_and_nodes():
     assert installed['share/ament_index/resource_index/packages'] == ['resource/joint_limits_qp']
     assert (ROOT / 'resource' / 'joint_limits_qp').is_file()
     assert installed[share] == ['package.xml']
-    for folder, pattern in (('config', '*.yaml'), ('urdf', '*.urdf'), ('launch', '*.launch.py')):
-        files = sorted(str(f.relative_to(ROOT)) for f in (ROOT / folder).glob(pattern))
+    for folder, patterns in (('config', ('*.yaml',)), ('urdf', ('*.urdf', '*.yaml')),
+                             ('launch', ('*.launch.py',))):
+        files = sorted(str(f.relative_to(ROOT)) for pattern in patterns
+                       for f in (ROOT / folder).glob(pattern))
         assert files and installed[f'{share}/{folder}'] == files, folder
+    assert 'urdf/ur5e_collision.yaml' in installed[f'{share}/urdf']
     assert 'config/ur5e.yaml' in installed[f'{share}/config']
     scripts = dict(line.replace(' ', '').split('=')
                    for line in arguments['entry_points']['console_scripts'])
@@ -135,6 +138,7 @@ DEPENDENCY_OF = {
     # Imported directly, declared through the package that requires them: mcap's codecs, and
     # the message introspection that comes with rclpy.
     'lz4': 'mcap-ros2-support', 'zstandard': 'mcap-ros2-support', 'rosidl_parser': 'rclpy',
+    'coal': 'pinocchio',     # pinocchio's collision library (hpp-fcl's successor)
 }
 
 

@@ -189,8 +189,11 @@ class Observer:
 def system():
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
+    # state.timeout 0.5 s instead of 0.1, as in the other node tests: on a loaded machine the
+    # in-process fake hardware stalls past 0.1 s now and then, and the loop (rightly) stops the
+    # arm and drops the goal; the stale-state test blocks the states for far longer.
     params = ['--ros-args', '--params-file', str(default_config_path()),
-              '-p', f'rate:={RATE}']
+              '-p', f'rate:={RATE}', '-p', 'state.timeout:=0.5']
     # The model from /robot_description (the package's URDF, published as
     # robot_state_publisher does); configured and activated by autostart.
     description = DescriptionNode(context=context)
