@@ -21,10 +21,13 @@ from joint_limits_qp.bench.rows import bench_rows
 
 def test_every_variant_runs_interleaved_with_its_rows():
     result = bench_rows(300, log=lambda _: None)
-    assert [entry['rows'] for entry in result.values()] == [0, 2, 6, 8]
+    # none; 2 walls; 6 torque limits; both; the UR5e's 22 collision pairs; walls + collision
+    assert [entry['rows'] for entry in result.values()] == [0, 2, 6, 8, 22, 24]
     for entry in result.values():
         assert entry['step']['count'] == 300 and entry['step_cpu']['count'] == 300
         assert entry['step']['p50_us'] > 0.0
         assert entry['slack_steps'] == 0 and entry['fallbacks'] == 0
     lines = table({'machine': describe_machine(), 'rows': result})
     assert any(line.startswith('  walls (sim walls') for line in lines)
+    assert all(entry['collision']['pairs_evaluated_per_step'] == 22
+               for name, entry in result.items() if 'collision' in name)
