@@ -219,7 +219,7 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
     player = play()
     wait(lambda: controller.status == 'holding' and controller.last_result is not None
          and controller.last_result.t > BAG_START + 1.0, 60.0,
-         'holding on the bag\'s joint states for 1 s of sim time')
+         'holding on the joint states of the bag for 1 s of sim time')
     first_status = len(observer.statuses)
 
     # Playing: the steps' time is /clock's (1000 s on), not the wall clock's.
