@@ -110,6 +110,7 @@ class Observer:
         self.clock = None                # the newest /clock, s
         self.diagnostics = []            # (its header.stamp, the newest /clock then), s
         self.commands = []               # wall time (monotonic) of each command
+        self.command = None              # the newest command
         self.statuses = []
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -140,6 +141,7 @@ class Observer:
     def _on_command(self, msg):
         with self.lock:
             self.commands.append(time.monotonic())
+            self.command = np.array(msg.data)
 
     def _on_status(self, msg):
         with self.lock:
@@ -239,6 +241,9 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
     assert controller.joint_states_refused == 0, controller.diagnostics_values()
     playing = time.monotonic()
     wait(lambda: observer.commands_between(playing, math.inf) >= 50, 30.0, '50 commands')
+    with observer.lock:
+        command = observer.command
+    np.testing.assert_allclose(command, HOME, atol=1e-9)     # it holds the played pose
 
     # Paused: sim time stands still, and so does the loop (no step, no stale-state braking),
     # for PAUSE s of wall time, four times state.timeout.
