@@ -71,6 +71,11 @@ BAG_LENGTH = 12.0
 #: executor do not brake; still far below the pause (PAUSE) that would trip a wall-clock timeout.
 STATE_TIMEOUT = 0.5
 PAUSE = 2.0
+#: stamp_tolerance, s: 0.25 instead of 0.05. With a one-core hog the controller's executor now
+#: and then takes the played /clock later than the joint state stamped after it, which is then
+#: ahead of the node's clock by more than 0.05 s (refused, rightly: that is what the tolerance
+#: is for); the wall clock is 1.8e9 s away, so a clock mix-up still fails.
+STAMP_TOLERANCE = 0.25
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 
 
@@ -162,6 +167,10 @@ class Observer:
         return future.result()
 
 
+def refusal(controller):
+    return dict(controller.diagnostics_values()).get('last_joint_state_refusal')
+
+
 def wait(condition, timeout, what):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -179,6 +188,7 @@ def system(tmp_path):
     observer = Observer(helper)
     args = ['--ros-args', '--params-file', str(default_config_path()),
             '-p', f'rate:={RATE}', '-p', f'state.timeout:={STATE_TIMEOUT}',
+            '-p', f'stamp_tolerance:={STAMP_TOLERANCE}',
             '-p', 'autostart:=true', '-p', 'use_sim_time:=true']
     controller = ControllerNode(context=context, cli_args=args)
     executor = SingleThreadedExecutor(context=context)
@@ -238,7 +248,7 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
     for stamp, seen in stamps:
         assert BAG_START < stamp < BAG_START + BAG_LENGTH, stamps
         assert abs(stamp - seen) < 1.0, stamps
-    assert controller.joint_states_refused == 0, controller.diagnostics_values()
+    assert controller.joint_states_refused == 0, refusal(controller)
     playing = time.monotonic()
     wait(lambda: observer.commands_between(playing, math.inf) >= 50, 30.0, '50 commands')
     with observer.lock:
@@ -257,7 +267,7 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
     assert controller.last_result.t - paused_at < 0.05, (paused_at, controller.last_result.t)
     assert controller.status == 'holding', controller.diagnostics_values()
     assert 'stopping' not in observer.statuses_since(first_status), observer.statuses
-    assert controller.joint_states_refused == 0, controller.diagnostics_values()
+    assert controller.joint_states_refused == 0, refusal(controller)
 
     # Resumed: it steps on from where it stood (no jump of sim time, nothing judged stale).
     assert observer.call(observer.resume, rosbag2_srv.Resume.Request()) is not None
@@ -268,7 +278,7 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
         paused_at, controller.last_result.t)
     assert controller.status == 'holding', controller.diagnostics_values()
     assert 'stopping' not in observer.statuses_since(first_status), observer.statuses
-    assert controller.joint_states_refused == 0, controller.diagnostics_values()
+    assert controller.joint_states_refused == 0, refusal(controller)
 
     # The bag ends: /clock stops with it, and the loop stands still again.
     output, _ = player.communicate(timeout=120.0)
@@ -288,5 +298,9 @@ def test_the_loop_runs_on_the_played_clock_and_stands_still_when_it_does(system)
                                                     nanosec=nanoseconds % 10**9)))
         time.sleep(DT)
     assert controller.status == 'stopping', controller.diagnostics_values()
+    # state.timeout after the last joint state (the played clock ran a few ms past it), not
+    # at once and not much later.
+    last_state = BAG_START + BAG_LENGTH - DT
     stopped = controller.last_result.t
-    assert stopped - ended >= STATE_TIMEOUT, (ended, stopped)
+    assert STATE_TIMEOUT - 2 * DT <= stopped - last_state < STATE_TIMEOUT + 0.5, (
+        ended, stopped)
