@@ -32,6 +32,8 @@ slack) and ``collision.png`` (the distances of the closest pairs over time).
 import argparse
 from pathlib import Path
 
+from .walls import add_scenario_arguments
+
 #: The scenario, as configuration overrides (``(section, key, value)``).
 COLLISION_OVERRIDES = (
     ('controller', 'collision.enabled', True),
@@ -43,16 +45,7 @@ INSTANTS = 16
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    parser.add_argument('--method', default=None,
-                        help="bound method (default: the configuration's)")
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
-    parser.add_argument('--out', type=Path, default=Path('out/collision'),
-                        help='output folder (default: out/collision)')
-    parser.add_argument('--set', dest='overrides', action='append', default=[],
-                        metavar='[SECTION:]KEY=VALUE',
-                        help='override a parameter over the scenario (repeatable)')
-    parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
+    add_scenario_arguments(parser, 'collision')
 
 
 def collision_distances(constraint, q, dq, ddq, dt, instants=INSTANTS):

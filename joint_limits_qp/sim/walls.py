@@ -47,17 +47,22 @@ FIGURE_NAME = 'walls.png'
 INSTANTS = 16
 
 
-def add_arguments(parser: argparse.ArgumentParser):
+def add_scenario_arguments(parser: argparse.ArgumentParser, name: str):
+    """The arguments of a constraint scenario (``sim walls``, ``sim collision``), out/NAME."""
     parser.add_argument('--method', default=None,
                         help="bound method (default: the configuration's)")
     parser.add_argument('--config', type=Path, default=None,
                         help='ROS 2 parameter file (default: config/ur5e.yaml)')
-    parser.add_argument('--out', type=Path, default=Path('out/walls'),
-                        help='output folder (default: out/walls)')
+    parser.add_argument('--out', type=Path, default=Path('out') / name,
+                        help=f'output folder (default: out/{name})')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='[SECTION:]KEY=VALUE',
                         help='override a parameter over the scenario (repeatable)')
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    add_scenario_arguments(parser, 'walls')
 
 
 def wall_distances(walls, q, dq, ddq, dt, instants=INSTANTS):
