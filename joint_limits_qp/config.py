@@ -55,6 +55,7 @@ import yaml
 from .cartesian import CartesianGains, Regularisation
 from .errors import ConfigError, InvalidStateError, JointLimitsQPError, PreconditionError
 from .limits import accepted_parameters, JointLimits, make, METHODS
+from .model import package_file
 from .state import goal_values
 from .trajectory import QUINTIC_PEAK, SplineParameters
 from .validation import positive_number
@@ -176,14 +177,7 @@ TASK_PARAMETERS: Dict[str, Parameter] = {
 
 def default_config_path() -> Path:
     """``config/ur5e.yaml``: next to the package in a source tree, else in its ament share."""
-    source = Path(__file__).resolve().parents[1] / 'config' / 'ur5e.yaml'
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory('joint_limits_qp')) / 'config' / 'ur5e.yaml'
-    except (ImportError, LookupError, ValueError):
-        return source
+    return package_file('config', 'ur5e.yaml')
 
 
 @dataclass(frozen=True)

@@ -50,19 +50,21 @@ UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def default_urdf_path() -> Path:
-    """``urdf/ur5e.urdf``: next to the package in a source tree, else in its ament share."""
-    source = Path(__file__).resolve().parents[1] / 'urdf' / 'ur5e.urdf'
+def package_file(folder: str, name: str) -> Path:
+    """``FOLDER/NAME`` of the package: next to it in a source tree, else in its ament share."""
+    source = Path(__file__).resolve().parents[1] / folder / name
     if source.is_file():
         return source
     try:
         from ament_index_python.packages import get_package_share_directory
-    except ImportError:
+        return Path(get_package_share_directory('joint_limits_qp')) / folder / name
+    except (ImportError, LookupError, ValueError):
         return source
-    try:
-        return Path(get_package_share_directory('joint_limits_qp')) / 'urdf' / 'ur5e.urdf'
-    except (LookupError, ValueError):
-        return source
+
+
+def default_urdf_path() -> Path:
+    """``urdf/ur5e.urdf``: next to the package in a source tree, else in its ament share."""
+    return package_file('urdf', 'ur5e.urdf')
 
 
 class TaskKinematics(NamedTuple):

@@ -73,6 +73,7 @@ import pinocchio as pin
 from .base import Constraint, ConstraintRows
 from .wall import _number, VirtualWall, wall_acceleration_bound, WALL_METHODS
 from ..errors import InvalidParameterError
+from ..model import package_file
 
 #: coal's GJK tolerance (m) for the distances of pairs without a closed form.
 GJK_TOLERANCE = 1e-9
@@ -83,18 +84,7 @@ _AFTER = np.array((2, 0, 1))
 
 def default_collision_model_path() -> Path:
     """``urdf/ur5e_collision.yaml``: next to the package in a source tree, else its share."""
-    source = Path(__file__).resolve().parents[2] / 'urdf' / 'ur5e_collision.yaml'
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    try:
-        return Path(get_package_share_directory('joint_limits_qp')) / 'urdf' / (
-            'ur5e_collision.yaml')
-    except (LookupError, ValueError):
-        return source
+    return package_file('urdf', 'ur5e_collision.yaml')
 
 
 class Shape(NamedTuple):
