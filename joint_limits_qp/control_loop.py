@@ -80,10 +80,9 @@ whatever the timing. A step more than 1.5 periods after the previous one is coun
 timeout; it must be on the clock of the joint states' stamps.
 """
 
-from dataclasses import dataclass
 import math
 import time
-from typing import Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
@@ -118,9 +117,11 @@ CONVERGENCE_GAIN = 10.0
 CONVERGENCE_ACCELERATION = 0.5
 
 
-@dataclass(frozen=True)
-class StepResult:
+class StepResult(NamedTuple):
     r"""What one step produced. Arrays are in the controller's joint order.
+
+    A named tuple, immutable: built every 2 ms, it costs ~0.8 us where a frozen dataclass of
+    these twenty fields costs ~3.3 us.
 
     Attributes:
         t: the step's time, s.
@@ -493,9 +494,8 @@ class ControlLoop:
         except Exception as exc:   # noqa: B902 - the 2 ms path must never raise
             warnings.append(f'bounds failed ({type(exc).__name__}: {exc}): acceleration limits')
             return self.limits.ddq_min, self.limits.ddq_max, 'bounds failed'
-        with np.errstate(over='ignore', invalid='ignore'):
-            finite = math.isfinite(float(lower.dot(lower) + upper.dot(upper)))
-        if not finite:
+        if np.count_nonzero(np.isfinite(lower)) + np.count_nonzero(np.isfinite(upper)) != (
+                2 * self.n):
             warnings.append('bounds not finite: acceleration limits')
             return self.limits.ddq_min, self.limits.ddq_max, 'bounds not finite'
         return lower, upper, ''
@@ -604,8 +604,7 @@ class ControlLoop:
             point = self._reference.sample(t)
             solution = self._controller.solve(q, dq, point, lower, upper)
             ddq = solution.ddq
-            with np.errstate(over='ignore', invalid='ignore'):
-                finite = math.isfinite(float(ddq.dot(ddq)))
+            finite = np.count_nonzero(np.isfinite(ddq)) == self.n
             if not solution.qp.solved or not finite:
                 fallback = (f'QP {solution.qp.status} after {solution.qp.iterations} '
                             'iterations' if not solution.qp.solved else 'QP solution not finite')

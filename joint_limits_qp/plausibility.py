@@ -81,6 +81,10 @@ class StatePlausibility:
         self.lowest = q_min - self.position_margin
         self.highest = q_max + self.position_margin
         self.fastest = self.velocity_factor * dq_max
+        # Position and velocity windows end to end: one comparison pair over [q, dq] passes
+        # the common case.
+        self._low = np.concatenate((self.lowest, -self.fastest))
+        self._high = np.concatenate((self.highest, self.fastest))
         self.names = (tuple(names) if names is not None
                       else tuple(f'joint {i}' for i in range(q_min.size)))
         if len(self.names) != q_min.size:
@@ -112,21 +116,25 @@ class StatePlausibility:
                 that leaves them at zero).
             t: the loop's time, s.
         """
-        lowest, highest = self.lowest, self.highest
-        # Two comparisons and two reductions (~2 us); the reasons are built only on refusal.
-        outside = (q < lowest) | (q > highest)
-        if outside.any():
-            self._previous = None   # an impossible position is no reference for the next
-            joints = {int(i): float(q[i]) for i in np.flatnonzero(outside)}
-            return (f'position outside the robot limits by more than '
-                    f'{self.position_margin:g} rad: {self._named(joints)}')
+        # The common case in two comparisons and a count over [q, dq] (a comparison with NaN
+        # is False: it fails too); the reasons are built only on refusal.
+        if dq is None:
+            inside = np.greater_equal(q, self.lowest) & np.less_equal(q, self.highest)
+        else:
+            stacked = np.concatenate((q, dq))
+            inside = np.greater_equal(stacked, self._low) & np.less_equal(stacked, self._high)
         reason = None
-        if dq is not None:
-            fast = np.abs(dq) > self.fastest
-            if fast.any():
-                joints = {int(i): float(dq[i]) for i in np.flatnonzero(fast)}
-                reason = (f'velocity beyond {self.velocity_factor:g}x the robot velocity '
-                          f'limit: {self._named(joints)} rad/s')
+        if np.count_nonzero(inside) != inside.size:
+            outside = ~(np.greater_equal(q, self.lowest) & np.less_equal(q, self.highest))
+            if np.count_nonzero(outside) or dq is None:
+                self._previous = None   # an impossible position is no reference for the next
+                joints = {int(i): float(q[i]) for i in np.flatnonzero(outside)}
+                return (f'position outside the robot limits by more than '
+                        f'{self.position_margin:g} rad: {self._named(joints)}')
+            fast = ~(np.abs(dq) <= self.fastest)
+            joints = {int(i): float(dq[i]) for i in np.flatnonzero(fast)}
+            reason = (f'velocity beyond {self.velocity_factor:g}x the robot velocity '
+                      f'limit: {self._named(joints)} rad/s')
         previous = self._previous
         if reason is None and previous is not None and stamp < self._previous_stamp:
             # Older than the one before it: reordered, or the start of a lagging stream (whose
@@ -141,7 +149,7 @@ class StatePlausibility:
                 jump = np.abs(q - previous)
                 allowed = self.fastest * elapsed + self.jump_margin
                 too_far = jump > allowed
-                if too_far.any():
+                if np.count_nonzero(too_far):
                     joints = {int(i): float(jump[i]) for i in np.flatnonzero(too_far)}
                     reason = (f'moved farther than the robot can in {elapsed:.3g} s '
                               f'(> {self.velocity_factor:g}x its velocity limit): '

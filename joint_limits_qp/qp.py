@@ -332,10 +332,19 @@ class RowQP:
                           slack=slack, slack_used=int(np.count_nonzero(slack > SLACK_TOLERANCE)))
 
 
+#: The largest magnitude :class:`BoxQP` sends to proxsuite: beyond it (where a sum of squares
+#: would overflow) an input is refused as not finite.
+LARGEST_INPUT = 1e150
+
+
 def _finite(H, g, lower, upper) -> bool:
-    """Whether every input is finite (sums of squares: ~1 us, and they overflow to inf too)."""
-    with np.errstate(over='ignore', invalid='ignore'):
-        return _finite_unguarded(H, g, lower, upper)
+    """Whether every input is finite and at most :data:`LARGEST_INPUT` in magnitude.
+
+    One stacked comparison (~3 us): a comparison with NaN is False, so NaN fails it too, and
+    nothing is computed that could overflow.
+    """
+    stacked = np.concatenate((np.ravel(H), np.ravel(g), np.ravel(lower), np.ravel(upper)))
+    return np.count_nonzero(np.less_equal(np.abs(stacked), LARGEST_INPUT)) == stacked.size
 
 
 def _finite_unguarded(H, g, lower, upper) -> bool:
@@ -349,6 +358,9 @@ def _finite_unguarded(H, g, lower, upper) -> bool:
 
 def _complementary(x, z, lower, upper, tol=1e-9):
     """Whether every bound with a non-zero multiplier is active (KKT complementarity)."""
+    z = np.asarray(z, dtype=float)
+    if not np.count_nonzero(np.greater(np.abs(z), tol)):
+        return True         # no multiplier: nothing to be active (the common case, ~1 us)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
     slack = tol * (1.0 + np.abs(lower) + np.abs(upper))

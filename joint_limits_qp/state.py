@@ -26,7 +26,6 @@ call it).
 """
 
 from dataclasses import dataclass
-import math
 from typing import Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -218,15 +217,12 @@ class JointOrder:
         q = sample.position[perm]
         dq = None if sample.velocity is None else sample.velocity[perm]
         if check_finite:
-            # A finite dot product proves every value finite for ~0.3 us (np.isfinite().all()
-            # costs ~2 us); only when it is not (a NaN or inf, or squares that overflow) is
-            # each value checked.
-            with np.errstate(over='ignore', invalid='ignore'):
-                if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
-                    self._raise_non_finite('position', q)
-                if dq is not None and not math.isfinite(dq.dot(dq)) and not (
-                        np.isfinite(dq).all()):
-                    self._raise_non_finite('velocity', dq)
+            # np.count_nonzero of np.isfinite: ~0.8 us, no arithmetic that could overflow
+            # (ndarray.all() alone costs ~1.5 us).
+            if np.count_nonzero(np.isfinite(q)) != q.size:
+                self._raise_non_finite('position', q)
+            if dq is not None and np.count_nonzero(np.isfinite(dq)) != dq.size:
+                self._raise_non_finite('velocity', dq)
         return q, dq
 
     def _raise_non_finite(self, what: str, values: np.ndarray):
