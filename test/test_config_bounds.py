@@ -199,8 +199,9 @@ def closed_loop_steps(model, overrides, steps=200):
     """Load everything with ``overrides`` and run the closed loop.
 
     Returns:
-        The commands and the 10th percentile of the step time, us (the cost without the
-        other load of the machine: a solve at its iteration cap makes every step slow).
+        The commands and the share of the QP solves that did not succeed or ended at the
+        iteration cap (such a solve takes milliseconds: a value that makes most solves end
+        there is harmful). Counted, not timed: the test must not depend on the machine's load.
     """
     config = load_config(overrides=overrides)
     hardware_config = load_fake_hardware_config(overrides=overrides)
@@ -211,7 +212,8 @@ def closed_loop_steps(model, overrides, steps=200):
     waypoint = task.waypoints[0]
     goal = PoseGoal(0.0, task.frame_id, waypoint.position, waypoint.quaternion_xyzw)
     commands = []
-    times = []
+    capped = []
+    cap = loop._controller.max_iterations
     t = 0.0
     for k in range(steps):
         result = loop.step(t, hardware.joint_state(t), goal if k == 1 else None)
@@ -221,9 +223,10 @@ def closed_loop_steps(model, overrides, steps=200):
         hardware.command(result.command)
         hardware.step()
         commands.append(result.command)
-        times.append(result.step_time_us)
+        if result.solution is not None:
+            capped.append(result.solution.iterations >= cap or not result.solution.solved)
         t += config.dt
-    return np.array(commands), float(np.percentile(times, 10))
+    return np.array(commands), float(np.mean(capped)) if capped else 0.0
 
 
 CASES = ([('controller', key, v) for key in _float_keys(CONTROLLER_PARAMETERS)
@@ -246,12 +249,12 @@ def test_every_float_parameter_is_bounded_or_harmless(model, section, key, value
         other = 'fake_hardware' if section == 'controller' else 'controller'
         overrides.append((other, 'rate', written))
     try:
-        commands, step_us = closed_loop_steps(model, overrides)
+        commands, capped = closed_loop_steps(model, overrides)
     except ConfigError as error:
         assert key in str(error), f'{error} does not name {key}'
         return
     assert commands.shape == (200, SIX)
-    assert step_us < 1000.0      # ~100 us; solves at their iteration cap take milliseconds
+    assert capped < 0.9          # most solves take 1-7 iterations; at the cap, milliseconds
 
 
 #: Values just inside each bound: they load and the loop runs (the bounds are not needlessly
@@ -278,5 +281,5 @@ JUST_INSIDE = {
 
 @pytest.mark.parametrize('name', list(JUST_INSIDE))
 def test_values_just_inside_the_bounds_run(model, name):
-    commands, step_us = closed_loop_steps(model, JUST_INSIDE[name])
-    assert commands.shape == (200, SIX) and step_us < 1000.0
+    commands, capped = closed_loop_steps(model, JUST_INSIDE[name])
+    assert commands.shape == (200, SIX) and capped < 0.9
