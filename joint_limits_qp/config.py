@@ -884,10 +884,12 @@ def wall_parameters(walls: Sequence[str]) -> Dict[str, Parameter]:
 WALL_CHECK_SAMPLES = 1500
 
 
-def _walls(node, v, model, limits: JointLimits, dt, tf_prefix='') -> Tuple:
+def _walls(node, v, model, limits: JointLimits, dt, tf_prefix='', checked=None) -> Tuple:
     """The configured walls, built for the model and checked: the joints can brake them.
 
-    The points' frames are given without ``tf_prefix``, like ``tool_frame``.
+    The points' frames are given without ``tf_prefix``, like ``tool_frame``. ``checked``: the
+    names whose braking is checked (default all; a run-time change checks the walls it
+    changed, the others were checked when they were set).
     """
     from .constraints import check_braking, WallSpec
     from .errors import InvalidParameterError
@@ -911,8 +913,9 @@ def _walls(node, v, model, limits: JointLimits, dt, tf_prefix='') -> Tuple:
                         v[key + 'braking'], v[key + 'method'], v[key + 'margin'])
         try:
             wall = spec.build(model, dt)
-            check_braking(wall, limits.ddq_min, limits.ddq_max, limits.q_min, limits.q_max,
-                          samples=WALL_CHECK_SAMPLES)
+            if checked is None or name in checked:
+                check_braking(wall, limits.ddq_min, limits.ddq_max, limits.q_min, limits.q_max,
+                              samples=WALL_CHECK_SAMPLES)
         except InvalidParameterError as error:
             raise ConfigError(f'{node}: {key}*: {error}') from None
         walls.append(spec)
@@ -938,9 +941,10 @@ def config_from_parameters(parameters: Dict[str, Any], model=None) -> Controller
     return _controller({'controller': {'ros__parameters': dict(parameters)}}, {}, model)
 
 
-#: Sections whose keys a running controller changes in place (:func:`update_config`).
+#: Sections whose keys a running controller changes in place (:func:`update_config`);
+#: ``walls`` with the ``wall.NAME.*`` keys (:func:`is_wall_key`) too.
 RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'trajectory', 'goal',
-                                             'state'})
+                                             'state', 'walls', 'wall'})
 #: Keys fixed once configured: the robot, its frames, the rate and the limits (the model, the
 #: bounds and the timer are built for them).
 FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_frame', 'rate',
@@ -953,6 +957,46 @@ FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_
                         'collision.margin'))
 
 
+def is_wall_key(key: str) -> bool:
+    """``walls`` or a ``wall.NAME.*`` key (the walls' keys are not in the fixed table)."""
+    return key == 'walls' or key.startswith('wall.')
+
+
+def wall_name(key: str) -> Optional[str]:
+    """The ``NAME`` of a ``wall.NAME.KEY`` key (``None`` for another key)."""
+    if not key.startswith('wall.') or key.count('.') < 2:
+        return None
+    return key[len('wall.'):key.rindex('.')]
+
+
+def _update_walls(node, config: ControllerConfig, v, changes) -> Tuple:
+    """The walls after ``changes`` to ``walls`` / ``wall.NAME.*``; ``v`` updated in place.
+
+    The keys of the walls ``walls`` names (the changed list, else the configured one) are
+    validated as the file's are (types, the normal, the points' frames in ``config.model``);
+    the braking check runs for the walls added or changed, the others were checked when they
+    were set. A wall added needs its ``normal`` and ``offset`` in ``changes``; the keys of a
+    wall removed from ``walls`` are dropped.
+    """
+    names = changes.get('walls', v['walls'])
+    table = _wall_parameters(node, {'walls': names})
+    for key, value in changes.items():
+        spec = table.get(key)
+        if spec is None:
+            name = wall_name(key)
+            known = f'; {name!r} is not in walls {list(names)}' if name else ''
+            raise ConfigError(f'{node}: unknown key {key!r}{known}{_suggest(key, table)}')
+        v[key] = _check_type(node, key, _coerce(spec, value), spec)
+    for key in [key for key in v if is_wall_key(key) and key not in table]:
+        del v[key]
+    values = _fill(node, {key: v[key] for key in table if key in v}, table, None)
+    v.update(values)
+    before = {spec.name: spec for spec in config.walls}
+    touched = {wall_name(key) for key in changes} | (set(names) - set(before))
+    return _walls(node, values, config.model, config.limits, config.dt, v['tf_prefix'],
+                  checked=touched)
+
+
 def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> ControllerConfig:
     """``config`` with ``changes`` applied, validating only what they touch.
 
@@ -963,6 +1007,8 @@ def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> Contr
     the tolerances and thresholds. A key of another section is validated with the whole
     configuration (:func:`config_from_parameters` against ``config.model``). The result is the
     configuration :func:`config_from_parameters` gives for the same values (tested).
+    ``walls`` and the ``wall.NAME.*`` keys change, add or remove walls (:func:`_update_walls`:
+    each wall changed is validated and its braking checked; the others are kept).
 
     Raises:
         ConfigError: a bad value, named as the file's validation names it; a key of
@@ -972,7 +1018,10 @@ def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> Contr
     v = dict(config.parameters)
     count = len(config.joint_names)
     sections = set()
+    wall_changes = {key: value for key, value in changes.items() if is_wall_key(key)}
     for key, value in changes.items():
+        if key in wall_changes:
+            continue
         spec = CONTROLLER_PARAMETERS.get(key)
         if spec is None:
             raise ConfigError(f'{node}: unknown key {key!r}{_suggest(key, CONTROLLER_PARAMETERS)}')
@@ -982,7 +1031,8 @@ def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> Contr
         fixed = _FIXED_LENGTHS.get(key, count) if spec.type == 'double[]' else None
         v[key] = _check_type(node, key, _coerce(spec, value), spec, fixed)
         sections.add('method' if key == 'method' else key.split('.')[0])
-    if not sections:
+    walls = _update_walls(node, config, v, wall_changes) if wall_changes else config.walls
+    if not sections and not wall_changes:
         return config
     if not sections <= RUNTIME_SECTIONS | {'method'}:
         return config_from_parameters(v, config.model)
@@ -1008,7 +1058,7 @@ def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> Contr
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
-        parameters=v)
+        parameters=v, walls=walls)
 
 
 def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerConfig:
@@ -1202,7 +1252,8 @@ def _task(raw) -> TaskConfig:
 
 
 __all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FIXED_KEYS', 'RUNTIME_SECTIONS',
-           'update_config', 'config_from_parameters', 'fake_hardware_from_parameters',
+           'update_config', 'is_wall_key', 'wall_name', 'wall_parameters',
+           'config_from_parameters', 'fake_hardware_from_parameters',
            'task_from_parameters', 'waypoint_parameters', 'FAKE_HARDWARE_PARAMETERS',
            'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',
            'default_config_path', 'load_config', 'load_fake_hardware_config',
