@@ -782,7 +782,10 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
 
 
 def _collision(node, v, model, dt):
-    """The configured collision distances (``None`` when off), built once to validate them."""
+    """The configured collision distances (``None`` when off), built once to validate them.
+
+    The collision model's links are named without ``tf_prefix``, like ``joint_names``.
+    """
     if not v['collision.enabled']:
         return None
     from .constraints import CollisionSpec
@@ -790,11 +793,12 @@ def _collision(node, v, model, dt):
                          min_distance=v['collision.min_distance'],
                          detection=v['collision.detection_distance'],
                          braking=v['collision.braking'], method=v['collision.method'],
-                         margin=v['collision.margin'])
+                         margin=v['collision.margin'], tf_prefix=v['tf_prefix'])
     try:
         spec.build(model, dt)
     except JointLimitsQPError as error:
-        raise ConfigError(f'{node}: collision.*: {error}') from None
+        hint = f" (tf_prefix {v['tf_prefix']!r})" if 'not a frame' in str(error) else ''
+        raise ConfigError(f'{node}: collision.*: {error}{hint}') from None
     return spec
 
 
@@ -967,6 +971,26 @@ def wall_name(key: str) -> Optional[str]:
     if not key.startswith('wall.') or key.count('.') < 2:
         return None
     return key[len('wall.'):key.rindex('.')]
+
+
+def check_wall_value(key: str, value) -> Any:
+    """A ``wall.NAME.*`` value for a wall not (yet) in ``walls``: its key and type only.
+
+    What a ROS node keeps for a wall to be added later (``ros2 param set`` one key at a time,
+    then ``walls``); the wall itself is validated when ``walls`` names it.
+
+    Raises:
+        ConfigError: not a key of a wall, or a value of the wrong type; named.
+    """
+    node = 'controller'
+    name = wall_name(key)
+    table = _wall_parameters(node, {'walls': [name] if name else []})
+    spec = table.get(key)
+    if spec is None or key == 'walls':
+        raise ConfigError(f'{node}: unknown key {key!r}{_suggest(key, table)} (a wall has '
+                          'wall.NAME.normal, offset, points, point_offsets, braking, method, '
+                          'margin)')
+    return _check_type(node, key, _coerce(spec, value), spec)
 
 
 def _update_walls(node, config: ControllerConfig, v, changes) -> Tuple:
@@ -1252,7 +1276,7 @@ def _task(raw) -> TaskConfig:
 
 
 __all__ = ['CONTROLLER_PARAMETERS', 'ControllerConfig', 'FIXED_KEYS', 'RUNTIME_SECTIONS',
-           'update_config', 'is_wall_key', 'wall_name', 'wall_parameters',
+           'update_config', 'is_wall_key', 'wall_name', 'wall_parameters', 'check_wall_value',
            'config_from_parameters', 'fake_hardware_from_parameters',
            'task_from_parameters', 'waypoint_parameters', 'FAKE_HARDWARE_PARAMETERS',
            'FakeHardwareConfig', 'Parameter', 'TASK_PARAMETERS', 'TaskConfig', 'Waypoint',

@@ -397,7 +397,7 @@ def test_tf_prefix_end_to_end(make_system):
     check_commands(driver.commands_since(t0))
 
 
-def test_walls_of_the_parameters_are_built_into_the_qp_and_fixed(make_system):
+def test_walls_of_the_parameters_are_built_into_the_qp_and_judged_live(make_system):
     # The walls' keys are declared from ``walls``: a file's walls are never ignored.
     system = make_system('autostart:=true', "walls:=['ceiling']",
                          'wall.ceiling.normal:=[0.0, 0.0, 1.0]', 'wall.ceiling.offset:=1.2')
@@ -409,8 +409,9 @@ def test_walls_of_the_parameters_are_built_into_the_qp_and_fixed(make_system):
     assert [(w.name, w.normal, w.offset) for w in walls] == [('ceiling', (0.0, 0.0, 1.0), 1.2)]
     assert [c.name for c in system.controller.loop.constraints] == ['ceiling']
     result = system.controller.set_parameters(
-        [rclpy.parameter.Parameter('wall.ceiling.offset', value=0.5)])[0]
-    assert not result.successful and 'read-only' in result.reason
+        [rclpy.parameter.Parameter('wall.ceiling.offset', value=0.3)])[0]
+    # Below tool0 (z = 0.4879): refused (test_ros_walls_live.py changes walls that fit).
+    assert not result.successful and 'beyond the plane' in result.reason
     assert system.controller.config.walls[0].offset == 1.2
 
 

@@ -225,6 +225,31 @@ def load_collision_model(path=None) -> CollisionGeometry:
     return parse_collision_model(document, f'collision model {path.name}')
 
 
+def prefix_links(geometry: CollisionGeometry, tf_prefix: str) -> CollisionGeometry:
+    """``geometry`` with ``tf_prefix`` on every link name (the UR driver's prefixed links).
+
+    A collision model names the links as the package's URDF does (``shoulder_link``); a
+    description with the driver's ``tf_prefix`` has ``ur_shoulder_link``: the prefix goes on
+    the links and on the pairs' links, as it goes on the joint names and frames of the
+    configuration. The obstacles are the world's and keep their names.
+
+    Raises:
+        InvalidParameterError: a prefixed link that has an obstacle's name.
+    """
+    if not tf_prefix:
+        return geometry
+    links = {tf_prefix + name: shape._replace(name=tf_prefix + name)
+             for name, shape in geometry.links.items()}
+    shared = set(links) & set(geometry.obstacles)
+    if shared:
+        raise InvalidParameterError(
+            f'collision model with tf_prefix {tf_prefix!r}: names both a link and an obstacle: '
+            f'{sorted(shared)}')
+    pairs = tuple((tf_prefix + first, tf_prefix + second if second in geometry.links else second)
+                  for first, second in geometry.pairs)
+    return CollisionGeometry(links, dict(geometry.obstacles), pairs)
+
+
 class Witness(NamedTuple):
     """A pair's distance ``d`` (m), witness points on ``A``, ``B``, the normal ``A -> B``.
 
@@ -503,7 +528,8 @@ class CollisionSpec(NamedTuple):
     """Collision distances as configured, before they are built for a model and a rate.
 
     Attributes: those of :class:`CollisionDistance`; ``model`` is the collision model's path
-    (empty: the package's ``urdf/ur5e_collision.yaml``), ``obstacles`` empty: all of its.
+    (empty: the package's ``urdf/ur5e_collision.yaml``), ``obstacles`` empty: all of its;
+    ``tf_prefix`` goes on the model's link names (:func:`prefix_links`).
     """
 
     model: str = ''
@@ -514,10 +540,11 @@ class CollisionSpec(NamedTuple):
     method: str = 'viability'
     margin: float = 0.0
     name: str = 'collision'
+    tf_prefix: str = ''
 
     def build(self, model, dt) -> CollisionDistance:
         """The :class:`CollisionDistance` for ``model`` at period ``dt`` (validated there)."""
-        geometry = load_collision_model(self.model or None)
+        geometry = prefix_links(load_collision_model(self.model or None), self.tf_prefix)
         return CollisionDistance(model, dt, geometry, self.obstacles or None,
                                  min_distance=self.min_distance, detection=self.detection,
                                  braking=self.braking, method=self.method, margin=self.margin,
@@ -525,4 +552,5 @@ class CollisionSpec(NamedTuple):
 
 
 __all__ = ['CollisionDistance', 'CollisionGeometry', 'CollisionSpec', 'Shape', 'Witness',
-           'default_collision_model_path', 'load_collision_model', 'parse_collision_model']
+           'default_collision_model_path', 'load_collision_model', 'parse_collision_model',
+           'prefix_links']

@@ -94,11 +94,14 @@ step period and jitter, watchdog steps, exceptions and braking fallbacks). ``bou
 
 Parameters: those of ``config/ur5e.yaml``'s ``controller`` section (see
 :mod:`joint_limits_qp.ros.parameters`). ``method``, the methods' parameters, the gains, the
-regularisation, the trajectory speeds, the tolerances and the state thresholds can be changed
-at run time (``ros2 param set /controller method viability``): the new values are validated by
-building the configuration with the core against the model configured (no URDF is parsed; a
-refusal carries its message as the reason), and take effect at the next step; the commanded
-state carries over, so the command does not jump.
+regularisation, the trajectory speeds, the tolerances, the state thresholds and the walls
+can be changed at run time (``ros2 param set /controller method viability``): the new values
+are validated by building the configuration with the core against the model configured (no
+URDF is parsed; a refusal carries its message as the reason), and take effect at the next
+step; the commanded state carries over, so the command does not jump. A wall changed or added
+while streaming must be keepable from the commanded state, else it is refused (docs/walls.md);
+a new wall's keys are set first (``wall.NAME.normal``, ``wall.NAME.offset``: taken as
+undeclared parameters of that form only), then ``walls``.
 """
 
 import functools
@@ -141,20 +144,23 @@ from .parameters import (
     CONTROLLER_RANGES,
     CONTROLLER_READ_ONLY,
     DeclaredParameters,
-    plain,
+    typed_empty_arrays,
+    wall_changes,
+    wall_values,
 )
 from .runner import run_node
 from .switching import ControllerSwitch
 from ..config import (
     CONTROLLER_PARAMETERS,
     ControllerConfig,
+    is_wall_key,
     Parameter,
     update_config,
     wall_parameters,
 )
 from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
-from ..loop_parameters import apply_to_loop
+from ..loop_parameters import apply_to_loop, check_walls_at_state
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
 from ..model import parse_urdf_string
 from ..stamp_age import StampAge
@@ -249,16 +255,17 @@ class ControllerNode(LifecycleNode):
     """
 
     def __init__(self, node_name: str = 'controller', **kwargs):
+        # Undeclared parameters reach _validate_parameters, which takes the keys of walls to be
+        # added (wall.NAME.*) and refuses every other name.
+        kwargs.setdefault('allow_undeclared_parameters', True)
         super().__init__(node_name, **kwargs)
         self._declared = DeclaredParameters(
             self, CONTROLLER_PARAMETERS, controller_defaults(), CONTROLLER_READ_ONLY,
             CONTROLLER_RANGES, extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
-        # The walls' keys depend on the names in ``walls``: declared from it, read-only (a
-        # wall is built into the QP when configuring), so that a parameter file's walls are
-        # kept and never silently ignored.
-        names = DeclaredParameters(self, wall_parameters([]), read_only=('walls',))
-        table = wall_parameters(names.values().get('walls', []))
-        self._walls = DeclaredParameters(self, table, read_only=table)
+        # The walls' keys depend on the names in ``walls``: declared from it, so that a
+        # parameter file's walls are kept and never silently ignored; changed at run time.
+        names = DeclaredParameters(self, wall_parameters([]))
+        DeclaredParameters(self, wall_parameters(names.values().get('walls', [])))
         extra = self._declared.extra_value
         self._diagnostics_rate = float(extra('diagnostics_rate'))
         if not self._diagnostics_rate > 0.0:
@@ -298,6 +305,7 @@ class ControllerNode(LifecycleNode):
         if self.description_source == 'topic':
             self.create_subscription(String, DESCRIPTION_TOPIC, self._on_description,
                                      DESCRIPTION_QOS)
+        self.add_pre_set_parameters_callback(functools.partial(typed_empty_arrays, self))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         gc_rate = float(extra('gc_rate'))
@@ -375,7 +383,7 @@ class ControllerNode(LifecycleNode):
     @_transition
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            config = controller_config({**self._declared.values(), **self._walls.values()},
+            config = controller_config({**self._declared.values(), **wall_values(self)},
                                        self._model_for_configure())
             loop = ControlLoop.from_config(config, model=config.model)
         except JointLimitsQPError as exc:
@@ -755,13 +763,19 @@ class ControllerNode(LifecycleNode):
     # -- parameters --------------------------------------------------------------------------
 
     def _validate_parameters(self, parameters: List[RosParameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if not self.has_parameter(parameter.name) and not is_wall_key(parameter.name):
+                return SetParametersResult(
+                    successful=False, reason=f'unknown parameter {parameter.name!r} (the '
+                    "controller's are those of its parameter file, and wall.NAME.* for walls)")
         if self.config is None:
             return SetParametersResult(successful=True)   # validated by configure
-        changes = {p.name: plain(p.value) for p in parameters
-                   if p.name in CONTROLLER_PARAMETERS and p.type_ != RosParameter.Type.NOT_SET}
         try:
             # Only what changed, against the configured model: no URDF parse, no full rebuild.
+            changes = wall_changes(self, parameters, self.config)
             self._pending = update_config(self.config, changes)
+            if self._streaming:   # inactive, activate starts a fresh loop at the measurement
+                check_walls_at_state(self.loop, self.config, self._pending)
         except JointLimitsQPError as exc:
             self._pending = None
             return SetParametersResult(successful=False, reason=str(exc))

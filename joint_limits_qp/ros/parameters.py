@@ -23,6 +23,10 @@ building the configuration with :mod:`joint_limits_qp.config`, the same code tha
 parameter file, so a value the simulator would refuse the node refuses too, with the same
 message.
 
+The walls' keys (``walls``, ``wall.NAME.*``) depend on the names in ``walls``: the node
+declares them from it and takes keys of walls to come as they are set (:func:`wall_changes`:
+``ros2 param set`` the new wall's ``wall.NAME.normal`` and ``offset``, then ``walls``).
+
 Defaults are the values of the package's ``config/ur5e.yaml`` (so ``ros2 run joint_limits_qp
 controller`` alone runs the UR5e set-up); ``--params-file`` and ``-p`` override them.
 """
@@ -35,16 +39,20 @@ from rclpy.parameter import Parameter as RosParameter
 
 from .. import config as core_config
 from ..config import (
+    check_wall_value,
     CONTROLLER_PARAMETERS,
     ControllerConfig,
     FAKE_HARDWARE_PARAMETERS,
     FakeHardwareConfig,
+    is_wall_key,
     load_config,
     load_fake_hardware_config,
     load_task_config,
     Parameter,
     TASK_PARAMETERS,
     TaskConfig,
+    wall_name,
+    wall_parameters,
 )
 from ..errors import ConfigError, JointLimitsQPError
 
@@ -192,6 +200,86 @@ class DeclaredParameters:
         return plain(self.node.get_parameter(name).value)
 
 
+#: The array types of rclpy; ``ros2 param set KEY "[]"`` guesses a bool array.
+_ARRAYS = frozenset((RosParameter.Type.BYTE_ARRAY, RosParameter.Type.BOOL_ARRAY,
+                     RosParameter.Type.INTEGER_ARRAY, RosParameter.Type.DOUBLE_ARRAY,
+                     RosParameter.Type.STRING_ARRAY))
+
+
+def typed_empty_arrays(node, parameters: Iterable[RosParameter]) -> list:
+    """``parameters`` with each empty array given its declared parameter's array type.
+
+    ``ros2 param set /controller walls "[]"`` sends a bool array (it guesses the type from the
+    YAML, and an empty list has none), which a ``string[]`` parameter would refuse: a node's
+    pre-set callback passes it on as the empty list of the declared type.
+    """
+    typed = []
+    for parameter in parameters:
+        if (parameter.type_ in _ARRAYS and len(parameter.value) == 0
+                and node.has_parameter(parameter.name)):
+            declared = RosParameter.Type(node.describe_parameter(parameter.name).type)
+            if declared in _ARRAYS and declared != parameter.type_:
+                parameter = RosParameter(parameter.name, declared, [])
+        typed.append(parameter)
+    return typed
+
+
+# -- the walls' keys ------------------------------------------------------------------------
+
+def _value(node, name):
+    parameter = node.get_parameter_or(name, None)
+    if parameter is None or parameter.type_ == RosParameter.Type.NOT_SET:
+        return None
+    return plain(parameter.value)
+
+
+def wall_values(node) -> Dict[str, Any]:
+    """The node's ``walls`` and the set keys of the walls it names (what configure reads)."""
+    walls = _value(node, 'walls')
+    values = {} if walls is None else {'walls': walls}
+    for name in wall_parameters(walls or []):
+        value = _value(node, name)
+        if name != 'walls' and value is not None:
+            values[name] = value
+    return values
+
+
+def wall_changes(node, parameters: Iterable[RosParameter],
+                 config: ControllerConfig) -> Dict[str, Any]:
+    """The controller keys of a set-parameters request, for :func:`~..config.update_config`.
+
+    Keys of a wall that ``walls`` (as changed) does not name are checked for their type and
+    kept by the node for later, not passed on; when ``walls`` changes, the node's values of
+    the keys of the walls it adds come with it (set one by one before).
+
+    Raises:
+        ConfigError: a wall key of the wrong type, or one of a wall in use being unset.
+    """
+    changes = {}
+    unset = []
+    for parameter in parameters:
+        if parameter.name in CONTROLLER_PARAMETERS or is_wall_key(parameter.name):
+            if parameter.type_ == RosParameter.Type.NOT_SET:
+                unset.append(parameter.name)
+            else:
+                changes[parameter.name] = plain(parameter.value)
+    in_use = wall_parameters(changes.get('walls', config.parameters.get('walls', [])))
+    for name in unset:
+        if name in in_use:
+            raise ConfigError(f'controller: {name} is in use by wall {wall_name(name)!r}'
+                              if name != 'walls' else 'controller: walls cannot be unset '
+                              '(set it to [] for none)')
+    for name in [name for name in changes if is_wall_key(name) and name not in in_use]:
+        check_wall_value(name, changes.pop(name))
+    if 'walls' in changes:
+        for name in in_use:
+            if name not in changes and name not in config.parameters:
+                value = _value(node, name)
+                if value is not None:
+                    changes[name] = value
+    return changes
+
+
 # -- building the core's configurations from parameter values --------------------------------
 
 def controller_config(values: Mapping[str, Any], model=None) -> ControllerConfig:
@@ -274,4 +362,5 @@ __all__ = ['CONTROLLER_RANGES', 'CONTROLLER_READ_ONLY', 'DeclaredParameters',
            'FAKE_HARDWARE_PARAMETERS', 'FAKE_HARDWARE_RANGES', 'ROS_TYPES', 'TASK_PARAMETERS',
            'TASK_RANGES', 'controller_config', 'controller_defaults', 'descriptor',
            'fake_hardware_config', 'fake_hardware_defaults', 'plain', 'task_config',
-           'task_defaults', 'task_values', 'waypoint_parameters', 'CONTROLLER_PARAMETERS']
+           'task_defaults', 'task_values', 'waypoint_parameters', 'CONTROLLER_PARAMETERS',
+           'typed_empty_arrays', 'wall_changes', 'wall_values']
