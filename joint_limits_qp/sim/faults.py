@@ -36,7 +36,9 @@ switched at the worst moment; commands dropped between the controller and the ha
 for their update (``late_ticks``: the hardware holds, then applies the newest); a virtual wall
 added live 1 mm in front of the tool moving at full speed (``wall_live``: not viable, so the
 wall's row brakes along its normal as hard as the joint bounds allow, its slack used and
-reported, and the joint limits still win).
+reported, and the joint limits still win); a box appearing 10 cm in front of the moving wrist
+(``obstacle_appearing``: collision rows against it from that step on, not viable either, the
+rows brake as hard as the joint bounds allow, the distances and the slack reported).
 
 Each case gives (:class:`CaseResult`): the largest excursion of the hardware's positions past
 the position limits; the largest commanded velocity and acceleration relative to their limits
@@ -93,6 +95,14 @@ RATE_TOLERANCE = 1e-9
 
 #: How far in front of the moving tool ``wall_live`` puts its wall, m.
 WALL_AHEAD = 1e-3
+
+#: How far in front of the moving wrist ``obstacle_appearing`` puts its box (the distance of
+#: the wrist's capsule to it), m, and the box's size.
+OBSTACLE_AHEAD = 0.1
+OBSTACLE_SIZE = (0.2, 0.2, 0.2)
+OBSTACLE_NAME = 'appeared_box'
+#: The links of the collision model kept from the box.
+OBSTACLE_LINKS = ('forearm_link', 'wrist_1_link', 'wrist_2_link', 'wrist_3_link')
 
 
 def add_arguments(parser: argparse.ArgumentParser):
@@ -233,11 +243,20 @@ class CaseResult:
         driver_view: the driver's view of the positions the fake hardware applied at its
             updates (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict`; against the
             velocity and acceleration limits, relative tolerance 1e-6).
-        slack_steps: steps whose QP used the slack of a constraint row (``wall_live``).
+        slack_steps: steps whose QP used the slack of a constraint row (``wall_live``,
+            ``obstacle_appearing``).
         wall: ``wall_live`` only: ``speed_mps`` (the tool's speed towards the wall when it
             appeared), ``ahead_m``, ``penetration_m`` (how far the tool went past it, from the
             hardware's positions), ``braking_mps2`` (the mean deceleration along the normal
             until the tool stopped), ``behind_at_end`` (back on the allowed side).
+        obstacle: ``obstacle_appearing`` only: ``speed_mps`` (the tool's speed when the box
+            appeared), ``distance_m`` (the closest pair's distance then), ``pair``,
+            ``approach_mps`` (that pair's approach speed then), ``min_distance_m`` (``d_min``
+            of the rows), ``least_distance_m`` (the least distance of any pair afterwards, coal
+            on the hardware's positions; negative: penetration), ``stopped_after_s`` (when the
+            closest pair stopped approaching), ``braking_mps2`` (the mean deceleration of the
+            approach until then), ``slack_steps``, ``clear_at_end`` (every pair at least
+            ``d_min`` away at the end).
     """
 
     case: str
@@ -267,6 +286,7 @@ class CaseResult:
     driver_view: Dict = field(default_factory=dict)
     slack_steps: int = 0
     wall: Optional[Dict] = None
+    obstacle: Optional[Dict] = None
 
 
 _NUMBER = re.compile(r'(?<![\w.])[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?(?![\w.])|\bnan\b|\binf\b',
@@ -582,6 +602,66 @@ class FaultScenario:
                 'braking_mps2': speed / max(stop * run.dt, run.dt),
                 'behind_at_end': bool(distances[-1] >= -1e-9)}
 
+    def case_obstacle_appearing(self, method):
+        def add_obstacle(run):
+            run.obstacle = self.obstacle_ahead(run)
+            run.obstacle_added = (run.k, run.obstacle.distances(run.loop.commanded_state[0]))
+            run.loop.set_constraints(list(run.loop.constraints) + [run.obstacle])
+        return self._drive(method, 0, at_worst=add_obstacle)
+
+    def obstacle_ahead(self, run):
+        """Collision rows against a box :data:`OBSTACLE_AHEAD` in front of the moving wrist.
+
+        The box (axis-aligned, :data:`OBSTACLE_SIZE`) is centred on the line of the tool's
+        velocity; the links of :data:`OBSTACLE_LINKS` (the package's collision model) are kept
+        from it with the default rows (``d_min`` 2 cm, detection 0.25 m, braking 1 m/s^2).
+        """
+        from ..constraints import CollisionDistance, CollisionGeometry, load_collision_model
+        from ..constraints.collision import parse_collision_model
+
+        q, dq = run.loop.commanded_state
+        model = run.loop.model
+        kinematics = model.kinematics(q, dq)
+        velocity = kinematics.jacobian[:3].dot(dq)
+        direction = velocity / np.linalg.norm(velocity)
+        tool = kinematics.pose.translation
+        links = load_collision_model().links
+        pairs = tuple((link, OBSTACLE_NAME) for link in OBSTACLE_LINKS)
+
+        def rows_with_box_at(center):
+            box = parse_collision_model({'obstacles': {OBSTACLE_NAME: {'box': {
+                'center': [float(x) for x in center], 'size': list(OBSTACLE_SIZE)}}}})
+            geometry = CollisionGeometry({name: links[name] for name in OBSTACLE_LINKS},
+                                         box.obstacles, pairs)
+            return CollisionDistance(model, run.dt, geometry, name='obstacle')
+
+        # Once at half a box beyond the tool, then moved along the velocity to the distance.
+        center = tool + direction * (0.5 * max(OBSTACLE_SIZE) + OBSTACLE_AHEAD)
+        for _ in range(3):
+            closest = float(rows_with_box_at(center).distances(q).min())
+            center = center + direction * (OBSTACLE_AHEAD - closest)
+        return rows_with_box_at(center)
+
+    def _obstacle_report(self, run):
+        """The ``obstacle`` entry of :class:`CaseResult` for ``obstacle_appearing``."""
+        k, at_start = run.obstacle_added
+        constraint = run.obstacle
+        pair = int(np.argmin(at_start))
+        distances = np.array([constraint.distances(q) for q in run.q[k:]])
+        closest = distances[:, pair]
+        approach = (closest[0] - closest[1]) / run.dt if closest.size > 1 else 0.0
+        stop = int(np.argmin(closest))
+        q, dq = run.commands[k - 1], run.velocities[k - 1]
+        speed = float(np.linalg.norm(run.loop.model.kinematics(q, dq).jacobian[:3].dot(dq)))
+        return {'speed_mps': speed, 'distance_m': float(at_start[pair]),
+                'pair': constraint.labels[pair], 'approach_mps': float(approach),
+                'min_distance_m': constraint.min_distance,
+                'least_distance_m': float(distances.min()),
+                'stopped_after_s': round(stop * run.dt, 6),
+                'braking_mps2': float(approach / max(stop * run.dt, run.dt)),
+                'slack_steps': run.loop.slack_steps,
+                'clear_at_end': bool(distances[-1].min() >= constraint.min_distance - 1e-6)}
+
     def _start(self, method, offset, velocity):
         q0 = self.home.copy()
         q0[self.joint] = self.config.limits.q_max[self.joint] + offset
@@ -672,7 +752,8 @@ class FaultScenario:
             statuses=[list(s) for s in run.statuses], passed=passed,
             duration_s=round(run.t, 6), driver_view=run.link.hardware.driver_view.as_dict(),
             slack_steps=run.loop.slack_steps,
-            wall=self._wall_report(run) if hasattr(run, 'wall') else None)
+            wall=self._wall_report(run) if hasattr(run, 'wall') else None,
+            obstacle=self._obstacle_report(run) if hasattr(run, 'obstacle') else None)
 
 
 #: Case name -> what it injects.
@@ -698,6 +779,8 @@ CASES = {
     'switch_gains': 'stiffness switched from 10 to 100 at the worst moment',
     'commands_dropped': '10 commands dropped in a row at the worst moment, then 30 % for 0.4 s',
     'wall_live': 'a wall added 1 mm in front of the tool moving at full speed (not viable)',
+    'obstacle_appearing': f'a box appearing {OBSTACLE_AHEAD:g} m in front of the wrist moving '
+                          'at full speed (collision rows from then on; not viable)',
 }
 
 
@@ -748,7 +831,8 @@ _SHORT = (('no valid joint state', 'stale: stopping'),
           ('lacks joint', 'state refused (joint missing)'),
           ('goal ignored: frame', 'goal refused (frame)'),
           ('goal ignored', 'goal ignored'),
-          ('QP:', 'QP not solved'))
+          ('QP:', 'QP not solved'),
+          ('constraint rows not met', 'slack used'))
 
 
 def _short(kind: str) -> str:
@@ -819,11 +903,37 @@ LEGEND = (
     'the acceleration limit must go (methods that guarantee the limits only)')
 
 
+def constraint_lines(report: Dict) -> List[str]:
+    """One line per result of ``wall_live`` and ``obstacle_appearing``: what the rows did."""
+    lines = []
+    for r in report['results']:
+        wall, box = r.get('wall'), r.get('obstacle')
+        if wall:
+            lines.append(
+                f'{r["case"]}, {r["method"]}: the wall appeared {wall["ahead_m"]:g} m in front '
+                f'of the tool at {wall["speed_mps"]:.3f} m/s; it went {wall["penetration_m"]:.4f}'
+                f' m past it, braking {wall["braking_mps2"]:.2f} m/s^2 on average; slack used '
+                f'in {r["slack_steps"]} steps; behind it at the end: '
+                + ('yes' if wall['behind_at_end'] else 'no'))
+        if box:
+            lines.append(
+                f'{r["case"]}, {r["method"]}: the box appeared {box["distance_m"]:.4f} m from '
+                f'{box["pair"]} (approaching at {box["approach_mps"]:.3f} m/s, the tool at '
+                f'{box["speed_mps"]:.3f} m/s); least distance {box["least_distance_m"]:.4f} m '
+                f'(min distance {box["min_distance_m"]:g} m), the approach stopped after '
+                f'{box["stopped_after_s"]:.3f} s ({box["braking_mps2"]:.2f} m/s^2 on average); '
+                f'slack used in {box["slack_steps"]} steps; clear at the end: '
+                + ('yes' if box['clear_at_end'] else 'no'))
+    return lines
+
+
 def run(args) -> int:
     methods = [parse_method(m) for m in args.methods] or list(DEFAULT_METHODS)
     report = run_faults(args.config, args.overrides, methods, args.cases or None, args.out)
     print(format_table(report))
     print()
+    for line in constraint_lines(report):
+        print(line)
     print(LEGEND)
     print(f'report: {Path(args.out) / FAULTS_NAME}')
     failed = [r for r in report['results'] if r['passed'] is False]
