@@ -225,3 +225,25 @@ def test_a_loop_without_a_commanded_state_is_not_judged():
     check_walls_at_state(loop, CONFIG, new)                # no state yet: nothing to judge
     apply_to_loop(loop, CONFIG, new)
     assert isinstance(loop.constraints[0], VirtualWall) and loop.constraints[0].offset == -1.0
+
+
+def test_a_moved_wall_is_checked_again_without_a_forward_pass(monkeypatch):
+    # What keeps a live change of a wall's offset or normal off the executor's time (ms).
+    from joint_limits_qp.constraints import wall as wall_module
+    limits, model = CONFIG.limits, CONFIG.model
+    args = (limits.ddq_min, limits.ddq_max, limits.q_min, limits.q_max, 400, 0, 0.3)
+    first = VirtualWall(model, CONFIG.dt, [1.0, 0.0, 0.0], 0.5, ['tool0', 'wrist_2_link'])
+    wall_module.braking_capacity(first, *args)
+    calls = []
+    kinematics = type(model).kinematics
+    monkeypatch.setattr(type(model), 'kinematics',
+                        lambda self, *a: calls.append(1) or kinematics(self, *a))
+    moved = VirtualWall(model, CONFIG.dt, [1.0, 0.2, 0.0], 0.45, ['tool0', 'wrist_2_link'],
+                        braking=0.5)
+    cached = wall_module.braking_capacity(moved, *args)
+    assert calls == []
+    wall_module._SAMPLED.clear()
+    fresh = wall_module.braking_capacity(moved, *args)
+    assert len(calls) == 400
+    assert cached.deceleration == fresh.deceleration and cached.point == fresh.point
+    np.testing.assert_array_equal(cached.q, fresh.q)

@@ -328,6 +328,42 @@ class BrakingCapacity(NamedTuple):
     q: np.ndarray
 
 
+#: Sampled kinematics of :func:`braking_capacity`, by model, points, limits and seed (a few).
+_SAMPLED: dict = {}
+_SAMPLED_KEPT = 8
+
+
+def _sampled_points(wall: VirtualWall, q_min, q_max, samples, seed):
+    """``(qs, positions, jacobians)`` of the wall's points at rest over the seeded samples.
+
+    Shapes (S, n), (S, k, 3), (S, k, 3, n). They depend on the model, the points, the limits
+    and the seed, not on the normal, the offset or the braking: a wall moved at run time is
+    checked again without one forward pass (cached for the last few point sets).
+    """
+    model = wall.model
+    offsets = tuple(None if point.offset is None else tuple(point.offset.tolist())
+                    for point in wall.points)
+    key = (id(model), wall._frame_ids, offsets, tuple(np.asarray(q_min, dtype=float).tolist()),
+           tuple(np.asarray(q_max, dtype=float).tolist()), int(samples), seed)
+    hit = _SAMPLED.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1:]
+    rng = np.random.default_rng(seed)
+    qs = rng.uniform(q_min, q_max, size=(int(samples), model.n))
+    k = wall.n_rows
+    positions = np.empty((qs.shape[0], k, 3))
+    jacobians = np.empty((qs.shape[0], k, 3, model.n))
+    zero = np.zeros(model.n)
+    for s, q in enumerate(qs):
+        for i, (position, jacobian, _) in enumerate(wall._points(model.kinematics(q, zero))):
+            positions[s, i] = position
+            jacobians[s, i] = jacobian
+    while len(_SAMPLED) >= _SAMPLED_KEPT:
+        _SAMPLED.pop(next(iter(_SAMPLED)))
+    _SAMPLED[key] = (model, qs, positions, jacobians)
+    return qs, positions, jacobians
+
+
 def braking_capacity(wall: VirtualWall, ddq_min, ddq_max, q_min, q_max, samples=1500,
                      seed=0, reach=math.inf) -> BrakingCapacity:
     r"""The least deceleration along the wall's normal the joints can deliver, at rest.
@@ -337,26 +373,21 @@ def braking_capacity(wall: VirtualWall, ddq_min, ddq_max, q_min, q_max, samples=
     ``c = n^T J_p``; this returns its minimum over ``samples`` uniform configurations within
     ``[q_min, q_max]`` (seeded) where the point is on the allowed side within ``reach`` m of the
     plane (where the wall can bind), like the configuration's RNEA check of the acceleration
-    limits. A wall whose ``braking`` exceeds it cannot always be kept.
+    limits. A wall whose ``braking`` exceeds it cannot always be kept. The points' kinematics
+    over the samples are kept for the next call (:func:`_sampled_points`).
     """
-    rng = np.random.default_rng(seed)
-    model = wall.model
+    qs, positions, jacobians = _sampled_points(wall, q_min, q_max, samples, seed)
     ddq_min = np.asarray(ddq_min, dtype=float)
     ddq_max = np.asarray(ddq_max, dtype=float)
-    worst = BrakingCapacity(math.inf, '', np.zeros(model.n))
-    zero = np.zeros(model.n)
-    for q in rng.uniform(q_min, q_max, size=(int(samples), model.n)):
-        kinematics = model.kinematics(q, zero)
-        points = wall._points(kinematics)
-        for label, (position, jacobian, _) in zip(wall.labels, points, strict=True):
-            gap = wall.offset - wall.normal.dot(position)
-            if gap < 0.0 or gap > reach:
-                continue
-            c = wall.normal.dot(jacobian)
-            capacity = float(np.maximum(-c * ddq_max, -c * ddq_min).sum())
-            if capacity < worst.deceleration:
-                worst = BrakingCapacity(capacity, label, q.copy())
-    return worst
+    n = wall.normal
+    gap = wall.offset - positions.dot(n)                                  # (S, k)
+    c = np.einsum('j,skjn->skn', n, jacobians)                            # (S, k, n)
+    capacity = np.maximum(-c * ddq_max, -c * ddq_min).sum(axis=2)
+    capacity = np.where((gap >= 0.0) & (gap <= reach), capacity, math.inf)
+    if not capacity.size or not np.isfinite(capacity).any():
+        return BrakingCapacity(math.inf, '', np.zeros(wall.model.n))
+    s, i = np.unravel_index(int(np.argmin(capacity)), capacity.shape)  # first of the least
+    return BrakingCapacity(float(capacity[s, i]), wall.labels[i], qs[s].copy())
 
 
 def check_braking(wall: VirtualWall, ddq_min, ddq_max, q_min, q_max, samples=1500, seed=0,
