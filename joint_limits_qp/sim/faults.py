@@ -252,8 +252,10 @@ class CaseResult:
         obstacle: ``obstacle_appearing`` only: ``speed_mps`` (the tool's speed when the box
             appeared), ``distance_m`` (the closest pair's distance then), ``pair``,
             ``approach_mps`` (that pair's approach speed then), ``min_distance_m`` (``d_min``
-            of the rows), ``least_distance_m`` (the least distance of any pair afterwards, coal
-            on the hardware's positions; negative: penetration), ``stopped_after_s`` (when the
+            of the rows), ``needed_mps2`` (the constant deceleration that would stop that
+            approach at ``d_min``), ``least_distance_m`` and ``least_pair`` (the least distance
+            of any pair afterwards, coal on the hardware's positions; negative: penetration
+            depth), ``stopped_after_s`` (when the
             closest pair stopped approaching), ``braking_mps2`` (the mean deceleration of the
             approach until then), ``slack_steps``, ``clear_at_end`` (every pair at least
             ``d_min`` away at the end).
@@ -653,10 +655,13 @@ class FaultScenario:
         stop = int(np.argmin(closest))
         q, dq = run.commands[k - 1], run.velocities[k - 1]
         speed = float(np.linalg.norm(run.loop.model.kinematics(q, dq).jacobian[:3].dot(dq)))
+        room = float(at_start[pair]) - constraint.min_distance
         return {'speed_mps': speed, 'distance_m': float(at_start[pair]),
                 'pair': constraint.labels[pair], 'approach_mps': float(approach),
                 'min_distance_m': constraint.min_distance,
+                'needed_mps2': float(approach * approach / (2.0 * room)) if room > 0 else math.inf,
                 'least_distance_m': float(distances.min()),
+                'least_pair': constraint.labels[int(np.argmin(distances.min(axis=0)))],
                 'stopped_after_s': round(stop * run.dt, 6),
                 'braking_mps2': float(approach / max(stop * run.dt, run.dt)),
                 'slack_steps': run.loop.slack_steps,
@@ -919,9 +924,10 @@ def constraint_lines(report: Dict) -> List[str]:
             lines.append(
                 f'{r["case"]}, {r["method"]}: the box appeared {box["distance_m"]:.4f} m from '
                 f'{box["pair"]} (approaching at {box["approach_mps"]:.3f} m/s, the tool at '
-                f'{box["speed_mps"]:.3f} m/s); least distance {box["least_distance_m"]:.4f} m '
-                f'(min distance {box["min_distance_m"]:g} m), the approach stopped after '
-                f'{box["stopped_after_s"]:.3f} s ({box["braking_mps2"]:.2f} m/s^2 on average); '
+                f'{box["speed_mps"]:.3f} m/s; stopping at {box["min_distance_m"]:g} m needs '
+                f'{box["needed_mps2"]:.2f} m/s^2); the approach stopped after '
+                f'{box["stopped_after_s"]:.3f} s ({box["braking_mps2"]:.2f} m/s^2 on average), '
+                f'least distance {box["least_distance_m"]:.4f} m ({box["least_pair"]}); '
                 f'slack used in {box["slack_steps"]} steps; clear at the end: '
                 + ('yes' if box['clear_at_end'] else 'no'))
     return lines
