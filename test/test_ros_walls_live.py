@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Walls changed, added and removed with ``ros2 param set``, with real rclpy.
+"""Walls changed, added and removed with ``ros2 param set``; tf_prefix on the collision model.
 
 The controller and the driver stand-in of test_ros_lifecycle.py; parameters are set through
 the node's ``set_parameters`` service, as ``ros2 param set`` does (so the callbacks run on the
@@ -26,10 +26,11 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
-from joint_limits_qp.model import default_urdf_path, RobotModel  # noqa: E402, I100
+from joint_limits_qp.constraints import CollisionDistance  # noqa: E402, I100
+from joint_limits_qp.model import default_urdf_path, RobotModel, UR5E_JOINTS  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
-from test_ros_lifecycle import check_commands, System  # noqa: E402
+from test_ros_lifecycle import check_commands, prefixed_urdf, System  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -126,3 +127,21 @@ def test_a_wall_moved_while_the_arm_presses_on_it_keeps_the_commands_continuous(
     x = np.array([model.pose(qk).translation[0] for qk in q[::5]])
     assert x.max() <= 0.53 + 1e-6
     assert system.controller.loop.slack_steps == 0
+
+
+def test_the_collision_model_takes_the_tf_prefix_of_the_description():
+    names = ['ur_' + name for name in UR5E_JOINTS]
+    made = System('autostart:=true', 'tf_prefix:=ur_', 'collision.enabled:=true', names=names)
+    try:
+        made.driver.follow = True
+        made.driver.description_pub.publish(String(data=prefixed_urdf('ur_')))
+        made.driver.wait_status(('holding',))
+        (collision,) = [c for c in made.controller.loop.constraints
+                        if isinstance(c, CollisionDistance)]
+        assert 'collision/ur_forearm_link-pedestal' in collision.labels
+        assert made.controller.loop.joint_names == tuple(names)
+        time.sleep(0.3)
+        assert made.controller.loop.slack_steps == 0
+        check_commands(made.driver.commands_since(0.0))
+    finally:
+        made.close()

@@ -305,7 +305,8 @@ class ControllerNode(LifecycleNode):
         if self.description_source == 'topic':
             self.create_subscription(String, DESCRIPTION_TOPIC, self._on_description,
                                      DESCRIPTION_QOS)
-        self.add_pre_set_parameters_callback(functools.partial(typed_empty_arrays, self))
+        self._unknown_parameters: List[str] = []
+        self.add_pre_set_parameters_callback(self._prepare_parameters)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         gc_rate = float(extra('gc_rate'))
@@ -762,12 +763,20 @@ class ControllerNode(LifecycleNode):
 
     # -- parameters --------------------------------------------------------------------------
 
+    def _prepare_parameters(self, parameters: List[RosParameter]) -> List[RosParameter]:
+        # A set request's first stage (declarations skip it, so a parameter declared later by
+        # rclpy itself is never refused): empty arrays typed, undeclared names noted.
+        parameters = typed_empty_arrays(self, parameters)
+        self._unknown_parameters = [p.name for p in parameters if not self.has_parameter(
+            p.name) and not is_wall_key(p.name)]
+        return parameters
+
     def _validate_parameters(self, parameters: List[RosParameter]) -> SetParametersResult:
-        for parameter in parameters:
-            if not self.has_parameter(parameter.name) and not is_wall_key(parameter.name):
-                return SetParametersResult(
-                    successful=False, reason=f'unknown parameter {parameter.name!r} (the '
-                    "controller's are those of its parameter file, and wall.NAME.* for walls)")
+        unknown, self._unknown_parameters = self._unknown_parameters, []
+        if unknown:
+            return SetParametersResult(
+                successful=False, reason=f"unknown parameter {unknown[0]!r} (the controller's "
+                'are those of its parameter file, and wall.NAME.* for walls)')
         if self.config is None:
             return SetParametersResult(successful=True)   # validated by configure
         try:
