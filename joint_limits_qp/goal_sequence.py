@@ -20,13 +20,21 @@ each waypoint hands out a :class:`~joint_limits_qp.state.PoseGoal` to send and f
 status:
 
 - ``tracking`` means the goal was accepted; without it within ``accept_timeout`` s the goal was
-  refused (wrong frame, out of reach, no valid joint state) and the sequence stops;
+  refused (wrong frame, out of reach, no valid joint state) and the sequence stops (a goal sent
+  while the status is ``tracking`` already, the previous one given up, counts as accepted: the
+  latched status does not change);
 - ``reached`` held for ``settle_time`` s: the next goal;
 - ``stopping`` or ``error``: the controller dropped the goal; the sequence stops;
 - a goal not reached within ``goal_timeout`` s is given up and the next one sent.
 
 Times are seconds on whatever clock the caller uses (the node's: sim time with
 ``use_sim_time``). :class:`GoalOutcome` records each goal, for the node and for the simulator.
+
+The simulator (:meth:`~joint_limits_qp.sim.closed_loop.Simulator.run_sequence`) drives the same
+class: after each step it passes the loop's status on (when it changed) and calls :meth:`tick`
+with the step's time, and ``send_at`` the next step's, which takes the goal handed out (its
+stamp and send time); its controller takes its first joint state and the first goal in one
+step, so it starts without waiting for a ready status (``wait_for_ready=False``).
 """
 
 from dataclasses import dataclass
@@ -39,6 +47,9 @@ from .state import PoseGoal
 
 #: The controller's statuses in which it takes a first goal: active, with joint states.
 READY = (HOLDING, REACHED)
+
+#: Seconds to wait for ``tracking`` after a goal was sent (the node's ``accept_timeout``).
+ACCEPT_TIMEOUT = 2.0
 
 
 @dataclass
@@ -79,13 +90,15 @@ class GoalSequence:
         accept_timeout: s to wait for ``tracking`` after a goal was sent.
         goal_timeout: s to wait for a goal to be reached.
         settle_time: s a goal must stay ``reached``.
+        wait_for_ready: the first goal waits for a status in :data:`READY` (the node: the
+            controller may not be up yet); ``False``: it is handed out at the first tick.
 
     Raises:
         InvalidParameterError: no waypoints or a negative or non-finite time.
     """
 
     def __init__(self, waypoints: Sequence, frame_id: str, accept_timeout: float,
-                 goal_timeout: float, settle_time: float):
+                 goal_timeout: float, settle_time: float, wait_for_ready: bool = True):
         if not waypoints:
             raise InvalidParameterError('a goal sequence needs at least one waypoint')
         for name, value in (('accept_timeout', accept_timeout), ('goal_timeout', goal_timeout),
@@ -97,6 +110,7 @@ class GoalSequence:
         self.accept_timeout = float(accept_timeout)
         self.goal_timeout = float(goal_timeout)
         self.settle_time = float(settle_time)
+        self.wait_for_ready = bool(wait_for_ready)
         self.outcomes: List[GoalOutcome] = []
         self.status: Optional[str] = None
         self.done = False
@@ -126,21 +140,27 @@ class GoalSequence:
         else:
             self._reached_since = None
 
-    def tick(self, now: float, ready: bool = True) -> Tuple[Optional[PoseGoal], List[tuple]]:
+    def tick(self, now: float, ready: bool = True,
+             send_at: Optional[float] = None) -> Tuple[Optional[PoseGoal], List[tuple]]:
         """What to do at ``now``: ``(goal to send or None, [(level, message), ...])``.
 
         Args:
             now: the clock, s.
             ready: the controller can be sent goals (it subscribes to them); the first goal
-                waits for it and for a status in :data:`READY`.
+                waits for it and for a status in :data:`READY` (unless ``wait_for_ready`` is
+                false).
+            send_at: when a goal handed out now gets to the controller, s (``None``: now):
+                its stamp, its ``sent`` time, and the time against which ``goal_timeout``
+                runs out (the simulator: its next step).
         Levels are ``info``, ``warning`` and ``error``.
         """
         messages = []
+        send_at = now if send_at is None else send_at
         if self.done:
             return None, messages
         if self._index < 0:
-            if ready and self.status in READY:
-                return self._send(0, now, messages), messages
+            if ready and (self.status in READY or not self.wait_for_ready):
+                return self._send(0, send_at, messages), messages
             return None, messages
         outcome = self.outcomes[-1]
         elapsed = now - self._start - outcome.sent
@@ -156,11 +176,11 @@ class GoalSequence:
             outcome.reached_at = self._reached_since - self._start
             messages.append(('info', f'{outcome.name!r} reached after '
                                      f'{outcome.reached_at - outcome.sent:.2f} s'))
-            return self._next(now, messages), messages
-        if elapsed > self.goal_timeout:
+            return self._next(send_at, messages), messages
+        if send_at - self._start - outcome.sent >= self.goal_timeout:
             outcome.failure = f'not reached within {self.goal_timeout:g} s'
             messages.append(('warning', f'{outcome.name!r}: {outcome.failure}; next goal'))
-            return self._next(now, messages), messages
+            return self._next(send_at, messages), messages
         return None, messages
 
     def _send(self, index: int, now: float, messages) -> PoseGoal:
@@ -170,7 +190,12 @@ class GoalSequence:
         self._index = index
         self._reached_since = None
         goal = PoseGoal(now, self.frame_id, waypoint.position, waypoint.quaternion_xyzw)
-        self.outcomes.append(GoalOutcome(waypoint.name, now - self._start, goal=goal))
+        outcome = GoalOutcome(waypoint.name, now - self._start, goal=goal)
+        if self.status == TRACKING:
+            # Sent while the controller still tracks the previous goal (given up): the status
+            # stays ``tracking`` and its acceptance cannot show; goal_timeout judges it.
+            outcome.accepted = outcome.sent
+        self.outcomes.append(outcome)
         messages.append(('info', f'goal {index + 1}/{len(self.waypoints)} {waypoint.name!r}: '
                                  f'position {waypoint.position.tolist()}, orientation '
                                  f'{waypoint.quaternion_xyzw.tolist()}'))
@@ -192,4 +217,4 @@ class GoalSequence:
         messages.append(('info', f'{self.reached_count}/{len(self.waypoints)} goals reached'))
 
 
-__all__ = ['GoalOutcome', 'GoalSequence', 'READY']
+__all__ = ['ACCEPT_TIMEOUT', 'GoalOutcome', 'GoalSequence', 'READY']

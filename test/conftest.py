@@ -32,7 +32,11 @@ COMMAND_TOPIC = '/forward_position_controller/commands'
 
 
 def controller_bags(folder: Path):
-    """``(path, commands)`` of the bags under ``folder`` that the controller made."""
+    """``(path, commands, rate)`` of the bags under ``folder`` that the controller made.
+
+    ``rate`` is the bag's ``joint_limits_qp.rate`` metadata (the fake hardware node's: a node
+    test may run at another rate than the configuration's), else ``None``.
+    """
     from joint_limits_qp.bag import BagReader
     from joint_limits_qp.errors import BagError
     import numpy as np
@@ -50,7 +54,8 @@ def controller_bags(folder: Path):
             continue     # a corrupt chunk in the middle: the commands read have a gap
         if len({c.shape for c in commands}) != 1:
             continue
-        yield path, np.array(commands)
+        rate = report.metadata['joint_limits_qp'].get('rate')
+        yield path, np.array(commands), None if rate is None else float(rate)
 
 
 @pytest.fixture(scope='session', autouse=True)
@@ -64,8 +69,9 @@ def every_controller_bag_is_continuous(tmp_path_factory):
     limits = load_config().limits
     dt = load_config().dt
     bad = []
-    for path, commands in controller_bags(tmp_path_factory.getbasetemp()):
-        step, second = continuity_ratios(commands, limits.dq_max, limits.ddq_max, dt)
+    for path, commands, rate in controller_bags(tmp_path_factory.getbasetemp()):
+        step, second = continuity_ratios(commands, limits.dq_max, limits.ddq_max,
+                                         dt if rate is None else 1.0 / rate)
         if step > 1.0 + TOLERANCE or second > 1.0 + TOLERANCE:
             bad.append(f'{path}: step {step:.4g} x dq_max dt, second difference '
                        f'{second:.4g} x ddq_max dt^2')

@@ -116,3 +116,41 @@ def test_bad_times_are_refused(times):
 def test_no_waypoints_is_refused():
     with pytest.raises(InvalidParameterError, match='at least one waypoint'):
         GoalSequence((), 'base_link', 1.0, 1.0, 0.0)
+
+
+def test_without_waiting_for_ready_the_first_goal_goes_at_the_first_tick():
+    seq = sequence(wait_for_ready=False)
+    goal, messages = seq.tick(0.0)                    # no status yet: the simulator's start
+    assert goal is not None and goal.stamp == 0.0 and 'goal 1/4' in messages[0][1]
+    assert seq.tick(0.0, ready=False)[0] is None      # handed out once only
+    assert sequence(wait_for_ready=False).tick(0.0, ready=False)[0] is None
+
+
+def test_send_at_stamps_the_goal_and_runs_the_goal_timeout_from_the_next_step():
+    # The simulator decides after the step at t and sends with the next step, t + dt.
+    dt = 0.002
+    seq = sequence(wait_for_ready=False, goal_timeout=1.0, settle_time=0.0)
+    first, _ = seq.tick(0.0, send_at=0.0)
+    seq.on_status('tracking', 0.0)
+    assert seq.tick(1.0 - 2 * dt, send_at=1.0 - dt)[0] is None
+    goal, messages = seq.tick(1.0 - dt, send_at=1.0)  # 1 s after the send, at the next step
+    assert goal is not None and goal.stamp == 1.0 and seq.outcomes[1].sent == 1.0
+    assert seq.outcomes[0].failure == 'not reached within 1 s'
+    seq.on_status('reached', 1.2)
+    goal, _ = seq.tick(1.2, send_at=1.2 + dt)         # settle_time 0: at once
+    assert seq.outcomes[1].reached_at == 1.2 and goal.stamp == 1.2 + dt
+
+
+def test_a_goal_sent_while_the_previous_is_still_tracked_counts_as_accepted():
+    # The previous goal given up while tracking: the latched status stays 'tracking' and
+    # publishes nothing new; the next goal must not fail for want of a status change.
+    seq = sequence(goal_timeout=5.0, accept_timeout=2.0)
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    goal, _ = seq.tick(5.1)
+    assert goal is not None and seq.outcomes[1].accepted == seq.outcomes[1].sent
+    assert seq.tick(7.5)[0] is None and not seq.done      # past accept_timeout: still on
+    seq.on_status('reached', 8.0)
+    seq.tick(8.3)
+    assert seq.outcomes[1].reached and not seq.outcomes[1].failure

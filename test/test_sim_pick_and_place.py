@@ -214,3 +214,60 @@ def test_the_driver_sees_no_step_or_acceleration_over_the_limits(default_run, ru
         assert view['steps_over'] == 0 and view['second_differences_over'] == 0, label
         assert view['non_finite'] == 0 and view['worst_step_ratio'] <= 1.0 + 1e-6, label
         assert 0.5 < view['worst_second_difference_ratio'] <= 1.0 + 1e-6, label
+
+
+def _simulator():
+    from joint_limits_qp.config import load_fake_hardware_config
+    from joint_limits_qp.control_loop import ControlLoop
+    from joint_limits_qp.fake_hardware import FakeHardware
+    from joint_limits_qp.sim.closed_loop import Simulator
+    return Simulator(ControlLoop.from_config(CONFIG),
+                     FakeHardware.from_config(load_fake_hardware_config(), limits=CONFIG.limits))
+
+
+def test_the_simulator_sequences_goals_as_the_node_does(default_run):
+    """The GoalSequence's outcomes: accepted (tracking seen), reached and settled in order."""
+    _, summary = default_run
+    goals = summary['goals']
+    assert [g['name'] for g in goals] == ['pick', 'intermediate', 'place', 'home']
+    settle = 0.2
+    for previous, goal in zip(goals, goals[1:], strict=False):
+        # The next goal goes with the step after the previous one stayed reached settle_time.
+        assert goal['sent_s'] - previous['reached_s'] == pytest.approx(settle + CONFIG.dt,
+                                                                       abs=1.5 * CONFIG.dt)
+
+
+def test_a_goal_the_loop_refuses_ends_the_simulated_sequence_as_the_node_does():
+    from joint_limits_qp.state import PoseGoal
+    simulator = _simulator()
+    far = PoseGoal(0.0, 'base_link', [3.0, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])   # out of reach
+    near = PoseGoal(0.0, 'base_link', [0.4919, 0.1333, 0.4879],
+                    [0.7071067811865476, -0.7071067811865476, 0.0, 0.0])
+    outcomes = simulator.run_goals([far, near], timeout=30.0, settle_time=0.2,
+                                   names=['far', 'near'], accept_timeout=0.1)
+    assert [o.name for o in outcomes] == ['far']      # the sequence stopped: near not sent
+    assert 'not accepted within 0.1 s' in outcomes[0].failure
+    assert not outcomes[0].reached and outcomes[0].accepted is None
+    assert simulator.t == pytest.approx(0.1 + CONFIG.dt, abs=1.5 * CONFIG.dt)
+
+
+def test_a_goal_not_reached_in_time_is_given_up_for_the_next_in_the_simulator():
+    from joint_limits_qp.config import load_task_config
+    from joint_limits_qp.state import PoseGoal
+    task = load_task_config()
+    goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
+             for w in task.waypoints[:2]]
+    simulator = _simulator()
+    outcomes = simulator.run_goals(goals, timeout=0.5, names=['pick', 'intermediate'])
+    assert [o.failure for o in outcomes] == ['not reached within 0.5 s'] * 2
+    assert outcomes[1].sent == pytest.approx(0.5, abs=1e-9)
+    assert simulator.t == pytest.approx(1.0, abs=1e-9)
+
+
+def test_run_sequence_refuses_a_sequence_that_waits_for_a_ready_status():
+    from joint_limits_qp.config import load_task_config
+    from joint_limits_qp.errors import InvalidParameterError
+    from joint_limits_qp.goal_sequence import GoalSequence
+    task = load_task_config()
+    with pytest.raises(InvalidParameterError, match='wait_for_ready=False'):
+        _simulator().run_sequence(GoalSequence(task.waypoints, task.frame_id, 2.0, 30.0, 0.2))

@@ -37,7 +37,9 @@ The lifecycle (a managed node, rclpy.lifecycle):
   acceleration bounds (:meth:`ControlLoop.brake`), one command per period, then stops
   publishing commands; the transition returns once at rest. The arm holds the last command.
 - ``cleanup`` / ``shutdown``: the loop, the model, the publishers, subscriptions, timers and
-  clients are released (``shutdown`` from ``active`` brakes first).
+  clients are released (``shutdown`` from ``active`` brakes first). Ctrl-C, SIGINT and
+  SIGTERM (``ros2 launch`` ending) take the ``shutdown`` transition too, before the process
+  exits (:mod:`joint_limits_qp.ros.runner`): from ``active`` the arm is braked to rest.
 
 With ``autostart`` the node configures and activates itself as soon as it can (the URDF
 received). The status (``~/status``) is ``unconfigured`` / ``inactive`` outside ``active``.
@@ -541,11 +543,15 @@ class ControllerNode(LifecycleNode):
 
     @_transition
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        # Also the runner's path at Ctrl-C, SIGINT and SIGTERM (the context still up).
+        sent = 0
         if self.lifecycle_state == 'active':
-            self._brake_to_rest('shutting down')
+            sent = self.braking_commands = self._brake_to_rest('shutting down')
         self._release()
         self.lifecycle_state = 'finalized'
         self._set_status('finalized')
+        self.get_logger().info(f'shut down from {state.label}: braked to rest in {sent} '
+                               'commands; no more commands')
         return _SUCCESS
 
     @_transition

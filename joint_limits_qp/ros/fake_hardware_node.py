@@ -42,11 +42,17 @@ driver's controller manager:
   hardware's own subscription keeps only the newest), plus the goal, ``/diagnostics`` (the
   controller's; the node's own driver's view is logged instead), the bounds and the status of
   the controller. The file is finalised when the node is destroyed: at Ctrl-C (SIGINT) and at
-  SIGTERM (rclpy's signal handlers end the spin), so ``ros2 bag info`` and Foxglove open it.
+  SIGTERM, so ``ros2 bag info`` and Foxglove open it.
+
+At a stop signal (Ctrl-C, SIGTERM, ``ros2 launch`` ending, which signals every node at once) it
+goes on updating while commands still arrive, so that a controller stopping at the same time
+brakes the fake arm to rest (in the joint states and the bag) as it would the real one: until
+no command came for :data:`DRAIN_QUIET` s (at most the runner's ``DRAIN_TIMEOUT``).
 """
 
 from pathlib import Path
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -90,6 +96,9 @@ from ..topics import (
 
 #: The name of the node's own status on ``/diagnostics``.
 DRIVER_VIEW_STATUS = 'joint_limits_qp: fake_hardware driver view'
+
+#: After a stop signal, the node stops once no command came for this long, s (wall clock).
+DRAIN_QUIET = 0.3
 
 #: ``std_msgs/msg/String`` of Jazzy, verbatim (used when the installed .msg cannot be read).
 STRING_DEFINITION = """\
@@ -164,6 +173,7 @@ class FakeHardwareNode(Node):
         self._names = list(self.hardware.state_names)
         self._was_active = True
         self.recorder = None
+        self._drain = None     # (commands applied, when) for keep_spinning_after_stop
 
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC,
                                                 JOINT_STATE_PUBLISHER_QOS)
@@ -313,6 +323,18 @@ class FakeHardwareNode(Node):
                 f'{view.share_second_differences_over:.2%}); '
                 f'{self.hardware.stats.commands_overwritten} commands overwritten')
 
+    def keep_spinning_after_stop(self) -> bool:
+        """After a stop signal: while commands still arrive (a controller braking to rest).
+
+        True until no new command was applied for :data:`DRAIN_QUIET` s of the wall clock
+        (called by the runner between updates).
+        """
+        now = time.monotonic()
+        applied = self.hardware.stats.commands_applied
+        if self._drain is None or applied != self._drain[0]:
+            self._drain = (applied, now)
+        return now - self._drain[1] < DRAIN_QUIET
+
     def destroy_node(self):
         """Log the driver's view, finalise the bag (if recording), then destroy the node."""
         self._say(self.driver_view_text())
@@ -339,7 +361,8 @@ def main(args=None):
     sys.exit(run_node(FakeHardwareNode, args))
 
 
-__all__ = ['COMMAND_SUBSCRIPTION_QOS', 'DRIVER_VIEW_STATUS', 'FakeHardwareNode', 'main']
+__all__ = ['COMMAND_SUBSCRIPTION_QOS', 'DRAIN_QUIET', 'DRIVER_VIEW_STATUS', 'FakeHardwareNode',
+           'main']
 
 if __name__ == '__main__':
     main()

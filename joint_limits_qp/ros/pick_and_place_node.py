@@ -36,9 +36,6 @@ import sys
 from typing import List, Optional
 
 from geometry_msgs.msg import PoseStamped
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import String
@@ -51,8 +48,8 @@ from .parameters import (
     TASK_RANGES,
     waypoint_parameters,
 )
+from .runner import run_node
 from ..config import Parameter, TASK_PARAMETERS
-from ..errors import JointLimitsQPError
 from ..goal_sequence import GoalOutcome, GoalSequence
 from ..messages import pose_goal_to_dict
 from ..topics import GOAL_TOPIC, STATUS_TOPIC
@@ -137,26 +134,16 @@ class PickAndPlaceNode(Node):
             self.done.set_result(self.sequence.outcomes)
 
 
+def exit_code(node: PickAndPlaceNode) -> int:
+    """0 when every goal was reached, 1 otherwise (stopped before the end, a goal missed)."""
+    outcomes = node.done.result() if node.done.done() else []
+    return 0 if outcomes and len(outcomes) == len(node.task.waypoints) and all(
+        o.reached for o in outcomes) else 1
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    code = 1
-    try:
-        node = PickAndPlaceNode()
-        rclpy.spin_until_future_complete(node, node.done)
-        if node.done.done():
-            outcomes = node.done.result()
-            code = 0 if outcomes and all(o.reached for o in outcomes) and len(
-                outcomes) == len(node.task.waypoints) else 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (JointLimitsQPError, ParameterException) as exc:
-        print(f'pick_and_place: {exc}', file=sys.stderr)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    sys.exit(run_node(PickAndPlaceNode, args, until=lambda node: node.done,
+                      exit_code=exit_code))
 
 
 __all__ = ['GoalOutcome', 'PickAndPlaceNode', 'main']

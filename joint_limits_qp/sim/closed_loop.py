@@ -34,10 +34,11 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from ..config import Waypoint
 from ..control_loop import ControlLoop, StepResult
-from ..errors import InvalidParameterError
+from ..errors import InvalidParameterError, InvalidStateError
 from ..fake_hardware import FakeHardware
-from ..goal_sequence import GoalOutcome
+from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
 from ..state import PoseGoal
 
 
@@ -197,46 +198,79 @@ class Simulator:
             orientation_error=self._scalars['orientation_error'][:size].copy(),
             status=list(self._status))
 
+    def run_sequence(self, sequence: GoalSequence) -> List[GoalOutcome]:
+        """Run the goals of ``sequence`` to its end, as the ``pick_and_place`` node sends them.
+
+        One data path with the node: after each step the loop's status goes to
+        :meth:`GoalSequence.on_status` when it changed (the node's latched status topic) and
+        :meth:`GoalSequence.tick` decides at the step's time, with ``send_at`` the next
+        step's: the goal it hands out (stamped then) goes with that step. The first goal
+        goes with the first step, with the first joint state (``sequence`` is made with
+        ``wait_for_ready=False``: the simulated controller is up from the start). Each
+        outcome's ``position_error`` / ``orientation_error`` is that of the hardware's
+        position when the sequence moves on from it (NaN while the loop took no goal).
+
+        Returns:
+            ``sequence.outcomes``: one :class:`GoalOutcome` per goal sent.
+
+        Raises:
+            InvalidParameterError: ``sequence`` waits for a ready status.
+        """
+        if sequence.wait_for_ready:
+            raise InvalidParameterError(
+                'the simulator sends the first goal with its first step: make the '
+                'GoalSequence with wait_for_ready=False')
+        outcomes = sequence.outcomes
+        goal, _ = sequence.tick(self.t, send_at=self.t)
+        measured = 0            # outcomes whose final errors are filled in
+        while not sequence.done:
+            result = self.tick(goal)
+            if result.status != sequence.status:
+                sequence.on_status(result.status, result.t)
+            goal, _ = sequence.tick(result.t, send_at=self.t)
+            finished = len(outcomes) if sequence.done else len(outcomes) - 1
+            for outcome in outcomes[measured:finished]:
+                try:
+                    outcome.position_error, outcome.orientation_error = self.loop.goal_error(
+                        self.hardware.position)
+                except InvalidStateError:
+                    pass    # the loop took no goal yet (it refused this one): NaN, unmeasured
+            measured = max(measured, finished)
+        return outcomes
+
     def run_goals(self, goals: Sequence, timeout: float, settle_time: float = 0.0,
-                  names: Optional[Sequence[str]] = None) -> List[GoalOutcome]:
+                  names: Optional[Sequence[str]] = None,
+                  accept_timeout: float = ACCEPT_TIMEOUT) -> List[GoalOutcome]:
         """Send each goal once the previous one is reached (held ``settle_time`` s).
 
-        A goal not reached within ``timeout`` s is given up and the next is sent.
+        :meth:`run_sequence` with a :class:`GoalSequence` of these goals: a goal not reached
+        within ``timeout`` s is given up and the next is sent; one not accepted within
+        ``accept_timeout`` s, or dropped by the loop (``stopping``, ``error``), ends the run.
 
         Args:
-            goals: :class:`~joint_limits_qp.state.PoseGoal` s (their ``stamp`` is replaced by
-                the send time).
+            goals: :class:`~joint_limits_qp.state.PoseGoal` s, all in one frame (their
+                ``stamp`` is replaced by the send time).
             timeout: longest wait for one goal, s.
             settle_time: how long the loop must report the goal reached before the next.
             names: a name per goal, for the outcomes.
+            accept_timeout: longest wait for the loop to take a goal, s.
 
         Returns:
-            One :class:`GoalOutcome` per goal.
+            One :class:`GoalOutcome` per goal sent.
+
+        Raises:
+            InvalidParameterError: goals in more than one frame, no goals, a bad time.
         """
-        outcomes = []
         names = list(names) if names is not None else [f'goal_{i}' for i in range(len(goals))]
-        for name, goal in zip(names, goals, strict=True):
-            sent = self.t
-            goal = PoseGoal(sent, goal.frame_id, np.asarray(goal.position, dtype=float),
-                            np.asarray(goal.quaternion_xyzw, dtype=float))
-            result = self.tick(goal)
-            reached_at = None
-            while self.t - sent < timeout:
-                if result.goal_reached:
-                    if reached_at is None:
-                        reached_at = result.t
-                    if result.t - reached_at >= settle_time:
-                        break
-                else:
-                    reached_at = None
-                result = self.tick()
-            if not result.goal_reached:
-                reached_at = None
-            position_error, orientation_error = self.loop.goal_error(self.hardware.position)
-            outcomes.append(GoalOutcome(name, sent, reached_at=reached_at, goal=goal,
-                                        position_error=position_error,
-                                        orientation_error=orientation_error))
-        return outcomes
+        frames = {goal.frame_id for goal in goals}
+        if len(frames) > 1:
+            raise InvalidParameterError(f'goals in more than one frame: {sorted(frames)}')
+        waypoints = [Waypoint(name, np.asarray(goal.position, dtype=float),
+                              np.asarray(goal.quaternion_xyzw, dtype=float))
+                     for name, goal in zip(names, goals, strict=True)]
+        sequence = GoalSequence(waypoints, frames.pop() if frames else '', accept_timeout,
+                                timeout, settle_time, wait_for_ready=False)
+        return self.run_sequence(sequence)
 
 
-__all__ = ['GoalOutcome', 'Simulator', 'Trace']
+__all__ = ['GoalOutcome', 'GoalSequence', 'Simulator', 'Trace']

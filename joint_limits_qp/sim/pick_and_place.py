@@ -104,9 +104,9 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     from ..config import load_config, load_fake_hardware_config, load_task_config
     from ..control_loop import ControlLoop
     from ..fake_hardware import FakeHardware
+    from ..goal_sequence import ACCEPT_TIMEOUT, GoalSequence
     from ..limits import make
     from ..metrics import jerk_summary, joint_summary, percentiles
-    from ..state import PoseGoal
 
     overrides = list(overrides)
     if method is not None:
@@ -119,9 +119,10 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         ignore_task_limits) else config
     loop = ControlLoop.from_config(enforced)
     hardware = FakeHardware.from_config(hardware_config, limits=config.limits)
-    goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
-             for w in task.waypoints]
-    names = [w.name for w in task.waypoints]
+    # The pick_and_place node's sequencing (one data path): the same goals, timeouts and
+    # settle time, and its accept timeout.
+    sequence = GoalSequence(task.waypoints, task.frame_id, ACCEPT_TIMEOUT, task.goal_timeout,
+                            task.settle_time, wait_for_ready=False)
     recorder = None
     if out is not None:
         out = Path(out)
@@ -136,7 +137,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         loop = wrap_loop(loop)
     try:
         simulator = Simulator(loop, hardware, recorder)
-        outcomes = simulator.run_goals(goals, task.goal_timeout, task.settle_time, names)
+        outcomes = simulator.run_sequence(sequence)
     finally:
         if recorder is not None:
             recorder.close()
