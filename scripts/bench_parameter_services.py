@@ -34,7 +34,9 @@ calls; its validation takes about 0.3 ms). Layouts:
 
 It prints, per layout, the step period (p50, p99, max, late steps), the step duration, how
 many parameter callbacks ran while a step was running (in parallel with it: the loop's
-parameters changed under the step), and the set_parameters round trip seen by the caller.
+parameters changed under the step), the set_parameters round trip seen by the caller, and the
+joint states the controller refused (not 0: another node publishes on the DDS domain; pick
+another ``ROS_DOMAIN_ID``).
 """
 
 import argparse
@@ -113,6 +115,18 @@ def run(layout: str, seconds: float, rate: float, sets: float) -> dict:
     hardware = subprocess.Popen(
         [sys.executable, '-m', 'joint_limits_qp.ros.fake_hardware_node', *common],
         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        return _measure(layout, seconds, rate, sets, common, env)
+    finally:
+        hardware.terminate()      # whatever happened: no fake hardware left behind
+        try:
+            hardware.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            hardware.kill()
+            hardware.wait()
+
+
+def _measure(layout, seconds, rate, sets, common, env) -> dict:
     context = rclpy.Context()
     rclpy.init(context=context)
     group = MutuallyExclusiveCallbackGroup() if layout == 'multi' else None
@@ -151,15 +165,14 @@ def run(layout: str, seconds: float, rate: float, sets: float) -> dict:
             time.sleep(seconds)
             trips, error = ['0', '-', '-', '-'], ''
         summary = node.timing.summary()
+        refused = node.joint_states_refused
     finally:
         executor.shutdown(timeout_sec=5.0)
         node.destroy_node()
         rclpy.shutdown(context=context)
-        hardware.terminate()
-        hardware.wait(timeout=20.0)
     return {'layout': layout, 'summary': summary, 'trips': trips,
             'parameter_calls': node.parameter_calls, 'during_a_step': node.during_a_step,
-            'setter_error': error}
+            'setter_error': error, 'refused': refused}
 
 
 def main():
@@ -172,7 +185,7 @@ def main():
     print(f'{args.rate:g} Hz, {args.sets:g} sets/s of gains.stiffness for {args.seconds:g} s; '
           'load average %.1f' % os.getloadavg()[0])
     print('layout       steps  period p50/p99/max ms  late  duration p50/p99/max ms  '
-          'param calls during a step  set round trip p50/p99/max ms')
+          'param calls during a step  set round trip p50/p99/max ms  joint states refused')
     for layout in args.layouts.split(','):
         r = run(layout, args.seconds, args.rate, args.sets)
         s = r['summary']
@@ -180,7 +193,7 @@ def main():
         print(f'{layout:12} {s.steps:6d}  {s.period_p50_us / 1e3:.2f}/{s.period_p99_us / 1e3:.2f}/'
               f'{s.period_max_us / 1e3:.1f}  {s.late_ticks:5d}  {s.duration_p50_us / 1e3:.2f}/'
               f'{s.duration_p99_us / 1e3:.2f}/{s.duration_max_us / 1e3:.1f}  '
-              f'{r["during_a_step"]}/{r["parameter_calls"]}  {trips}', flush=True)
+              f'{r["during_a_step"]}/{r["parameter_calls"]}  {trips}  {r["refused"]}', flush=True)
     print('load average %.1f' % os.getloadavg()[0])
 
 

@@ -246,7 +246,7 @@ def test_a_signal_brakes_the_commands_to_rest_then_the_controller_exits(
     check_braked_to_rest(q)
     # The braking took what the acceleration limits allow (speed / ddq_max), not one step.
     assert len(braking) >= 0.8 * speed / LIMITS.ddq_max.max() / DT
-    assert 'braked to rest' in output or 'shutting down' in output, output
+    assert 'shut down from active: braked to rest in' in output, output
     assert exited < EXIT_TIMEOUT
     # The fake hardware, still up, applied the last command: the arm rests there.
     with observer.lock:
@@ -317,3 +317,21 @@ def test_joint_states_lost_mid_motion_then_a_signal_still_brakes_and_exits(
     assert time.monotonic() - signalled < EXIT_TIMEOUT
     time.sleep(0.5)
     check_braked_to_rest(observer.command_array())
+
+
+def test_shutdown_signals_complete_the_future_and_restore_the_handlers():
+    from joint_limits_qp.ros.runner import ShutdownSignals
+    before = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    with ShutdownSignals() as signals:
+        assert not signals.stopped.done()
+        os.kill(os.getpid(), signal.SIGTERM)          # not the end of the process any more
+        end = time.monotonic() + 10.0
+        while not signals.stopped.done() and time.monotonic() < end:
+            time.sleep(0.01)
+        assert signals.stopped.result() == signal.SIGTERM
+        os.kill(os.getpid(), signal.SIGINT)            # no KeyboardInterrupt either
+        end = time.monotonic() + 10.0
+        while len(signals.received) < 2 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert signals.received == [signal.SIGTERM, signal.SIGINT]
+    assert {number: signal.getsignal(number) for number in before} == before

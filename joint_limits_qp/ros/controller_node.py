@@ -544,14 +544,14 @@ class ControllerNode(LifecycleNode):
     @_transition
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         # Also the runner's path at Ctrl-C, SIGINT and SIGTERM (the context still up).
-        sent = 0
+        braked = ''
         if self.lifecycle_state == 'active':
             sent = self.braking_commands = self._brake_to_rest('shutting down')
+            braked = f': braked to rest in {sent} commands; no more commands'
         self._release()
         self.lifecycle_state = 'finalized'
         self._set_status('finalized')
-        self.get_logger().info(f'shut down from {state.label}: braked to rest in {sent} '
-                               'commands; no more commands')
+        self.get_logger().info(f'shut down from {state.label}{braked}')
         return _SUCCESS
 
     @_transition
