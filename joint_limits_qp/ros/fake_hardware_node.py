@@ -45,9 +45,11 @@ driver's controller manager:
   SIGTERM, so ``ros2 bag info`` and Foxglove open it.
 
 At a stop signal (Ctrl-C, SIGTERM, ``ros2 launch`` ending, which signals every node at once) it
-goes on updating while commands still arrive, so that a controller stopping at the same time
-brakes the fake arm to rest (in the joint states and the bag) as it would the real one: until
-no command came for :data:`DRAIN_QUIET` s (at most the runner's ``DRAIN_TIMEOUT``).
+goes on updating while a controller still sends commands, so that a controller stopping at the
+same time brakes the fake arm to rest (in the joint states and the bag) as it would the real
+one: until the command topic has no publisher any more (the controller released it after its
+last command) and that command was applied, or no command came for :data:`DRAIN_QUIET` s; at
+most the runner's ``DRAIN_TIMEOUT``.
 """
 
 from pathlib import Path
@@ -97,8 +99,10 @@ from ..topics import (
 #: The name of the node's own status on ``/diagnostics``.
 DRIVER_VIEW_STATUS = 'joint_limits_qp: fake_hardware driver view'
 
-#: After a stop signal, the node stops once no command came for this long, s (wall clock).
-DRAIN_QUIET = 0.3
+#: After a stop signal the node stops once no command came for this long, s (wall clock)...
+DRAIN_QUIET = 2.0
+#: ... or, once the command topic has no publisher any more, after this many quiet updates.
+DRAIN_UPDATES = 3
 
 #: ``std_msgs/msg/String`` of Jazzy, verbatim (used when the installed .msg cannot be read).
 STRING_DEFINITION = """\
@@ -173,7 +177,7 @@ class FakeHardwareNode(Node):
         self._names = list(self.hardware.state_names)
         self._was_active = True
         self.recorder = None
-        self._drain = None     # (commands applied, when) for keep_spinning_after_stop
+        self._drain = None     # (commands applied, when, at which update): after a stop
 
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC,
                                                 JOINT_STATE_PUBLISHER_QOS)
@@ -181,6 +185,7 @@ class FakeHardwareNode(Node):
                                                       DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  COMMAND_SUBSCRIPTION_QOS)
+        self._command_topic = self.resolve_topic_name(COMMAND_TOPIC)
         record_path = self._declared.extra_value('record_path')
         if record_path:
             self._start_recording(Path(record_path))
@@ -324,15 +329,21 @@ class FakeHardwareNode(Node):
                 f'{self.hardware.stats.commands_overwritten} commands overwritten')
 
     def keep_spinning_after_stop(self) -> bool:
-        """After a stop signal: while commands still arrive (a controller braking to rest).
+        """After a stop signal: while a controller still sends commands (braking to rest).
 
-        True until no new command was applied for :data:`DRAIN_QUIET` s of the wall clock
-        (called by the runner between updates).
+        True while the command topic has a publisher and a new command was applied within
+        :data:`DRAIN_QUIET` s of the wall clock (a loaded machine stalls the controller for
+        a few hundred milliseconds); once the publisher is gone (the controller released it
+        after its last command), for :data:`DRAIN_UPDATES` updates more, so that the last
+        command is applied and published. Called by the runner between callbacks.
         """
         now = time.monotonic()
         applied = self.hardware.stats.commands_applied
         if self._drain is None or applied != self._drain[0]:
-            self._drain = (applied, now)
+            self._drain = (applied, now, self._ticks)
+        if self.count_publishers(self._command_topic) == 0:
+            # Counted in updates, not seconds: a stalled process must still take what came.
+            return self._ticks - self._drain[2] < DRAIN_UPDATES
         return now - self._drain[1] < DRAIN_QUIET
 
     def destroy_node(self):
@@ -361,8 +372,8 @@ def main(args=None):
     sys.exit(run_node(FakeHardwareNode, args))
 
 
-__all__ = ['COMMAND_SUBSCRIPTION_QOS', 'DRAIN_QUIET', 'DRIVER_VIEW_STATUS', 'FakeHardwareNode',
-           'main']
+__all__ = ['COMMAND_SUBSCRIPTION_QOS', 'DRAIN_QUIET', 'DRAIN_UPDATES', 'DRIVER_VIEW_STATUS',
+           'FakeHardwareNode', 'main']
 
 if __name__ == '__main__':
     main()
