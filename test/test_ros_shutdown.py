@@ -270,9 +270,12 @@ def test_ros2_launch_ending_signals_both_and_the_bag_holds_the_braking(
     _move_fast(observer, processes)
     for process in (hardware, controller):
         process.send_signal(signal.SIGINT)
+    outputs = []
     for process in (controller, hardware):
         code, output = _exit(process)
         assert code == 0, output
+        outputs.append(output)
+    print('\n'.join(outputs))      # shown when the checks below fail
     store = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([bag], default_typestore=store) as reader:
         recorded = {}
