@@ -20,6 +20,7 @@ the whole run. :func:`applied_motion` judges the positions a driver applied, one
 the steps and second differences against ``dq_max dt`` and ``ddq_max dt^2``. No rclpy here.
 """
 
+import array
 from typing import Dict, NamedTuple, Optional
 
 import numpy as np
@@ -66,8 +67,115 @@ class TimingSummary(NamedTuple):
         return self._asdict()
 
 
+class WindowHistogram:
+    r"""Counts of the last ``window`` values, in microsecond bins: O(1) to add, cheap quantiles.
+
+    A value of :math:`v` us (rounded) falls into bin :math:`v` below :math:`L = 2^{12}` us
+    (4.1 ms: exact to the microsecond) and into one of 256 bins per octave above (the bin's
+    upper edge is at most 0.4 % above the value), so a quantile costs a cumulative sum over
+    8,704 bins whatever the window (``numpy.percentile`` over the window costs 0.5 ms at 5,000
+    values and 6-13 ms at 100,000, in the thread that runs the 2 ms step).
+    Quantiles are nearest-rank: the smallest bin value with at least ``q`` of the values at or
+    below it (the bin's upper edge above :math:`L`, conservative).
+
+    Args:
+        window: the values kept (older ones are taken out as new ones come).
+    """
+
+    LINEAR_BITS = 12
+    SUB_BITS = 8
+    OCTAVES = 18        # up to 2^30 us (18 min): anything longer is counted there
+
+    def __init__(self, window: int):
+        self.window = int(window)
+        linear = 1 << self.LINEAR_BITS
+        self._linear = linear
+        size = linear + self.OCTAVES * (1 << self.SUB_BITS)
+        self._counts = array.array('q', bytes(8 * size))
+        self._view = np.frombuffer(self._counts, dtype=np.int64)
+        self._ring = array.array('q', [-1]) * self.window     # the bin of each kept value
+        self._next = 0
+        self.count = 0
+        # Each bin's value, us: itself below L, the upper edge of its sub-octave above.
+        edges = np.arange(size, dtype=np.float64)
+        index = np.arange(size - linear)
+        octave, sub = index >> self.SUB_BITS, index & ((1 << self.SUB_BITS) - 1)
+        shift = octave + self.LINEAR_BITS - self.SUB_BITS
+        edges[linear:] = ((sub + (1 << self.SUB_BITS) + 1) * np.exp2(shift)) - 1.0
+        self._values = edges
+        self._around = None
+
+    def bin(self, seconds: float) -> int:
+        """The bin of a value in seconds (negative values count as 0)."""
+        us = int(seconds * 1e6 + 0.5)
+        if us < self._linear:
+            return us if us > 0 else 0
+        shift = us.bit_length() - self.SUB_BITS - 1
+        octave = shift - self.LINEAR_BITS + self.SUB_BITS
+        if octave >= self.OCTAVES:
+            return len(self._counts) - 1
+        return (self._linear + (octave << self.SUB_BITS)
+                + (us >> shift) - (1 << self.SUB_BITS))
+
+    def add(self, seconds: float):
+        """Count ``seconds``; the oldest value leaves once ``window`` are kept."""
+        counts, ring, i = self._counts, self._ring, self._next
+        old = ring[i]
+        if old >= 0:
+            counts[old] -= 1
+        else:
+            self.count += 1
+        us = int(seconds * 1e6 + 0.5)      # bin(), inlined for the common case
+        new = (us if us > 0 else 0) if us < self._linear else self.bin(seconds)
+        counts[new] += 1
+        ring[i] = new
+        self._next = i + 1 if i + 1 < self.window else 0
+
+    def skip(self):
+        """A step without a value: the oldest value still leaves (the window is in steps)."""
+        i = self._next
+        old = self._ring[i]
+        if old >= 0:
+            self._counts[old] -= 1
+            self.count -= 1
+            self._ring[i] = -1
+        self._next = i + 1 if i + 1 < self.window else 0
+
+    def quantiles(self, *q: float, around: Optional[float] = None):
+        """The nearest-rank quantiles ``q`` (fractions) of the kept values, us (NaN if none).
+
+        With ``around`` (us): the quantiles of ``|value - around|`` instead (the jitter about
+        a nominal period), from the same bins.
+        """
+        if self.count == 0:
+            return tuple(float('nan') for _ in q)
+        if around is None:
+            counts, values = self._view, self._values
+        else:
+            if around != self._around:
+                distance = np.abs(self._values - around)
+                self._order = np.argsort(distance, kind='stable')
+                self._distances = distance[self._order]
+                self._around = around
+            counts, values = self._view[self._order], self._distances
+        cumulative = np.cumsum(counts)
+        ranks = np.maximum(np.ceil(np.asarray(q) * self.count), 1)
+        found = np.searchsorted(cumulative, ranks, side='left')
+        return tuple(float(v) for v in values[found])
+
+    def max(self) -> float:
+        """The largest kept value's bin, us (NaN if none)."""
+        if self.count == 0:
+            return float('nan')
+        return float(self._values[np.flatnonzero(self._view)[-1]])
+
+
 class TimingStats:
     """Periods and durations of a timer callback.
+
+    The percentiles come from :class:`WindowHistogram` (1 us bins up to 4.1 ms, 0.4 % above), so
+    :meth:`record` is O(1) and :meth:`summary` costs the same whatever the window; the
+    maxima over the window are exact (kept values).
 
     Args:
         period: the nominal period, s.
@@ -83,11 +191,15 @@ class TimingStats:
         if window < 2:
             raise InvalidParameterError(f'TimingStats: window {window!r} must be >= 2')
         self.period = float(period)
-        self._periods = np.full(window, np.nan)
-        self._durations = np.full(window, np.nan)
-        self._cpu = np.full(window, np.nan)
         self._window = int(window)
+        self._period_histogram = WindowHistogram(window)
+        self._duration_histogram = WindowHistogram(window)
+        self._cpu_histogram = WindowHistogram(window)
+        # The exact values of the window, for the maxima (NaN: none).
+        self._periods = array.array('d', [float('nan')]) * self._window
+        self._durations = array.array('d', [float('nan')]) * self._window
         self._last_start = None
+        self._late_after = 1.5 * self.period
         self.steps = 0
         self.deadline_misses = 0
         self.late_ticks = 0
@@ -103,38 +215,41 @@ class TimingStats:
         i = self.steps % self._window
         duration = end - start
         self._durations[i] = duration
-        self._cpu[i] = cpu
+        self._duration_histogram.add(duration)
+        if cpu == cpu:       # not NaN
+            self._cpu_histogram.add(cpu)
+        else:
+            self._cpu_histogram.skip()
         if duration > self.period:
             self.deadline_misses += 1
-        if self._last_start is not None:
-            period = start - self._last_start
+        last = self._last_start
+        if last is not None:
+            period = start - last
             self._periods[i] = period
-            if period > 1.5 * self.period:
+            self._period_histogram.add(period)
+            if period > self._late_after:
                 self.late_ticks += 1
+        else:
+            self._periods[i] = float('nan')
+            self._period_histogram.skip()
         self._last_start = start
         self.steps += 1
 
     def summary(self) -> TimingSummary:
         """The statistics so far (NaN where no callback was recorded)."""
-        periods = self._periods[np.isfinite(self._periods)]
-        durations = self._durations[np.isfinite(self._durations)]
-
-        def stats(values):
-            if values.size == 0:
-                return np.nan, np.nan, np.nan
-            p50, p99 = np.percentile(values, (50.0, 99.0))
-            return 1e6 * p50, 1e6 * p99, 1e6 * values.max()
-
-        period = stats(periods)
-        period_p999 = (1e6 * float(np.percentile(periods, 99.9)) if periods.size else np.nan)
-        jitter = (1e6 * float(np.percentile(np.abs(periods - self.period), 99.0))
-                  if periods.size else np.nan)
-        duration = stats(durations)
-        cpu = stats(self._cpu[np.isfinite(self._cpu)])
+        p50, p99, p999 = self._period_histogram.quantiles(0.5, 0.99, 0.999)
+        (jitter,) = self._period_histogram.quantiles(0.99, around=1e6 * self.period)
+        d50, d99 = self._duration_histogram.quantiles(0.5, 0.99)
+        c50, c99 = self._cpu_histogram.quantiles(0.5, 0.99)
         return TimingSummary(self.steps, self.deadline_misses, self.late_ticks,
-                             float(period[0]), float(period[1]), float(period[2]), jitter,
-                             float(duration[0]), float(duration[1]), float(duration[2]),
-                             float(cpu[0]), float(cpu[1]), period_p999)
+                             p50, p99, _max_us(self._periods), jitter,
+                             d50, d99, _max_us(self._durations), c50, c99, p999)
+
+
+def _max_us(values: array.array) -> float:
+    view = np.frombuffer(values, dtype=np.float64)
+    largest = np.fmax.reduce(view)        # NaN only where every value is NaN
+    return float(1e6 * largest)
 
 
 def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
@@ -208,4 +323,5 @@ def names_to_order(names, order) -> Optional[np.ndarray]:
         return None
 
 
-__all__ = ['TimingStats', 'TimingSummary', 'applied_motion', 'names_to_order']
+__all__ = ['TimingStats', 'TimingSummary', 'WindowHistogram', 'applied_motion',
+           'names_to_order']

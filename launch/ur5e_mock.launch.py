@@ -81,7 +81,7 @@ def generate_launch_description():
             description='when the controller steps: joint_state (on each /joint_states of the '
                         'broadcaster, the default) or timer (a timer at rate)'),
         DeclareLaunchArgument(
-            'bounds_rate', default_value='0.0',
+            'bounds_rate', default_value='50.0',
             description='~/bounds messages per second (0.0: every step)'),
         DeclareLaunchArgument(
             'timing_window', default_value='5000',

@@ -141,20 +141,142 @@ def _child(module: str, env: dict, config: Path) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
+class Probe:
+    """The thread CPU time of every call of the callables it wraps, ns, by part.
+
+    CPU time (``time.thread_time_ns``), not wall time: on a shared machine the wall time of a
+    part is mostly when the thread lost its core. :meth:`wrap` replaces ``owner.name`` with a
+    timed call of the original (an instance's attribute shadows its method; a module's
+    function is replaced in the module). :meth:`overhead_ns` is what the wrapping itself adds
+    to a call (subtracted nowhere: the table prints it next to the parts).
+    """
+
+    clock = staticmethod(time.thread_time_ns)
+
+    def __init__(self):
+        self.samples = {}
+
+    def wrap(self, owner, name: str, part: str):
+        original = getattr(owner, name)
+        samples = self.samples.setdefault(part, [])
+        clock = self.clock
+
+        def timed(*args, **kwargs):
+            start = clock()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                samples.append(clock() - start)
+
+        setattr(owner, name, timed)
+        return timed
+
+    @staticmethod
+    def overhead_ns(calls: int = 20000) -> float:
+        """Median extra time of a wrapped call over a bare one, ns."""
+        probe = Probe()
+        holder = type('Holder', (), {'nothing': staticmethod(lambda: None)})()
+        bare, clock = holder.nothing, Probe.clock
+        probe.wrap(holder, 'nothing', 'nothing')
+        wrapped, outer = holder.nothing, []
+        for call in (bare, wrapped):
+            times = []
+            for _ in range(calls):
+                start = clock()
+                call()
+                times.append(clock() - start)
+            outer.append(float(np.median(times)))
+        return outer[1] - outer[0]
+
+    def summary(self, steps: int) -> dict:
+        """Per part: calls, p50/p99/max (us) and the mean time per step (us)."""
+        out = {}
+        for part, samples in self.samples.items():
+            if not samples:
+                continue
+            values = np.asarray(samples, dtype=float) * 1e-3
+            p50, p99 = np.percentile(values, (50.0, 99.0))
+            out[part] = {'calls': len(values), 'p50_us': float(p50), 'p99_us': float(p99),
+                         'max_us': float(values.max()),
+                         'per_step_us': float(values.sum() / max(steps, 1))}
+        return out
+
+
+#: The parts of the controller's step path the breakdown times (see :func:`_probe_parts`).
+BREAKDOWN_PARTS = (
+    ('callback', 'the whole /joint_states or timer callback that stepped'),
+    ('step', 'ControllerNode._step (loop step, publishing, bookkeeping)'),
+    ('loop.step', 'ControlLoop.step'),
+    ('joint_state_from_msg', 'the JointState message to a sample'),
+    ('stamp check', 'StampAge.check'),
+    ('clock', "the node's clock (get_clock().now())"),
+    ('publish', 'ControllerNode._publish: fills, publishes, counters, status'),
+    ('publish command', 'rclpy publish of the command'),
+    ('publish bounds', 'rclpy publish of the bounds'),
+    ('status', 'ControllerNode._set_status'),
+    ('timing', 'TimingStats.record'),
+    ('diagnostics', 'the /diagnostics timer callback (10 Hz, same thread)'),
+)
+
+
+def _probe_parts(node, probe: Probe):
+    """Wrap the parts of ``node``'s step path (after ``activate``; see BREAKDOWN_PARTS)."""
+    from . import controller_node
+
+    probe.wrap(node, '_step', 'step')
+    probe.wrap(node.loop, 'step', 'loop.step')
+    probe.wrap(controller_node, 'joint_state_from_msg', 'joint_state_from_msg')
+    probe.wrap(node._stamp_age, 'check', 'stamp check')
+    probe.wrap(node, '_seconds', 'clock')
+    probe.wrap(node, '_publish', 'publish')
+    probe.wrap(node._command_pub, 'publish', 'publish command')
+    probe.wrap(node._bounds_pub, 'publish', 'publish bounds')
+    probe.wrap(node, '_set_status', 'status')
+    probe.wrap(node.timing, 'record', 'timing')
+
+
+def run_controller(seconds: float, domain_id: int, config: Path, breakdown: bool = False,
+                   parameters=()) -> dict:
+    """The controller in this process against fake_hardware and pick_and_place (children).
+
+    With ``breakdown``, each part of the step path is timed (:class:`Probe`) and the result
+    has ``breakdown``: per part, calls, p50/p99/max and the mean per step, us.
+    """
+    from . import controller_node
     from .controller_node import ControllerNode
 
+    probe = Probe()
+
     class MeasuredController(ControllerNode):
-        """The controller, its timer callback's CPU time noted too."""
+        """The controller, its step's CPU time noted too (and its callbacks timed)."""
 
         def __init__(self, **kwargs):
             self.callback_cpu_ns = []
+            self.probing = False
             super().__init__(**kwargs)
 
-        def _step(self, measured):
+        def _step(self, *args):
             cpu = time.thread_time_ns()
-            super()._step(measured)
+            super()._step(*args)
             self.callback_cpu_ns.append(time.thread_time_ns() - cpu)
+
+        def _timed(self, part, callback, *args):
+            if not self.probing:
+                return callback(*args)
+            steps = self.timing.steps
+            start = Probe.clock()
+            callback(*args)
+            if part != 'callback' or self.timing.steps != steps:
+                probe.samples.setdefault(part, []).append(Probe.clock() - start)
+
+        def _on_joint_state(self, msg):
+            self._timed('callback', super()._on_joint_state, msg)
+
+        def _on_timer(self):
+            self._timed('callback', super()._on_timer)
+
+        def _publish_diagnostics(self):
+            self._timed('diagnostics', super()._publish_diagnostics)
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
@@ -162,13 +284,18 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
     rclpy.init(context=context, domain_id=domain_id,
                args=['--ros-args', '--params-file', str(config), '--log-level', 'warn'])
     hardware = sender = None
+    original = controller_node.joint_state_from_msg
     try:
         # The URDF file (no description publisher here), configured and activated at once.
         node = MeasuredController(context=context, parameter_overrides=[
-            RosParameter('robot_description_source', value='file')])
+            RosParameter('robot_description_source', value='file'),
+            *(RosParameter(name, value=value) for name, value in parameters)])
         node.trigger_configure()
         node.trigger_activate()
         node.timing = TimingStats(node.period, window=int(seconds / node.period) + 1000)
+        if breakdown:
+            _probe_parts(node, probe)
+            node.probing = True
         hardware = _child('fake_hardware_node', env, config)
         sender = _child('pick_and_place_node', env, config)
         try:
@@ -184,9 +311,15 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
             'method': node.loop.method,
             'method_parameters': node.loop.method_params,
             'last_step_time_us': None if result is None else result.step_time_us,
+            'parameters': dict(parameters),
+            'check_fields': os.environ.get('ROS_PYTHON_CHECK_FIELDS', '') == '1',
         })
+        if breakdown:
+            summary['breakdown'] = probe.summary(node.timing.steps)
+            summary['probe_overhead_ns'] = Probe.overhead_ns()
         return summary
     finally:
+        controller_node.joint_state_from_msg = original
         for child in (sender, hardware):
             if child is not None and child.poll() is None:
                 child.terminate()
@@ -195,6 +328,21 @@ def run_controller(seconds: float, domain_id: int, config: Path) -> dict:
                 except subprocess.TimeoutExpired:
                     child.kill()
         rclpy.try_shutdown(context=context)
+
+
+def breakdown_table(controller: dict) -> list:
+    """The breakdown's lines: per part, calls, p50/p99 and the mean per step, us."""
+    parts = controller.get('breakdown', {})
+    lines = [f'callback breakdown over {controller["steps"]} steps (thread CPU per call, us; '
+             f'probe overhead {controller["probe_overhead_ns"] / 1e3:.2f} us a call; '
+             f'ROS_PYTHON_CHECK_FIELDS={"1" if controller["check_fields"] else "unset"})',
+             f'{"part":<24}{"calls":>8}{"p50":>9}{"p99":>9}{"max":>9}{"per step":>10}']
+    for part, _ in BREAKDOWN_PARTS:
+        if part in parts:
+            row = parts[part]
+            lines.append(f'{part:<24}{row["calls"]:>8}{row["p50_us"]:>9.1f}'
+                         f'{row["p99_us"]:>9.1f}{row["max_us"]:>9.0f}{row["per_step_us"]:>10.1f}')
+    return lines
 
 
 ROWS = (('period_p50_us', 'period p50'), ('period_p99_us', 'period p99'),
@@ -529,6 +677,66 @@ def _mock_available() -> bool:
     return shutil.which('xacro') is not None and shutil.which('ros2') is not None
 
 
+def _parameter(text: str):
+    """``NAME:=VALUE`` as a (name, value) pair, the value parsed as YAML (``0.0``: a float)."""
+    import yaml
+
+    name, sep, value = text.partition(':=')
+    if not sep or not name:
+        raise SystemExit(f'--parameter {text!r}: expected NAME:=VALUE')
+    return name, yaml.safe_load(value)
+
+
+def fill_alternatives(calls: int = 20000) -> dict:
+    """p50/p99 (us) of the ways to put six floats into a ``Float64MultiArray``.
+
+    With the field checks (``ROS_PYTHON_CHECK_FIELDS=1``, as the node tests run) and without:
+    ``tolist()`` through the ``data`` setter, an ``array.array`` from the array's bytes through
+    the setter, a numpy array through the setter (without checks only: the checks refuse it),
+    and an in-place copy into a preallocated ``array.array`` through a numpy view of it
+    (:class:`~joint_limits_qp.ros.conversions.Float64Message`, the node's way: no setter, no
+    allocation).
+    """
+    import array
+
+    from std_msgs.msg import Float64MultiArray
+
+    from .conversions import Float64Message
+
+    values = np.linspace(-1.0, 1.0, 6)
+    clock = time.perf_counter_ns
+
+    def timed(call):
+        times = []
+        for _ in range(calls):
+            start = clock()
+            call()
+            times.append(clock() - start)
+        p50, p99 = np.percentile(np.asarray(times, dtype=float) * 1e-3, (50.0, 99.0))
+        return {'p50_us': float(p50), 'p99_us': float(p99)}
+
+    out = {}
+    for checks in (True, False):
+        msg = Float64MultiArray(check_fields=checks)
+        label = 'checks' if checks else 'no checks'
+        out[f'tolist + setter ({label})'] = timed(lambda m=msg: setattr(m, 'data',
+                                                                     values.tolist()))
+        out[f'array.array + setter ({label})'] = timed(
+            lambda m=msg: setattr(m, 'data', array.array('d', values.tobytes())))
+        if not checks:
+            out['ndarray + setter (no checks)'] = timed(lambda m=msg: setattr(m, 'data', values))
+    preallocated = Float64Message(6)
+    out['preallocated, in place'] = timed(lambda: preallocated.fill(values))
+    return out
+
+
+def fills_table(fills: dict) -> list:
+    lines = [f'{"Float64MultiArray fill, 6 values":<40}{"p50 us":>9}{"p99 us":>9}']
+    for label, row in fills.items():
+        lines.append(f'{label:<40}{row["p50_us"]:>9.2f}{row["p99_us"]:>9.2f}')
+    return lines
+
+
 def add_arguments(parser: argparse.ArgumentParser):
     """The command's options (``python -m joint_limits_qp bench-node``)."""
     parser.add_argument('--out', type=Path, default=Path('out/bench'))
@@ -555,6 +763,13 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--empty-duration', type=float, default=10.0,
                         help='run of the empty-callback node, s (default 10)')
     parser.add_argument('--config', type=Path, default=ROOT / 'config' / 'ur5e.yaml')
+    parser.add_argument('--breakdown', action='store_true',
+                        help='fake: time each part of the step path (the loop step, the '
+                             'conversion, each publish, the bookkeeping) and the ways to fill '
+                             'a Float64MultiArray')
+    parser.add_argument('--parameter', action='append', default=[], metavar='NAME:=VALUE',
+                        help='fake: a parameter of the controller in this process '
+                             '(bounds_rate:=0.0; repeatable)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='DDS domain (default: ROS_DOMAIN_ID, else a random one in 0-101)')
 
@@ -567,6 +782,8 @@ def run(args) -> int:
         env = os.environ.get('ROS_DOMAIN_ID', '')
         args.domain_id = int(env) if env.isdigit() else random.randint(0, 101)
     hardware = args.hardware
+    if args.breakdown and hardware != 'fake':
+        hardware = 'fake'    # the breakdown times the controller in this process
     if hardware == 'auto':
         hardware = 'mock' if _mock_available() else 'fake'
     machine = {'cpu': cpu_model(), 'cores': os.cpu_count(),
@@ -582,11 +799,20 @@ def run(args) -> int:
     result['empty'] = run_empty(args.empty_duration, args.domain_id)
     print('controller node with fake_hardware and pick_and_place', file=sys.stderr,
           flush=True)
-    result['controller'] = run_controller(args.duration, args.domain_id, args.config)
+    result['controller'] = run_controller(
+        args.duration, args.domain_id, args.config, breakdown=args.breakdown,
+        parameters=[_parameter(text) for text in args.parameter])
+    if args.breakdown:
+        result['fills'] = fill_alternatives()
     machine['load_average_end'] = _load()
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'bench_ros.json').write_text(json.dumps(result, indent=2) + '\n')
     print('\n'.join(table(result)))
+    if args.breakdown:
+        print()
+        print('\n'.join(breakdown_table(result['controller'])))
+        print()
+        print('\n'.join(fills_table(result['fills'])))
     print(f'\nwrote {args.out / "bench_ros.json"}')
     return 0
 

@@ -89,8 +89,9 @@ publishes ``/forward_position_controller/commands`` (std_msgs/Float64MultiArray,
 ``~/bounds`` (std_msgs/Float64MultiArray, 6 lower then 6 upper, rad/s^2), ``~/status``
 (std_msgs/String, latched) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray,
 ``diagnostics_rate`` Hz: method, bounds, solve and step times, deadline misses, the measured
-step period and jitter, watchdog steps, exceptions and braking fallbacks). ``bounds_rate``
-(Hz, default ``rate``) thins ``~/bounds`` out.
+step period and jitter, watchdog steps, exceptions and braking fallbacks). ``~/bounds`` comes
+at ``bounds_rate`` (Hz, default 50: every tenth step at 500 Hz; 0: every step); the command
+every step.
 
 Parameters: those of ``config/ur5e.yaml``'s ``controller`` section (see
 :mod:`joint_limits_qp.ros.parameters`). ``method``, the methods' parameters, the gains, the
@@ -118,20 +119,21 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from .conversions import (
-    bounds_msg,
+    bounds_message,
     BOUNDS_QOS,
     BOUNDS_TOPIC,
     COMMAND_QOS,
     COMMAND_TOPIC,
     DESCRIPTION_QOS,
     DESCRIPTION_TOPIC,
+    diagnostics_msg,
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
+    Float64Message,
     GOAL_QOS,
     GOAL_TOPIC,
     JOINT_STATE_SUBSCRIPTION_QOS,
     JOINT_STATES_TOPIC,
-    msg_from_dict,
     STATUS_QOS,
     STATUS_TOPIC,
 )
@@ -161,6 +163,13 @@ from ..stamp_age import StampAge
 from ..throttle import MessageThrottle
 from ..timing import TimingStats
 
+#: ``~/bounds`` messages per second by default. The bounds are for people and plots: they are
+#: a function of the commanded state, which the commands carry every step, and the replay
+#: recomputes them exactly; ``/diagnostics`` has the newest at 10 Hz. A publish with a
+#: subscriber costs 30-60 us of the step's CPU (``bench-node --breakdown``), so every step
+#: only on request (``bounds_rate:=0.0``).
+BOUNDS_RATE = 50.0
+
 #: The node's own parameters (not in the parameter file, which the simulator reads too).
 NODE_PARAMETERS = {
     'autostart': Parameter(
@@ -185,7 +194,9 @@ NODE_PARAMETERS = {
         'when a step runs: joint_state (on each /joint_states message, the default; a timer at '
         'rate steps only when none came for 1.5 periods) or timer (a timer at rate)'),
     'bounds_rate': Parameter(
-        'double', 0.0, '~/bounds messages per second (0: every step)'),
+        'double', BOUNDS_RATE, '~/bounds messages per second (0: every step; the default, '
+        'a tenth of the steps at 500 Hz, is for monitoring: the replay recomputes the bounds '
+        'of every step from the recorded states)'),
     'min_step_interval': Parameter(
         'double', 0.5, 'step_trigger joint_state: a joint state this many periods or less '
         'after the previous step does not step (kept for the next step; 0: every state steps)'),
@@ -393,8 +404,9 @@ class ControllerNode(LifecycleNode):
         self._min_interval = (float(self._declared.extra_value('min_step_interval'))
                               * self.period)
         self._reset_counters()
-        self._command = Float64MultiArray()
-        self._bounds = bounds_msg(loop.n)
+        # Preallocated, refilled in place each step (no list, no setter; see Float64Message).
+        self._command = Float64Message(loop.n)
+        self._bounds = bounds_message(loop.n)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, COMMAND_QOS)
         self._bounds_pub = self.create_publisher(Float64MultiArray, BOUNDS_TOPIC, BOUNDS_QOS)
         self._diagnostics_pub = self.create_publisher(
@@ -457,6 +469,7 @@ class ControllerNode(LifecycleNode):
     def _start_streaming(self):
         self._measured = None
         self._goal = None
+        self._command.filled = False   # no "last command" from before: the arm may have moved
         self._streaming = True
         self._set_status(WAITING)
         self.get_logger().info(
@@ -489,8 +502,7 @@ class ControllerNode(LifecycleNode):
             result = loop.brake(t, reason)
             if result.command is None:
                 break
-            self._command.data = result.command.tolist()
-            self._command_pub.publish(self._command)
+            self._command_pub.publish(self._command.fill(result.command))
             sent += 1
             if not float(abs(result.velocity).max()) > 0.0:
                 break
@@ -576,7 +588,7 @@ class ControllerNode(LifecycleNode):
             self._last_triggered = now
             if now - self._last_step >= self._min_interval:
                 self._measured = None
-                self._step(measured)
+                self._step(measured, now)   # one clock read per step
                 return
             self.joint_states_deferred += 1
         self._measured = measured
@@ -589,12 +601,12 @@ class ControllerNode(LifecycleNode):
     def _on_timer(self):
         if not self._streaming:
             return
-        if (self.step_trigger == 'timer'
-                or self._seconds() - self._last_triggered > self._watchdog_after):
+        now = self._seconds()
+        if self.step_trigger == 'timer' or now - self._last_triggered > self._watchdog_after:
             if self.step_trigger != 'timer':
                 self.watchdog_steps += 1
             measured, self._measured = self._measured, None
-            self._step(measured)
+            self._step(measured, now)
 
     def _on_goal(self, msg: PoseStamped):
         if not self._streaming:
@@ -613,11 +625,12 @@ class ControllerNode(LifecycleNode):
 
     # -- the step ----------------------------------------------------------------------------
 
-    def _step(self, measured):
+    def _step(self, measured, t: float):
+        """One step at ``t`` (the node's clock, read once by the callback)."""
         start = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
-        t = self._last_step = self._seconds()
+        self._last_step = t
         try:
             self._publish(self.loop.step(t, measured, goal), goal)
         except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
@@ -625,14 +638,12 @@ class ControllerNode(LifecycleNode):
         self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
 
     def _publish(self, result: StepResult, goal):
+        # The command every step; the rest only where it says something (no per-step
+        # formatting or logging unless a warning is emitted).
         if result.command is not None:
-            command = self._command
-            command.data = result.command.tolist()
-            self._command_pub.publish(command)
+            self._command_pub.publish(self._command.fill(result.command))
         if result.lower is not None and self.timing.steps % self._bounds_every == 0:
-            bounds = self._bounds
-            bounds.data = result.lower.tolist() + result.upper.tolist()
-            self._bounds_pub.publish(bounds)
+            self._bounds_pub.publish(self._bounds.fill(result.lower, result.upper))
         if goal is not None:
             if result.goal_active:
                 self.goals_accepted += 1
@@ -642,7 +653,8 @@ class ControllerNode(LifecycleNode):
             for warning in result.warnings:
                 # A goal's refusal once; a bad or stale state would warn every step.
                 self._warn(warning, throttle=goal is None)
-        self._set_status(result.status)
+        if result.status != self.status:
+            self._set_status(result.status)
         self.last_result = result
 
     def _set_status(self, status: str):
@@ -665,10 +677,10 @@ class ControllerNode(LifecycleNode):
                 self.get_logger().error(f'the step raised; braking instead:\n{details}')
             result = self.loop.brake(t, f'the step raised {self._last_exception}')
             if result.command is not None:
-                self._command.data = result.command.tolist()
+                self._command.fill(result.command)
                 self.last_result = result
-            if self._command.data is not None and len(self._command.data):
-                self._command_pub.publish(self._command)   # the braking step, or the last one
+            if self._command.filled:
+                self._command_pub.publish(self._command.msg)   # the braking step, or the last
             self._set_status(ERROR)
         except Exception:   # noqa: BLE001 (the braking step failed too: hold, stay up)
             self.step_exceptions += 1
@@ -676,8 +688,8 @@ class ControllerNode(LifecycleNode):
             if not self._throttled(f'braking raised {text.strip().splitlines()[-1]}'):
                 self.get_logger().error(f'the braking step raised too:\n{text}')
             try:
-                if len(self._command.data):
-                    self._command_pub.publish(self._command)
+                if self._command.filled:
+                    self._command_pub.publish(self._command.msg)
             except Exception:   # noqa: BLE001, S110 (nothing left to do in this step)
                 pass
 
@@ -750,7 +762,7 @@ class ControllerNode(LifecycleNode):
             message = f'error: the step raised {self._last_exception}; braking'
         data = diagnostics_to_dict(now, f'joint_limits_qp: {self.get_name()}', message,
                                    self.diagnostics_values(), level=level)
-        self._diagnostics_pub.publish(msg_from_dict(DiagnosticArray, data))
+        self._diagnostics_pub.publish(diagnostics_msg(data))
 
     # -- parameters --------------------------------------------------------------------------
 

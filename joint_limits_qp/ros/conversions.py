@@ -38,13 +38,18 @@ QoS:
 - goals, diagnostics and bounds are reliable, depth 10.
 """
 
+import array
 import importlib
-from typing import Any, Dict
+from typing import Any, Dict, Optional
 
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosidl_parser.definition import AbstractNestedType, NamespacedType
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
 
+from ..errors import InvalidStateError
 from ..messages import bounds_to_dict
 
 # The controller's own topics are relative to its node name (``/controller/goal_pose``, ...).
@@ -125,6 +130,26 @@ def msg_from_dict(msg_class, data: Dict[str, Any]):
     return fill_msg(msg_class(), data)
 
 
+def diagnostics_msg(data: Dict[str, Any]):
+    """A ``diagnostic_msgs/DiagnosticArray`` from a ``messages.diagnostics_to_dict`` dict.
+
+    The same message as ``msg_from_dict(DiagnosticArray, data)``, built field by field without
+    the generic introspection (measured with ``bench-node --breakdown``: 139 -> 40 us for the
+    controller's 33 values, in the thread that runs the step).
+    """
+    header = data['header']
+    stamp = header['stamp']
+    return DiagnosticArray(
+        header=Header(stamp=Time(sec=stamp['sec'], nanosec=stamp['nanosec']),
+                      frame_id=header['frame_id']),
+        status=[DiagnosticStatus(
+            level=bytes((status['level'],)), name=status['name'], message=status['message'],
+            hardware_id=status['hardware_id'],
+            values=[KeyValue(key=item['key'], value=item['value'])
+                    for item in status['values']])
+            for status in data['status']])
+
+
 def msg_to_dict(msg) -> Dict[str, Any]:
     """The fields of an rclpy message as plain Python (for the MCAP recorder).
 
@@ -161,10 +186,97 @@ def bounds_msg(count: int) -> Float64MultiArray:
     return Float64MultiArray(layout=bounds_layout(count))
 
 
+def bounds_message(count: int) -> 'Float64Message':
+    """A preallocated bounds message: ``fill(lower, upper)`` (see :class:`Float64Message`)."""
+    return Float64Message(2 * count, bounds_layout(count))
+
+
+class Float64Message:
+    """One ``std_msgs/Float64MultiArray`` of a fixed size, refilled in place every step.
+
+    Its ``data`` is one ``array.array('d')`` of ``size`` values for the message's lifetime;
+    :meth:`fill` copies the values into it through a numpy view of its memory: no list, no
+    array and no ``data`` setter per step (measured with ``bench-node --breakdown``: 0.3-0.4 us,
+    against 0.7 us for ``tolist()`` through the setter and 5 us with
+    ``ROS_PYTHON_CHECK_FIELDS=1``). rclpy's publish reads the array through the buffer
+    protocol, so what is published is what :meth:`fill` wrote, in its order, all ``size``
+    values. The view pins the array: it cannot be resized (``BufferError``), and
+    :meth:`fill` refuses values of another shape instead of broadcasting or truncating them.
+
+    Only :meth:`fill` writes: never assign ``msg.data`` (a new array would leave the view
+    writing into the old one).
+
+    Args:
+        size: the number of values (> 0; even for :meth:`fill` with two halves).
+        layout: the message's ``MultiArrayLayout`` (default: empty, as the command).
+
+    Attributes:
+        msg: the message to publish.
+        filled: whether :meth:`fill` has written values yet (a new message holds zeros,
+            which are no command).
+    """
+
+    def __init__(self, size: int, layout: Optional[MultiArrayLayout] = None):
+        if size <= 0:
+            raise InvalidStateError(f'Float64Message: size {size!r} must be > 0')
+        self.msg = (Float64MultiArray() if layout is None else
+                    Float64MultiArray(layout=layout))
+        self.msg.data = array.array('d', bytes(8 * size))
+        self._values = np.frombuffer(self.msg.data, dtype=np.float64)
+        self.size = int(size)
+        self._shape = (self.size,)
+        self._half = (self.size // 2,) if self.size % 2 == 0 else None
+        self._lower = self._values[:self.size // 2]
+        self._upper = self._values[self.size // 2:]
+        self.filled = False
+
+    @property
+    def values(self) -> np.ndarray:
+        """A read-only view of the message's values."""
+        view = self._values.view()
+        view.flags.writeable = False
+        return view
+
+    def fill(self, values, upper=None) -> Float64MultiArray:
+        """Copy ``values`` (``size`` floats; with ``upper``: half each) into the message.
+
+        Returns:
+            the message.
+
+        Raises:
+            InvalidStateError: values of another shape than ``(size,)`` (or two halves).
+        """
+        if upper is None:
+            if getattr(values, 'shape', None) != self._shape:
+                values = self._checked(values, self._shape)
+            self._values[:] = values
+        else:
+            half = self._half
+            if getattr(values, 'shape', None) != half:
+                values = self._checked(values, half)
+            if getattr(upper, 'shape', None) != half:
+                upper = self._checked(upper, half)
+            self._lower[:] = values
+            self._upper[:] = upper
+        self.filled = True
+        return self.msg
+
+    def _checked(self, values, shape):
+        try:
+            array = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise InvalidStateError(f'not numbers for a message of {self.size}: {err}') from None
+        if array.shape != shape:
+            raise InvalidStateError(
+                f'{array.shape} values for a message of {self.size}'
+                + ('' if shape == self._shape else ' (two halves)'))
+        return array
+
+
 __all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_SUBSCRIPTION_QOS',
            'COMMAND_TOPIC',
            'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
            'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
            'STATUS_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS', 'DESCRIPTION_TOPIC', 'bounds_layout',
-           'bounds_msg', 'fill_msg',
+           'bounds_message', 'bounds_msg', 'diagnostics_msg', 'Float64Message', 'fill_msg',
            'msg_from_dict', 'msg_to_dict']
