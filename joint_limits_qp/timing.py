@@ -68,13 +68,14 @@ class TimingSummary(NamedTuple):
 
 
 class WindowHistogram:
-    r"""Counts of the last ``window`` values, in microsecond bins: O(1) to add, cheap quantiles.
+    r"""Counts of the last ``window`` values in microsecond bins: quantiles at a fixed cost.
 
     A value of :math:`v` us (rounded) falls into bin :math:`v` below :math:`L = 2^{12}` us
     (4.1 ms: exact to the microsecond) and into one of 256 bins per octave above (the bin's
     upper edge is at most 0.4 % above the value), so a quantile costs a cumulative sum over
     8,704 bins whatever the window (``numpy.percentile`` over the window costs 0.5 ms at 5,000
-    values and 6-13 ms at 100,000, in the thread that runs the 2 ms step).
+    values and 6-13 ms at 100,000, in the thread that runs the 2 ms step). Values come in
+    batches (:meth:`update`, vectorised): the oldest leave as new ones come.
     Quantiles are nearest-rank: the smallest bin value with at least ``q`` of the values at or
     below it (the bin's upper edge above :math:`L`, conservative).
 
@@ -91,9 +92,8 @@ class WindowHistogram:
         linear = 1 << self.LINEAR_BITS
         self._linear = linear
         size = linear + self.OCTAVES * (1 << self.SUB_BITS)
-        self._counts = array.array('q', bytes(8 * size))
-        self._view = np.frombuffer(self._counts, dtype=np.int64)
-        self._ring = array.array('q', [-1]) * self.window     # the bin of each kept value
+        self._counts = np.zeros(size, dtype=np.int64)
+        self._ring = np.full(self.window, -1, dtype=np.int64)    # the bin of each kept value
         self._next = 0
         self.count = 0
         # Each bin's value, us: itself below L, the upper edge of its sub-octave above.
@@ -105,41 +105,56 @@ class WindowHistogram:
         self._values = edges
         self._around = None
 
-    def bin(self, seconds: float) -> int:
-        """The bin of a value in seconds (negative values count as 0)."""
-        us = int(seconds * 1e6 + 0.5)
-        if us < self._linear:
-            return us if us > 0 else 0
-        shift = us.bit_length() - self.SUB_BITS - 1
+    def bins(self, seconds) -> np.ndarray:
+        """The bins of values in seconds (negative ones count as 0; NaN: -1, no value)."""
+        seconds = np.asarray(seconds, dtype=np.float64)
+        missing = np.isnan(seconds)
+        us = np.floor(np.clip(np.where(missing, 0.0, seconds) * 1e6, 0.0, 2.0**40) + 0.5)
+        _, bit_length = np.frexp(us)                      # us in [2^(b-1), 2^b)
+        us = us.astype(np.int64)
+        shift = np.maximum(bit_length.astype(np.int64) - self.SUB_BITS - 1, 0)
         octave = shift - self.LINEAR_BITS + self.SUB_BITS
-        if octave >= self.OCTAVES:
-            return len(self._counts) - 1
-        return (self._linear + (octave << self.SUB_BITS)
-                + (us >> shift) - (1 << self.SUB_BITS))
+        logarithmic = (self._linear + (octave << self.SUB_BITS) + (us >> shift)
+                       - (1 << self.SUB_BITS))
+        out = np.where(us < self._linear, us,
+                       np.where(octave >= self.OCTAVES, len(self._counts) - 1, logarithmic))
+        out[missing] = -1
+        return out
+
+    def bin(self, seconds: float) -> int:
+        """The bin of one value in seconds (see :meth:`bins`)."""
+        return int(self.bins([seconds])[0])
+
+    def update(self, seconds):
+        """Count the newest values, in order (NaN: a step without one); the oldest leave."""
+        seconds = np.asarray(seconds, dtype=np.float64).ravel()
+        window, n = self.window, len(seconds)
+        if n == 0:
+            return
+        if n >= window:         # every kept value leaves
+            self._counts[:] = 0
+            self._ring[:] = -1
+            self.count = 0
+            self._next = (self._next + n - window) % window
+            seconds, n = seconds[-window:], window
+        positions = (self._next + np.arange(n)) % window
+        old = self._ring[positions]
+        old = old[old >= 0]
+        new = self.bins(seconds)
+        counted = new[new >= 0]
+        np.subtract.at(self._counts, old, 1)
+        np.add.at(self._counts, counted, 1)
+        self._ring[positions] = new
+        self.count += len(counted) - len(old)
+        self._next = (self._next + n) % window
 
     def add(self, seconds: float):
-        """Count ``seconds``; the oldest value leaves once ``window`` are kept."""
-        counts, ring, i = self._counts, self._ring, self._next
-        old = ring[i]
-        if old >= 0:
-            counts[old] -= 1
-        else:
-            self.count += 1
-        us = int(seconds * 1e6 + 0.5)      # bin(), inlined for the common case
-        new = (us if us > 0 else 0) if us < self._linear else self.bin(seconds)
-        counts[new] += 1
-        ring[i] = new
-        self._next = i + 1 if i + 1 < self.window else 0
+        """Count one value (see :meth:`update`)."""
+        self.update([seconds])
 
     def skip(self):
         """A step without a value: the oldest value still leaves (the window is in steps)."""
-        i = self._next
-        old = self._ring[i]
-        if old >= 0:
-            self._counts[old] -= 1
-            self.count -= 1
-            self._ring[i] = -1
-        self._next = i + 1 if i + 1 < self.window else 0
+        self.update([np.nan])
 
     def quantiles(self, *q: float, around: Optional[float] = None):
         """The nearest-rank quantiles ``q`` (fractions) of the kept values, us (NaN if none).
@@ -150,14 +165,14 @@ class WindowHistogram:
         if self.count == 0:
             return tuple(float('nan') for _ in q)
         if around is None:
-            counts, values = self._view, self._values
+            counts, values = self._counts, self._values
         else:
             if around != self._around:
                 distance = np.abs(self._values - around)
                 self._order = np.argsort(distance, kind='stable')
                 self._distances = distance[self._order]
                 self._around = around
-            counts, values = self._view[self._order], self._distances
+            counts, values = self._counts[self._order], self._distances
         cumulative = np.cumsum(counts)
         ranks = np.maximum(np.ceil(np.asarray(q) * self.count), 1)
         found = np.searchsorted(cumulative, ranks, side='left')
@@ -167,15 +182,16 @@ class WindowHistogram:
         """The largest kept value's bin, us (NaN if none)."""
         if self.count == 0:
             return float('nan')
-        return float(self._values[np.flatnonzero(self._view)[-1]])
+        return float(self._values[np.flatnonzero(self._counts)[-1]])
 
 
 class TimingStats:
     """Periods and durations of a timer callback.
 
-    The percentiles come from :class:`WindowHistogram` (1 us bins up to 4.1 ms, 0.4 % above), so
-    :meth:`record` is O(1) and :meth:`summary` costs the same whatever the window; the
-    maxima over the window are exact (kept values).
+    :meth:`record` only stores the values (a few list writes in the 2 ms step); the
+    percentiles come from :class:`WindowHistogram` (1 us bins up to 4.1 ms, 0.4 % above),
+    brought up to date by :meth:`summary` with the values recorded since its previous call,
+    so a summary costs the same whatever the window. The maxima over the window are exact.
 
     Args:
         period: the nominal period, s.
@@ -192,12 +208,12 @@ class TimingStats:
             raise InvalidParameterError(f'TimingStats: window {window!r} must be >= 2')
         self.period = float(period)
         self._window = int(window)
-        self._period_histogram = WindowHistogram(window)
-        self._duration_histogram = WindowHistogram(window)
-        self._cpu_histogram = WindowHistogram(window)
-        # The exact values of the window, for the maxima (NaN: none).
         self._periods = array.array('d', [float('nan')]) * self._window
         self._durations = array.array('d', [float('nan')]) * self._window
+        self._cpu = array.array('d', [float('nan')]) * self._window
+        self._histograms = [(WindowHistogram(window), values)
+                            for values in (self._periods, self._durations, self._cpu)]
+        self._counted = 0            # steps already in the histograms
         self._last_start = None
         self._late_after = 1.5 * self.period
         self.steps = 0
@@ -215,40 +231,43 @@ class TimingStats:
         i = self.steps % self._window
         duration = end - start
         self._durations[i] = duration
-        self._duration_histogram.add(duration)
-        if cpu == cpu:       # not NaN
-            self._cpu_histogram.add(cpu)
-        else:
-            self._cpu_histogram.skip()
+        self._cpu[i] = cpu
         if duration > self.period:
             self.deadline_misses += 1
         last = self._last_start
         if last is not None:
             period = start - last
             self._periods[i] = period
-            self._period_histogram.add(period)
             if period > self._late_after:
                 self.late_ticks += 1
         else:
             self._periods[i] = float('nan')
-            self._period_histogram.skip()
         self._last_start = start
         self.steps += 1
 
+    def _count_new(self):
+        new = min(self.steps - self._counted, self._window)
+        if new:
+            positions = (self.steps - new + np.arange(new)) % self._window
+            for histogram, values in self._histograms:
+                histogram.update(np.frombuffer(values, dtype=np.float64)[positions])
+        self._counted = self.steps
+
     def summary(self) -> TimingSummary:
         """The statistics so far (NaN where no callback was recorded)."""
-        p50, p99, p999 = self._period_histogram.quantiles(0.5, 0.99, 0.999)
-        (jitter,) = self._period_histogram.quantiles(0.99, around=1e6 * self.period)
-        d50, d99 = self._duration_histogram.quantiles(0.5, 0.99)
-        c50, c99 = self._cpu_histogram.quantiles(0.5, 0.99)
+        self._count_new()
+        (periods, _), (durations, _), (cpu, _) = self._histograms
+        p50, p99, p999 = periods.quantiles(0.5, 0.99, 0.999)
+        (jitter,) = periods.quantiles(0.99, around=1e6 * self.period)
+        d50, d99 = durations.quantiles(0.5, 0.99)
+        c50, c99 = cpu.quantiles(0.5, 0.99)
         return TimingSummary(self.steps, self.deadline_misses, self.late_ticks,
                              p50, p99, _max_us(self._periods), jitter,
                              d50, d99, _max_us(self._durations), c50, c99, p999)
 
 
 def _max_us(values: array.array) -> float:
-    view = np.frombuffer(values, dtype=np.float64)
-    largest = np.fmax.reduce(view)        # NaN only where every value is NaN
+    largest = np.fmax.reduce(np.frombuffer(values, dtype=np.float64))   # NaN: all NaN
     return float(1e6 * largest)
 
 

@@ -499,3 +499,84 @@ def test_an_exception_in_the_step_brakes_and_the_node_keeps_running(running):
     observer.wait_status(('tracking', 'reached', 'holding'), 2.0)
     assert controller.step_trigger == 'joint_state'
     assert controller.watchdog_steps > 0          # the stale-state test stepped without states
+
+
+def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
+    """What is published is the loop's result, bit for bit, six values in the joints' order."""
+    controller, hardware, relay, observer = running
+    results = []                 # (command, lower + upper) as the loop returned them
+    bounds = []
+    lock = threading.Lock()
+
+    def on_bounds(msg):
+        with lock:
+            bounds.append(np.array(msg.data))
+
+    deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+    subscription = observer.node.create_subscription(
+        Float64MultiArray, '/controller/bounds', on_bounds, deep)
+    step = controller.loop.step
+
+    def recorded_step(*args, **kwargs):
+        result = step(*args, **kwargs)
+        results.append((None if result.command is None else result.command.copy(),
+                        None if result.lower is None else
+                        np.concatenate([result.lower, result.upper])))
+        return result
+
+    def moving_steps():
+        moved = [c for c, _ in list(results) if c is not None]
+        return sum(not np.array_equal(a, b) for a, b in zip(moved, moved[1:], strict=False))
+
+    place = TASK['place']
+    t0 = time.monotonic()
+    controller.loop.step = recorded_step
+    try:
+        observer.send_goal(place.position, place.quaternion_xyzw)
+        observer.wait_status(('tracking',), 2.0)
+        end = time.monotonic() + 30.0                    # a second of motion, however loaded
+        while moving_steps() < RATE and time.monotonic() < end:
+            time.sleep(0.05)
+    finally:
+        del controller.loop.step
+    commands = [c for c, _ in results if c is not None]
+    end = time.monotonic() + 10.0                        # the last recorded one delivered
+    while time.monotonic() < end and not any(
+            np.array_equal(q, commands[-1]) for q in observer.commands_since(t0)[-200:]):
+        time.sleep(0.05)
+    time.sleep(0.2)
+    published = observer.commands_since(t0 - 1.0)
+    # From the first of the loop's commands that was published once (a hold repeats one),
+    # the stream is the loop's commands, each exactly (no reordering, truncation, rounding).
+    where = {}
+    for k, q in enumerate(published):
+        where.setdefault(q.tobytes(), []).append(k)
+    k0 = next(k for k, c in enumerate(commands) if len(where.get(c.tobytes(), ())) == 1)
+    commands = commands[k0:]
+    start = where[commands[0].tobytes()][0]
+    stream = published[start:start + len(commands)]
+    assert stream.shape == (len(commands), 6)
+    np.testing.assert_array_equal(stream, np.array(commands))
+    moving = np.array(commands)
+    assert moving_steps() >= RATE                                  # a second of motion
+    assert (np.abs(moving[-1] - moving[0]) > 1e-3).sum() >= 3     # several joints moved
+    assert np.ptp(moving, axis=1).min() > 0.1                      # and differ from each other
+    # The bounds: every one is a step's lower + upper, in order; at bounds_rate (every
+    # round(rate / bounds_rate) steps), not every step. (Reliable, and published before the
+    # last command: all of them are here.)
+    with lock:
+        received = list(bounds)
+    observer.node.destroy_subscription(subscription)
+    steps = {}
+    for k, (_, b) in enumerate(results):
+        if b is not None:
+            steps.setdefault(b.tobytes(), []).append(k)
+    # Each received bounds message that one step alone had (a hold repeats its bounds).
+    matched = [steps[r.tobytes()][0] for r in received if len(steps.get(r.tobytes(), ())) == 1]
+    assert len(matched) >= 10
+    assert all(r.shape == (12,) for r in received)
+    assert matched == sorted(matched)                  # in order
+    observer.wait_status(('reached', 'holding'), 40.0)  # the arm at rest for the next test
+    every = max(1, round(RATE / controller._bounds_rate)) if controller._bounds_rate else 1
+    assert np.median(np.diff(matched)) == every
+    assert every > 1                                   # the default: not every step

@@ -261,6 +261,13 @@ class ControllerNode(LifecycleNode):
 
     def __init__(self, node_name: str = 'controller', **kwargs):
         super().__init__(node_name, **kwargs)
+        # The node's clock (sim time with use_sim_time) read from its rcl clock, as
+        # Clock.now() does, without building an rclpy Time: 3.5 against 8-12 us a read here,
+        # one or two reads a step (bench-node --breakdown).
+        clock = self.get_clock()
+        handle = getattr(clock, 'handle', None)
+        self._now_ns = ((lambda: handle.get_now().nanoseconds) if hasattr(handle, 'get_now')
+                        else (lambda: clock.now().nanoseconds))
         self._declared = DeclaredParameters(
             self, CONTROLLER_PARAMETERS, controller_defaults(), CONTROLLER_READ_ONLY,
             CONTROLLER_RANGES, extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
@@ -341,7 +348,7 @@ class ControllerNode(LifecycleNode):
         self._last_refusal = ''
 
     def _seconds(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self._now_ns() * 1e-9
 
     # -- lifecycle ---------------------------------------------------------------------------
 
