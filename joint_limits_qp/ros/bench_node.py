@@ -209,7 +209,7 @@ BREAKDOWN_PARTS = (
     ('loop.step', 'ControlLoop.step'),
     ('joint_state_from_msg', 'the JointState message to a sample'),
     ('stamp check', 'StampAge.check'),
-    ('clock', "the node's clock (get_clock().now())"),
+    ('clock', "ControllerNode._seconds: the node's clock"),
     ('publish', 'ControllerNode._publish: fills, publishes, counters, status'),
     ('publish command', 'rclpy publish of the command'),
     ('publish bounds', 'rclpy publish of the bounds'),
@@ -395,6 +395,26 @@ def stop(process, sig=signal.SIGINT, timeout=20.0):
         process.wait(timeout=5.0)
 
 
+def stop_group(pgid: int, timeout: float = 5.0):
+    """End what is left of a session this module started (``start_new_session``).
+
+    SIGINT, then SIGKILL: a node that outlived its launch would go on publishing into the
+    next run (seen on a saturated machine).
+    """
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        try:
+            os.killpg(pgid, sig)
+        except (ProcessLookupError, PermissionError):
+            return
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                os.killpg(pgid, 0)
+            except (ProcessLookupError, PermissionError):
+                return
+            time.sleep(0.1)
+
+
 def _children(pid: int) -> list:
     """All descendants of ``pid`` (from ``/proc``)."""
     parents = {}
@@ -558,6 +578,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
         _wait(lambda: observer.diagnostics and observer.diagnostics[-1][0] > end, 2.0)
     finally:
         stop(launch)
+        stop_group(launch.pid)
         executor.shutdown(timeout_sec=2.0)
         observer.destroy_node()
         rclpy.try_shutdown(context=context)
