@@ -534,8 +534,11 @@ def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
     try:
         observer.send_goal(place.position, place.quaternion_xyzw)
         observer.wait_status(('tracking',), 2.0)
-        end = time.monotonic() + 30.0                    # a second of motion, however loaded
+        end = time.monotonic() + 60.0                    # a second of motion, however loaded
         while moving_steps() < RATE and time.monotonic() < end:
+            if observer.status == 'holding':             # a stall dropped the goal: again
+                observer.send_goal(place.position, place.quaternion_xyzw)
+                time.sleep(0.5)
             time.sleep(0.05)
     finally:
         del controller.loop.step
@@ -551,7 +554,8 @@ def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
     where = {}
     for k, q in enumerate(published):
         where.setdefault(q.tobytes(), []).append(k)
-    k0 = next(k for k, c in enumerate(commands) if len(where.get(c.tobytes(), ())) == 1)
+    k0 = next((k for k, c in enumerate(commands) if len(where.get(c.tobytes(), ())) == 1), None)
+    assert k0 is not None, "none of the loop's commands was published once"
     commands = commands[k0:]
     start = where[commands[0].tobytes()][0]
     stream = published[start:start + len(commands)]

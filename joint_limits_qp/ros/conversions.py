@@ -134,8 +134,8 @@ def diagnostics_msg(data: Dict[str, Any]):
     """A ``diagnostic_msgs/DiagnosticArray`` from a ``messages.diagnostics_to_dict`` dict.
 
     The same message as ``msg_from_dict(DiagnosticArray, data)``, built field by field without
-    the generic introspection (measured with ``bench-node --breakdown``: 139 -> 40 us for the
-    controller's 33 values, in the thread that runs the step).
+    the generic introspection (239 -> 84 us for the controller's 33 values on a loaded
+    machine, in the thread that runs the step).
     """
     header = data['header']
     stamp = header['stamp']
@@ -196,8 +196,8 @@ class Float64Message:
 
     Its ``data`` is one ``array.array('d')`` of ``size`` values for the message's lifetime;
     :meth:`fill` copies the values into it through a numpy view of its memory: no list, no
-    array and no ``data`` setter per step (measured with ``bench-node --breakdown``: 0.3-0.4 us,
-    against 0.7 us for ``tolist()`` through the setter and 5 us with
+    array and no ``data`` setter per step (measured with ``bench-node --breakdown``: 0.55-0.6 us,
+    against 0.77 us for ``tolist()`` through the setter and 5.4 us with
     ``ROS_PYTHON_CHECK_FIELDS=1``). rclpy's publish reads the array through the buffer
     protocol, so what is published is what :meth:`fill` wrote, in its order, all ``size``
     values. The view pins the array: it cannot be resized (``BufferError``), and
