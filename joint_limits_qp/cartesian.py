@@ -57,8 +57,10 @@ docs/ur5e.md reports the measured cost.
 Rows. With constraints (:mod:`joint_limits_qp.constraints`: virtual walls, ...) the QP gains
 their rows ``l \le C \ddot q \le u``, each softened by one slack (:class:`~.qp.RowQP`): the
 joint bounds stay the hard box and win wherever the rows conflict with them, and every slack
-used is counted in :attr:`CartesianSolution.slack_used`. Without constraints the QP is the
-:class:`~.qp.BoxQP` above, unchanged.
+used is counted in :attr:`CartesianSolution.slack_used`. Only the rows that can bind reach
+proxsuite (those their constraint marks active and the box does not already imply), and with
+none left the step solves the box QP. Without constraints the QP is the :class:`~.qp.BoxQP`
+above, unchanged.
 """
 
 from dataclasses import dataclass
@@ -243,7 +245,8 @@ class CartesianController:
         **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
             The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
             iterations: at most 110 per solve, ~0.5 ms at worst, where the UR5e's solves take
-            1-7 (``sim pick-and-place``, every method).
+            1-7 (``sim pick-and-place``, every method); with rows, a first attempt with hard
+            rows adds at most 33 (:attr:`max_iterations`).
     """
 
     #: proxsuite's outer and inner iteration caps for the 500 Hz path.
@@ -257,8 +260,9 @@ class CartesianController:
         self.n = model.n
         solver_options.setdefault('max_iter', self.MAX_ITER)
         solver_options.setdefault('max_iter_in', self.MAX_ITER_IN)
-        #: The most iterations one solve can take.
-        self.max_iterations = solver_options['max_iter'] * (solver_options['max_iter_in'] + 1)
+        # The box QP's most iterations per solve (max_iterations: with the rows).
+        self._box_iterations = solver_options['max_iter'] * (solver_options['max_iter_in'] + 1)
+        self.max_iterations = self._box_iterations
         self._solver_options = solver_options
         self._qp = BoxQP(self.n, **solver_options)
         self.set_constraints(constraints)
@@ -304,6 +308,9 @@ class CartesianController:
         self._C = np.empty((m, self.n))
         self._row_lower = np.empty(m)
         self._row_upper = np.empty(m)
+        self._row_active = np.ones(m, dtype=bool)
+        #: The most iterations one solve can take (the row QP's, with rows).
+        self.max_iterations = self._row_qp.max_iterations if m else self._box_iterations
 
     def set_regularisation(self, regularisation: Regularisation):
         if not isinstance(regularisation, Regularisation):
@@ -347,13 +354,13 @@ class CartesianController:
         else:
             rows = self._rows(q, dq, kinematics)
             qp = self._row_qp.solve(H, g, lower, upper, self._C, self._row_lower,
-                                    self._row_upper)
+                                    self._row_upper, self._row_active)
         ddq = np.minimum(np.maximum(qp.x, lower), upper)   # np.clip's result, in ~40 % of its time
         return CartesianSolution(ddq, qp, error, ddx_r, kinematics, manipulability, damping,
                                  posture_weight, rows, qp.slack_used)
 
     def _rows(self, q, dq, kinematics):
-        """Every constraint's rows, stacked into the preallocated ``C``, ``l``, ``u``."""
+        """Every constraint's rows, stacked into the preallocated ``C``, ``l``, ``u``, active."""
         out = []
         start = 0
         for constraint in self.constraints:
@@ -362,6 +369,7 @@ class CartesianController:
             self._C[start:stop] = rows.matrix
             self._row_lower[start:stop] = rows.lower
             self._row_upper[start:stop] = rows.upper
+            self._row_active[start:stop] = True if rows.active is None else rows.active
             start = stop
             out.append(rows)
         return tuple(out)

@@ -66,6 +66,8 @@ class QPSolution:
             ``None`` for a box QP.
         slack_used: the rows whose slack exceeds :data:`SLACK_TOLERANCE` (the row was not met
             as written: the joint bounds won); 0 for a box QP.
+        rows_sent: :class:`RowQP` only: the rows that could bind, sent to proxsuite (0: the
+            box QP was solved).
     """
 
     x: np.ndarray
@@ -75,6 +77,7 @@ class QPSolution:
     solve_time_us: float
     slack: Optional[np.ndarray] = None
     slack_used: int = 0
+    rows_sent: int = 0
 
     @property
     def solved(self) -> bool:
@@ -144,6 +147,13 @@ class BoxQP:
             return QPSolution(x=np.full(self.n, np.nan), z_box=np.zeros(self.n),
                               status=self.NON_FINITE_INPUT, iterations=0,
                               solve_time_us=(time.perf_counter() - start) * 1e6)
+        return self._solve_finite(H, g, lower, upper, start)
+
+    def _solve_finite(self, H, g, lower, upper, start, slack=None) -> QPSolution:
+        """:meth:`solve` past its check of the inputs.
+
+        ``start``: the solve's clock; ``slack``: the result's (for :class:`RowQP`).
+        """
         solver = self._solver
         H_bytes = np.asarray(H, dtype=float).tobytes()
         if not self._initialized:
@@ -174,12 +184,72 @@ class BoxQP:
             self._initialized = False
         elapsed = (time.perf_counter() - start) * 1e6
         return QPSolution(x=x, z_box=np.array(results.z), status=status,
-                          iterations=int(results.info.iter), solve_time_us=elapsed)
+                          iterations=int(results.info.iter), solve_time_us=elapsed, slack=slack)
 
 
 #: A row's slack above this (in the row's units: m/s^2 for a wall, N m for a torque) counts as
 #: used. proxsuite leaves an unneeded slack at ~1e-12 with the tolerances of :class:`BoxQP`.
 SLACK_TOLERANCE = 1e-8
+
+#: The outer iterations of :class:`RowQP`'s first attempt with hard rows (its inner cap is the
+#: QP's): every hard attempt of the pick-and-place with a wall and collision pairs and of the
+#: ``wall_live`` fault case ends within 6 (2-10 inner iterations in all); an attempt that does
+#: not falls back to the soft QP, which gives the same answer.
+HARD_ATTEMPT_MAX_ITER = 6
+
+
+class _Solver:
+    """One proxsuite dense solver of a fixed size and the arrays sent to it.
+
+    ``initialized`` is ``False`` when its next solve must start cold.
+    """
+
+    __slots__ = ('qp', 'initialized', 'H', 'g', 'C', 'lo', 'up', 'l_box', 'u_box')
+
+    def __init__(self, n, r, k, settings, slack_curvature=None, slack_weight=None):
+        """``n`` variables of which the last ``r`` are slacks (``slack_*`` given), ``k`` rows."""
+        self.qp = proxsuite.proxqp.dense.QP(n, 0, k, True)
+        for name, value in settings.items():
+            setattr(self.qp.settings, name, value)
+        if r:
+            # The slacks make every problem feasible and H is positive definite, so
+            # proxsuite's infeasibility detection can only be wrong: with its default (1e-4) it
+            # called "x <= 0.125, x - sigma <= -0.25" primal infeasible under the weight 1e4.
+            self.qp.settings.eps_primal_inf = 0.0
+            self.qp.settings.eps_dual_inf = 0.0
+        self.initialized = False
+        self.H = np.zeros((n, n))
+        self.H.reshape(-1)[(n + 1) * (n - r)::n + 1] = slack_curvature if r else 0.0
+        self.g = np.zeros(n)
+        self.g[n - r:] = slack_weight if r else 0.0
+        self.C = np.zeros((k, n))
+        self.lo = np.full(k, -np.inf)
+        self.up = np.full(k, np.inf)
+        self.l_box = np.zeros(n)
+        self.u_box = np.full(n, np.inf)
+
+    def solve(self, mu_in):
+        """Send the arrays (init when cold, else update) and solve, warm-started."""
+        qp = self.qp
+        if not self.initialized:
+            qp.init(self.H, self.g, None, None, self.C, self.lo, self.up, self.l_box,
+                    self.u_box, mu_in=mu_in)
+            self.initialized = True
+        else:
+            qp.update(H=self.H, g=self.g, C=self.C, l=self.lo, u=self.up, l_box=self.l_box,
+                      u_box=self.u_box, mu_in=mu_in)
+        qp.solve()
+        results = qp.results
+        if results.info.iter == 0 and not _complementary_rows(
+                results, self.C, self.lo, self.up, self.l_box, self.u_box):
+            # As in BoxQP: a 0-iteration solve that kept a stale solution (here also one
+            # warm-started from a problem with other rows); solve again cold.
+            settings = qp.settings
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            qp.solve()
+            settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            results = qp.results
+        return results
 
 
 class RowQP:
@@ -202,26 +272,49 @@ class RowQP:
     definite. Every slack above :data:`SLACK_TOLERANCE` is counted in
     :attr:`QPSolution.slack_used`.
 
-    In proxsuite (dense, one solver sized once for ``n + m`` variables, the inequality rows
-    and the box, warm-started like :class:`BoxQP` with its iteration caps, settings, cold start
-    after a failed solve and refusal of non-finite input): rows ``[C, -I] z <= u`` for
-    ``z = [x; sigma]`` and, for the two-sided rows only, ``[C, I] z >= l``; an upper-only row
-    (a wall) costs one proxsuite row, a two-sided one (a torque) two.
+    Only the rows that can bind are sent to proxsuite; the others cannot change the solution
+    and their slacks are 0:
+
+    - rows marked inactive by their constraint (``active``: a collision pair beyond its
+      detection distance);
+    - sides the box implies: ``C_i x <= u_i`` for every ``x`` of the box when
+      ``sum_j max(C_ij b_l,j, C_ij b_u,j) <= u_i`` (likewise the lower side). On the UR5e's
+      pick-and-place with a wall and collision pairs, no row can bind in ~90 % of the steps.
+
+    With no row left the QP is the :class:`BoxQP`. Otherwise the solution is first sought with
+    the rows hard (``n`` variables, one proxsuite row per row): where it solves with every row
+    multiplier ``|y_i| <= rho`` it is the soft QP's solution with ``sigma = 0`` (the KKT
+    conditions of the soft QP hold with the slacks' multipliers ``rho - |y_i| >= 0``). That
+    attempt is capped at :data:`HARD_ATTEMPT_MAX_ITER` outer iterations and skipped where a
+    slack is certainly needed (a row the box cannot meet on its own:
+    ``sum_j min(C_ij b_l,j, C_ij b_u,j) > u_i``) and after a solve that went to the soft QP,
+    until a solve without rows (so a state that defeats the attempt pays for it once, not
+    every step). Failing, the soft QP is solved (``n + r`` variables for ``r`` rows sent):
+    rows ``[C, -I] z <= u`` for ``z = [x; sigma]`` for the upper sides that can bind and
+    ``[C, I] z >= l`` for the lower ones. On the same steps the hard attempt's solves take
+    ~10 % less time than the soft QP's, and no more at the 99th percentile, with the slacks
+    used (``wall_live``) or not. proxsuite's solvers are sized once per size met, created on
+    first use (one per row count for the hard QP; for the soft one, one per count of rows and
+    of sides: upper-only rows give one per row count), each warm-started from its own previous
+    solution; all share :class:`BoxQP`'s settings and iteration caps, the refusal of
+    non-finite input, the cold start of every solver after a solve that did not succeed, and
+    the check of 0-iteration solves. :attr:`max_iterations` is the most one solve can take.
 
     Args:
         n: number of variables ``x``.
         m: number of rows (>= 1).
         two_sided: per row, whether it has a lower side (default: every row); an upper-only
-            row must be given ``l = -inf``.
+            row's ``l`` is ignored (give ``-inf``).
         slack_weight: ``rho``.
         slack_curvature: ``epsilon``.
         eps_abs, max_iter, max_iter_in: as :class:`BoxQP`.
+        hard_first: try the hard rows first (above); ``False``: always the soft QP.
     """
 
     NON_FINITE_INPUT = BoxQP.NON_FINITE_INPUT
 
     def __init__(self, n, m, slack_weight=1e4, slack_curvature=1.0, eps_abs=1e-11,
-                 max_iter=100, max_iter_in=20, two_sided=None):
+                 max_iter=100, max_iter_in=20, two_sided=None, hard_first=True):
         if int(n) != n or n < 1:
             raise InvalidParameterError(f'a QP needs n >= 1 variables, got {n}')
         if isinstance(m, bool) or int(m) != m or m < 1:
@@ -230,56 +323,59 @@ class RowQP:
                             ('slack_curvature', slack_curvature)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InvalidParameterError(f'{name} must be finite and > 0, got {value!r}')
-        # The box QP's solver settings, for n + m variables and 2 m rows.
+        # The box QP: the solve without rows, and the settings of every solver.
         self._box = BoxQP(n, eps_abs=eps_abs, max_iter=max_iter, max_iter_in=max_iter_in)
         self.n, self.m = int(n), int(m)
-        n, m = self.n, self.m
-        two_sided = np.ones(m, dtype=bool) if two_sided is None else np.array(two_sided, bool)
-        if two_sided.shape != (m,):
+        two_sided = np.ones(self.m, dtype=bool) if two_sided is None else np.array(
+            two_sided, bool)
+        if two_sided.shape != (self.m,):
             raise InvalidParameterError(f'two_sided must have {m} entries, got {two_sided!r}')
-        self._lower_rows = np.flatnonzero(two_sided)     # rows with a lower side
-        self._upper_only = np.flatnonzero(~two_sided)
-        k = m + self._lower_rows.size                    # proxsuite's inequality rows
-        self._k = k
-        settings = self._box._solver.settings
-        self._solver = proxsuite.proxqp.dense.QP(n + m, 0, k, True)
-        for name in ('eps_abs', 'eps_rel', 'check_duality_gap', 'eps_duality_gap_abs',
-                     'eps_duality_gap_rel', 'max_iter', 'max_iter_in', 'initial_guess',
-                     'verbose'):
-            setattr(self._solver.settings, name, getattr(settings, name))
-        # The slacks make every problem feasible and H is positive definite, so proxsuite's
-        # infeasibility detection can only be wrong: with its default (1e-4) it called
-        # "x <= 0.125, x - sigma <= -0.25" primal infeasible under the slack weight 1e4.
-        self._solver.settings.eps_primal_inf = 0.0
-        self._solver.settings.eps_dual_inf = 0.0
+        self._two_sided = two_sided
+        self._any_two_sided = bool(two_sided.any())
+        box_settings = self._box._solver.settings
+        self._settings = {name: getattr(box_settings, name) for name in (
+            'eps_abs', 'eps_rel', 'check_duality_gap', 'eps_duality_gap_abs',
+            'eps_duality_gap_rel', 'max_iter', 'max_iter_in', 'initial_guess', 'verbose')}
+        self._hard_settings = dict(self._settings, max_iter=min(int(max_iter),
+                                                                HARD_ATTEMPT_MAX_ITER))
+        self.hard_first = bool(hard_first)
+        #: The most iterations one solve can take (a failed hard attempt, then the soft QP).
+        self.max_iterations = int(max_iter) * (int(max_iter_in) + 1) + (
+            self._hard_settings['max_iter'] * (int(max_iter_in) + 1) if hard_first else 0)
         self._mu_in = self._box._mu_in
-        self._initialized = False
-        self._H = np.zeros((n + m, n + m))
-        self._H[n:, n:] = float(slack_curvature) * np.eye(m)
-        self._g = np.zeros(n + m)
-        self._g[n:] = float(slack_weight)
-        self._C = np.zeros((k, n + m))
-        self._C[:m, n:] = -np.eye(m)
-        self._C[m:, n:] = np.eye(m)[self._lower_rows]
-        self._l = np.full(k, -np.inf)
-        self._u = np.full(k, np.inf)
-        self._l_box = np.zeros(n + m)
-        self._u_box = np.full(n + m, np.inf)
+        self._soft = {}       # (rows, upper sides, lower sides) -> _Solver
+        self._hard = {}       # rows -> _Solver
+        self._soft_before = False
+        self._no_slack = np.zeros(self.m)
+        self._no_slack.setflags(write=False)
         self.slack_weight = float(slack_weight)
+        self.slack_curvature = float(slack_curvature)
 
-    def solve(self, H, g, lower, upper, C, row_lower, row_upper) -> QPSolution:
+    def _cold(self):
+        """Every solver starts cold at its next solve."""
+        self._box._initialized = False
+        for solver in self._soft.values():
+            solver.initialized = False
+        for solver in self._hard.values():
+            solver.initialized = False
+
+    def solve(self, H, g, lower, upper, C, row_lower, row_upper, active=None) -> QPSolution:
         """Solve the QP above; ``C`` is ``(m, n)``, ``row_lower``/``row_upper`` may be +-inf.
 
-        Arrays of floats (the hot path converts nothing). A row with ``l > u``, a NaN, or a
-        side infinite the wrong way is refused as non-finite input. The result's ``x`` and
-        ``z_box`` are those of the ``n`` variables; ``slack`` holds ``sigma``.
+        Arrays of floats (the hot path converts nothing); ``active``: ``m`` booleans, the rows
+        that may bind (default all). A row with ``l > u``, a NaN, or a side infinite the wrong
+        way is refused as non-finite input, active or not. The result's ``x`` and ``z_box`` are
+        those of the ``n`` variables; ``slack`` holds every row's ``sigma`` (0 for the rows not
+        sent), :attr:`QPSolution.rows_sent` how many rows went to proxsuite.
         """
         start = time.perf_counter()
         n, m = self.n, self.m
-        if C.shape != (m, n) or row_lower.shape != (m,) or row_upper.shape != (m,):
+        if C.shape != (m, n) or row_lower.shape != (m,) or row_upper.shape != (m,) or (
+                active is not None and np.shape(active) != (m,)):
             raise InvalidParameterError(
-                f'rows of shape {C.shape}, {row_lower.shape}, {row_upper.shape}: expected '
-                f'({m}, {n}), ({m},), ({m},)')
+                f'rows of shape {C.shape}, {row_lower.shape}, {row_upper.shape}' + (
+                    '' if active is None else f', active {np.shape(active)}')
+                + f': expected ({m}, {n}), ({m},), ({m},)')
         flat = C.reshape(-1)
         with np.errstate(over='ignore', invalid='ignore'):
             # C finite; no side NaN, no upper side -inf, no lower side +inf (u - l >= 0 is
@@ -288,48 +384,132 @@ class RowQP:
                       and (row_upper - row_lower).min() >= 0.0
                       and _finite_unguarded(H, g, lower, upper))
         if not finite:
-            self._initialized = False
+            self._cold()
+            self._soft_before = False
             return QPSolution(x=np.full(n, np.nan), z_box=np.zeros(n),
                               status=self.NON_FINITE_INPUT, iterations=0,
                               solve_time_us=(time.perf_counter() - start) * 1e6,
                               slack=np.full(m, np.nan), slack_used=0)
-        big_H, big_g, big_C = self._H, self._g, self._C
-        big_H[:n, :n] = H
-        big_g[:n] = g
-        big_C[:m, :n] = C
-        if self._lower_rows.size:
-            big_C[m:, :n] = C[self._lower_rows]
-            self._l[m:] = row_lower[self._lower_rows]
-        self._u[:m] = row_upper
-        self._l_box[:n] = lower
-        self._u_box[:n] = upper
-        solver = self._solver
-        if not self._initialized:
-            solver.init(big_H, big_g, None, None, big_C, self._l, self._u, self._l_box,
-                        self._u_box, mu_in=self._mu_in)
-            self._initialized = True
-        else:
-            solver.update(H=big_H, g=big_g, C=big_C, l=self._l, u=self._u, l_box=self._l_box,
-                          u_box=self._u_box, mu_in=self._mu_in)
-        solver.solve()
-        results = solver.results
-        if results.info.iter == 0 and not _complementary(
-                results.x[:n], results.z[self._k:self._k + n], lower, upper):
-            # As in BoxQP: a 0-iteration solve that kept a stale solution; solve cold.
-            settings = solver.settings
-            settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
-            solver.solve()
-            settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            results = solver.results
+        # The extremes of C_i x over the box, C+ b_u + C- b_l and C+ b_l + C- b_u with
+        # C+ = max(C, 0): a side beyond them cannot bind.
+        spread = np.maximum(C, 0.0).dot(upper - lower)
+        highest = C.dot(lower) + spread
+        binding = upper_side = highest > row_upper
+        if active is not None:
+            upper_side &= active
+        lower_side = lowest = None
+        if self._any_two_sided:
+            lowest = C.dot(upper) - spread
+            lower_side = (lowest < row_lower) & self._two_sided
+            if active is not None:
+                lower_side &= active
+            binding = upper_side | lower_side
+        if not binding.any():
+            self._soft_before = False
+            solution = self._box._solve_finite(H, g, lower, upper, start, self._no_slack)
+            if not solution.solved:
+                self._cold()
+            return solution
+        rows = binding.nonzero()[0]
+        iterations = 0
+        if self.hard_first and not self._soft_before:
+            # A row the box cannot meet on its own needs its slack: no hard attempt.
+            C_rows = C[rows]
+            if lowest is None:
+                hopeless = (C_rows.dot(upper) - spread[rows] > row_upper[rows]).any()
+            else:
+                hopeless = ((lowest[rows] > row_upper[rows]).any()
+                            or (self._two_sided[rows] & (highest[rows] < row_lower[rows])).any())
+            if not hopeless:
+                results, iterations = self._solve_hard(H, g, lower, upper, C_rows, rows,
+                                                       row_lower, row_upper)
+                if results is not None:
+                    return QPSolution(
+                        x=np.array(results.x), z_box=np.array(results.z[rows.size:]),
+                        status='PROXQP_SOLVED', iterations=iterations,
+                        solve_time_us=(time.perf_counter() - start) * 1e6,
+                        slack=self._no_slack, slack_used=0, rows_sent=int(rows.size))
+        results = self._solve_soft(H, g, lower, upper, C, rows, upper_side, lower_side,
+                                   row_lower, row_upper)
+        iterations += int(results.info.iter)
         status = results.info.status.name
         z = np.array(results.x)
         if status != 'PROXQP_SOLVED' or not math.isfinite(z.dot(z)):
-            self._initialized = False
-        slack = z[n:]
-        elapsed = (time.perf_counter() - start) * 1e6
-        return QPSolution(x=z[:n], z_box=np.array(results.z[self._k:self._k + n]), status=status,
-                          iterations=int(results.info.iter), solve_time_us=elapsed,
-                          slack=slack, slack_used=int(np.count_nonzero(slack > SLACK_TOLERANCE)))
+            self._cold()
+        slack = np.zeros(m)
+        slack[rows] = z[n:]
+        slack_used = int(np.count_nonzero(slack > SLACK_TOLERANCE))
+        self._soft_before = True
+        k = results.z.size - n - rows.size
+        return QPSolution(x=z[:n], z_box=np.array(results.z[k:k + n]), status=status,
+                          iterations=iterations, solve_time_us=(time.perf_counter() - start) * 1e6,
+                          slack=slack, slack_used=slack_used, rows_sent=int(rows.size))
+
+    def _solve_hard(self, H, g, lower, upper, C_rows, rows, row_lower, row_upper):
+        """The QP with ``rows`` hard: ``(results, iterations)``.
+
+        ``results`` is ``None`` unless it solved with every multiplier within ``rho``.
+        """
+        r = rows.size
+        solver = self._hard.get(r)
+        if solver is None:
+            solver = self._hard[r] = _Solver(self.n, 0, r, self._hard_settings)
+        solver.H[:] = H
+        solver.g[:] = g
+        solver.C[:] = C_rows
+        if self._any_two_sided:
+            solver.lo[:] = np.where(self._two_sided[rows], row_lower[rows], -np.inf)
+        solver.up[:] = row_upper[rows]
+        solver.l_box[:] = lower
+        solver.u_box[:] = upper
+        results = solver.solve(self._mu_in)
+        iterations = int(results.info.iter)
+        if results.info.status.name == 'PROXQP_SOLVED':
+            multipliers = results.z[:r]
+            x = results.x
+            if (math.isfinite(x.dot(x)) and math.isfinite(multipliers.dot(multipliers))
+                    and np.abs(multipliers).max() <= self.slack_weight):
+                self._soft_before = False
+                return results, iterations
+        # Not met as hard rows (or not in time): the soft QP decides; this solver starts cold.
+        solver.initialized = False
+        return None, iterations
+
+    def _solve_soft(self, H, g, lower, upper, C, rows, upper_side, lower_side, row_lower,
+                    row_upper):
+        """The soft QP of ``rows``: one slack each, one proxsuite row per side that can bind."""
+        n, r = self.n, rows.size
+        if lower_side is None:            # upper sides only: the slack block is -I
+            uppers, lowers = None, None
+            ku, kl = r, 0
+        else:
+            uppers = upper_side[rows].nonzero()[0]           # positions in rows
+            lowers = lower_side[rows].nonzero()[0]
+            ku, kl = uppers.size, lowers.size
+        key = (r, ku, kl)
+        solver = self._soft.get(key)
+        if solver is None:
+            solver = self._soft[key] = _Solver(n + r, r, ku + kl, self._settings,
+                                               self.slack_curvature, self.slack_weight)
+            if uppers is None:
+                solver.C[:, n:] = -np.eye(r)
+        solver.H[:n, :n] = H
+        solver.g[:n] = g
+        if uppers is None:
+            solver.C[:, :n] = C[rows]
+            solver.up[:] = row_upper[rows]
+        else:
+            block = solver.C
+            block[:, n:] = 0.0
+            block[:ku, :n] = C[rows[uppers]]
+            block[np.arange(ku), n + uppers] = -1.0
+            solver.up[:ku] = row_upper[rows[uppers]]
+            block[ku:, :n] = C[rows[lowers]]
+            block[np.arange(ku, ku + kl), n + lowers] = 1.0
+            solver.lo[ku:] = row_lower[rows[lowers]]
+        solver.l_box[:n] = lower
+        solver.u_box[:n] = upper
+        return solver.solve(self._mu_in)
 
 
 def _finite(H, g, lower, upper) -> bool:
@@ -355,6 +535,14 @@ def _complementary(x, z, lower, upper, tol=1e-9):
     inactive_upper = (z > tol) & (x < upper - slack)
     inactive_lower = (z < -tol) & (x > lower + slack)
     return not (inactive_upper.any() or inactive_lower.any())
+
+
+def _complementary_rows(results, C, row_lower, row_upper, l_box, u_box):
+    """:func:`_complementary` of the box and of the rows (an infinite side is never active)."""
+    k = row_lower.size
+    with np.errstate(invalid='ignore'):
+        return (_complementary(results.x, results.z[k:], l_box, u_box)
+                and _complementary(C.dot(results.x), results.z[:k], row_lower, row_upper))
 
 
 def joint_space_reference(q_desired, q, dq, stiffness, damping):

@@ -154,18 +154,30 @@ def test_capped_solves_report_it_and_the_next_starts_cold():
     qp = RowQP(6, 3, max_iter=1, max_iter_in=1)
     statuses = [qp.solve(*random_problem(rng, 6, 3)).status for _ in range(20)]
     assert 'PROXQP_MAX_ITER_REACHED' in statuses
-    assert qp.solve(*random_problem(rng, 6, 3)).iterations <= 2 * (1 + 1)
+    assert qp.max_iterations == 2 * (1 + 1)      # the hard attempt's and the soft QP's
+    assert all(qp.solve(*random_problem(rng, 6, 3)).iterations <= qp.max_iterations
+               for _ in range(20))
 
 
-def test_upper_only_rows_ignore_their_lower_side_and_use_fewer_rows():
-    both, upper_only = RowQP(2, 1), RowQP(2, 1, two_sided=[False])
-    assert (both._k, upper_only._k) == (2, 1)
-    H, g, box = np.eye(2), np.array([-3.0, 0.0]), np.array([5.0, 5.0])
+@pytest.mark.parametrize('hard_first', [True, False])
+def test_upper_only_rows_ignore_their_lower_side_and_use_fewer_rows(hard_first):
+    both = RowQP(2, 1, hard_first=hard_first)
+    upper_only = RowQP(2, 1, two_sided=[False], hard_first=hard_first)
+    H, box = np.eye(2), np.array([5.0, 5.0])
     C = np.array([[1.0, 0.0]])
-    a = both.solve(H, g, -box, box, C, np.array([-np.inf]), np.array([1.0]))
-    b = upper_only.solve(H, g, -box, box, C, np.array([-np.inf]), np.array([1.0]))
+    # Towards x0 = -3: the two-sided row's lower side 0.9 binds, the upper-only row's is ignored.
+    g = np.array([3.0, 0.0])
+    a = both.solve(H, g, -box, box, C, np.array([0.9]), np.array([1.0]))
+    b = upper_only.solve(H, g, -box, box, C, np.array([0.9]), np.array([1.0]))
+    assert a.x[0] == pytest.approx(0.9, abs=1e-9) and a.rows_sent == 1
+    assert b.x[0] == pytest.approx(-3.0, abs=1e-9) and b.rows_sent == 1
+    # Towards x0 = +3 both meet the upper side, with one proxsuite row for it.
+    a = both.solve(H, -g, -box, box, C, np.array([-np.inf]), np.array([1.0]))
+    b = upper_only.solve(H, -g, -box, box, C, np.array([0.9]), np.array([1.0]))
     np.testing.assert_allclose(a.x, b.x, atol=1e-9)
     assert b.x[0] == pytest.approx(1.0, abs=1e-9)
+    if not hard_first:
+        assert set(both._soft) == {(1, 1, 1), (1, 1, 0)} and set(upper_only._soft) == {(1, 1, 0)}
 
 
 @pytest.mark.parametrize('kwargs, match', [
@@ -184,3 +196,75 @@ def test_rows_of_the_wrong_shape_are_refused():
     with pytest.raises(InvalidParameterError, match='expected'):
         qp.solve(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.ones((2, 2)),
                  np.zeros(2), np.ones(2))
+
+
+def all_rows_reference(H, g, lower, upper, C, row_lower, row_upper, active, rho=1e4, eps=1.0):
+    """The soft QP with every row in it, an inactive one as ``0 <= 0`` (a fresh solver).
+
+    The formulation the row QP had before it left rows out: ``n + m`` variables, rows
+    ``[C, -I] z <= u`` and ``[C, I] z >= l``, tight tolerances.
+    """
+    n, m = C.shape[1], C.shape[0]
+    C = np.where(active[:, None], C, 0.0)
+    row_upper = np.where(active, row_upper, 0.0)
+    row_lower = np.where(active, row_lower, -np.inf)
+    big_H = np.zeros((n + m, n + m))
+    big_H[:n, :n] = H
+    big_H[n:, n:] = eps * np.eye(m)
+    big_g = np.concatenate((g, np.full(m, rho)))
+    big_C = np.block([[C, -np.eye(m)], [C, np.eye(m)]])
+    big_l = np.concatenate((np.full(m, -np.inf), row_lower))
+    big_u = np.concatenate((row_upper, np.full(m, np.inf)))
+    qp = proxsuite.proxqp.dense.QP(n + m, 0, 2 * m, True)
+    qp.settings.eps_abs = 1e-10     # 1e-12 does not converge under the slack weight 1e4
+    qp.settings.eps_rel = 0.0
+    qp.settings.check_duality_gap = True
+    qp.settings.eps_duality_gap_abs = 1e-9
+    qp.settings.max_iter = 100000
+    qp.settings.eps_primal_inf = 0.0
+    qp.settings.eps_dual_inf = 0.0
+    qp.init(big_H, big_g, None, None, big_C, big_l, big_u, np.concatenate((lower, np.zeros(m))),
+            np.concatenate((upper, np.full(m, np.inf))))
+    qp.solve()
+    z = np.array(qp.results.x)
+    return qp.results.info.status.name, z[:n], z[n:]
+
+
+@pytest.mark.parametrize('hard_first', [True, False])
+@pytest.mark.parametrize('seed', [0, 1])
+def test_leaving_rows_out_changes_nothing(seed, hard_first):
+    # A warm-started sequence of random problems: some rows inactive (given junk that would
+    # bind), some implied by the box, some the box cannot meet (their slack is used), the
+    # active set changing every solve; against the QP with every row in it.
+    rng = np.random.default_rng(seed)
+    n, m = 6, 8
+    qp = RowQP(n, m, two_sided=rng.random(m) < 0.5, hard_first=hard_first)
+    sent, slacked = set(), 0
+    for _ in range(400):
+        H, g, lower, upper, C, row_lower, row_upper = random_problem(rng, n, m)
+        row_lower[~qp._two_sided] = -np.inf
+        active = rng.random(m) < rng.choice([0.0, 0.3, 0.8, 1.0])
+        far = rng.random(m) < 0.3            # implied by the box
+        reach = np.abs(C) @ np.maximum(-lower, upper)
+        row_upper[far] = reach[far] + rng.uniform(0.0, 1.0)
+        row_lower[far & qp._two_sided] = -reach[far & qp._two_sided] - 1.0
+        beyond = rng.random(m) < 0.1         # the box cannot meet it
+        row_upper[beyond] = -reach[beyond] - rng.uniform(0.1, 2.0)
+        row_lower[beyond] = -np.inf
+        junk = rng.normal(size=(m, n))
+        C_sent = np.where(active[:, None], C, junk)
+        u_sent = np.where(active, row_upper, -50.0)
+        l_sent = np.where(active, row_lower, -np.inf)
+        solution = qp.solve(H, g, lower, upper, C_sent, l_sent, u_sent, active)
+        status, x, slack = all_rows_reference(H, g, lower, upper, C, row_lower, row_upper,
+                                              active)
+        assert solution.solved and status == 'PROXQP_SOLVED', (solution.status, status)
+        np.testing.assert_allclose(solution.x, x, atol=1e-8)       # measured: 1.3e-10
+        np.testing.assert_allclose(solution.slack, slack, atol=1e-8)
+        assert solution.slack_used == int((slack > 1e-6).sum())
+        assert np.all(solution.slack[~active] == 0.0)
+        assert solution.rows_sent <= int(active.sum())
+        sent.add(solution.rows_sent)
+        slacked += solution.slack_used > 0
+    assert 0 in sent and len(sent) >= 4 and slacked >= 20
+    assert bool(qp._hard) == hard_first

@@ -16,11 +16,13 @@ r"""What every constraint of the Cartesian QP shares: the interface and the type
 
 A constraint turns the state of one step into rows ``l <= C \ddot q <= u`` of the QP (31)
 (:class:`~joint_limits_qp.qp.RowQP`): each row gets its own slack, so the QP stays feasible and
-the joint bounds (the box) always win; a row whose slack is used is reported by the step.
+the joint bounds (the box) always win; a row whose slack is used is reported by the step. A
+constraint may mark rows inactive for the step (:attr:`ConstraintRows.active`): they are left
+out of the QP.
 """
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple, Tuple
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -38,6 +40,9 @@ class ConstraintRows(NamedTuple):
             negative: outside).
         viable: per row, whether the state is in the constraint's viable set (it can still be
             kept with the configured braking).
+        active: per row, whether it can bind at this state (``None``: every row); an inactive
+            row (a collision pair beyond its detection distance) is not sent to the QP, its
+            slack is 0. Its ``matrix`` row and sides are still valid (``0 <= 0``).
     """
 
     name: str
@@ -47,6 +52,7 @@ class ConstraintRows(NamedTuple):
     upper: np.ndarray
     margin: np.ndarray
     viable: np.ndarray
+    active: Optional[np.ndarray] = None
 
 
 class Constraint(ABC):

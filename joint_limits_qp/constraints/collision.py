@@ -451,8 +451,10 @@ class CollisionDistance(Constraint):
             upper[active] = bound + (drift_b - drift_a)
             viable[active] = (gap >= 0.0) & ((approach <= 0.0) | (
                 approach * approach <= 2.0 * self.braking * np.maximum(gap, 0.0)))
+        mask = np.zeros(k, dtype=bool)
+        mask[active] = True
         return ConstraintRows(self.name, self.labels, matrix, self._lower, upper,
-                              distance - self.min_distance, viable)
+                              distance - self.min_distance, viable, mask)
 
     def witnesses(self, q) -> Tuple[Witness, ...]:
         """Every pair's :class:`Witness` at ``q``, in the base frame.
