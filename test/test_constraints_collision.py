@@ -224,10 +224,22 @@ def test_far_pairs_are_inactive_and_near_ones_are_not(model):
     far = distance > 0.45
     assert far.any() and (~far).any()
     assert constraint.active == int((~far).sum())
+    np.testing.assert_array_equal(rows.active, ~far)      # the row QP leaves them out
     assert np.all(rows.matrix[far] == 0.0) and np.all(rows.upper[far] == 0.0)
     assert np.all(np.abs(rows.matrix[~far]).sum(axis=1) > 0.0)
     assert np.all(rows.lower == -np.inf) and rows.matrix.shape == (constraint.n_rows, 6)
     assert not constraint.two_sided
+
+
+def test_without_a_pair_within_detection_no_row_is_active(model):
+    constraint = CollisionDistance(model, 0.002, detection=0.03, min_distance=0.0)
+    dq = np.full(6, 0.3)
+    rows = constraint.rows(HOME, dq, model.kinematics(HOME, dq))
+    assert constraint.active == 0 and not rows.active.any()
+    assert np.all(rows.matrix == 0.0) and np.all(rows.upper == 0.0) and rows.viable.all()
+    np.testing.assert_allclose(rows.margin, constraint.distances(HOME), atol=1e-12)
+    with pytest.raises(ValueError):       # shared between steps: read-only
+        rows.matrix[0, 0] = 1.0
 
 
 # -- the QP --------------------------------------------------------------------------------

@@ -77,9 +77,33 @@ from ..model import package_file
 
 #: coal's GJK tolerance (m) for the distances of pairs without a closed form.
 GJK_TOLERANCE = 1e-9
-#: Cyclic index shifts: (a x b)_i = a_{i+1} b_{i+2} - a_{i+2} b_{i+1}.
-_NEXT = np.array((1, 2, 0))
-_AFTER = np.array((2, 0, 1))
+
+
+def _body_map():
+    r"""The Levi-Civita symbol ``E`` (9 x 3) and the 24 x 12 map ``B`` of :func:`_point_terms`.
+
+    ``(a b^T).reshape(9) @ E = a \times b``. ``B`` takes a body's ``[a_o; \alpha;
+    (\omega [v_o; \omega]^T).reshape(18)]`` to ``[a_o + \omega \times v_o;
+    E \alpha + (\omega \omega^T - |\omega|^2 I).reshape(9)]``.
+    """
+    levi_civita = np.zeros((9, 3))
+    body = np.zeros((24, 12))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        for sign, (b, c) in ((1.0, (j, k)), (-1.0, (k, j))):
+            levi_civita[3 * b + c, i] = sign
+            body[6 + 6 * b + c, i] += sign              # (omega x v_o)_i
+            body[3 + i, 3 + 3 * b + c] += sign          # (E alpha)_{3b+c}
+    for i in range(3):
+        body[i, i] = 1.0                                # a_o
+        for b in range(3):
+            body[6 + 6 * i + 3 + b, 3 + 3 * i + b] += 1.0      # omega_i omega_b
+            body[6 + 6 * b + 3 + b, 3 + 3 * i + i] -= 1.0      # -|omega|^2 on the diagonal
+    levi_civita.setflags(write=False)
+    body.setflags(write=False)
+    return levi_civita, body
+
+
+_LEVI_CIVITA, _BODY_MAP = _body_map()
 
 
 def default_collision_model_path() -> Path:
@@ -334,6 +358,7 @@ class CollisionDistance(Constraint):
             geom.addCollisionPair(pin.CollisionPair(index[first], index[second]))
         self._geom = geom
         self._geom_data = self._new_geometry_data()
+        # The results' wrappers, kept: indexing coal's vector makes new ones (~4x the cost).
         self._results = list(self._geom_data.distanceResults)
         # The joints the pairs' bodies move with; slot 0 is the world (no motion).
         self._joints = tuple(sorted(set(joints)))
@@ -357,11 +382,15 @@ class CollisionDistance(Constraint):
         self._data = pm.createData()
         self._order = None if model._identity_order else model._index   # model -> controller
         self._lower = np.full(k, -np.inf)
-        self._lower.setflags(write=False)
-        self._distance = np.empty(k)
-        self._point_a = np.empty((k, 3))
-        self._point_b = np.empty((k, 3))
-        self._normal = np.empty((k, 3))
+        self._slots = np.concatenate((self._slot_a, self._slot_b))
+        # The rows of a step without a pair within detection (shared: read-only).
+        self._no_matrix = np.zeros((k, model.n))
+        self._no_upper = np.zeros(k)
+        self._all_viable = np.ones(k, dtype=bool)
+        self._none_active = np.zeros(k, dtype=bool)
+        for array in (self._lower, self._slots, self._no_matrix, self._no_upper,
+                      self._all_viable, self._none_active):
+            array.setflags(write=False)
         #: Rows active at the last :meth:`rows` (pairs within ``detection``).
         self.active = 0
 
@@ -381,29 +410,15 @@ class CollisionDistance(Constraint):
         """The fastest approach (m/s) at which a pair entering ``detection`` is still viable."""
         return math.sqrt(2.0 * self.braking * (self.detection - self.min_distance - self.margin))
 
-    def _distances(self, data, geom_data, pairs=None):
-        """Distances of every pair (coal), witness points and normals of ``pairs``.
-
-        From ``data``'s placements; ``pairs``: indices (default all) or a function of the
-        distances giving them.
-        """
+    def _witness_arrays(self, data, geom_data):
+        """Every pair's distance, witness points and normal (coal), from ``data``'s placements."""
         pin.updateGeometryPlacements(self.model.model, data, self._geom, geom_data)
         pin.computeDistances(self._geom, geom_data)
-        # The results' wrappers, kept: indexing coal's vector makes new ones (~4x the cost).
-        results = self._results if geom_data is self._geom_data else list(
-            geom_data.distanceResults)
-        distance = np.array([result.min_distance for result in results])
-        if pairs is None:
-            pairs = range(self.n_rows)
-        elif callable(pairs):
-            pairs = pairs(distance)
-        point_a, point_b, normal = self._point_a, self._point_b, self._normal
-        if len(pairs):
-            picked = [results[int(k)] for k in pairs]
-            point_a[pairs] = [result.getNearestPoint1() for result in picked]
-            point_b[pairs] = [result.getNearestPoint2() for result in picked]
-            normal[pairs] = [result.normal for result in picked]
-        return distance, point_a, point_b, normal, pairs
+        results = list(geom_data.distanceResults)
+        return (np.array([result.min_distance for result in results]),
+                np.array([result.getNearestPoint1() for result in results]),
+                np.array([result.getNearestPoint2() for result in results]),
+                np.array([result.normal for result in results]))
 
     def rows(self, q, dq, kinematics) -> ConstraintRows:
         r"""One row per pair: the module's inequality, or ``0 <= 0`` beyond ``detection``.
@@ -411,50 +426,55 @@ class CollisionDistance(Constraint):
         Its own pinocchio data: one pass of ``computeJointJacobiansTimeVariation`` gives the
         placements, the world Jacobians ``J`` and ``\dot J``; a body's spatial velocity and
         acceleration at ``ddq = 0`` are ``J_X dq`` and ``\dot J_X dq`` (``J_X``: the columns
-        of its joint's support). Only the pairs within ``detection`` are differentiated.
+        of its joint's support). Only the pairs within ``detection`` are differentiated
+        (:func:`_point_terms`); the others are marked inactive.
         """
         pm, data = self.model.model, self._data
         model = self.model
         qm, dqm = model._to_model(q), model._to_model(dq)
         pin.computeJointJacobiansTimeVariation(pm, data, qm, dqm)
-        detection = self.detection
-        distance, point_a, point_b, normal, active = self._distances(
-            data, self._geom_data, lambda d: np.flatnonzero(d <= detection))
+        pin.updateGeometryPlacements(pm, data, self._geom, self._geom_data)
+        pin.computeDistances(self._geom, self._geom_data)
         k = self.n_rows
-        self.active = int(active.size)
-        matrix = np.zeros((k, model.n))
-        upper = np.zeros(k)
-        viable = np.ones(k, dtype=bool)
-        if active.size:
-            jacobian, rate = data.J, data.dJ                     # 6 x nv, WORLD
-            masked = self._support * dqm                          # slot x nv
-            velocities = masked.dot(jacobian.T)                   # slot x 6: [v_o; omega]
-            accelerations = masked.dot(rate.T)                    # slot x 6: [a_o; alpha]
-            m = active.size
-            slots = np.concatenate((self._slot_a[active], self._slot_b[active]))
-            n = normal[active]
-            both, drift = _point_terms(np.concatenate((n, n)),
-                                       np.concatenate((point_a[active], point_b[active])),
-                                       jacobian, self._support[slots], velocities[slots],
-                                       accelerations[slots])
-            rows = both[:m] - both[m:]                     # n^T (J_A - J_B), model order
-            drift_a, drift_b = drift[:m], drift[m:]
-            approach = rows.dot(dqm)                       # -dd: the speed towards d_min
-            gap = distance[active] - (self.min_distance + self.margin)
-            if m <= 8:       # numpy's per-call cost dominates for a few pairs
-                bound = np.array([self._bound(x, v) for x, v in zip(
-                    gap.tolist(), approach.tolist(), strict=True)])
-            else:
-                bound = wall_acceleration_bound(gap, approach, self.braking, self.dt,
-                                                self.method, self.p)
-            matrix[active] = rows if self._order is None else rows[:, self._order]
-            upper[active] = bound + (drift_b - drift_a)
-            viable[active] = (gap >= 0.0) & ((approach <= 0.0) | (
+        results = self._results
+        distance = np.array([result.min_distance for result in results])
+        margin = distance - self.min_distance
+        mask = distance <= self.detection
+        if not mask.any():
+            self.active = 0
+            return ConstraintRows(self.name, self.labels, self._no_matrix, self._lower,
+                                  self._no_upper, margin, self._all_viable, self._none_active)
+        index = mask.nonzero()[0]
+        self.active = m = index.size
+        picked = [results[i] for i in index.tolist()]
+        points = np.array([result.getNearestPoint1() for result in picked]
+                          + [result.getNearestPoint2() for result in picked])
+        normal = np.array([result.normal for result in picked])
+        terms = _point_terms(np.concatenate((normal, normal)), points, data.J, data.dJ,
+                             self._support, dqm, self._slots[np.concatenate((index, index + k))])
+        difference = terms[:m] - terms[m:]
+        rows = difference[:, :-1]                      # n^T (J_A - J_B), model order
+        approach = rows.dot(dqm)                       # -dd: the speed towards d_min
+        gap = distance[index] - (self.min_distance + self.margin)
+        if m <= 16:      # numpy's per-call cost dominates for a few pairs (measured)
+            bound, braking = VirtualWall.bound, self.braking
+            pairs = list(zip(gap.tolist(), approach.tolist(), strict=True))
+            bounds = np.array([bound(self, x, v) for x, v in pairs])
+            viable_pairs = [x >= 0.0 and (v <= 0.0 or v * v <= 2.0 * braking * x)
+                            for x, v in pairs]
+        else:
+            bounds = wall_acceleration_bound(gap, approach, self.braking, self.dt, self.method,
+                                             self.p)
+            viable_pairs = (gap >= 0.0) & ((approach <= 0.0) | (
                 approach * approach <= 2.0 * self.braking * np.maximum(gap, 0.0)))
-        mask = np.zeros(k, dtype=bool)
-        mask[active] = True
-        return ConstraintRows(self.name, self.labels, matrix, self._lower, upper,
-                              distance - self.min_distance, viable, mask)
+        matrix = np.zeros((k, model.n))
+        matrix[index] = rows if self._order is None else rows[:, self._order]
+        upper = np.zeros(k)
+        upper[index] = bounds - difference[:, -1]    # + n^T (dJ_B dq - dJ_A dq)
+        viable = np.ones(k, dtype=bool)
+        viable[index] = viable_pairs
+        return ConstraintRows(self.name, self.labels, matrix, self._lower, upper, margin,
+                              viable, mask)
 
     def witnesses(self, q) -> Tuple[Witness, ...]:
         """Every pair's :class:`Witness` at ``q``, in the base frame.
@@ -464,7 +484,7 @@ class CollisionDistance(Constraint):
         model = self.model
         data = model.model.createData()
         pin.forwardKinematics(model.model, data, model._to_model(np.asarray(q, dtype=float)))
-        distance, point_a, point_b, normal, _ = self._distances(
+        distance, point_a, point_b, normal = self._witness_arrays(
             data, self._new_geometry_data())
         inverse = model._base_inverse
         return tuple(Witness(float(distance[k]), inverse.act(point_a[k]),
@@ -476,29 +496,36 @@ class CollisionDistance(Constraint):
         return np.array([witness.distance for witness in self.witnesses(q)])
 
 
-def _point_terms(normal, points, jacobian, support, velocities, accelerations):
-    r"""Per pair, ``n^T J(p)`` and ``n^T \dot J(p) \dot q`` of the body point at ``p``.
+def _point_terms(normal, points, jacobian, rate, support, dq, slots):
+    r"""Per body point, ``[n^T J(p), n^T \dot J(p) \dot q]`` (``(k, nv + 1)``).
 
-    With the body's world-frame (spatial) Jacobian (``jacobian`` times its ``support`` mask),
-    velocity ``[v_o; \omega]`` and acceleration ``[a_o; \alpha]`` at ``\ddot q = 0``:
-    ``n^T J(p) = [n; p \times n]^T J`` and the classical acceleration
-    ``a_o + \alpha \times p + \omega \times (v_o + \omega \times p)``, whose component along
-    ``n`` is ``[n; p \times n] . [a_o; \alpha] + n . (\omega \times v_o)
-    + (n . \omega)(\omega . p) - |\omega|^2 (n . p)``.
+    ``normal``, ``points``: ``(k, 3)``; ``slots``: each point's body (a row of ``support``,
+    the mask of the velocity columns its joint moves with); ``jacobian``, ``rate``: the world
+    (spatial) ``J`` and ``\dot J`` (6 x nv). With a body's velocity ``[v_o; \omega] = J_X dq``
+    and acceleration ``[a_o; \alpha] = \dot J_X dq`` at ``\ddot q = 0`` (``J_X``: ``J`` on the
+    body's support), ``n^T J(p) = [n; p \times n]^T J_X`` and the component along ``n`` of the
+    classical acceleration ``a_o + \alpha \times p + \omega \times (v_o + \omega \times p)``
+    is ``n . (a_o + \omega \times v_o) + (p \times n) . \alpha + (n . \omega)(\omega . p)
+    - |\omega|^2 (n . p)``.
+
+    Both are linear in the point's features ``f = [n; (p n^T).reshape(9)]``
+    (``p \times n = (p n^T) E``, :func:`_body_map`): ``f^T K_X`` with the body's 12 x (nv + 1)
+    ``K_X = [[J_v; E J_\omega] masked by its support, [a_o + \omega \times v_o;
+    E \alpha + \omega \omega^T - |\omega|^2 I]]``, one product for every point and body:
+    numpy's per-call cost, not the arithmetic, is what a step pays for.
     """
-    six = np.concatenate((normal, _cross(points, normal)), axis=1)
-    rows = six.dot(jacobian) * support
-    linear, omega = velocities[:, :3], velocities[:, 3:]
-    drift = ((six * accelerations).sum(axis=1)
-             + (normal * _cross(omega, linear)).sum(axis=1)
-             + (normal * omega).sum(axis=1) * (omega * points).sum(axis=1)
-             - (omega * omega).sum(axis=1) * (normal * points).sum(axis=1))
-    return rows, drift
-
-
-def _cross(a, b):
-    """Row-wise cross products of (k, 3) arrays (np.cross costs ~10x more at these sizes)."""
-    return a[:, _NEXT] * b[:, _AFTER] - a[:, _AFTER] * b[:, _NEXT]
+    count = points.shape[0]
+    features = np.concatenate(
+        (normal, (points[:, :, None] * normal[:, None, :]).reshape(count, 9)), axis=1)
+    masked = support * dq
+    velocity = masked.dot(jacobian.T)                 # bodies x 6: [v_o; omega]
+    bodies = velocity.shape[0]
+    quadratic = (velocity[:, 3:, None] * velocity[:, None, :]).reshape(bodies, 18)
+    drift = np.concatenate((masked.dot(rate.T), quadratic), axis=1).dot(_BODY_MAP)
+    lifted = np.concatenate((jacobian[:3], _LEVI_CIVITA.dot(jacobian[3:])))   # 12 x nv
+    per_body = np.concatenate((lifted[:, None, :] * support, drift.T[:, :, None]), axis=2)
+    out = features.dot(per_body.reshape(12, -1)).reshape(count, bodies, -1)
+    return out[np.arange(count), slots]
 
 
 class CollisionSpec(NamedTuple):
