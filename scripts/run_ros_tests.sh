@@ -6,7 +6,7 @@
 # colcon in a scratch workspace and runs each test module in its own pytest process on its own
 # DDS domain (ROS_DOMAIN_ID from ROS_TEST_DOMAIN_BASE, default 80, upwards) with
 # ROS_PYTHON_CHECK_FIELDS=1. Prints one pytest-style summary line; exits non-zero on a failure.
-#   bash scripts/run_ros_tests.sh [pytest options]
+#   bash scripts/run_ros_tests.sh [test/test_ros_foo.py ...] [pytest options]
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # ../shared/ros2-jazzy next to the repository (for a git worktree: next to its main checkout),
@@ -53,7 +53,20 @@ export JOINT_LIMITS_QP_DRIVER_VIEW_REPORT="$ws/driver_view.jsonl"
 
 cd "$repo"
 base="${ROS_TEST_DOMAIN_BASE:-80}"
-mapfile -t modules < <(ls test/test_ros_*.py)
+# Arguments that name test modules (test/test_ros_foo.py, optionally ::a_test) select those
+# modules; the others go to every module's pytest run.
+modules=()
+options=()
+for argument in "$@"; do
+  if [ -f "${argument%%::*}" ] && [[ "${argument%%::*}" == *test_ros_*.py ]]; then
+    modules+=("$argument")
+  else
+    options+=("$argument")
+  fi
+done
+if [ "${#modules[@]}" -eq 0 ]; then
+  mapfile -t modules < <(ls test/test_ros_*.py)
+fi
 status=0
 start=$SECONDS
 for i in "${!modules[@]}"; do
@@ -64,8 +77,10 @@ for i in "${!modules[@]}"; do
     exit 1
   fi
   echo "== $module (ROS_DOMAIN_ID=$domain)"
+  # Exit code 5 is "no tests collected": a module whose tests an option such as -k deselects.
   ROS_DOMAIN_ID="$domain" python -m pytest -q -p no:cacheprovider -rfEs \
-      --junitxml="$ws/junit_$i.xml" "$module" "$@" || status=1
+      --junitxml="$ws/junit_$i.xml" "$module" ${options[@]+"${options[@]}"} || {
+        code=$?; [ "$code" -eq 5 ] || status=1; }
 done
 if [ -f "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" ]; then
   python - "$JOINT_LIMITS_QP_DRIVER_VIEW_REPORT" <<'PY'
