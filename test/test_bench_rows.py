@@ -27,6 +27,10 @@ def test_every_variant_runs_interleaved_with_its_rows():
         assert entry['step']['count'] == 300 and entry['step_cpu']['count'] == 300
         assert entry['step']['p50_us'] > 0.0
         assert entry['slack_steps'] == 0 and entry['fallbacks'] == 0
+        if entry['rows']:
+            assert 0 <= entry['rows_sent']['max'] <= entry['rows']
+        else:
+            assert 'rows_sent' not in entry
     lines = table({'machine': describe_machine(), 'rows': result})
     assert any(line.startswith('  walls (sim walls') for line in lines)
     assert all(entry['collision']['pairs_evaluated_per_step'] == 22

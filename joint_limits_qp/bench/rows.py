@@ -76,6 +76,9 @@ class _Lane:
         self.collision = next((c for c in self.loop.constraints
                                if isinstance(c, CollisionDistance)), None)
         self.active = np.zeros(steps, dtype=np.int64)
+        #: The rows that reached proxsuite per step (the others were inactive or implied by
+        #: the joint bounds; 0: the box QP was solved).
+        self.rows_sent = np.zeros(steps, dtype=np.int64)
 
     def tick(self, k, t):
         msg = joint_state_message(self.hardware.joint_state(t))
@@ -94,6 +97,8 @@ class _Lane:
             self.active[k] = self.collision.active
             self.collision.active = 0
         self.fallbacks += bool(result.fallback)
+        if result.solution is not None:
+            self.rows_sent[k] = result.solution.rows_sent
         if result.command is not None:
             self.hardware.command(result.command)
         self.hardware.step()
@@ -133,6 +138,12 @@ def bench_rows(steps: int, config_path=None, log=print,
             'slack_steps': loop.slack_steps,
             'fallbacks': lane.fallbacks,
         }
+        if loop._controller.n_rows:
+            sent = lane.rows_sent
+            out[name]['rows_sent'] = {'max': int(sent.max()), 'mean': float(sent.mean()),
+                                      'steps_with_rows_sent': int((sent > 0).sum())}
+            log(f'  {name}: rows sent to proxsuite at most {sent.max()}, in '
+                f'{(sent > 0).sum()} of {steps} steps (the others: the box QP)')
         if lane.collision is not None:
             out[name]['collision'] = {
                 'pairs_evaluated_per_step': lane.collision.n_rows,
