@@ -244,6 +244,35 @@ def test_without_a_pair_within_detection_no_row_is_active(model):
 
 # -- the QP --------------------------------------------------------------------------------
 
+def test_the_controller_stacks_the_rows_of_every_step(model, config):
+    # Steps alternating between pairs within detection and none (shared read-only rows, copied
+    # once), next to a wall: the QP's C, sides and active mask are this step's rows.
+    from joint_limits_qp.constraints import VirtualWall
+    wall = VirtualWall(model, 0.002, (1.0, 0.0, 0.0), 0.6)
+    near = CollisionDistance(model, 0.002, detection=0.45, min_distance=0.02)
+    controller = CartesianController(model, constraints=[wall, near])
+    rng = np.random.default_rng(5)
+    goal = TrajectoryPoint(model.pose(HOME), np.zeros(6), np.zeros(6))
+    seen = set()
+    for k in range(40):
+        near.detection = 0.45 if k % 3 else 0.03        # every third step: no pair within it
+        q = HOME + rng.uniform(-0.2, 0.2, 6)
+        dq = rng.uniform(-0.3, 0.3, 6)
+        lower, upper = make('viability', config.limits, 0.002).bounds(q, dq)
+        solution = controller.solve(q, dq, goal, lower, upper)
+        assert solution.qp.solved
+        stacked = solution.rows
+        np.testing.assert_array_equal(controller._C, np.vstack([r.matrix for r in stacked]))
+        np.testing.assert_array_equal(controller._row_upper,
+                                      np.concatenate([r.upper for r in stacked]))
+        np.testing.assert_array_equal(controller._row_lower,
+                                      np.concatenate([r.lower for r in stacked]))
+        np.testing.assert_array_equal(controller._row_active, np.concatenate(
+            [np.ones(1, bool), stacked[1].active]))
+        seen.add(int(stacked[1].active.sum()) > 0)
+    assert seen == {True, False}
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.002, 0.008, 0.032]),
        st.sampled_from(LINKS))
