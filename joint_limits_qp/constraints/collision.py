@@ -394,10 +394,6 @@ class CollisionDistance(Constraint):
         #: Rows active at the last :meth:`rows` (pairs within ``detection``).
         self.active = 0
 
-    def _bound(self, gap, velocity):
-        """:func:`~joint_limits_qp.constraints.wall.wall_acceleration_bound` for one pair."""
-        return VirtualWall.bound(self, gap, velocity)
-
     def _new_geometry_data(self):
         geom_data = pin.GeometryData(self._geom)
         for request in geom_data.distanceRequests:
