@@ -250,7 +250,7 @@ class CartesianController:
             The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
             iterations: at most 110 per solve, ~0.5 ms at worst, where the UR5e's solves take
             1-7 (``sim pick-and-place``, every method); with rows, a first attempt with hard
-            rows adds at most 33 (:attr:`max_iterations`).
+            rows adds at most 66 (:attr:`max_iterations`).
     """
 
     #: proxsuite's outer and inner iteration caps for the 500 Hz path.

@@ -370,11 +370,13 @@ class RowQP:
         """
         start = time.perf_counter()
         n, m = self.n, self.m
+        if active is not None:
+            active = np.asarray(active, dtype=bool)
         if C.shape != (m, n) or row_lower.shape != (m,) or row_upper.shape != (m,) or (
-                active is not None and np.shape(active) != (m,)):
+                active is not None and active.shape != (m,)):
             raise InvalidParameterError(
                 f'rows of shape {C.shape}, {row_lower.shape}, {row_upper.shape}' + (
-                    '' if active is None else f', active {np.shape(active)}')
+                    '' if active is None else f', active {active.shape}')
                 + f': expected ({m}, {n}), ({m},), ({m},)')
         flat = C.reshape(-1)
         with np.errstate(over='ignore', invalid='ignore'):

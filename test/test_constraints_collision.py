@@ -251,6 +251,9 @@ def test_the_controller_stacks_the_rows_of_every_step(model, config):
     wall = VirtualWall(model, 0.002, (1.0, 0.0, 0.0), 0.6)
     near = CollisionDistance(model, 0.002, detection=0.45, min_distance=0.02)
     controller = CartesianController(model, constraints=[wall, near])
+    # The soft QP's budget and a first attempt with hard rows (6 outer iterations).
+    assert controller.max_iterations == 10 * 11 + 6 * 11
+    assert CartesianController(model).max_iterations == 10 * 11
     rng = np.random.default_rng(5)
     goal = TrajectoryPoint(model.pose(HOME), np.zeros(6), np.zeros(6))
     seen = set()

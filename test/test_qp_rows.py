@@ -191,6 +191,18 @@ def test_bad_arguments_are_refused_by_name(kwargs, match):
         RowQP(**kwargs)
 
 
+def test_an_active_mask_of_the_wrong_shape_is_refused_and_ints_are_booleans():
+    qp = RowQP(2, 2, two_sided=[False, False])
+    H, g, box = np.eye(2), np.array([-3.0, 0.0]), np.full(2, 5.0)
+    C, low, up = np.eye(2), np.full(2, -np.inf), np.array([1.0, 1.0])
+    with pytest.raises(InvalidParameterError, match='active'):
+        qp.solve(H, g, -box, box, C, low, up, np.ones(3, bool))
+    solution = qp.solve(H, g, -box, box, C, low, up, [0, 1])     # row 0 inactive
+    assert solution.x[0] == pytest.approx(3.0, abs=1e-9) and solution.rows_sent == 1
+    solution = qp.solve(H, g, -box, box, C, low, up, [1, 0])     # row 0 active
+    assert solution.x[0] == pytest.approx(1.0, abs=1e-9) and solution.rows_sent == 1
+
+
 def test_rows_of_the_wrong_shape_are_refused():
     qp = RowQP(2, 1)
     with pytest.raises(InvalidParameterError, match='expected'):

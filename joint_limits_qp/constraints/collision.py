@@ -53,10 +53,9 @@ along ``n``): the gap is ``d - d_min - margin``, the speed towards it ``-\dot d`
 viability, Algorithms 1-2 of the Appendix, by default; the invariance of Algorithm 4 with
 ``method='invariance'``).
 
-A pair farther than ``detection`` costs nothing: its row is ``0 <= 0`` (lower side ``-inf``;
-the row's slack is free at 0), so the QP keeps one fixed size. (``0 <= 1`` would do as well in
-exact arithmetic; measured, proxsuite's warm-started solves then stalled at the iteration cap
-of the 500 Hz path with 22 such rows.) A pair that becomes active at ``detection`` is viable if it
+A pair farther than ``detection`` costs nothing: its row is marked inactive
+(:attr:`~joint_limits_qp.constraints.base.ConstraintRows.active`, written as ``0 <= 0``) and
+the row QP leaves it out. A pair that becomes active at ``detection`` is viable if it
 approaches at most at ``sqrt(2 a (detection - d_min - margin))`` m/s
 (:attr:`CollisionDistance.entry_speed`); faster, its row asks for more than ``a`` and the
 joint bounds may win (the slack is reported).
