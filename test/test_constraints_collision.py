@@ -224,13 +224,57 @@ def test_far_pairs_are_inactive_and_near_ones_are_not(model):
     far = distance > 0.45
     assert far.any() and (~far).any()
     assert constraint.active == int((~far).sum())
+    np.testing.assert_array_equal(rows.active, ~far)      # the row QP leaves them out
     assert np.all(rows.matrix[far] == 0.0) and np.all(rows.upper[far] == 0.0)
     assert np.all(np.abs(rows.matrix[~far]).sum(axis=1) > 0.0)
     assert np.all(rows.lower == -np.inf) and rows.matrix.shape == (constraint.n_rows, 6)
     assert not constraint.two_sided
 
 
+def test_without_a_pair_within_detection_no_row_is_active(model):
+    constraint = CollisionDistance(model, 0.002, detection=0.03, min_distance=0.0)
+    dq = np.full(6, 0.3)
+    rows = constraint.rows(HOME, dq, model.kinematics(HOME, dq))
+    assert constraint.active == 0 and not rows.active.any()
+    assert np.all(rows.matrix == 0.0) and np.all(rows.upper == 0.0) and rows.viable.all()
+    np.testing.assert_allclose(rows.margin, constraint.distances(HOME), atol=1e-12)
+    with pytest.raises(ValueError):       # shared between steps: read-only
+        rows.matrix[0, 0] = 1.0
+
+
 # -- the QP --------------------------------------------------------------------------------
+
+def test_the_controller_stacks_the_rows_of_every_step(model, config):
+    # Steps alternating between pairs within detection and none (shared read-only rows, copied
+    # once), next to a wall: the QP's C, sides and active mask are this step's rows.
+    from joint_limits_qp.constraints import VirtualWall
+    wall = VirtualWall(model, 0.002, (1.0, 0.0, 0.0), 0.6)
+    near = CollisionDistance(model, 0.002, detection=0.45, min_distance=0.02)
+    controller = CartesianController(model, constraints=[wall, near])
+    # The soft QP's budget and a first attempt with hard rows (6 outer iterations).
+    assert controller.max_iterations == 10 * 11 + 6 * 11
+    assert CartesianController(model).max_iterations == 10 * 11
+    rng = np.random.default_rng(5)
+    goal = TrajectoryPoint(model.pose(HOME), np.zeros(6), np.zeros(6))
+    seen = set()
+    for k in range(40):
+        near.detection = 0.45 if k % 3 else 0.03        # every third step: no pair within it
+        q = HOME + rng.uniform(-0.2, 0.2, 6)
+        dq = rng.uniform(-0.3, 0.3, 6)
+        lower, upper = make('viability', config.limits, 0.002).bounds(q, dq)
+        solution = controller.solve(q, dq, goal, lower, upper)
+        assert solution.qp.solved
+        stacked = solution.rows
+        np.testing.assert_array_equal(controller._C, np.vstack([r.matrix for r in stacked]))
+        np.testing.assert_array_equal(controller._row_upper,
+                                      np.concatenate([r.upper for r in stacked]))
+        np.testing.assert_array_equal(controller._row_lower,
+                                      np.concatenate([r.lower for r in stacked]))
+        np.testing.assert_array_equal(controller._row_active, np.concatenate(
+            [np.ones(1, bool), stacked[1].active]))
+        seen.add(int(stacked[1].active.sum()) > 0)
+    assert seen == {True, False}
+
 
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.002, 0.008, 0.032]),
