@@ -108,7 +108,7 @@ _CANDIDATES = 8
 _TWIN = 1e-2
 #: How far (fractions of the jerk box) the second pass also pulls each root back, so that
 #: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
-_PULLBACK = (0.0, 1e-9, 1e-7)
+_PULLBACK = (0.0, 1e-9, 1e-7, -1e-8)
 #: Guards the divisions of the search (a slope of the wrong sign, an empty bracket).
 _TINY = 1e-250
 #: A bracket narrower than this (a fraction of the jerk box) after the second pass is done.
@@ -268,7 +268,7 @@ class JerkViabilityBounds(BoundMethod):
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
         most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
         least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
-        self._speed_gain = 0.5 * most / jerk + dt
+        self._inv_2jerk = 0.5 / jerk
         self._inv_2least = 0.5 / least
         self._time_0 = 3.0 * most / jerk + 4.0 * dt
         # The first pass's candidates as fractions of the jerk box, then their twins.
@@ -280,19 +280,21 @@ class JerkViabilityBounds(BoundMethod):
     def _far(self, x, v, c):
         r"""A quick sufficient test that :meth:`_margin` is ``>= 0`` for one ``c`` per row.
 
-        Along the stop from the next state the velocity stays below
-        ``w = |dq_1| + c^2 / (2 J) + |c| dt <= |dq_1| + |c| (A / (2 J) + dt)`` (the speed gained
-        while the acceleration ramps down from ``c``). The ramp to ``-A`` lasts at most
-        ``(|c| + A) / J + dt <= 2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt``
-        and the ramp back lasts at most ``A / J + dt`` (each rounded up to a step), so the stop
-        ends within ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the
-        larger acceleration limit, ``A'`` the smaller). True where that is inside the limit and
-        ``w`` within the velocity limit: far from the limits, the common case, which then needs
-        no search.
+        Along the stop from the next state the velocity towards the row's limit stays below
+        ``w = max(dq_1, 0) + c_+ (c_+ / (2 J) + dt)``, ``c_+ = max(c, 0)`` (the speed gained
+        while a positive acceleration ramps down; a joint moving away with ``c <= 0`` only
+        comes to rest). While it moves towards the limit, the ramp to ``-A`` lasts at most
+        ``2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt`` and the ramp back
+        lasts at most ``A / J + dt`` (each rounded up to a step), so the stop ends within
+        ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
+        acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
+        within the velocity limit: far from the limits, the common case, which then needs no
+        search.
         """
         v1 = v + self._dt_vec * c
         x1 = x + self._half_dt * (v + v1)
-        speed = np.abs(v1) + self._speed_gain * np.abs(c)
+        gain = np.maximum(c, 0.0)
+        speed = np.maximum(v1, 0.0) + gain * (self._inv_2jerk * gain + self._dt_vec)
         reach = x1 + speed * (self._time_0 + self._inv_2least * speed)
         return (reach <= self._limit) & (speed <= self._vel_limit)
 
@@ -399,12 +401,22 @@ class JerkViabilityBounds(BoundMethod):
                           c_good + (c_bad - c_good) * (m_good / np.maximum(m_good - m_bad,
                                                                            _TINY))))
         roots = np.minimum(np.maximum(roots, c_good), c_bad)
-        # Pass 2: the roots, and the roots pulled back towards g by a few rounding units.
-        second = np.maximum((roots - self._pullback * width).reshape(-1, low.size), c_good)
-        admissible = self._margin(x, v, second, rows) >= 0.0
-        best = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
-        worst = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
-        return best, worst, ok[-1], bad == 0
+        top_ok, bottom_bad = ok[-1], bad == 0
+        best, worst = c_good, c_bad
+        inner = np.flatnonzero(~top_ok & ~bottom_bad)
+        if inner.size:
+            # Pass 2, only where the end is inside the box: the roots, the roots pulled back
+            # towards g by a few rounding units and pushed forward by one (which, found
+            # inadmissible, shows the end to be found).
+            c_good, c_bad, inner_width = c_good[inner], c_bad[inner], width[inner]
+            second = (roots[:, inner] - self._pullback * inner_width).reshape(-1, inner.size)
+            second = np.minimum(np.maximum(second, c_good), c_bad)
+            admissible = self._margin(x[inner], v[inner], second, rows[:, inner]) >= 0.0
+            best = best.copy()
+            worst = worst.copy()
+            best[inner] = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
+            worst[inner] = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
+        return best, worst, top_ok, bottom_bad
 
     def _bounds(self, q, dq, ddq_prev):
         # The jerk box within the acceleration limits, mirrored: [high; -low].
@@ -413,7 +425,6 @@ class JerkViabilityBounds(BoundMethod):
         bottom = -top[::-1]                         # [low; -high]
         x = MIRROR * q
         v = MIRROR * dq
-        via = self.viable_bound(x, v, bottom, top)
         gap = self._limit - x
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
         peak = (gap > 0.0) & (gap < self._half_dt * v)
@@ -422,9 +433,13 @@ class JerkViabilityBounds(BoundMethod):
             with np.errstate(over='ignore', divide='ignore'):
                 in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)), in_step)
         vel = self._vel_term - self._inv_dt * v                               # (3)
+        # Viability is searched only up to what the velocity and in-step bounds leave of the
+        # box: above it the result would be cut by them anyway (and at the velocity limit the
+        # search then ends at once).
+        cap = np.maximum(np.minimum(np.minimum(top, vel), in_step), bottom)
+        via = self.viable_bound(x, v, bottom, cap)
         return prioritized_mirrored((bottom[0], top[0]), top, bottom, vel,
                                     np.minimum(in_step, via))
-
 
 def viable(limits, dt, q, dq, ddq):
     """Whether each state ``(q, dq, ddq)`` is in the jerk-limited viable set (see the module).
