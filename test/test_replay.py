@@ -30,10 +30,12 @@ import numpy as np
 import pytest
 from replay_support import as_rosbag2_folder, HOME, record_bag, write_bag
 
-#: The methods a configuration can select (viability_jerk needs a jerk limit it lacks).
-CONFIGURABLE = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
-
 CONFIG = load_config()
+
+#: The methods ``--method all`` replays: every one (the configuration sets the jerk limit
+#: that viability_jerk needs).
+CONFIGURABLE = list(METHODS)
+assert CONFIG.limits.dddq_max is not None
 
 
 @pytest.fixture(scope='module')
@@ -103,6 +105,32 @@ def test_method_all_table(bag, tmp_path, capsys):
     assert invariance['command_difference_rad'] == 0.0     # the method that recorded the bag
     assert invariance['max_violation_rad'] == report['methods']['invariance'][
         'max_violation_rad']
+    assert report['skipped'] == {}
+    # The columns line up whatever the length of the names (viability_jerk is the longest):
+    # each violation ends under its header.
+    end = lines[header].index('violation') + len('violation')
+    assert all(row[end - 1] != ' ' and row[end] == ' ' for row in rows)
+
+
+def test_method_all_replays_viability_jerk_within_its_jerk_limit(bag):
+    # The loop passes each step's acceleration to the next step's bounds, in both modes: the
+    # jerk limit holds on the replayed commands (test_replay_regression: also where it binds,
+    # and the simulator's viability_jerk commands are reproduced bit for bit).
+    for mode in ('open-loop', 'closed-loop'):
+        report = replay_bag(bag, 'all', mode=mode).report
+        jerk = report['methods']['viability_jerk']
+        assert 0.0 < jerk['jerk_limit_ratio'] <= 1.0 + 1e-9, mode
+        assert jerk['max_violation_rad'] == 0.0 and jerk['goals_sent'] >= 1
+
+
+def test_method_all_without_a_jerk_limit_leaves_viability_jerk_out(bag, tmp_path, capsys):
+    assert main(['replay', str(bag), '--method', 'all', '--set', 'limits.dddq_max=[]',
+                 '--out', str(tmp_path), '--no-figure']) == 0
+    out = capsys.readouterr().out
+    assert 'viability_jerk left out: needs a jerk limit (limits.dddq_max)' in out
+    report = json.loads((tmp_path / 'replay.json').read_text())
+    others = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
+    assert list(report['methods']) == others and list(report['skipped']) == ['viability_jerk']
 
 
 def test_rosbag2_folder_replays_like_the_file(bag, tmp_path):

@@ -29,11 +29,11 @@ import numpy as np
 import pytest
 from replay_support import record_bag
 
-#: The methods a configuration can select (viability_jerk needs a jerk limit it lacks).
-CONFIGURABLE = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
+#: Every method: the configuration sets the jerk limit that viability_jerk needs.
+CONFIGURABLE = list(METHODS)
 
-#: The methods that guarantee the limits (Section 2 of the paper).
-GUARANTEED = ('invariance', 'viability')
+#: The methods that guarantee the limits (Section 2 of the paper, and ours on the jerk).
+GUARANTEED = ('invariance', 'viability', 'viability_jerk')
 MODES = ('open-loop', 'closed-loop')
 
 
@@ -80,6 +80,10 @@ def test_limits_held_by_the_methods_that_guarantee_them(bags, recorded_with, mod
         assert rep['steps'] == report['methods']['naive']['steps']
     # The bag takes the arm to a limit: the naive method passes it (the test could fail).
     assert report['methods']['naive']['max_violation_rad'] > 1e-3
+    # There invariance's acceleration jumps beyond the jerk limit; viability_jerk, replayed
+    # with its previous acceleration, keeps it.
+    assert report['methods']['invariance']['jerk_limit_ratio'] > 1.0
+    assert report['methods']['viability_jerk']['jerk_limit_ratio'] <= 1.0 + 1e-9
     elbow = report['methods']['invariance']['joints']['elbow_joint']
     assert elbow['closest_to_upper_rad'] < 1e-3
 

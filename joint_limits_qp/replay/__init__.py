@@ -43,7 +43,9 @@ commands resampled at the controller's rate the way the UR driver's 500 Hz contr
 applies them (the newest command by log time at each update, the previous one held when none
 arrived), with the updates whose step exceeds ``dq_max dt`` (a protective stop on a UR) and
 whose second difference exceeds ``ddq_max dt^2``. ``--method all`` replays every method of
-:data:`~joint_limits_qp.limits.METHODS` on the same bag and prints a table (``drv step``,
+:data:`~joint_limits_qp.limits.METHODS` on the same bag (``viability_jerk`` with the previous
+acceleration, as the loop passes it; left out, with the reason in ``skipped``, when the
+configuration sets no jerk limit) and prints a table (``drv step``,
 ``drv ddq>1``: the replayed commands' driver's view) and a line on the recorded commands'.
 
 The package: :mod:`~joint_limits_qp.replay.loading` (the bag's messages, checked),

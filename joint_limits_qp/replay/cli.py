@@ -87,6 +87,8 @@ def run(args) -> int:
     print(f'replay of {result.session.bag} ({args.mode}): {read["description"]}')
     if args.method == 'all':
         print(format_table(report['table']))
+        for name, reason in report['skipped'].items():
+            print(f'{name} left out: {reason}')
     else:
         rows = table_rows({report['method']: report})
         print(format_table(rows))

@@ -246,9 +246,17 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
     """
     if mode not in MODES:
         raise InvalidParameterError(f'mode {mode!r}: choose one of {", ".join(MODES)}')
+    skipped = {}
     if method == 'all':
-        # viability_jerk needs a jerk limit, which the configuration does not hold (yet).
-        names = [name for name, cls in METHODS.items() if not cls.uses_previous_acceleration]
+        names = list(METHODS)
+        # The methods on the jerk (viability_jerk) need a jerk limit: without one in the
+        # configuration they are left out, and the report says why.
+        if method_config(config_path, overrides, None).limits.dddq_max is None:
+            for name, cls in METHODS.items():
+                if cls.uses_previous_acceleration:
+                    names.remove(name)
+                    skipped[name] = ('needs a jerk limit (limits.dddq_max), which the '
+                                     'configuration does not set')
     else:
         names = [method]
     configs = {}
@@ -265,7 +273,7 @@ def replay_bag(bag, method: Optional[str] = None, config_path=None,
         reports[name] = summarise(session, runs[name], config)
     if method == 'all':
         report = {'method': 'all', 'mode': mode, 'timing': timing, 'bag': session.bag,
-                  'table': table_rows(reports), 'methods': reports,
+                  'table': table_rows(reports), 'methods': reports, 'skipped': skipped,
                   'bag_read': read_report(session)}
     else:
         report = reports[base.method]

@@ -76,10 +76,11 @@ def format_table(rows: List[Dict[str, Any]]) -> str:
     rad/s^3.
     """
     ratios = bool(rows) and all(row.get('jerk_limit_ratio') is not None for row in rows)
-    header = (f'{"method":<11}{"violation":>10}{"closest":>10}{"max|dq|":>13}'
+    width = max([11] + [len(row['method']) + 1 for row in rows])    # the method's column
+    header = (f'{"method":<{width}}{"violation":>10}{"closest":>10}{"max|dq|":>13}'
               f'{"max|ddq|":>13}{"jerk":>9}{"chatter":>10}{"p50":>6}{"p99":>6}{"goals":>7}'
               f'{"cmd diff":>10}{"drv step":>10}{"drv ddq>1":>11}')
-    units = (f'{"":<11}{"rad":>10}{"rad":>10}{"rad/s (lim)":>13}{"rad/s2 (lim)":>13}'
+    units = (f'{"":<{width}}{"rad":>10}{"rad":>10}{"rad/s (lim)":>13}{"rad/s2 (lim)":>13}'
              f'{"x lim" if ratios else "rad/s3":>9}{"rad/s2":>10}{"us":>6}{"us":>6}{"":>7}'
              f'{"rad":>10}{"x dq dt":>10}{"updates":>11}')
     lines = [header, units]
@@ -90,7 +91,7 @@ def format_table(rows: List[Dict[str, Any]]) -> str:
                         f'({row["acceleration_limit_ratio"]:.0%})')
         goals = f'{row["goals_reached"]}/{row["goals_sent"]}'
         lines.append(
-            f'{row["method"]:<11}{row["max_violation_rad"]:>10.3g}'
+            f'{row["method"]:<{width}}{row["max_violation_rad"]:>10.3g}'
             f'{row["closest_approach_rad"]:>10.3g}{velocity:>13}{acceleration:>13}'
             f'{row["jerk_limit_ratio"] if ratios else row["max_abs_jerk"]:>9.3g}'
             f'{row["chattering_index"]:>10.4g}{row["step_p50_us"]:>6.0f}'
