@@ -420,3 +420,40 @@ def test_outside_the_viable_set_the_joint_comes_back(jerk, dt):
         ddq = new
     assert np.all(back)
     assert np.all((-0.31 - TOL <= q) & (q <= 2.09 + TOL))
+
+
+@pytest.mark.parametrize('jerk', JERKS)
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_the_bounds_agree_with_the_first_implementation(limits, jerk):
+    # The first implementation's search (jerk_bound_oracle: the same closed-form stop, two to
+    # four evaluations over the whole jerk box, no cap) against the package's. From viable
+    # states both ends of the package's bounds are admissible (never looser than safe) and
+    # at most 2e-7 of the jerk step tighter than the oracle's (its pull-back): measured, at
+    # most 1e-7, and equal to 1e-12 on all but about 1 % of the states. On arbitrary states,
+    # inside or outside the viable set, they agree to 1e-6 of the jerk step but for a few.
+    from jerk_bound_oracle import OracleJerkViabilityBounds
+
+    limits = with_jerk(limits, jerk)
+    for dt in (0.001, 0.004, 0.016, 0.032):
+        rng = np.random.default_rng(int(jerk) + int(dt * 1e6) + 17)
+        step = jerk * dt
+        q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 300)
+        stacked = replicate(limits, q.shape[0])
+        new = make('viability_jerk', stacked, dt).bounds(q, dq, ddq_prev)
+        old = OracleJerkViabilityBounds(stacked, dt).bounds(q, dq, ddq_prev)
+        for end in (new.lower, new.upper):
+            excess, beyond = check_step(stacked, dt, q, dq, ddq_prev, end)
+            assert excess.max() <= TOL and beyond.max() <= TOL, dt
+        tighter = np.maximum(old.upper - new.upper, new.lower - old.lower) / step
+        assert tighter.max() <= 2e-7, dt
+        assert np.mean(np.abs(tighter) > 1e-12) <= 0.05, dt
+        count = 2000
+        q = rng.uniform(limits.q_min[0] - 0.2, limits.q_max[0] + 0.2, count)
+        dq = rng.uniform(1.2 * limits.dq_min[0], 1.2 * limits.dq_max[0], count)
+        ddq_prev = rng.uniform(1.1 * limits.ddq_min[0], 1.1 * limits.ddq_max[0], count)
+        stacked = replicate(limits, count)
+        new = make('viability_jerk', stacked, dt).bounds(q, dq, ddq_prev)
+        old = OracleJerkViabilityBounds(stacked, dt).bounds(q, dq, ddq_prev)
+        assert np.all(new.lower <= new.upper)
+        difference = np.maximum(np.abs(new.upper - old.upper), np.abs(new.lower - old.lower))
+        assert np.mean(difference > 1e-6 * step) <= 2e-3 and difference.max() <= 1e-4 * step

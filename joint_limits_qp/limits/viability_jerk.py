@@ -111,8 +111,11 @@ _TWIN = 1e-2
 _PULLBACK = (0.0, 1e-9, 1e-7, -1e-8)
 #: Guards the divisions of the search (a slope of the wrong sign, an empty bracket).
 _TINY = 1e-250
-#: A bracket narrower than this (a fraction of the jerk box) after the second pass is done.
+#: A bracket narrower than this (a fraction of the jerk box) after the second pass is done;
+#: also one narrower than :data:`_RESOLVED` of the jerk step (a box that is a single point,
+#: where the velocity bound or the in-step bound leaves no room, varies by rounding alone).
 _CONVERGED = 1e-7
+_RESOLVED = 1e-9
 
 
 def g_of(s):
@@ -173,6 +176,15 @@ def stop_summary(u0, a0, beta):
         ``(rest, peak, lowest)``: the rest position, the largest velocity on the way (at least
         ``max(u0, 0)``) and the lowest position, within the steps too (0 unless ``u0 < 0``).
     """
+    return _stop(u0, a0, beta, g_of(beta), True)
+
+
+def _stop(u0, a0, beta, g_beta, with_lowest):
+    """:func:`stop_summary` with ``G(beta)`` given, and without the lowest point unless asked.
+
+    Returns ``(rest, peak, lowest)``, ``lowest`` None unless ``with_lowest`` (it is only needed
+    for the mirror image of a stop that ramps up, and costs a third of the calls).
+    """
     # The first step (j >= 1) at which the ramped acceleration a0 - j is <= 0.
     j_n = np.maximum(np.ceil(a0), 1.0)
     s_n = j_n - a0
@@ -189,13 +201,15 @@ def stop_summary(u0, a0, beta):
     n_r = np.minimum(j_star, j_h) - 1.0
     u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
     x_h = _ramp_position(n_r, u0, a0)
-    n_h = np.maximum(np.ceil((u_h - g_of(beta)) / beta), 0.0)
+    n_h = np.maximum(np.ceil((u_h - g_beta) / beta), 0.0)
     u_m = u_h - n_h * beta
     x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
     rest = x_m + np.sign(u_m) * _back_position(np.abs(u_m))
     n_p = np.minimum(n_r, np.maximum(np.ceil(a0) - 1.0, 0.0))
     u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
     peak = np.maximum(np.maximum(u0, u_p), 0.0)
+    if not with_lowest:
+        return rest, peak, None
     # The lowest point: where the velocity first turns positive, inside a ramp step.
     b = 2.0 * a0 - 1.0
     first = np.maximum(np.ceil(0.5 * (b - np.sqrt(np.maximum(b * b + 8.0 * u0, 0.0)))), 1.0)
@@ -262,7 +276,7 @@ class JerkViabilityBounds(BoundMethod):
         beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step
         self._rows = np.stack([row.ravel() for row in (
             self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
-            dt * dt * step, beta, beta[::-1])])
+            dt * dt * step, beta, beta[::-1], g_of(beta), g_of(beta[::-1]))])
         # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
@@ -310,17 +324,22 @@ class JerkViabilityBounds(BoundMethod):
         with fixed numbers of steps in the phases of the stop it is linear in ``c`` (see the
         module), so the root of the margin is found by secants.
         """
-        limit, vel_limit, inv_hd, inv_d, hd, h2d = rows[:6]
-        beta = rows[6:, None, :]
+        limit, vel_limit, inv_hd, inv_d, hd, h2d, beta = rows[:7]
         dt = self.dt
         x1 = x + dt * v + (0.5 * dt * dt) * c
         u = (v + dt * c) * inv_hd
         a = c * inv_d
-        # The row's own stop and that of its mirror image, in one call.
-        rest, peak, lowest = stop_summary(_BOTH * u, _BOTH * a, beta)
         room = limit - x1
+        down = target_acceleration(u) <= a
+        if down.all():
+            # Every stop ramps down (the common case): the row's own stop alone.
+            rest, peak, _ = _stop(u, a, beta, rows[8], False)
+            return np.minimum(room - h2d * rest, dt * (vel_limit - hd * peak))
+        # The row's own stop and that of its mirror image, in one call.
+        rest, peak, lowest = _stop(_BOTH * u, _BOTH * a, rows[6:8, None, :], rows[8:, None, :],
+                                   True)
         own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
-        return np.where(target_acceleration(u) <= a, own, room + h2d * lowest[1])
+        return np.where(down, own, room + h2d * lowest[1])
 
 
     def viable_bound(self, x, v, bottom, top):
@@ -359,15 +378,19 @@ class JerkViabilityBounds(BoundMethod):
         # Absurd states (|q| ~ 1e100, far outside) overflow the closed forms harmlessly: the
         # result is then the end of the box that brakes.
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-            best, worst, top_ok, bottom_bad = self._search(x, v, rows, low, high)
-            # Once more within the bracket where it still holds more than one break of the
-            # margin's slope (rare).
-            wide = np.flatnonzero((worst - best > _CONVERGED * (high - low)) & ~top_ok
-                                  & ~bottom_bad)
-            if wide.size:
-                best[wide] = self._search(x[wide], v[wide], rows[:, wide], best[wide],
-                                          worst[wide])[0]
-        result = np.where(top_ok, high, np.where(bottom_bad, low, best))
+            result, inner, worst = self._search(x, v, rows, low, high)
+            if inner is not None:
+                # Once more within the bracket where it still holds more than one break of
+                # the margin's slope (rare).
+                best = result[inner]
+                gap = worst - best
+                wide = ((gap > _CONVERGED * (high[inner] - low[inner]))
+                        & (gap * rows[3, inner] > _RESOLVED)).nonzero()[0]
+                if wide.size:
+                    rows_wide = inner[wide]
+                    result[rows_wide] = self._search(x[rows_wide], v[rows_wide],
+                                                     rows[:, rows_wide], best[wide],
+                                                     worst[wide])[0]
         out = top.copy()
         out.ravel()[near] = result
         return out
@@ -376,9 +399,10 @@ class JerkViabilityBounds(BoundMethod):
         """Passes 1 and 2 of :meth:`viable_bound` on ``[low, high]`` (per entry, ``(m,)``).
 
         Returns:
-            ``(best, worst, top_ok, bottom_bad)``: the largest admissible candidate (``low``
-            where none is), the smallest inadmissible one above it (``high`` where none is),
-            whether ``high`` is admissible and whether ``low`` is not.
+            ``(result, inner, worst)``: per entry the largest candidate evaluated admissible
+            (``low`` where none is: outside the viable set); the entries whose end is inside
+            the box (``None``: none is) and for those the smallest candidate evaluated
+            inadmissible above it.
         """
         width = high - low
         # Pass 1: K candidates, their twins below and their twins above, shape (3, K, m).
@@ -386,37 +410,44 @@ class JerkViabilityBounds(BoundMethod):
         candidates = low + width * self._offsets
         margin = self._margin(x, v, candidates, rows).reshape(3, k, -1)
         ok = margin[0] >= 0.0
-        bad = np.argmin(ok, axis=0)                 # the first inadmissible candidate
-        good = np.maximum(bad - 1, 0)
-        columns = np.arange(low.size)
-        c_good = candidates[good, columns]
-        c_bad = candidates[bad, columns]
-        m_good = margin[:, good, columns]           # at, below, above
-        m_bad = margin[:, bad, columns]
+        bad = ok.argmin(axis=0)                     # the first inadmissible candidate
+        top_ok = ok[-1]
+        # The end of the box where it is admissible (as evaluated), else the end that brakes.
+        result = np.where(top_ok, candidates[k - 1], low)
+        inside = ~top_ok & (bad > 0)
+        if not inside.any():
+            return result, None, None
+        inner = inside.nonzero()[0]
+        candidates = candidates[:k]
+        if inner.size < low.size:
+            margin, candidates, bad = margin[:, :, inner], candidates[:, inner], bad[inner]
+            x, v, rows, width = x[inner], v[inner], rows[:, inner], width[inner]
+        pair = np.stack((bad - 1, bad))             # the last admissible, the first not
+        columns = np.arange(inner.size)
+        c_good, c_bad = candidates[pair, columns]
+        m_good, m_bad = margin[:, pair, columns].transpose(1, 0, 2)     # at, below, above
         twin = np.maximum(self._twin * width, _TINY)
+        # The slopes on either side of g and of b: towards the bracket first, and away from
+        # it for a break of the slope between the point and its twin (at rest on a limit,
+        # where the stop turns from ramping up to ramping down a hair above zero).
         slope_good = np.minimum((m_good[2] - m_good[0]) / twin, -_TINY)
         slope_bad = np.minimum((m_bad[0] - m_bad[1]) / twin, -_TINY)
+        slope_good_out = np.minimum((m_good[0] - m_good[1]) / twin, -_TINY)
+        slope_bad_out = np.minimum((m_bad[2] - m_bad[0]) / twin, -_TINY)
         m_good, m_bad = m_good[0], m_bad[0]
         roots = np.stack((c_good - m_good / slope_good, c_bad - m_bad / slope_bad,
                           c_good + (c_bad - c_good) * (m_good / np.maximum(m_good - m_bad,
-                                                                           _TINY))))
+                                                                           _TINY)),
+                          c_good - m_good / slope_good_out, c_bad - m_bad / slope_bad_out))
         roots = np.minimum(np.maximum(roots, c_good), c_bad)
-        top_ok, bottom_bad = ok[-1], bad == 0
-        best, worst = c_good, c_bad
-        inner = np.flatnonzero(~top_ok & ~bottom_bad)
-        if inner.size:
-            # Pass 2, only where the end is inside the box: the roots, the roots pulled back
-            # towards g by a few rounding units and pushed forward by one (which, found
-            # inadmissible, shows the end to be found).
-            c_good, c_bad, inner_width = c_good[inner], c_bad[inner], width[inner]
-            second = (roots[:, inner] - self._pullback * inner_width).reshape(-1, inner.size)
-            second = np.minimum(np.maximum(second, c_good), c_bad)
-            admissible = self._margin(x[inner], v[inner], second, rows[:, inner]) >= 0.0
-            best = best.copy()
-            worst = worst.copy()
-            best[inner] = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
-            worst[inner] = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
-        return best, worst, top_ok, bottom_bad
+        # Pass 2: the roots, the roots pulled back towards g by a few rounding units and
+        # pushed forward by one (which, found inadmissible, shows the end to be found).
+        second = (roots[None] - self._pullback * width).reshape(-1, inner.size)
+        second = np.minimum(np.maximum(second, c_good), c_bad)
+        admissible = self._margin(x, v, second, rows) >= 0.0
+        result[inner] = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
+        worst = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
+        return result, inner, worst
 
     def _bounds(self, q, dq, ddq_prev):
         # The jerk box within the acceleration limits, mirrored: [high; -low].
