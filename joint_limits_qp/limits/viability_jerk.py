@@ -73,15 +73,21 @@ property tests), so the admissible set is an interval. Its end is the root of th
 (the room the stop leaves to the limit), which is continuous and piecewise *linear* in the
 acceleration: with the integer numbers of steps of the phases fixed, every formula above is
 linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves away, where
-the secants are merely close). The joints that fail a quick sufficient test (:meth:`_far`) are
+the secants are merely close). Viability is searched only up to the *cap*, the end of the box
+cut by the velocity bound (3) and the in-step bound (33)-(36): above it the result would be cut
+by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
 searched together in two vectorised passes of fixed size (:meth:`viable_bound`): a grid
-across the jerk box with the margin's slopes, then the roots of the lines through the bracket's
-ends and of its secant; a second such search, only for the joints whose bracket still holds two
-breaks of the slope, makes the end exact to a few rounding units (within ``2e-9 d`` on the
-property tests' states; ``2e-7 d`` at worst, by :data:`_PULLBACK`). Only
-candidates evaluated admissible are returned, so the bounds are sound whatever the margin's
-shape: at most four evaluations of the closed-form stop per call, all joints and both sides at
-once (the mirrored layout of :func:`~joint_limits_qp.limits.base.prioritized_mirrored`), keeping
+across the box with the margin's slopes on either side of each point, then, only for the rows
+whose end is inside the box, the roots of the lines through the bracket's ends and of its
+secant, each pulled back and pushed forward by a few rounding units; finding the pushed root
+inadmissible certifies the end. A second such search, only for the rows whose bracket still
+holds two breaks of the slope (0.02 % of the UR5e calls, 0.3 % at 100 joints), makes the end
+exact to a few rounding units (within ``2e-9 d`` of the first implementation's on the
+property tests' states; ``2e-7 d`` at worst, by :data:`_PULLBACK`). Only candidates evaluated
+admissible are returned, so the bounds are sound whatever the margin's shape: at most four
+evaluations of the closed-form stop per call (two for every row near its limit, one when its
+end is that of the box), all joints and both sides at once (the mirrored layout of
+:func:`~joint_limits_qp.limits.base.prioritized_mirrored`), keeping
 the admissible end, so the bounds are sound to rounding. Outside the viable set (a fault, a
 bad start) the conflicting bounds are resolved by priority: the acceleration limits, then the
 jerk box, then the velocity and position bounds
@@ -101,13 +107,14 @@ from ..errors import PreconditionError
 
 #: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
 #: with two twins :data:`_TWIN` of their spacing below and above (the slopes of the margin).
-#: With 8, about one joint in ten near a limit needs the second search (two breaks of the
-#: slope in its bracket); 16 halve that but double the arrays, which costs more once many
-#: joints are near their limits (n = 100).
+#: With 8, 0.02 % of the UR5e calls need the second search (two breaks of the slope in a
+#: bracket); 16 change that little (the breaks that remain are close to the end) but double
+#: the arrays, which costs more once many joints are near their limits (n = 100).
 _CANDIDATES = 8
 _TWIN = 1e-2
 #: How far (fractions of the jerk box) the second pass also pulls each root back, so that
-#: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
+#: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``; and
+#: pushes it forward (the negative one), which found inadmissible shows the end found.
 _PULLBACK = (0.0, 1e-9, 1e-7, -1e-8)
 #: Guards the divisions of the search (a slope of the wrong sign, an empty bracket).
 _TINY = 1e-250
@@ -351,20 +358,22 @@ class JerkViabilityBounds(BoundMethod):
 
         1. :data:`_CANDIDATES` accelerations from ``bottom`` to ``top``, each with a twin
            a little below and above it: the margin of :meth:`_margin` and its slope on
-           either side. ``top`` admissible: ``top``; ``bottom`` not (outside the viable set):
-           ``bottom``; else the bracket between the last admissible candidate ``g`` and the
-           first inadmissible one ``b``.
-        2. The roots of the margin on the line through ``g`` with its slope, on the line
-           through ``b`` with its slope, and on the secant from ``g`` to ``b``, each also
-           pulled back by a few rounding units. The margin is piecewise linear in ``c``:
-           with at most one change of the phases' numbers of steps in the bracket, one of
-           them is its root.
+           either side. ``top`` admissible: ``top`` (as evaluated); ``bottom`` not (outside
+           the viable set): ``bottom``; else the bracket between the last admissible
+           candidate ``g`` and the first inadmissible one ``b``.
+        2. Only for the rows of the last case: the roots of the margin on the lines through
+           ``g`` and through ``b`` with their slopes on either side, and on the secant from
+           ``g`` to ``b``, each also pulled back by a few rounding units and pushed forward by
+           one. The margin is piecewise linear in ``c``: with at most one change of the
+           phases' numbers of steps in the bracket (or one between a point and its twin), one
+           of them is its root, and the pushed one is inadmissible.
 
         The result is the largest candidate evaluated admissible (at least ``g``), so the
         bounds are sound to rounding whatever the margin's shape; they are tight wherever the
         bracket holds at most one break of the margin's slope. Where the bracket left by
-        pass 2 is still wider than :data:`_CONVERGED` (two breaks), passes 1 and 2 run once
-        more within it, for those rows only.
+        pass 2 is still wider than :data:`_CONVERGED` of the box and :data:`_RESOLVED` of
+        the jerk step (two breaks), passes 1 and 2 run once more within it, for those rows
+        only.
         """
         far = self._far(x, v, top)
         if far.all():
