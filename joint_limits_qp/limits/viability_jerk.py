@@ -73,15 +73,21 @@ property tests), so the admissible set is an interval. Its end is the root of th
 (the room the stop leaves to the limit), which is continuous and piecewise *linear* in the
 acceleration: with the integer numbers of steps of the phases fixed, every formula above is
 linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves away, where
-the secants are merely close). The joints that fail a quick sufficient test (:meth:`_far`) are
+the secants are merely close). Viability is searched only up to the *cap*, the end of the box
+cut by the velocity bound (3) and the in-step bound (33)-(36): above it the result would be cut
+by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
 searched together in two vectorised passes of fixed size (:meth:`viable_bound`): a grid
-across the jerk box with the margin's slopes, then the roots of the lines through the bracket's
-ends and of its secant; a second such search, only for the joints whose bracket still holds two
-breaks of the slope, makes the end exact to a few rounding units (within ``2e-9 d`` on the
-property tests' states; ``2e-7 d`` at worst, by :data:`_PULLBACK`). Only
-candidates evaluated admissible are returned, so the bounds are sound whatever the margin's
-shape: at most four evaluations of the closed-form stop per call, all joints and both sides at
-once (the mirrored layout of :func:`~joint_limits_qp.limits.base.prioritized_mirrored`), keeping
+across the box with the margin's slopes on either side of each point, then, only for the rows
+whose end is inside the box, the roots of the lines through the bracket's ends and of its
+secant, each pulled back and pushed forward by a few rounding units; finding the pushed root
+inadmissible certifies the end. A second such search, only for the rows whose bracket still
+holds two breaks of the slope (0.02 % of the UR5e calls, 0.3 % at 100 joints), makes the end
+exact to a few rounding units (within ``2e-9 d`` of the first implementation's on the
+property tests' states; ``2e-7 d`` at worst, by :data:`_PULLBACK`). Only candidates evaluated
+admissible are returned, so the bounds are sound whatever the margin's shape: at most four
+evaluations of the closed-form stop per call (two for every row near its limit, one when its
+end is that of the box), all joints and both sides at once (the mirrored layout of
+:func:`~joint_limits_qp.limits.base.prioritized_mirrored`), keeping
 the admissible end, so the bounds are sound to rounding. Outside the viable set (a fault, a
 bad start) the conflicting bounds are resolved by priority: the acceleration limits, then the
 jerk box, then the velocity and position bounds
@@ -101,18 +107,22 @@ from ..errors import PreconditionError
 
 #: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
 #: with two twins :data:`_TWIN` of their spacing below and above (the slopes of the margin).
-#: With 8, about one joint in ten near a limit needs the second search (two breaks of the
-#: slope in its bracket); 16 halve that but double the arrays, which costs more once many
-#: joints are near their limits (n = 100).
+#: With 8, 0.02 % of the UR5e calls need the second search (two breaks of the slope in a
+#: bracket); 16 change that little (the breaks that remain are close to the end) but double
+#: the arrays, which costs more once many joints are near their limits (n = 100).
 _CANDIDATES = 8
 _TWIN = 1e-2
 #: How far (fractions of the jerk box) the second pass also pulls each root back, so that
-#: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
-_PULLBACK = (0.0, 1e-9, 1e-7)
+#: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``; and
+#: pushes it forward (the negative one), which found inadmissible shows the end found.
+_PULLBACK = (0.0, 1e-9, 1e-7, -1e-8)
 #: Guards the divisions of the search (a slope of the wrong sign, an empty bracket).
 _TINY = 1e-250
-#: A bracket narrower than this (a fraction of the jerk box) after the second pass is done.
+#: A bracket narrower than this (a fraction of the jerk box) after the second pass is done;
+#: also one narrower than :data:`_RESOLVED` of the jerk step (a box that is a single point,
+#: where the velocity bound or the in-step bound leaves no room, varies by rounding alone).
 _CONVERGED = 1e-7
+_RESOLVED = 1e-9
 
 
 def g_of(s):
@@ -173,6 +183,15 @@ def stop_summary(u0, a0, beta):
         ``(rest, peak, lowest)``: the rest position, the largest velocity on the way (at least
         ``max(u0, 0)``) and the lowest position, within the steps too (0 unless ``u0 < 0``).
     """
+    return _stop(u0, a0, beta, g_of(beta), True)
+
+
+def _stop(u0, a0, beta, g_beta, with_lowest):
+    """:func:`stop_summary` with ``G(beta)`` given, and without the lowest point unless asked.
+
+    Returns ``(rest, peak, lowest)``, ``lowest`` None unless ``with_lowest`` (it is only needed
+    for the mirror image of a stop that ramps up, and costs a third of the calls).
+    """
     # The first step (j >= 1) at which the ramped acceleration a0 - j is <= 0.
     j_n = np.maximum(np.ceil(a0), 1.0)
     s_n = j_n - a0
@@ -189,13 +208,15 @@ def stop_summary(u0, a0, beta):
     n_r = np.minimum(j_star, j_h) - 1.0
     u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
     x_h = _ramp_position(n_r, u0, a0)
-    n_h = np.maximum(np.ceil((u_h - g_of(beta)) / beta), 0.0)
+    n_h = np.maximum(np.ceil((u_h - g_beta) / beta), 0.0)
     u_m = u_h - n_h * beta
     x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
     rest = x_m + np.sign(u_m) * _back_position(np.abs(u_m))
     n_p = np.minimum(n_r, np.maximum(np.ceil(a0) - 1.0, 0.0))
     u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
     peak = np.maximum(np.maximum(u0, u_p), 0.0)
+    if not with_lowest:
+        return rest, peak, None
     # The lowest point: where the velocity first turns positive, inside a ramp step.
     b = 2.0 * a0 - 1.0
     first = np.maximum(np.ceil(0.5 * (b - np.sqrt(np.maximum(b * b + 8.0 * u0, 0.0)))), 1.0)
@@ -262,13 +283,13 @@ class JerkViabilityBounds(BoundMethod):
         beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step
         self._rows = np.stack([row.ravel() for row in (
             self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
-            dt * dt * step, beta, beta[::-1])])
+            dt * dt * step, beta, beta[::-1], g_of(beta), g_of(beta[::-1]))])
         # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
         most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
         least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
-        self._speed_gain = 0.5 * most / jerk + dt
+        self._inv_2jerk = 0.5 / jerk
         self._inv_2least = 0.5 / least
         self._time_0 = 3.0 * most / jerk + 4.0 * dt
         # The first pass's candidates as fractions of the jerk box, then their twins.
@@ -280,19 +301,21 @@ class JerkViabilityBounds(BoundMethod):
     def _far(self, x, v, c):
         r"""A quick sufficient test that :meth:`_margin` is ``>= 0`` for one ``c`` per row.
 
-        Along the stop from the next state the velocity stays below
-        ``w = |dq_1| + c^2 / (2 J) + |c| dt <= |dq_1| + |c| (A / (2 J) + dt)`` (the speed gained
-        while the acceleration ramps down from ``c``). The ramp to ``-A`` lasts at most
-        ``(|c| + A) / J + dt <= 2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt``
-        and the ramp back lasts at most ``A / J + dt`` (each rounded up to a step), so the stop
-        ends within ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the
-        larger acceleration limit, ``A'`` the smaller). True where that is inside the limit and
-        ``w`` within the velocity limit: far from the limits, the common case, which then needs
-        no search.
+        Along the stop from the next state the velocity towards the row's limit stays below
+        ``w = max(dq_1, 0) + c_+ (c_+ / (2 J) + dt)``, ``c_+ = max(c, 0)`` (the speed gained
+        while a positive acceleration ramps down; a joint moving away with ``c <= 0`` only
+        comes to rest). While it moves towards the limit, the ramp to ``-A`` lasts at most
+        ``2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt`` and the ramp back
+        lasts at most ``A / J + dt`` (each rounded up to a step), so the stop ends within
+        ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
+        acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
+        within the velocity limit: far from the limits, the common case, which then needs no
+        search.
         """
         v1 = v + self._dt_vec * c
         x1 = x + self._half_dt * (v + v1)
-        speed = np.abs(v1) + self._speed_gain * np.abs(c)
+        gain = np.maximum(c, 0.0)
+        speed = np.maximum(v1, 0.0) + gain * (self._inv_2jerk * gain + self._dt_vec)
         reach = x1 + speed * (self._time_0 + self._inv_2least * speed)
         return (reach <= self._limit) & (speed <= self._vel_limit)
 
@@ -308,17 +331,22 @@ class JerkViabilityBounds(BoundMethod):
         with fixed numbers of steps in the phases of the stop it is linear in ``c`` (see the
         module), so the root of the margin is found by secants.
         """
-        limit, vel_limit, inv_hd, inv_d, hd, h2d = rows[:6]
-        beta = rows[6:, None, :]
+        limit, vel_limit, inv_hd, inv_d, hd, h2d, beta = rows[:7]
         dt = self.dt
         x1 = x + dt * v + (0.5 * dt * dt) * c
         u = (v + dt * c) * inv_hd
         a = c * inv_d
-        # The row's own stop and that of its mirror image, in one call.
-        rest, peak, lowest = stop_summary(_BOTH * u, _BOTH * a, beta)
         room = limit - x1
+        down = target_acceleration(u) <= a
+        if down.all():
+            # Every stop ramps down (the common case): the row's own stop alone.
+            rest, peak, _ = _stop(u, a, beta, rows[8], False)
+            return np.minimum(room - h2d * rest, dt * (vel_limit - hd * peak))
+        # The row's own stop and that of its mirror image, in one call.
+        rest, peak, lowest = _stop(_BOTH * u, _BOTH * a, rows[6:8, None, :], rows[8:, None, :],
+                                   True)
         own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
-        return np.where(target_acceleration(u) <= a, own, room + h2d * lowest[1])
+        return np.where(down, own, room + h2d * lowest[1])
 
 
     def viable_bound(self, x, v, bottom, top):
@@ -330,20 +358,22 @@ class JerkViabilityBounds(BoundMethod):
 
         1. :data:`_CANDIDATES` accelerations from ``bottom`` to ``top``, each with a twin
            a little below and above it: the margin of :meth:`_margin` and its slope on
-           either side. ``top`` admissible: ``top``; ``bottom`` not (outside the viable set):
-           ``bottom``; else the bracket between the last admissible candidate ``g`` and the
-           first inadmissible one ``b``.
-        2. The roots of the margin on the line through ``g`` with its slope, on the line
-           through ``b`` with its slope, and on the secant from ``g`` to ``b``, each also
-           pulled back by a few rounding units. The margin is piecewise linear in ``c``:
-           with at most one change of the phases' numbers of steps in the bracket, one of
-           them is its root.
+           either side. ``top`` admissible: ``top`` (as evaluated); ``bottom`` not (outside
+           the viable set): ``bottom``; else the bracket between the last admissible
+           candidate ``g`` and the first inadmissible one ``b``.
+        2. Only for the rows of the last case: the roots of the margin on the lines through
+           ``g`` and through ``b`` with their slopes on either side, and on the secant from
+           ``g`` to ``b``, each also pulled back by a few rounding units and pushed forward by
+           one. The margin is piecewise linear in ``c``: with at most one change of the
+           phases' numbers of steps in the bracket (or one between a point and its twin), one
+           of them is its root, and the pushed one is inadmissible.
 
         The result is the largest candidate evaluated admissible (at least ``g``), so the
         bounds are sound to rounding whatever the margin's shape; they are tight wherever the
         bracket holds at most one break of the margin's slope. Where the bracket left by
-        pass 2 is still wider than :data:`_CONVERGED` (two breaks), passes 1 and 2 run once
-        more within it, for those rows only.
+        pass 2 is still wider than :data:`_CONVERGED` of the box and :data:`_RESOLVED` of
+        the jerk step (two breaks), passes 1 and 2 run once more within it, for those rows
+        only.
         """
         far = self._far(x, v, top)
         if far.all():
@@ -357,15 +387,19 @@ class JerkViabilityBounds(BoundMethod):
         # Absurd states (|q| ~ 1e100, far outside) overflow the closed forms harmlessly: the
         # result is then the end of the box that brakes.
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-            best, worst, top_ok, bottom_bad = self._search(x, v, rows, low, high)
-            # Once more within the bracket where it still holds more than one break of the
-            # margin's slope (rare).
-            wide = np.flatnonzero((worst - best > _CONVERGED * (high - low)) & ~top_ok
-                                  & ~bottom_bad)
-            if wide.size:
-                best[wide] = self._search(x[wide], v[wide], rows[:, wide], best[wide],
-                                          worst[wide])[0]
-        result = np.where(top_ok, high, np.where(bottom_bad, low, best))
+            result, inner, worst = self._search(x, v, rows, low, high)
+            if inner is not None:
+                # Once more within the bracket where it still holds more than one break of
+                # the margin's slope (rare).
+                best = result[inner]
+                gap = worst - best
+                wide = ((gap > _CONVERGED * (high[inner] - low[inner]))
+                        & (gap * rows[3, inner] > _RESOLVED)).nonzero()[0]
+                if wide.size:
+                    rows_wide = inner[wide]
+                    result[rows_wide] = self._search(x[rows_wide], v[rows_wide],
+                                                     rows[:, rows_wide], best[wide],
+                                                     worst[wide])[0]
         out = top.copy()
         out.ravel()[near] = result
         return out
@@ -374,9 +408,10 @@ class JerkViabilityBounds(BoundMethod):
         """Passes 1 and 2 of :meth:`viable_bound` on ``[low, high]`` (per entry, ``(m,)``).
 
         Returns:
-            ``(best, worst, top_ok, bottom_bad)``: the largest admissible candidate (``low``
-            where none is), the smallest inadmissible one above it (``high`` where none is),
-            whether ``high`` is admissible and whether ``low`` is not.
+            ``(result, inner, worst)``: per entry the largest candidate evaluated admissible
+            (``low`` where none is: outside the viable set); the entries whose end is inside
+            the box (``None``: none is) and for those the smallest candidate evaluated
+            inadmissible above it.
         """
         width = high - low
         # Pass 1: K candidates, their twins below and their twins above, shape (3, K, m).
@@ -384,27 +419,44 @@ class JerkViabilityBounds(BoundMethod):
         candidates = low + width * self._offsets
         margin = self._margin(x, v, candidates, rows).reshape(3, k, -1)
         ok = margin[0] >= 0.0
-        bad = np.argmin(ok, axis=0)                 # the first inadmissible candidate
-        good = np.maximum(bad - 1, 0)
-        columns = np.arange(low.size)
-        c_good = candidates[good, columns]
-        c_bad = candidates[bad, columns]
-        m_good = margin[:, good, columns]           # at, below, above
-        m_bad = margin[:, bad, columns]
+        bad = ok.argmin(axis=0)                     # the first inadmissible candidate
+        top_ok = ok[-1]
+        # The end of the box where it is admissible (as evaluated), else the end that brakes.
+        result = np.where(top_ok, candidates[k - 1], low)
+        inside = ~top_ok & (bad > 0)
+        if not inside.any():
+            return result, None, None
+        inner = inside.nonzero()[0]
+        candidates = candidates[:k]
+        if inner.size < low.size:
+            margin, candidates, bad = margin[:, :, inner], candidates[:, inner], bad[inner]
+            x, v, rows, width = x[inner], v[inner], rows[:, inner], width[inner]
+        pair = np.stack((bad - 1, bad))             # the last admissible, the first not
+        columns = np.arange(inner.size)
+        c_good, c_bad = candidates[pair, columns]
+        m_good, m_bad = margin[:, pair, columns].transpose(1, 0, 2)     # at, below, above
         twin = np.maximum(self._twin * width, _TINY)
+        # The slopes on either side of g and of b: towards the bracket first, and away from
+        # it for a break of the slope between the point and its twin (at rest on a limit,
+        # where the stop turns from ramping up to ramping down a hair above zero).
         slope_good = np.minimum((m_good[2] - m_good[0]) / twin, -_TINY)
         slope_bad = np.minimum((m_bad[0] - m_bad[1]) / twin, -_TINY)
+        slope_good_out = np.minimum((m_good[0] - m_good[1]) / twin, -_TINY)
+        slope_bad_out = np.minimum((m_bad[2] - m_bad[0]) / twin, -_TINY)
         m_good, m_bad = m_good[0], m_bad[0]
         roots = np.stack((c_good - m_good / slope_good, c_bad - m_bad / slope_bad,
                           c_good + (c_bad - c_good) * (m_good / np.maximum(m_good - m_bad,
-                                                                           _TINY))))
+                                                                           _TINY)),
+                          c_good - m_good / slope_good_out, c_bad - m_bad / slope_bad_out))
         roots = np.minimum(np.maximum(roots, c_good), c_bad)
-        # Pass 2: the roots, and the roots pulled back towards g by a few rounding units.
-        second = np.maximum((roots - self._pullback * width).reshape(-1, low.size), c_good)
+        # Pass 2: the roots, the roots pulled back towards g by a few rounding units and
+        # pushed forward by one (which, found inadmissible, shows the end to be found).
+        second = (roots[None] - self._pullback * width).reshape(-1, inner.size)
+        second = np.minimum(np.maximum(second, c_good), c_bad)
         admissible = self._margin(x, v, second, rows) >= 0.0
-        best = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
+        result[inner] = np.maximum(np.where(admissible, second, c_good).max(axis=0), c_good)
         worst = np.minimum(np.where(admissible, c_bad, second).min(axis=0), c_bad)
-        return best, worst, ok[-1], bad == 0
+        return result, inner, worst
 
     def _bounds(self, q, dq, ddq_prev):
         # The jerk box within the acceleration limits, mirrored: [high; -low].
@@ -413,7 +465,6 @@ class JerkViabilityBounds(BoundMethod):
         bottom = -top[::-1]                         # [low; -high]
         x = MIRROR * q
         v = MIRROR * dq
-        via = self.viable_bound(x, v, bottom, top)
         gap = self._limit - x
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
         peak = (gap > 0.0) & (gap < self._half_dt * v)
@@ -422,9 +473,13 @@ class JerkViabilityBounds(BoundMethod):
             with np.errstate(over='ignore', divide='ignore'):
                 in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)), in_step)
         vel = self._vel_term - self._inv_dt * v                               # (3)
+        # Viability is searched only up to what the velocity and in-step bounds leave of the
+        # box: above it the result would be cut by them anyway (and at the velocity limit the
+        # search then ends at once).
+        cap = np.maximum(np.minimum(np.minimum(top, vel), in_step), bottom)
+        via = self.viable_bound(x, v, bottom, cap)
         return prioritized_mirrored((bottom[0], top[0]), top, bottom, vel,
                                     np.minimum(in_step, via))
-
 
 def viable(limits, dt, q, dq, ddq):
     """Whether each state ``(q, dq, ddq)`` is in the jerk-limited viable set (see the module).
