@@ -545,14 +545,20 @@ def _complementary(x, z, lower, upper, tol=1e-9):
         return True         # no multiplier: nothing to be active (the common case, ~1 us)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
-    slack = tol * (1.0 + np.abs(lower) + np.abs(upper))
-    inactive_upper = (z > tol) & (x < upper - slack)
-    inactive_lower = (z < -tol) & (x > lower + slack)
+    # An infinite side adds nothing to the scale: with it, the scale of a one-sided row (or of
+    # a slack's box [0, inf)) was inf, and ``x < inf - inf`` is False, so no multiplier of a
+    # one-sided row was ever checked (a stale 0-iteration solve of a wall row passed).
+    scale = 1.0 + np.abs(np.where(np.isfinite(lower), lower, 0.0)) + np.abs(
+        np.where(np.isfinite(upper), upper, 0.0))
+    slack = tol * scale
+    # A multiplier on an infinite side is not complementary either (``x >= inf`` is False).
+    inactive_upper = (z > tol) & ~(x >= upper - slack)
+    inactive_lower = (z < -tol) & ~(x <= lower + slack)
     return not (inactive_upper.any() or inactive_lower.any())
 
 
 def _complementary_rows(results, C, row_lower, row_upper, l_box, u_box):
-    """:func:`_complementary` of the box and of the rows (an infinite side is never active)."""
+    """:func:`_complementary` of the box and of the rows (a multiplier on an infinite side: no)."""
     k = row_lower.size
     with np.errstate(invalid='ignore'):
         return (_complementary(results.x, results.z[k:], l_box, u_box)
