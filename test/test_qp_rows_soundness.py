@@ -221,9 +221,9 @@ def side(kind, extreme, centre, sign, rng, previous):
     return previous                                     # 'same': the last step's, bit for bit
 
 
-AT_REST = dict(seed=0, n=1, m=1, two_sided=[False] * 3, at_rest=True, steps=[
+AT_REST = {'seed': 0, 'n': 1, 'm': 1, 'two_sided': [False] * 3, 'at_rest': True, 'steps': [
     (0, 0, 0, 0, [('zero', 'free', True)] + [('free', 'free', False)] * 2),
-    (0, 0, 0, 0, [('released', 'free', True)] + [('free', 'free', False)] * 2)])
+    (0, 0, 0, 0, [('released', 'free', True)] + [('free', 'free', False)] * 2)]}
 
 
 @settings(max_examples=300, deadline=None)
@@ -265,7 +265,7 @@ def test_leaving_rows_out_is_the_qp_with_every_row(seed, n, m, two_sided, hard_f
 
 
 @pytest.mark.xfail(strict=True, reason='proxsuite: the soft QP with a slack in use and rows of '
-                   '|C| ~ 10 ends at the controller\'s caps (10 x 10); not the rows left out')
+                   "|C| ~ 10 ends at the controller's caps (10 x 10); not the rows left out")
 def test_a_needed_slack_with_large_rows_is_solved_within_the_caps():
     # Found by review, not caused by leaving rows out (the row is sent either way): a row the
     # box misses by 0.1 (its slack is needed), |C_ij| ~ 10, the CartesianController's caps.
