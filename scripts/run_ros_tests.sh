@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The ROS 2 node and launch tests (test/test_ros_*.py) against a real ROS 2 Jazzy: rclpy,
 # launch_testing and ros2_control's mock hardware, built from ../shared/ros2-jazzy (next to the
-# repository) when it is there. Builds that stack with --with-control (cached: returns at once
-# once built), installs the package's test dependencies into its venv, builds the package with
-# colcon in a scratch workspace and runs each test module in its own pytest process on its own
+# repository) when it is there. Builds that stack with --with-rosbag2 (ros2_control and rosbag2
+# too; cached: returns at once once built), installs the package's test dependencies into its
+# venv, builds the package with colcon in a scratch workspace and runs each test module in its
+# own pytest process on its own
 # DDS domain (ROS_DOMAIN_ID from ROS_TEST_DOMAIN_BASE, default 80, upwards) with
 # ROS_PYTHON_CHECK_FIELDS=1. Prints one pytest-style summary line; exits non-zero on a failure.
 #   bash scripts/run_ros_tests.sh [test/test_ros_foo.py ...] [pytest options]
@@ -21,7 +22,7 @@ if [ ! -f "$ros_src/build.sh" ]; then
   exit 0
 fi
 ros_src="$(cd "$ros_src" && pwd)"
-built="$(bash "$ros_src/build.sh" --with-control)" || { printf '%s\n' "$built"; exit 1; }
+built="$(bash "$ros_src/build.sh" --with-rosbag2)" || { printf '%s\n' "$built"; exit 1; }
 prefix="$(printf '%s\n' "$built" | sed -n 's/.*source \(.*\)\/env\.sh.*/\1/p' | head -n 1)"
 if [ ! -f "$prefix/env.sh" ]; then
   printf '%s\n' "$built"

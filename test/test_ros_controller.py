@@ -515,6 +515,12 @@ def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
     deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
     subscription = observer.node.create_subscription(
         Float64MultiArray, '/controller/bounds', on_bounds, deep)
+    end = time.monotonic() + 30.0                    # the subscription matched and delivering
+    while time.monotonic() < end and not bounds:
+        time.sleep(0.02)
+    assert bounds, 'no ~/bounds message within 30 s'
+    with lock:
+        steps_before, received_before = controller.timing.steps, len(bounds)
     step = controller.loop.step
 
     def recorded_step(*args, **kwargs):
@@ -542,6 +548,8 @@ def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
             time.sleep(0.05)
     finally:
         del controller.loop.step
+        with lock:
+            received_while_recording = len(bounds)
     commands = [c for c, _ in results if c is not None]
     end = time.monotonic() + 10.0                        # the last recorded one delivered
     while time.monotonic() < end and not any(
@@ -565,22 +573,37 @@ def test_every_command_and_bounds_message_is_the_loops_own_in_order(running):
     assert moving_steps() >= RATE                                  # a second of motion
     assert (np.abs(moving[-1] - moving[0]) > 1e-3).sum() >= 3     # several joints moved
     assert np.ptp(moving, axis=1).min() > 0.1                      # and differ from each other
-    # The bounds: every one is a step's lower + upper, in order; at bounds_rate (every
-    # round(rate / bounds_rate) steps), not every step. (Reliable, and published before the
-    # last command: all of them are here.)
+    # The bounds: every one is a step's lower + upper, in order, at bounds_rate (every
+    # round(rate / bounds_rate) steps), not every step. Far from the limits every step has the
+    # same bounds (the acceleration box), so the order is checked on the values as they change
+    # (repeats collapsed), and the rate by counting; where steps' bounds are unique (near a
+    # limit, as after the other tests of this module) also message by message.
     with lock:
-        received = list(bounds)
+        steps_after, received = controller.timing.steps, list(bounds)
     observer.node.destroy_subscription(subscription)
-    steps = {}
-    for k, (_, b) in enumerate(results):
-        if b is not None:
-            steps.setdefault(b.tobytes(), []).append(k)
-    # Each received bounds message that one step alone had (a hold repeats its bounds).
-    matched = [steps[r.tobytes()][0] for r in received if len(steps.get(r.tobytes(), ())) == 1]
-    assert len(matched) >= 10
-    assert all(r.shape == (12,) for r in received)
-    assert matched == sorted(matched)                  # in order
-    observer.wait_status(('reached', 'holding'), 40.0)  # the arm at rest for the next test
     every = max(1, round(RATE / controller._bounds_rate)) if controller._bounds_rate else 1
-    assert np.median(np.diff(matched)) == every
     assert every > 1                                   # the default: not every step
+    assert all(r.shape == (12,) for r in received)
+    expected = (steps_after - steps_before) / every
+    counted = len(received) - received_before
+    assert abs(counted - expected) <= 3 + 0.05 * expected, (counted, expected)
+
+    def collapsed(values):
+        return [v for k, v in enumerate(values) if k == 0 or v != values[k - 1]]
+
+    recorded = [b.tobytes() for _, b in results if b is not None]
+    known = set(recorded)
+    ours = [r.tobytes() for r in received[received_before:received_while_recording]
+            if r.tobytes() in known]
+    assert len(ours) >= 0.5 * len(recorded) / every    # most of the window's messages are these
+    remaining = iter(collapsed(recorded))              # a subsequence: in the steps' order
+    assert all(any(value == candidate for candidate in remaining)
+               for value in collapsed(ours)), "bounds messages out of the steps' order"
+    steps = {}
+    for k, value in enumerate(recorded):
+        steps.setdefault(value, []).append(k)
+    matched = [steps[r][0] for r in ours if len(steps[r]) == 1]
+    assert matched == sorted(matched)                  # in order
+    if len(matched) >= 10:
+        assert np.median(np.diff(matched)) == every
+    observer.wait_status(('reached', 'holding'), 40.0)  # the arm at rest for the next test
