@@ -197,6 +197,28 @@ SLACK_TOLERANCE = 1e-8
 #: not falls back to the soft QP, which gives the same answer.
 HARD_ATTEMPT_MAX_ITER = 6
 
+#: The soft QP's relative tolerance (proxsuite's ``eps_rel``, ~4.5 ulp): with a slack in use
+#: the row's multiplier is ``rho + epsilon sigma ~ 1e4`` per unit of the row, and the box's
+#: ``~rho |C_ij|``: for a torque row (``|C_ij| ~ 10``) the dual residual sums terms of ~1e6,
+#: whose rounding (~1e-10) is above ``eps_abs = 1e-11``, so the absolute test was met only by
+#: luck of rounding and most such solves ended at the iteration cap. ``eps_abs + eps_rel``
+#: times the largest term (proxsuite's own rule) is the rounding floor; for a wall row (terms
+#: of ~1e4) it adds ~1e-11, the primal side gains ~1e-13. Scaling the rows does not help:
+#: proxsuite's Ruiz preconditioner already equilibrates them, and the multipliers' magnitude
+#: is the problem's (``rho`` per unit of the row); scaling and applying ``rho`` to the scaled
+#: row solves, but changes the answer (``rho / |C_i|`` per unit of the row: a larger
+#: overrun than needed, x up to 2.2 off on test_qp_rows_soundness's problems).
+SOFT_EPS_REL = 1e-15
+
+#: The soft QP's initial proximal parameter where a row certainly needs its slack
+#: (:class:`BoxQP` uses 1e-3, and so does the soft QP otherwise): the multipliers grow by
+#: ``(C x - u) / mu_in`` per outer iteration, and with a slack in use they are ~``rho |C_ij|``
+#: (1e5-1e6 for a torque row): from 1e-3 they took more than the controller's 10 outer
+#: iterations. With 1e-6 (and :data:`SOFT_EPS_REL`) 0 of 400 random single-row problems with
+#: ``|C_ij| ~ 10`` end at the cap (307 before), 1 of 400 at ~30 (398), 1 of 400 at ~1 (0);
+#: 1e-7 ended warm-started sequences in test_qp_rows.py at the cap.
+SOFT_MU_IN = 1e-6
+
 
 class _Solver:
     """One proxsuite dense solver of a fixed size and the arrays sent to it.
@@ -338,6 +360,8 @@ class RowQP:
             'eps_duality_gap_rel', 'max_iter', 'max_iter_in', 'initial_guess', 'verbose')}
         self._hard_settings = dict(self._settings, max_iter=min(int(max_iter),
                                                                 HARD_ATTEMPT_MAX_ITER))
+        self._soft_settings = dict(self._settings, eps_rel=SOFT_EPS_REL)
+        self._soft_mu_in = SOFT_MU_IN
         self.hard_first = bool(hard_first)
         #: The most iterations one solve can take (a failed hard attempt, then the soft QP).
         self.max_iterations = int(max_iter) * (int(max_iter_in) + 1) + (
@@ -414,14 +438,15 @@ class RowQP:
             return solution
         rows = binding.nonzero()[0]
         iterations = 0
+        # A row the box cannot meet on its own needs its slack: no hard attempt, and the soft
+        # QP starts with the small proximal parameter its large multipliers need.
+        C_rows = C[rows]
+        if lowest is None:
+            hopeless = (C_rows.dot(upper) - spread[rows] > row_upper[rows]).any()
+        else:
+            hopeless = ((lowest[rows] > row_upper[rows]).any()
+                        or (self._two_sided[rows] & (highest[rows] < row_lower[rows])).any())
         if self.hard_first and not self._soft_before:
-            # A row the box cannot meet on its own needs its slack: no hard attempt.
-            C_rows = C[rows]
-            if lowest is None:
-                hopeless = (C_rows.dot(upper) - spread[rows] > row_upper[rows]).any()
-            else:
-                hopeless = ((lowest[rows] > row_upper[rows]).any()
-                            or (self._two_sided[rows] & (highest[rows] < row_lower[rows])).any())
             if not hopeless:
                 results, iterations = self._solve_hard(H, g, lower, upper, C_rows, rows,
                                                        row_lower, row_upper)
@@ -432,7 +457,7 @@ class RowQP:
                         solve_time_us=(time.perf_counter() - start) * 1e6,
                         slack=self._no_slack, slack_used=0, rows_sent=int(rows.size))
         results = self._solve_soft(H, g, lower, upper, C, rows, upper_side, lower_side,
-                                   row_lower, row_upper)
+                                   row_lower, row_upper, hopeless)
         iterations += int(results.info.iter)
         status = results.info.status.name
         z = np.array(results.x)
@@ -478,8 +503,13 @@ class RowQP:
         return None, iterations
 
     def _solve_soft(self, H, g, lower, upper, C, rows, upper_side, lower_side, row_lower,
-                    row_upper):
-        """The soft QP of ``rows``: one slack each, one proxsuite row per side that can bind."""
+                    row_upper, hopeless=False):
+        """The soft QP of ``rows``: one slack each, one proxsuite row per side that can bind.
+
+        ``hopeless``: a row certainly needs its slack; the solve then starts from
+        :data:`SOFT_MU_IN` (else :class:`BoxQP`'s 1e-3, which warm-started sequences of rows
+        that can be met need: from 1e-7 some of them ended at the cap).
+        """
         n, r = self.n, rows.size
         if lower_side is None:            # upper sides only: the slack block is -I
             uppers, lowers = None, None
@@ -491,7 +521,7 @@ class RowQP:
         key = (r, ku, kl)
         solver = self._soft.get(key)
         if solver is None:
-            solver = self._soft[key] = _Solver(n + r, r, ku + kl, self._settings,
+            solver = self._soft[key] = _Solver(n + r, r, ku + kl, self._soft_settings,
                                                self.slack_curvature, self.slack_weight)
             if uppers is None:
                 solver.C[:, n:] = -np.eye(r)
@@ -511,7 +541,7 @@ class RowQP:
             solver.lo[ku:] = row_lower[rows[lowers]]
         solver.l_box[:n] = lower
         solver.u_box[:n] = upper
-        return solver.solve(self._mu_in)
+        return solver.solve(self._soft_mu_in if hopeless else self._mu_in)
 
 
 #: The largest magnitude :class:`BoxQP` sends to proxsuite: beyond it (where a sum of squares

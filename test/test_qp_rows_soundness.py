@@ -264,23 +264,47 @@ def test_leaving_rows_out_is_the_qp_with_every_row(seed, n, m, two_sided, hard_f
         event('checked' if checked else 'not solved')
 
 
-@pytest.mark.xfail(strict=True, reason='proxsuite: the soft QP with a slack in use and rows of '
-                   "|C| ~ 10 ends at the controller's caps (10 x 10); not the rows left out")
-def test_a_needed_slack_with_large_rows_is_solved_within_the_caps():
-    # Found by review, not caused by leaving rows out (the row is sent either way): a row the
-    # box misses by 0.1 (its slack is needed), |C_ij| ~ 10, the CartesianController's caps.
-    # Most such solves end at the cap: the step brakes (a failed solve) and its slack is not
-    # counted as used. With |C_ij| ~ 1 (a wall's n^T J) none fails.
-    rng = np.random.default_rng(0)
-    n, failed = 6, 0
-    for _ in range(40):
+def needed_slack_problems(seed, count, scale):
+    """Single rows the box misses by 0.1 (the slack is needed), ``|C_ij| ~ scale``."""
+    rng = np.random.default_rng(seed)
+    n = 6
+    for _ in range(count):
         A = rng.normal(size=(n, n))
         H = A.dot(A.T) + np.eye(n)
         g = rng.normal(0.0, 10.0, n)
         lower, upper = -rng.uniform(1.0, 5.0, n), rng.uniform(1.0, 5.0, n)
-        C = rng.normal(0.0, 10.0, (1, n))
+        C = rng.normal(0.0, scale, (1, n))
         highest = np.maximum(C, 0.0).dot(upper) + np.minimum(C, 0.0).dot(lower)
-        qp = RowQP(n, 1, two_sided=[False], max_iter=10, max_iter_in=10)
-        solution = qp.solve(H, g, lower, upper, -C, np.array([-np.inf]), -(highest + 0.1))
-        failed += not solution.solved
-    assert failed == 0, f'{failed} of 40 at the iteration cap'
+        yield H, g, lower, upper, -C, np.array([-np.inf]), -(highest + 0.1), np.ones(1, bool)
+
+
+@pytest.mark.parametrize('scale, allowed', [(10.0, 0), (30.0, 3)])
+def test_a_needed_slack_with_large_rows_is_solved_within_the_caps(scale, allowed):
+    """A row the box misses by 0.1, ``|C_ij| ~ 10`` (a torque row), the controller's caps.
+
+    Found by review (an expected failure until the soft QP's tolerance and proximal parameter
+    were fixed; not caused by leaving rows out): with a slack in use the multipliers are
+    ~``rho |C_ij|`` (1e5-1e6), the dual residual's rounding was above ``eps_abs`` and the
+    multipliers took more than 10 outer iterations to grow from ``mu_in = 1e-3``: 33 of these
+    40 (307 of 400 over seeds 0-9) ended at the cap, the step braked and the slack was not
+    counted. With ``SOFT_EPS_REL`` and ``SOFT_MU_IN``: none of 200 here at ``|C_ij| ~ 10``
+    (0 of 400 over seeds 0-9); at ``|C_ij| ~ 30`` a few still do (3 of these 200; 398 of 400
+    before, 1 of 400 after over seeds 0-9), hence the rate. Each solved one is checked
+    against the QP with every row where that reference converges (all but 1 of 200 at 10,
+    5 at 30): the box wins, the slack is the least overrun in the row's units (0.1 or more: where a
+    ``|C_ij|`` is small ``rho |C_ij|`` may not hold that joint at its bound) and counted.
+    """
+    failed = total = checked = 0
+    for seed in range(5):
+        for problem in needed_slack_problems(seed, 40, scale):
+            qp = RowQP(6, 1, two_sided=[False], max_iter=10, max_iter_in=10)
+            solution = qp.solve(*problem)
+            total += 1
+            if not solution.solved:
+                failed += 1
+                assert solution.status == 'PROXQP_MAX_ITER_REACHED', solution.status
+                continue
+            assert solution.slack_used == 1 and solution.slack[0] >= 0.1 - 1e-9
+            checked += check_against_all_rows(solution, problem, np.zeros(1, bool))
+    assert failed <= allowed, f'{failed} of {total} at the iteration cap'
+    assert checked >= total - failed - 10, f'only {checked} checked against the reference'
