@@ -318,9 +318,11 @@ class RowQP:
     used (``wall_live``) or not. proxsuite's solvers are sized once per size met, created on
     first use (one per row count for the hard QP; for the soft one, one per count of rows and
     of sides: upper-only rows give one per row count), each warm-started from its own previous
-    solution; all share :class:`BoxQP`'s settings and iteration caps, the refusal of
-    non-finite input, the cold start of every solver after a solve that did not succeed, and
-    the check of 0-iteration solves. :attr:`max_iterations` is the most one solve can take.
+    solution; all share :class:`BoxQP`'s settings and iteration caps (but for the soft QP's
+    :data:`SOFT_EPS_REL` and, where a slack is certainly needed, :data:`SOFT_MU_IN`), the
+    refusal of non-finite input, the cold start of every solver after a solve that did not
+    succeed, and the check of 0-iteration solves. :attr:`max_iterations` is the most one solve
+    can take.
 
     Args:
         n: number of variables ``x``.
