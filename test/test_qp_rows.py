@@ -21,6 +21,7 @@ from joint_limits_qp.qp import BoxQP, RowQP, SLACK_TOLERANCE
 import numpy as np
 import proxsuite
 import pytest
+from qp_reference import soft_qp_with_every_row
 
 
 def hard_reference(H, g, lower, upper, C, row_lower, row_upper):
@@ -210,38 +211,6 @@ def test_rows_of_the_wrong_shape_are_refused():
                  np.zeros(2), np.ones(2))
 
 
-def all_rows_reference(H, g, lower, upper, C, row_lower, row_upper, active, rho=1e4, eps=1.0):
-    """The soft QP with every row in it, an inactive one as ``0 <= 0`` (a fresh solver).
-
-    The formulation the row QP had before it left rows out: ``n + m`` variables, rows
-    ``[C, -I] z <= u`` and ``[C, I] z >= l``, tight tolerances.
-    """
-    n, m = C.shape[1], C.shape[0]
-    C = np.where(active[:, None], C, 0.0)
-    row_upper = np.where(active, row_upper, 0.0)
-    row_lower = np.where(active, row_lower, -np.inf)
-    big_H = np.zeros((n + m, n + m))
-    big_H[:n, :n] = H
-    big_H[n:, n:] = eps * np.eye(m)
-    big_g = np.concatenate((g, np.full(m, rho)))
-    big_C = np.block([[C, -np.eye(m)], [C, np.eye(m)]])
-    big_l = np.concatenate((np.full(m, -np.inf), row_lower))
-    big_u = np.concatenate((row_upper, np.full(m, np.inf)))
-    qp = proxsuite.proxqp.dense.QP(n + m, 0, 2 * m, True)
-    qp.settings.eps_abs = 1e-10     # 1e-12 does not converge under the slack weight 1e4
-    qp.settings.eps_rel = 0.0
-    qp.settings.check_duality_gap = True
-    qp.settings.eps_duality_gap_abs = 1e-9
-    qp.settings.max_iter = 100000
-    qp.settings.eps_primal_inf = 0.0
-    qp.settings.eps_dual_inf = 0.0
-    qp.init(big_H, big_g, None, None, big_C, big_l, big_u, np.concatenate((lower, np.zeros(m))),
-            np.concatenate((upper, np.full(m, np.inf))))
-    qp.solve()
-    z = np.array(qp.results.x)
-    return qp.results.info.status.name, z[:n], z[n:]
-
-
 @pytest.mark.parametrize('hard_first', [True, False])
 @pytest.mark.parametrize('seed', [0, 1])
 def test_leaving_rows_out_changes_nothing(seed, hard_first):
@@ -268,7 +237,7 @@ def test_leaving_rows_out_changes_nothing(seed, hard_first):
         u_sent = np.where(active, row_upper, -50.0)
         l_sent = np.where(active, row_lower, -np.inf)
         solution = qp.solve(H, g, lower, upper, C_sent, l_sent, u_sent, active)
-        status, x, slack = all_rows_reference(H, g, lower, upper, C, row_lower, row_upper,
+        status, x, slack = soft_qp_with_every_row(H, g, lower, upper, C, row_lower, row_upper,
                                               active)
         assert solution.solved and status == 'PROXQP_SOLVED', (solution.status, status)
         np.testing.assert_allclose(solution.x, x, atol=1e-8)       # measured: 1.3e-10

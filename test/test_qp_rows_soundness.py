@@ -23,38 +23,17 @@ from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.qp import RowQP, SLACK_TOLERANCE
 import numpy as np
-import proxsuite
 import pytest
+from qp_reference import soft_qp_with_every_row
 
 RHO, EPSILON = 1e4, 1.0
 
 
 def all_rows(H, g, lower, upper, C, row_lower, row_upper, active):
     """The soft QP with every active row (fresh solver, tight tolerances): status, x."""
-    n, m = C.shape[1], C.shape[0]
-    C = np.where(active[:, None], C, 0.0)
-    row_upper = np.where(active, row_upper, np.inf)
-    row_lower = np.where(active, row_lower, -np.inf)
-    big_H = np.zeros((n + m, n + m))
-    big_H[:n, :n] = H
-    big_H[n:, n:] = EPSILON * np.eye(m)
-    big_g = np.concatenate((g, np.full(m, RHO)))
-    big_C = np.block([[C, -np.eye(m)], [C, np.eye(m)]])
-    big_l = np.concatenate((np.full(m, -np.inf), row_lower))
-    big_u = np.concatenate((row_upper, np.full(m, np.inf)))
-    qp = proxsuite.proxqp.dense.QP(n + m, 0, 2 * m, True)
-    qp.settings.eps_abs = 1e-10
-    qp.settings.eps_rel = 0.0
-    qp.settings.check_duality_gap = True
-    qp.settings.eps_duality_gap_abs = 1e-9
-    qp.settings.max_iter = 100000
-    qp.settings.eps_primal_inf = 0.0
-    qp.settings.eps_dual_inf = 0.0
-    qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
-    qp.init(big_H, big_g, None, None, big_C, big_l, big_u,
-            np.concatenate((lower, np.zeros(m))), np.concatenate((upper, np.full(m, np.inf))))
-    qp.solve()
-    return qp.results.info.status.name, np.array(qp.results.x)[:n]
+    status, x, _ = soft_qp_with_every_row(H, g, lower, upper, C, row_lower, row_upper, active,
+                                          rho=RHO, eps=EPSILON)
+    return status, x
 
 
 def overrun(x, C, row_lower, row_upper, active):
