@@ -457,3 +457,60 @@ def test_the_bounds_agree_with_the_first_implementation(limits, jerk):
         assert np.all(new.lower <= new.upper)
         difference = np.maximum(np.abs(new.upper - old.upper), np.abs(new.lower - old.lower))
         assert np.mean(difference > 1e-6 * step) <= 2e-3 and difference.max() <= 1e-4 * step
+
+
+@pytest.mark.parametrize('jerk', JERKS)
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_the_scalar_search_agrees_with_the_vectorised_one_and_the_oracle(limits, jerk,
+                                                                          monkeypatch):
+    # Few rows near their limits are searched one by one in Python floats (_scalar_bound);
+    # many, or with _SCALAR_ROWS = -1 all, by the vectorised passes (_search). Six joints at a
+    # time, so that the scalar search runs: both ends sound from viable states, and the same
+    # bounds as the vectorised search and as the first implementation (jerk_bound_oracle) to
+    # the tolerances of the test above; on arbitrary states to 1e-6 of the jerk step but for
+    # a few.
+    from jerk_bound_oracle import OracleJerkViabilityBounds
+    import joint_limits_qp.limits.viability_jerk as module
+
+    limits = with_jerk(limits, jerk)
+    n = 6
+    stacked = replicate(limits, n)
+    for dt in (0.001, 0.004, 0.016, 0.032):
+        rng = np.random.default_rng(int(jerk) + int(dt * 1e6) + 29)
+        step = jerk * dt
+        method = make('viability_jerk', stacked, dt)
+        oracle = OracleJerkViabilityBounds(stacked, dt)
+        q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 600)
+        count = q.size - q.size % n
+        arbitrary = (rng.uniform(limits.q_min[0] - 0.2, limits.q_max[0] + 0.2, 600),
+                     rng.uniform(1.2 * limits.dq_min[0], 1.2 * limits.dq_max[0], 600),
+                     rng.uniform(1.1 * limits.ddq_min[0], 1.1 * limits.ddq_max[0], 600))
+        for states, viable_states in (((q[:count], dq[:count], ddq_prev[:count]), True),
+                                      (arbitrary, False)):
+            scalar, vectorised, old = [], [], []
+            for k in range(0, states[0].size, n):
+                state = [part[k:k + n] for part in states]
+                monkeypatch.setattr(module, '_SCALAR_ROWS', 12)
+                scalar.append(method.bounds(*state))
+                monkeypatch.setattr(module, '_SCALAR_ROWS', -1)
+                vectorised.append(method.bounds(*state))
+                old.append(oracle.bounds(*state))
+            lower, upper = (np.concatenate([b[i] for b in scalar]) for i in (0, 1))
+            assert np.all(lower <= upper)
+            for reference in (vectorised, old):
+                ref_lower, ref_upper = (np.concatenate([b[i] for b in reference])
+                                        for i in (0, 1))
+                if viable_states:
+                    tighter = np.maximum(ref_upper - upper, lower - ref_lower) / step
+                    assert np.abs(tighter).max() <= 2e-7, dt
+                    assert np.mean(np.abs(tighter) > 1e-12) <= 0.05, dt
+                else:
+                    difference = np.maximum(np.abs(upper - ref_upper),
+                                            np.abs(lower - ref_lower))
+                    assert np.mean(difference > 1e-6 * step) <= 2e-3, dt
+                    assert difference.max() <= 1e-4 * step, dt
+            if viable_states:
+                replicated = replicate(limits, count)
+                for end in (lower, upper):
+                    excess, beyond = check_step(replicated, dt, *states, end)
+                    assert excess.max() <= TOL and beyond.max() <= TOL, dt

@@ -95,6 +95,8 @@ jerk box, then the velocity and position bounds
 jerk and acceleration limits allow.
 """
 
+import math
+
 import numpy as np
 
 from .base import (
@@ -123,6 +125,25 @@ _TINY = 1e-250
 #: where the velocity bound or the in-step bound leaves no room, varies by rounding alone).
 _CONVERGED = 1e-7
 _RESOLVED = 1e-9
+#: Up to this many rows near their limits are searched one by one in Python float arithmetic
+#: (:meth:`JerkViabilityBounds._scalar_bound`: about 3 evaluations of the stop of ~4 us each,
+#: ~13 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
+#: as for 30). Measured on the bench's n = 100 states (6 rows searched a call on average): p50
+#: 285 us with the vectorised search alone, 109 us with 12 to 40 here; the means 296, 131 (12),
+#: 116 (20) and 117 us (40).
+_SCALAR_ROWS = 20
+#: The scalar search stops when its bracket is narrower than this fraction of the jerk box: the
+#: end found is admissible and this much above it is not.
+_HAIR = 1e-9
+#: A root found inadmissible (by rounding) is next pulled back by this fraction of the jerk box
+#: first, a hundred times more each time it is found inadmissible again (up to the hair).
+_PULL = 1e-13
+#: An iteration cap for the scalar search (it needs 2-6 evaluations but in rare states).
+_SCALAR_ITERATIONS = 60
+
+
+class _Fallback(Exception):
+    """A scalar evaluation met an absurd magnitude: the vectorised search takes the row."""
 
 
 def g_of(s):
@@ -229,6 +250,79 @@ def _stop(u0, a0, beta, g_beta, with_lowest):
     return rest, peak, lowest
 
 
+def _sign(x):
+    return (x > 0.0) - (x < 0.0)
+
+
+def _g_of_scalar(s):
+    m = math.ceil(s) - 1.0
+    return (m + 1.0) * (s - 0.5 * m)
+
+
+def _g_inverse_scalar(w):
+    m = max(math.ceil(0.5 * (math.sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0, 0.0)
+    return (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
+
+
+def _ramp_position_scalar(n, u0, a0):
+    return n * (u0 + n * (0.5 * a0) - (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
+
+
+def _stop_scalar(u0, a0, beta, g_beta, with_lowest):
+    """:func:`_stop` for one row in Python floats: the same operations in the same order.
+
+    Raises:
+        OverflowError, ValueError: an absurd magnitude (``math.ceil`` of inf or NaN).
+    """
+    ceil = math.ceil
+    j_n = max(ceil(a0), 1.0)
+    s_n = j_n - a0
+    f = s_n - (ceil(s_n) - 1.0)
+    c = a0 + f
+    k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
+    root = ceil(a0 + math.sqrt(max(a0 * a0 + k0, 0.0)))
+    ramp = 1.0 - a0
+    if ramp > 0.0:
+        d1 = u0 - _g_of_scalar(ramp)
+    elif ramp < 0.0:
+        d1 = u0 + _g_of_scalar(-ramp)
+    else:
+        d1 = u0
+    j_star = 1.0 if d1 <= 0.0 else max(j_n, root)
+    j_h = max(ceil(a0 + beta), 1.0)
+    n_r = min(j_star, j_h) - 1.0
+    u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
+    x_h = _ramp_position_scalar(n_r, u0, a0)
+    n_h = max(ceil((u_h - g_beta) / beta), 0.0)
+    u_m = u_h - n_h * beta
+    x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
+    if u_m != 0.0:
+        w = abs(u_m)
+        s = _g_inverse_scalar(w)
+        n = ceil(s)
+        back = n * (w - (0.5 * n) * (s + 1.0) + (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
+        rest = x_m + back if u_m > 0.0 else x_m - back
+    else:
+        rest = x_m
+    n_p = min(n_r, max(ceil(a0) - 1.0, 0.0))
+    u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
+    peak = max(u0, u_p, 0.0)
+    if not with_lowest:
+        return rest, peak, None
+    if u0 >= 0.0:
+        return rest, peak, 0.0
+    if u_m < 0.0:
+        return rest, peak, min(rest, 0.0)
+    b = 2.0 * a0 - 1.0
+    first = max(ceil(0.5 * (b - math.sqrt(max(b * b + 8.0 * u0, 0.0)))), 1.0)
+    before = first - 1.0
+    u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
+    slope = max(a0 - first, 1e-12)
+    low = min(u_before, 0.0)
+    crossing = _ramp_position_scalar(before, u0, a0) - low * low / (2.0 * slope)
+    return rest, peak, min(crossing, 0.0)
+
+
 #: Stacks a ``(K, m)`` array with its negation, ``(2, K, m)``, by broadcasting.
 _BOTH = np.array([1.0, -1.0])[:, None, None]
 
@@ -284,6 +378,8 @@ class JerkViabilityBounds(BoundMethod):
         self._rows = np.stack([row.ravel() for row in (
             self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
             dt * dt * step, beta, beta[::-1], g_of(beta), g_of(beta[::-1]))])
+        # The same per row as Python floats, for the scalar search.
+        self._row_list = self._rows.T.tolist()
         # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
@@ -348,6 +444,108 @@ class JerkViabilityBounds(BoundMethod):
         own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
         return np.where(down, own, room + h2d * lowest[1])
 
+    def _margin_scalar(self, x, v, c, row):
+        """:meth:`_margin` for one row and one ``c``, in Python floats (the same operations)."""
+        limit, vel_limit, inv_hd, inv_d, hd, h2d, beta, beta_other, g_beta, g_other = row
+        dt = self.dt
+        x1 = x + dt * v + (0.5 * dt * dt) * c
+        u = (v + dt * c) * inv_hd
+        a = c * inv_d
+        room = limit - x1
+        if u > 0.0:
+            target = -_g_inverse_scalar(u)
+        elif u < 0.0:
+            target = _g_inverse_scalar(-u)
+        else:
+            target = 0.0
+        if target <= a:
+            rest, peak, _ = _stop_scalar(u, a, beta, g_beta, False)
+            margin = min(room - h2d * rest, dt * (vel_limit - hd * peak))
+        else:
+            _, _, lowest = _stop_scalar(-u, -a, beta_other, g_other, True)
+            margin = room + h2d * lowest
+        if not math.isfinite(margin):
+            raise _Fallback
+        return margin
+
+    def _scalar_bound(self, x, v, low, high, row):
+        r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
+
+        The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
+        search on the margin, which is piecewise linear and decreasing in ``c``: ``high`` if it
+        is admissible; else the root of the tangent at ``high`` (from a twin a little below);
+        then the secant between the largest admissible point ``g`` and the smallest
+        inadmissible ``b`` found so far (Illinois: the end that stays twice has its margin
+        halved), each point kept at least :data:`_HAIR` of the box above ``g`` and
+        :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
+        again), until ``b - g`` is less than twice the hair. On one linear piece the root is
+        exact in one step; the next point, a hair above it, is then found inadmissible. The
+        result is always a point evaluated admissible (``low`` if none is: outside the viable
+        set), so the bounds are sound whatever the margin's shape, and ``b``, at most two
+        hairs above it, was evaluated (unless it stops at :data:`_SCALAR_ITERATIONS`)
+        inadmissible.
+        """
+        margin = self._margin_scalar
+        m_b = margin(x, v, high, row)
+        if m_b >= 0.0:
+            return high
+        width = high - low
+        hair = max(_HAIR * width, 4e-16 * max(abs(low), abs(high)))
+        if width < 2.0 * hair:
+            return low
+        b = high
+        # The tangent at b, from a twin a little below it.
+        twin = self._twin * width
+        t = high - twin
+        m_t = margin(x, v, t, row)
+        if m_t >= 0.0:
+            g, m_g = t, m_t
+            r = None
+        else:
+            b, m_b_old, m_b = t, m_b, m_t
+            slope = (m_b_old - m_t) / twin
+            r = t + m_t / -slope if slope < 0.0 else low
+            if r <= low:
+                m_low = margin(x, v, low, row)
+                if m_low < 0.0:
+                    return low
+                g, m_g = low, m_low
+                r = None
+            else:
+                g, m_g = None, None
+        side = 0
+        # How far below b the next point is kept at least: from a few rounding units, so that
+        # a root a hair below b is not pulled back by a whole hair, growing while b alone moves.
+        small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
+        pull = small
+        for _ in range(_SCALAR_ITERATIONS):
+            if r is None:
+                if b - g < 2.0 * hair:
+                    return g
+                r = g + (b - g) * (m_g / (m_g - m_b))
+                r = min(max(r, g + hair), b - pull)
+            m_r = margin(x, v, r, row)
+            if m_r >= 0.0:
+                g, m_g = r, m_r
+                if side == 1:
+                    m_b *= 0.5
+                side = 1
+                pull = small
+            else:
+                b, m_b = r, m_r
+                if side == -1:
+                    if m_g is not None:
+                        m_g *= 0.5
+                    pull = min(pull * 100.0, hair)
+                side = -1
+                if g is None:
+                    # The tangent's root was inadmissible: the secant needs an admissible end.
+                    m_low = margin(x, v, low, row)
+                    if m_low < 0.0:
+                        return low
+                    g, m_g = low, m_low
+            r = None
+        return g if g is not None else low
 
     def viable_bound(self, x, v, bottom, top):
         r"""The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
@@ -379,6 +577,10 @@ class JerkViabilityBounds(BoundMethod):
         if far.all():
             return top
         near = np.flatnonzero(~far)
+        if near.size <= _SCALAR_ROWS:
+            out = self._scalar_rows(near, x, v, bottom, top)
+            if out is not None:
+                return out
         rows = self._rows[:, near]
         x = x.ravel()[near]
         v = v.ravel()[near]
@@ -400,6 +602,26 @@ class JerkViabilityBounds(BoundMethod):
                     result[rows_wide] = self._search(x[rows_wide], v[rows_wide],
                                                      rows[:, rows_wide], best[wide],
                                                      worst[wide])[0]
+        out = top.copy()
+        out.ravel()[near] = result
+        return out
+
+    def _scalar_rows(self, near, x, v, bottom, top):
+        """:meth:`viable_bound` for the rows ``near`` by :meth:`_scalar_bound`, one by one.
+
+        Returns None where a row meets an absurd magnitude (then the vectorised search does
+        them all).
+        """
+        row_list = self._row_list
+        result = []
+        try:
+            for i, xi, vi, lo, hi in zip(near.tolist(), x.ravel()[near].tolist(),
+                                         v.ravel()[near].tolist(),
+                                         bottom.ravel()[near].tolist(),
+                                         top.ravel()[near].tolist(), strict=True):
+                result.append(self._scalar_bound(xi, vi, lo, hi, row_list[i]))
+        except (_Fallback, OverflowError, ValueError, ZeroDivisionError):
+            return None
         out = top.copy()
         out.ravel()[near] = result
         return out
