@@ -514,3 +514,28 @@ def test_the_scalar_search_agrees_with_the_vectorised_one_and_the_oracle(limits,
                 for end in (lower, upper):
                     excess, beyond = check_step(replicated, dt, *states, end)
                     assert excess.max() <= TOL and beyond.max() <= TOL, dt
+
+
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_the_scalar_margin_is_the_vectorised_one_to_the_last_bit(limits):
+    # _margin_one (Python floats, for the scalar search) repeats _margin's operations in the
+    # same order: the same number, on states across the box, at integer accelerations (the
+    # breaks of the phases) and at rest.
+    from joint_limits_qp.limits.viability_jerk import _margin_one
+
+    rng = np.random.default_rng(11)
+    for jerk in JERKS:
+        for dt in (0.001, 0.004, 0.016, 0.032):
+            method = make('viability_jerk', with_jerk(limits, jerk), dt)
+            count = 400
+            x = rng.uniform(-3.0, 3.0, count)
+            v = rng.uniform(-4.0, 4.0, count)
+            c = rng.uniform(-40.0, 40.0, count)
+            c[::5] = np.round(c[::5])
+            v[::7] = 0.0
+            side = rng.integers(0, 2, count)
+            vectorised = method._margin(x, v, c[None], method._rows[:, side])[0]
+            scalar = [_margin_one(*values, method._row_list[i], dt)
+                      for *values, i in zip(x.tolist(), v.tolist(), c.tolist(), side.tolist(),
+                                            strict=True)]
+            assert np.array_equal(vectorised, scalar)

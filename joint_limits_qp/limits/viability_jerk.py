@@ -126,12 +126,12 @@ _TINY = 1e-250
 _CONVERGED = 1e-7
 _RESOLVED = 1e-9
 #: Up to this many rows near their limits are searched one by one in Python float arithmetic
-#: (:meth:`JerkViabilityBounds._scalar_bound`: about 3 evaluations of the stop of ~4 us each,
-#: ~13 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
+#: (:meth:`JerkViabilityBounds._scalar_bound`: about 3 evaluations of the stop of ~2 us each,
+#: ~8 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
 #: as for 30). Measured on the bench's n = 100 states (6 rows searched a call on average): p50
-#: 285 us with the vectorised search alone, 109 us with 12 to 40 here; the means 296, 131 (12),
-#: 116 (20) and 117 us (40).
-_SCALAR_ROWS = 20
+#: 284 us with the vectorised search alone, 82-83 us with 12 to 50 here; the means 295, 107
+#: (12), 88 (20, 30, 50) us.
+_SCALAR_ROWS = 30
 #: The scalar search stops when its bracket is narrower than this fraction of the jerk box: the
 #: end found is admissible and this much above it is not.
 _HAIR = 1e-9
@@ -250,77 +250,121 @@ def _stop(u0, a0, beta, g_beta, with_lowest):
     return rest, peak, lowest
 
 
-def _sign(x):
-    return (x > 0.0) - (x < 0.0)
+def _margin_one(x, v, c, row, dt):
+    """:meth:`JerkViabilityBounds._margin` for one row and one ``c`` in Python floats.
 
-
-def _g_of_scalar(s):
-    m = math.ceil(s) - 1.0
-    return (m + 1.0) * (s - 0.5 * m)
-
-
-def _g_inverse_scalar(w):
-    m = max(math.ceil(0.5 * (math.sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0, 0.0)
-    return (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
-
-
-def _ramp_position_scalar(n, u0, a0):
-    return n * (u0 + n * (0.5 * a0) - (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
-
-
-def _stop_scalar(u0, a0, beta, g_beta, with_lowest):
-    """:func:`_stop` for one row in Python floats: the same operations in the same order.
+    :func:`_stop` and its helpers inlined (a Python call or a builtin ``max`` costs as
+    much as several float operations): the same operations in the same order as the numpy
+    version, so the same margin to the last bit. ``row`` holds the row's constants (see
+    ``JerkViabilityBounds._rows``).
 
     Raises:
-        OverflowError, ValueError: an absurd magnitude (``math.ceil`` of inf or NaN).
+        _Fallback, OverflowError, ValueError: an absurd magnitude.
     """
     ceil = math.ceil
-    j_n = max(ceil(a0), 1.0)
+    sqrt = math.sqrt
+    limit, vel_limit, inv_hd, inv_d, hd, h2d, beta, beta_other, g_beta, g_other = row
+    x1 = x + dt * v + (0.5 * dt * dt) * c
+    u = (v + dt * c) * inv_hd
+    a = c * inv_d
+    room = limit - x1
+    # alpha*(u) = -sign(u) G^{-1}(|u|).
+    w = u if u >= 0.0 else -u
+    m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
+    if m < 0.0:
+        m = 0.0
+    target = (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
+    if u > 0.0:
+        target = -target
+    elif u == 0.0:
+        target = 0.0
+    down = target <= a
+    if down:
+        u0, a0, beta_, g_beta_ = u, a, beta, g_beta
+    else:
+        # The mirror image of a stop that ramps up: its lowest point.
+        u0, a0, beta_, g_beta_ = -u, -a, beta_other, g_other
+    # _stop, inlined.
+    ca = ceil(a0)
+    j_n = ca if ca > 1.0 else 1.0
     s_n = j_n - a0
     f = s_n - (ceil(s_n) - 1.0)
-    c = a0 + f
-    k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
-    root = ceil(a0 + math.sqrt(max(a0 * a0 + k0, 0.0)))
+    cc = a0 + f
+    k0 = u0 - a0 - 0.5 * (cc * cc - cc * (1.0 + 2.0 * f) + 2.0 * f)
+    disc = a0 * a0 + k0
+    root = ceil(a0 + sqrt(disc if disc > 0.0 else 0.0))
     ramp = 1.0 - a0
-    if ramp > 0.0:
-        d1 = u0 - _g_of_scalar(ramp)
-    elif ramp < 0.0:
-        d1 = u0 + _g_of_scalar(-ramp)
+    if ramp != 0.0:
+        r_abs = ramp if ramp > 0.0 else -ramp
+        mm = ceil(r_abs) - 1.0
+        g_ramp = (mm + 1.0) * (r_abs - 0.5 * mm)
+        d1 = u0 - g_ramp if ramp > 0.0 else u0 + g_ramp
     else:
         d1 = u0
-    j_star = 1.0 if d1 <= 0.0 else max(j_n, root)
-    j_h = max(ceil(a0 + beta), 1.0)
-    n_r = min(j_star, j_h) - 1.0
+    if d1 <= 0.0:
+        j_star = 1.0
+    else:
+        j_star = j_n if j_n >= root else root
+    j_h = ceil(a0 + beta_)
+    if j_h < 1.0:
+        j_h = 1.0
+    n_r = (j_star if j_star <= j_h else j_h) - 1.0
     u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
-    x_h = _ramp_position_scalar(n_r, u0, a0)
-    n_h = max(ceil((u_h - g_beta) / beta), 0.0)
-    u_m = u_h - n_h * beta
-    x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
+    x_h = n_r * (u0 + n_r * (0.5 * a0) - (n_r + 1.0) * (2.0 * n_r + 1.0) * (1.0 / 12.0))
+    n_h = ceil((u_h - g_beta_) / beta_)
+    if n_h < 0.0:
+        n_h = 0.0
+    u_m = u_h - n_h * beta_
+    x_m = x_h + n_h * u_h - 0.5 * beta_ * n_h * n_h
     if u_m != 0.0:
-        w = abs(u_m)
-        s = _g_inverse_scalar(w)
+        w = u_m if u_m > 0.0 else -u_m
+        m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
+        if m < 0.0:
+            m = 0.0
+        s = (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
         n = ceil(s)
         back = n * (w - (0.5 * n) * (s + 1.0) + (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
         rest = x_m + back if u_m > 0.0 else x_m - back
     else:
         rest = x_m
-    n_p = min(n_r, max(ceil(a0) - 1.0, 0.0))
-    u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
-    peak = max(u0, u_p, 0.0)
-    if not with_lowest:
-        return rest, peak, None
-    if u0 >= 0.0:
-        return rest, peak, 0.0
-    if u_m < 0.0:
-        return rest, peak, min(rest, 0.0)
-    b = 2.0 * a0 - 1.0
-    first = max(ceil(0.5 * (b - math.sqrt(max(b * b + 8.0 * u0, 0.0)))), 1.0)
-    before = first - 1.0
-    u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
-    slope = max(a0 - first, 1e-12)
-    low = min(u_before, 0.0)
-    crossing = _ramp_position_scalar(before, u0, a0) - low * low / (2.0 * slope)
-    return rest, peak, min(crossing, 0.0)
+    if down:
+        n_p = ca - 1.0
+        if n_p < 0.0:
+            n_p = 0.0
+        if n_r < n_p:
+            n_p = n_r
+        u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
+        peak = u0 if u0 >= u_p else u_p
+        if peak < 0.0:
+            peak = 0.0
+        first = room - h2d * rest
+        second = dt * (vel_limit - hd * peak)
+        margin = first if first <= second else second
+    else:
+        if u0 >= 0.0:
+            lowest = 0.0
+        elif u_m < 0.0:
+            lowest = rest if rest < 0.0 else 0.0
+        else:
+            b = 2.0 * a0 - 1.0
+            disc = b * b + 8.0 * u0
+            first = ceil(0.5 * (b - sqrt(disc if disc > 0.0 else 0.0)))
+            if first < 1.0:
+                first = 1.0
+            before = first - 1.0
+            u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
+            slope = a0 - first
+            if slope < 1e-12:
+                slope = 1e-12
+            low = u_before if u_before < 0.0 else 0.0
+            crossing = (before * (u0 + before * (0.5 * a0)
+                                  - (before + 1.0) * (2.0 * before + 1.0) * (1.0 / 12.0))
+                        - low * low / (2.0 * slope))
+            lowest = crossing if crossing < 0.0 else 0.0
+        margin = room + h2d * lowest
+    if not math.isfinite(margin):
+        raise _Fallback
+    return margin
 
 
 #: Stacks a ``(K, m)`` array with its negation, ``(2, K, m)``, by broadcasting.
@@ -444,30 +488,6 @@ class JerkViabilityBounds(BoundMethod):
         own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
         return np.where(down, own, room + h2d * lowest[1])
 
-    def _margin_scalar(self, x, v, c, row):
-        """:meth:`_margin` for one row and one ``c``, in Python floats (the same operations)."""
-        limit, vel_limit, inv_hd, inv_d, hd, h2d, beta, beta_other, g_beta, g_other = row
-        dt = self.dt
-        x1 = x + dt * v + (0.5 * dt * dt) * c
-        u = (v + dt * c) * inv_hd
-        a = c * inv_d
-        room = limit - x1
-        if u > 0.0:
-            target = -_g_inverse_scalar(u)
-        elif u < 0.0:
-            target = _g_inverse_scalar(-u)
-        else:
-            target = 0.0
-        if target <= a:
-            rest, peak, _ = _stop_scalar(u, a, beta, g_beta, False)
-            margin = min(room - h2d * rest, dt * (vel_limit - hd * peak))
-        else:
-            _, _, lowest = _stop_scalar(-u, -a, beta_other, g_other, True)
-            margin = room + h2d * lowest
-        if not math.isfinite(margin):
-            raise _Fallback
-        return margin
-
     def _scalar_bound(self, x, v, low, high, row):
         r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
 
@@ -485,8 +505,8 @@ class JerkViabilityBounds(BoundMethod):
         hairs above it, was evaluated (unless it stops at :data:`_SCALAR_ITERATIONS`)
         inadmissible.
         """
-        margin = self._margin_scalar
-        m_b = margin(x, v, high, row)
+        dt = self.dt
+        m_b = _margin_one(x, v, high, row, dt)
         if m_b >= 0.0:
             return high
         width = high - low
@@ -497,7 +517,7 @@ class JerkViabilityBounds(BoundMethod):
         # The tangent at b, from a twin a little below it.
         twin = self._twin * width
         t = high - twin
-        m_t = margin(x, v, t, row)
+        m_t = _margin_one(x, v, t, row, dt)
         if m_t >= 0.0:
             g, m_g = t, m_t
             r = None
@@ -506,7 +526,7 @@ class JerkViabilityBounds(BoundMethod):
             slope = (m_b_old - m_t) / twin
             r = t + m_t / -slope if slope < 0.0 else low
             if r <= low:
-                m_low = margin(x, v, low, row)
+                m_low = _margin_one(x, v, low, row, dt)
                 if m_low < 0.0:
                     return low
                 g, m_g = low, m_low
@@ -524,7 +544,7 @@ class JerkViabilityBounds(BoundMethod):
                     return g
                 r = g + (b - g) * (m_g / (m_g - m_b))
                 r = min(max(r, g + hair), b - pull)
-            m_r = margin(x, v, r, row)
+            m_r = _margin_one(x, v, r, row, dt)
             if m_r >= 0.0:
                 g, m_g = r, m_r
                 if side == 1:
@@ -540,7 +560,7 @@ class JerkViabilityBounds(BoundMethod):
                 side = -1
                 if g is None:
                     # The tangent's root was inadmissible: the secant needs an admissible end.
-                    m_low = margin(x, v, low, row)
+                    m_low = _margin_one(x, v, low, row, dt)
                     if m_low < 0.0:
                         return low
                     g, m_g = low, m_low
