@@ -138,8 +138,9 @@ _HAIR = 1e-9
 #: A root found inadmissible (by rounding) is next pulled back by this fraction of the jerk box
 #: first, a hundred times more each time it is found inadmissible again (up to the hair).
 _PULL = 1e-13
-#: An iteration cap for the scalar search (it needs 2-6 evaluations but in rare states).
-_SCALAR_ITERATIONS = 60
+#: An iteration cap for the scalar search: it needs 1-5 evaluations but in rare states, and
+#: with a bisection every other step after the sixth, ~70 at worst (a hair is 1e-9 of the box).
+_SCALAR_ITERATIONS = 100
 
 
 class _Fallback(Exception):
@@ -498,19 +499,23 @@ class JerkViabilityBounds(BoundMethod):
         inadmissible ``b`` found so far (Illinois: the end that stays twice has its margin
         halved), each point kept at least :data:`_HAIR` of the box above ``g`` and
         :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
-        again), until ``b - g`` is less than twice the hair. On one linear piece the root is
-        exact in one step; the next point, a hair above it, is then found inadmissible. The
-        result is always a point evaluated admissible (``low`` if none is: outside the viable
-        set), so the bounds are sound whatever the margin's shape, and ``b``, at most two
-        hairs above it, was evaluated (unless it stops at :data:`_SCALAR_ITERATIONS`)
-        inadmissible.
+        again; after four moves of one end alone, bisection), until ``b - g`` is less than
+        twice the hair (a hair is also at least :data:`_RESOLVED` of the jerk step). On one
+        linear piece the root is exact in one step; the next point, a hair above it, is then
+        found inadmissible. After six points, every other one is the bisection's (a margin
+        with many breaks in the bracket: rare). The result is always a point evaluated
+        admissible (``low`` if none is: outside the viable set), so the bounds are sound
+        whatever the margin's shape, and ``b``, less than two hairs above it, was evaluated
+        inadmissible (unless the search stops at :data:`_SCALAR_ITERATIONS`: not on the bench).
         """
         dt = self.dt
         m_b = _margin_one(x, v, high, row, dt)
         if m_b >= 0.0:
             return high
         width = high - low
-        hair = max(_HAIR * width, 4e-16 * max(abs(low), abs(high)))
+        # A bracket narrower than two hairs (or than _RESOLVED of the jerk step: a box that is
+        # nearly a point, pinned by the velocity or the in-step bound) is done.
+        hair = max(_HAIR * width, _RESOLVED / row[3], 4e-16 * max(abs(low), abs(high)))
         if width < 2.0 * hair:
             return low
         b = high
@@ -533,22 +538,30 @@ class JerkViabilityBounds(BoundMethod):
                 r = None
             else:
                 g, m_g = None, None
-        side = 0
+        side = streak = 0
         # How far below b the next point is kept at least: from a few rounding units, so that
         # a root a hair below b is not pulled back by a whole hair, growing while b alone moves.
         small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
         pull = small
-        for _ in range(_SCALAR_ITERATIONS):
+        for it in range(_SCALAR_ITERATIONS):
             if r is None:
                 if b - g < 2.0 * hair:
                     return g
-                r = g + (b - g) * (m_g / (m_g - m_b))
-                r = min(max(r, g + hair), b - pull)
+                if streak >= 3 or (it >= 6 and it % 2):
+                    # One end has moved alone four times (a margin flat at zero, or many
+                    # breaks): bisect.
+                    r = 0.5 * (g + b)
+                else:
+                    r = g + (b - g) * (m_g / (m_g - m_b))
+                    r = min(max(r, g + hair), b - pull)
             m_r = _margin_one(x, v, r, row, dt)
             if m_r >= 0.0:
                 g, m_g = r, m_r
                 if side == 1:
                     m_b *= 0.5
+                    streak += 1
+                else:
+                    streak = 0
                 side = 1
                 pull = small
             else:
@@ -557,6 +570,9 @@ class JerkViabilityBounds(BoundMethod):
                     if m_g is not None:
                         m_g *= 0.5
                     pull = min(pull * 100.0, hair)
+                    streak += 1
+                else:
+                    streak = 0
                 side = -1
                 if g is None:
                     # The tangent's root was inadmissible: the secant needs an admissible end.
