@@ -586,9 +586,11 @@ class JerkViabilityBounds(BoundMethod):
     def viable_bound(self, x, v, bottom, top):
         r"""The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
 
-        Rows that pass the quick test :meth:`_far` at ``top`` take ``top``. The others (the
-        joints near a limit) are gathered and searched in two vectorised passes, each one
-        evaluation of the closed-form stop for all their candidates at once:
+        Rows that pass the quick test :meth:`_far` at ``top`` take ``top``. Of the others
+        (the joints near a limit), up to :data:`_SCALAR_ROWS` are searched one by one in
+        Python floats (:meth:`_scalar_bound`); more (or a row with an absurd magnitude) are
+        gathered and searched in two vectorised passes, each one evaluation of the
+        closed-form stop for all their candidates at once:
 
         1. :data:`_CANDIDATES` accelerations from ``bottom`` to ``top``, each with a twin
            a little below and above it: the margin of :meth:`_margin` and its slope on
@@ -725,11 +727,14 @@ class JerkViabilityBounds(BoundMethod):
         v = MIRROR * dq
         gap = self._limit - x
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
-        peak = (gap > 0.0) & (gap < self._half_dt * v)
-        if peak.any():
-            # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
-            with np.errstate(over='ignore', divide='ignore'):
-                in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)), in_step)
+        close = gap < self._half_dt * v
+        if close.any():
+            peak = close & (gap > 0.0)
+            if peak.any():
+                # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
+                with np.errstate(over='ignore', divide='ignore'):
+                    in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)),
+                                       in_step)
         vel = self._vel_term - self._inv_dt * v                               # (3)
         # Viability is searched only up to what the velocity and in-step bounds leave of the
         # box: above it the result would be cut by them anyway (and at the velocity limit the
