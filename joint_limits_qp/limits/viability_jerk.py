@@ -494,8 +494,9 @@ class JerkViabilityBounds(BoundMethod):
 
         The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
         search on the margin, which is piecewise linear and decreasing in ``c``: ``high`` if it
-        is admissible; else the root of the tangent at ``high`` (from a twin a little below);
-        then the secant between the largest admissible point ``g`` and the smallest
+        is admissible; else ``low`` if it is not (outside the viable set: the end that brakes,
+        and, at 100 joints, 40 % of the rows searched, on the boundary braking at the jerk
+        limit); else the secant between the largest admissible point ``g`` and the smallest
         inadmissible ``b`` found so far (Illinois: the end that stays twice has its margin
         halved), each point kept at least :data:`_HAIR` of the box above ``g`` and
         :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
@@ -519,42 +520,35 @@ class JerkViabilityBounds(BoundMethod):
         if width < 2.0 * hair:
             return low
         b = high
-        # The tangent at b, from a twin a little below it.
-        twin = self._twin * width
-        t = high - twin
-        m_t = _margin_one(x, v, t, row, dt)
-        if m_t >= 0.0:
-            g, m_g = t, m_t
-            r = None
-        else:
-            b, m_b_old, m_b = t, m_b, m_t
-            slope = (m_b_old - m_t) / twin
-            r = t + m_t / -slope if slope < 0.0 else low
-            if r <= low:
-                m_low = _margin_one(x, v, low, row, dt)
-                if m_low < 0.0:
-                    return low
-                g, m_g = low, m_low
-                r = None
-            else:
-                g, m_g = None, None
+        m_low = _margin_one(x, v, low, row, dt)
+        if m_low < 0.0:
+            return low                  # outside the viable set: the end that brakes
+        g, m_g = low, m_low
         side = streak = 0
+        c_prev, m_prev, c_last, m_last = high, m_b, low, m_low
         # How far below b the next point is kept at least: from a few rounding units, so that
         # a root a hair below b is not pulled back by a whole hair, growing while b alone moves.
         small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
         pull = small
         for it in range(_SCALAR_ITERATIONS):
-            if r is None:
-                if b - g < 2.0 * hair:
-                    return g
-                if streak >= 3 or (it >= 6 and it % 2):
-                    # One end has moved alone four times (a margin flat at zero, or many
-                    # breaks): bisect.
-                    r = 0.5 * (g + b)
-                else:
-                    r = g + (b - g) * (m_g / (m_g - m_b))
-                    r = min(max(r, g + hair), b - pull)
+            if b - g < 2.0 * hair:
+                return g
+            if streak >= 3 or (it >= 6 and it % 2):
+                # One end has moved alone four times (a margin flat at zero), or the bracket
+                # holds many breaks of the slope: bisect.
+                r = 0.5 * (g + b)
+            else:
+                # The secant through the last two points when it falls inside the bracket
+                # (the tangent of a margin convex or concave over the bracket), else the
+                # bracket's own secant.
+                r = g + (b - g) * (m_g / (m_g - m_b))
+                if m_last != m_prev:
+                    r_last = c_last - m_last * ((c_last - c_prev) / (m_last - m_prev))
+                    if g < r_last < b:
+                        r = r_last
+                r = min(max(r, g + hair), b - pull)
             m_r = _margin_one(x, v, r, row, dt)
+            c_prev, m_prev, c_last, m_last = c_last, m_last, r, m_r
             if m_r >= 0.0:
                 g, m_g = r, m_r
                 if side == 1:
@@ -567,21 +561,13 @@ class JerkViabilityBounds(BoundMethod):
             else:
                 b, m_b = r, m_r
                 if side == -1:
-                    if m_g is not None:
-                        m_g *= 0.5
+                    m_g *= 0.5
                     pull = min(pull * 100.0, hair)
                     streak += 1
                 else:
                     streak = 0
                 side = -1
-                if g is None:
-                    # The tangent's root was inadmissible: the secant needs an admissible end.
-                    m_low = _margin_one(x, v, low, row, dt)
-                    if m_low < 0.0:
-                        return low
-                    g, m_g = low, m_low
-            r = None
-        return g if g is not None else low
+        return g
 
     def viable_bound(self, x, v, bottom, top):
         r"""The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
