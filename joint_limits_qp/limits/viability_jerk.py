@@ -76,7 +76,12 @@ linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves 
 the secants are merely close). Viability is searched only up to the *cap*, the end of the box
 cut by the velocity bound (3) and the in-step bound (33)-(36): above it the result would be cut
 by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
-searched together in two vectorised passes of fixed size (:meth:`viable_bound`): a grid
+searched one by one in Python floats when they are few (up to :data:`_SCALAR_ROWS`, the common
+case: :meth:`_scalar_bound`, a bracketed secant search on a copy of the margin that is the
+same to the last bit, ~2 us an evaluation and 2.6 evaluations a row on the bench's 100-joint
+states; the end is verified admissible and a hair above it not). More rows (or a row whose
+magnitudes overflow) are searched together in two vectorised passes of fixed size
+(:meth:`viable_bound`): a grid
 across the box with the margin's slopes on either side of each point, then, only for the rows
 whose end is inside the box, the roots of the lines through the bracket's ends and of its
 secant, each pulled back and pushed forward by a few rounding units; finding the pushed root
@@ -494,11 +499,12 @@ class JerkViabilityBounds(BoundMethod):
 
         The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
         search on the margin, which is piecewise linear and decreasing in ``c``: ``high`` if it
-        is admissible; else ``low`` if it is not (outside the viable set: the end that brakes,
-        and, at 100 joints, 40 % of the rows searched, on the boundary braking at the jerk
-        limit); else the secant between the largest admissible point ``g`` and the smallest
-        inadmissible ``b`` found so far (Illinois: the end that stays twice has its margin
-        halved), each point kept at least :data:`_HAIR` of the box above ``g`` and
+        is admissible; else ``low`` if it is not (outside the viable set: the end that brakes;
+        29 % of the rows searched on the bench's 100-joint states, on the boundary braking at
+        the jerk limit); else secants between the largest admissible point ``g`` and the
+        smallest inadmissible ``b`` found so far (through the last two points when that falls
+        inside the bracket, else the bracket's, with the Illinois halving of the margin of the
+        end that stays twice), each point kept at least :data:`_HAIR` of the box above ``g`` and
         :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
         again; after four moves of one end alone, bisection), until ``b - g`` is less than
         twice the hair (a hair is also at least :data:`_RESOLVED` of the jerk step). On one
