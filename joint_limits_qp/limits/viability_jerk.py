@@ -274,17 +274,24 @@ def _margin_one(x, v, c, row, dt):
     u = (v + dt * c) * inv_hd
     a = c * inv_d
     room = limit - x1
-    # alpha*(u) = -sign(u) G^{-1}(|u|).
-    w = u if u >= 0.0 else -u
-    m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
-    if m < 0.0:
-        m = 0.0
-    target = (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
-    if u > 0.0:
-        target = -target
-    elif u == 0.0:
-        target = 0.0
-    down = target <= a
+    # Down where alpha*(u) = -sign(u) G^{-1}(|u|) <= a: its sign decides unless u and a have
+    # opposite signs (G^{-1} >= 0), which alone need G^{-1}.
+    if u >= 0.0:
+        if a >= 0.0:
+            down = True
+        else:
+            m = ceil(0.5 * (sqrt(1.0 + 8.0 * u) - 1.0)) - 1.0
+            if m < 0.0:
+                m = 0.0
+            down = -((u + 0.5 * m * (m + 1.0)) / (m + 1.0)) <= a
+    elif a < 0.0:
+        down = False
+    else:
+        w = -u
+        m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
+        if m < 0.0:
+            m = 0.0
+        down = (w + 0.5 * m * (m + 1.0)) / (m + 1.0) <= a
     if down:
         u0, a0, beta_, g_beta_ = u, a, beta, g_beta
     else:
