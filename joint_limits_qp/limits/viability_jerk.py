@@ -76,7 +76,12 @@ linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves 
 the secants are merely close). Viability is searched only up to the *cap*, the end of the box
 cut by the velocity bound (3) and the in-step bound (33)-(36): above it the result would be cut
 by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
-searched together in two vectorised passes of fixed size (:meth:`viable_bound`): a grid
+searched one by one in Python floats when they are few (up to :data:`_SCALAR_ROWS`, the common
+case: :meth:`_scalar_bound`, a bracketed secant search on a copy of the margin that is the
+same to the last bit, ~2 us an evaluation and 2.6 evaluations a row on the bench's 100-joint
+states; the end is verified admissible and a hair above it not). More rows (or a row whose
+magnitudes overflow) are searched together in two vectorised passes of fixed size
+(:meth:`viable_bound`): a grid
 across the box with the margin's slopes on either side of each point, then, only for the rows
 whose end is inside the box, the roots of the lines through the bracket's ends and of its
 secant, each pulled back and pushed forward by a few rounding units; finding the pushed root
@@ -94,6 +99,8 @@ jerk box, then the velocity and position bounds
 (:func:`~joint_limits_qp.limits.base.prioritized_bounds`): the joint brakes as hard as the
 jerk and acceleration limits allow.
 """
+
+import math
 
 import numpy as np
 
@@ -123,6 +130,26 @@ _TINY = 1e-250
 #: where the velocity bound or the in-step bound leaves no room, varies by rounding alone).
 _CONVERGED = 1e-7
 _RESOLVED = 1e-9
+#: Up to this many rows near their limits are searched one by one in Python float arithmetic
+#: (:meth:`JerkViabilityBounds._scalar_bound`: about 3 evaluations of the stop of ~2 us each,
+#: ~8 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
+#: as for 30). Measured on the bench's n = 100 states (6 rows searched a call on average): p50
+#: 284 us with the vectorised search alone, 82-83 us with 12 to 50 here; the means 295, 107
+#: (12), 88 (20, 30, 50) us.
+_SCALAR_ROWS = 30
+#: The scalar search stops when its bracket is narrower than this fraction of the jerk box: the
+#: end found is admissible and this much above it is not.
+_HAIR = 1e-9
+#: A root found inadmissible (by rounding) is next pulled back by this fraction of the jerk box
+#: first, a hundred times more each time it is found inadmissible again (up to the hair).
+_PULL = 1e-13
+#: An iteration cap for the scalar search: it needs 1-5 evaluations but in rare states, and
+#: with a bisection every other step after the sixth, ~70 at worst (a hair is 1e-9 of the box).
+_SCALAR_ITERATIONS = 100
+
+
+class _Fallback(Exception):
+    """A scalar evaluation met an absurd magnitude: the vectorised search takes the row."""
 
 
 def g_of(s):
@@ -229,6 +256,130 @@ def _stop(u0, a0, beta, g_beta, with_lowest):
     return rest, peak, lowest
 
 
+def _margin_one(x, v, c, row, dt):
+    """:meth:`JerkViabilityBounds._margin` for one row and one ``c`` in Python floats.
+
+    :func:`_stop` and its helpers inlined (a Python call or a builtin ``max`` costs as
+    much as several float operations): the same operations in the same order as the numpy
+    version, so the same margin to the last bit. ``row`` holds the row's constants (see
+    ``JerkViabilityBounds._rows``).
+
+    Raises:
+        _Fallback, OverflowError, ValueError: an absurd magnitude.
+    """
+    ceil = math.ceil
+    sqrt = math.sqrt
+    limit, vel_limit, inv_hd, inv_d, hd, h2d, beta, beta_other, g_beta, g_other = row
+    x1 = x + dt * v + (0.5 * dt * dt) * c
+    u = (v + dt * c) * inv_hd
+    a = c * inv_d
+    room = limit - x1
+    # Down where alpha*(u) = -sign(u) G^{-1}(|u|) <= a: its sign decides unless u and a have
+    # opposite signs (G^{-1} >= 0), which alone need G^{-1}.
+    if u >= 0.0:
+        if a >= 0.0:
+            down = True
+        else:
+            m = ceil(0.5 * (sqrt(1.0 + 8.0 * u) - 1.0)) - 1.0
+            if m < 0.0:
+                m = 0.0
+            down = -((u + 0.5 * m * (m + 1.0)) / (m + 1.0)) <= a
+    elif a < 0.0:
+        down = False
+    else:
+        w = -u
+        m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
+        if m < 0.0:
+            m = 0.0
+        down = (w + 0.5 * m * (m + 1.0)) / (m + 1.0) <= a
+    if down:
+        u0, a0, beta_, g_beta_ = u, a, beta, g_beta
+    else:
+        # The mirror image of a stop that ramps up: its lowest point.
+        u0, a0, beta_, g_beta_ = -u, -a, beta_other, g_other
+    # _stop, inlined.
+    ca = ceil(a0)
+    j_n = ca if ca > 1.0 else 1.0
+    s_n = j_n - a0
+    f = s_n - (ceil(s_n) - 1.0)
+    cc = a0 + f
+    k0 = u0 - a0 - 0.5 * (cc * cc - cc * (1.0 + 2.0 * f) + 2.0 * f)
+    disc = a0 * a0 + k0
+    root = ceil(a0 + sqrt(disc if disc > 0.0 else 0.0))
+    ramp = 1.0 - a0
+    if ramp != 0.0:
+        r_abs = ramp if ramp > 0.0 else -ramp
+        mm = ceil(r_abs) - 1.0
+        g_ramp = (mm + 1.0) * (r_abs - 0.5 * mm)
+        d1 = u0 - g_ramp if ramp > 0.0 else u0 + g_ramp
+    else:
+        d1 = u0
+    if d1 <= 0.0:
+        j_star = 1.0
+    else:
+        j_star = j_n if j_n >= root else root
+    j_h = ceil(a0 + beta_)
+    if j_h < 1.0:
+        j_h = 1.0
+    n_r = (j_star if j_star <= j_h else j_h) - 1.0
+    u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
+    x_h = n_r * (u0 + n_r * (0.5 * a0) - (n_r + 1.0) * (2.0 * n_r + 1.0) * (1.0 / 12.0))
+    n_h = ceil((u_h - g_beta_) / beta_)
+    if n_h < 0.0:
+        n_h = 0.0
+    u_m = u_h - n_h * beta_
+    x_m = x_h + n_h * u_h - 0.5 * beta_ * n_h * n_h
+    if u_m != 0.0:
+        w = u_m if u_m > 0.0 else -u_m
+        m = ceil(0.5 * (sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0
+        if m < 0.0:
+            m = 0.0
+        s = (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
+        n = ceil(s)
+        back = n * (w - (0.5 * n) * (s + 1.0) + (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
+        rest = x_m + back if u_m > 0.0 else x_m - back
+    else:
+        rest = x_m
+    if down:
+        n_p = ca - 1.0
+        if n_p < 0.0:
+            n_p = 0.0
+        if n_r < n_p:
+            n_p = n_r
+        u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
+        peak = u0 if u0 >= u_p else u_p
+        if peak < 0.0:
+            peak = 0.0
+        first = room - h2d * rest
+        second = dt * (vel_limit - hd * peak)
+        margin = first if first <= second else second
+    else:
+        if u0 >= 0.0:
+            lowest = 0.0
+        elif u_m < 0.0:
+            lowest = rest if rest < 0.0 else 0.0
+        else:
+            b = 2.0 * a0 - 1.0
+            disc = b * b + 8.0 * u0
+            first = ceil(0.5 * (b - sqrt(disc if disc > 0.0 else 0.0)))
+            if first < 1.0:
+                first = 1.0
+            before = first - 1.0
+            u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
+            slope = a0 - first
+            if slope < 1e-12:
+                slope = 1e-12
+            low = u_before if u_before < 0.0 else 0.0
+            crossing = (before * (u0 + before * (0.5 * a0)
+                                  - (before + 1.0) * (2.0 * before + 1.0) * (1.0 / 12.0))
+                        - low * low / (2.0 * slope))
+            lowest = crossing if crossing < 0.0 else 0.0
+        margin = room + h2d * lowest
+    if not math.isfinite(margin):
+        raise _Fallback
+    return margin
+
+
 #: Stacks a ``(K, m)`` array with its negation, ``(2, K, m)``, by broadcasting.
 _BOTH = np.array([1.0, -1.0])[:, None, None]
 
@@ -284,6 +435,8 @@ class JerkViabilityBounds(BoundMethod):
         self._rows = np.stack([row.ravel() for row in (
             self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
             dt * dt * step, beta, beta[::-1], g_of(beta), g_of(beta[::-1]))])
+        # The same per row as Python floats, for the scalar search.
+        self._row_list = self._rows.T.tolist()
         # The quick test's constants (see _far), A the larger acceleration limit, A' the
         # smaller.
         jerk = mirrored(lim.dddq_max, -lim.dddq_max)
@@ -348,13 +501,95 @@ class JerkViabilityBounds(BoundMethod):
         own = np.minimum(room - h2d * rest[0], dt * (vel_limit - hd * peak[0]))
         return np.where(down, own, room + h2d * lowest[1])
 
+    def _scalar_bound(self, x, v, low, high, row):
+        r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
+
+        The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
+        search on the margin, which is piecewise linear and decreasing in ``c``: ``high`` if it
+        is admissible; else ``low`` if it is not (outside the viable set: the end that brakes;
+        29 % of the rows searched on the bench's 100-joint states, on the boundary braking at
+        the jerk limit); else secants between the largest admissible point ``g`` and the
+        smallest inadmissible ``b`` found so far (through the last two points when that falls
+        inside the bracket, else the bracket's, with the Illinois halving of the margin of the
+        end that stays twice), each point kept at least :data:`_HAIR` of the box above ``g`` and
+        :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
+        again; after four moves of one end alone, bisection), until ``b - g`` is less than
+        twice the hair (a hair is also at least :data:`_RESOLVED` of the jerk step). On one
+        linear piece the root is exact in one step; the next point, a hair above it, is then
+        found inadmissible. After six points, every other one is the bisection's (a margin
+        with many breaks in the bracket: rare). The result is always a point evaluated
+        admissible (``low`` if none is: outside the viable set), so the bounds are sound
+        whatever the margin's shape, and ``b``, less than two hairs above it, was evaluated
+        inadmissible (unless the search stops at :data:`_SCALAR_ITERATIONS`: not on the bench).
+        """
+        dt = self.dt
+        m_b = _margin_one(x, v, high, row, dt)
+        if m_b >= 0.0:
+            return high
+        width = high - low
+        # A bracket narrower than two hairs (or than _RESOLVED of the jerk step: a box that is
+        # nearly a point, pinned by the velocity or the in-step bound) is done.
+        hair = max(_HAIR * width, _RESOLVED / row[3], 4e-16 * max(abs(low), abs(high)))
+        if width < 2.0 * hair:
+            return low
+        b = high
+        m_low = _margin_one(x, v, low, row, dt)
+        if m_low < 0.0:
+            return low                  # outside the viable set: the end that brakes
+        g, m_g = low, m_low
+        side = streak = 0
+        c_prev, m_prev, c_last, m_last = high, m_b, low, m_low
+        # How far below b the next point is kept at least: from a few rounding units, so that
+        # a root a hair below b is not pulled back by a whole hair, growing while b alone moves.
+        small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
+        pull = small
+        for it in range(_SCALAR_ITERATIONS):
+            if b - g < 2.0 * hair:
+                return g
+            if streak >= 3 or (it >= 6 and it % 2):
+                # One end has moved alone four times (a margin flat at zero), or the bracket
+                # holds many breaks of the slope: bisect.
+                r = 0.5 * (g + b)
+            else:
+                # The secant through the last two points when it falls inside the bracket
+                # (the tangent of a margin convex or concave over the bracket), else the
+                # bracket's own secant.
+                r = g + (b - g) * (m_g / (m_g - m_b))
+                if m_last != m_prev:
+                    r_last = c_last - m_last * ((c_last - c_prev) / (m_last - m_prev))
+                    if g < r_last < b:
+                        r = r_last
+                r = min(max(r, g + hair), b - pull)
+            m_r = _margin_one(x, v, r, row, dt)
+            c_prev, m_prev, c_last, m_last = c_last, m_last, r, m_r
+            if m_r >= 0.0:
+                g, m_g = r, m_r
+                if side == 1:
+                    m_b *= 0.5
+                    streak += 1
+                else:
+                    streak = 0
+                side = 1
+                pull = small
+            else:
+                b, m_b = r, m_r
+                if side == -1:
+                    m_g *= 0.5
+                    pull = min(pull * 100.0, hair)
+                    streak += 1
+                else:
+                    streak = 0
+                side = -1
+        return g
 
     def viable_bound(self, x, v, bottom, top):
         r"""The largest ``c`` in ``[bottom, top]`` (per row) whose next state can stop.
 
-        Rows that pass the quick test :meth:`_far` at ``top`` take ``top``. The others (the
-        joints near a limit) are gathered and searched in two vectorised passes, each one
-        evaluation of the closed-form stop for all their candidates at once:
+        Rows that pass the quick test :meth:`_far` at ``top`` take ``top``. Of the others
+        (the joints near a limit), up to :data:`_SCALAR_ROWS` are searched one by one in
+        Python floats (:meth:`_scalar_bound`); more (or a row with an absurd magnitude) are
+        gathered and searched in two vectorised passes, each one evaluation of the
+        closed-form stop for all their candidates at once:
 
         1. :data:`_CANDIDATES` accelerations from ``bottom`` to ``top``, each with a twin
            a little below and above it: the margin of :meth:`_margin` and its slope on
@@ -379,6 +614,10 @@ class JerkViabilityBounds(BoundMethod):
         if far.all():
             return top
         near = np.flatnonzero(~far)
+        if near.size <= _SCALAR_ROWS:
+            out = self._scalar_rows(near, x, v, bottom, top)
+            if out is not None:
+                return out
         rows = self._rows[:, near]
         x = x.ravel()[near]
         v = v.ravel()[near]
@@ -400,6 +639,26 @@ class JerkViabilityBounds(BoundMethod):
                     result[rows_wide] = self._search(x[rows_wide], v[rows_wide],
                                                      rows[:, rows_wide], best[wide],
                                                      worst[wide])[0]
+        out = top.copy()
+        out.ravel()[near] = result
+        return out
+
+    def _scalar_rows(self, near, x, v, bottom, top):
+        """:meth:`viable_bound` for the rows ``near`` by :meth:`_scalar_bound`, one by one.
+
+        Returns None where a row meets an absurd magnitude (then the vectorised search does
+        them all).
+        """
+        row_list = self._row_list
+        result = []
+        try:
+            for i, xi, vi, lo, hi in zip(near.tolist(), x.ravel()[near].tolist(),
+                                         v.ravel()[near].tolist(),
+                                         bottom.ravel()[near].tolist(),
+                                         top.ravel()[near].tolist(), strict=True):
+                result.append(self._scalar_bound(xi, vi, lo, hi, row_list[i]))
+        except (_Fallback, OverflowError, ValueError, ZeroDivisionError):
+            return None
         out = top.copy()
         out.ravel()[near] = result
         return out
@@ -467,11 +726,14 @@ class JerkViabilityBounds(BoundMethod):
         v = MIRROR * dq
         gap = self._limit - x
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
-        peak = (gap > 0.0) & (gap < self._half_dt * v)
-        if peak.any():
-            # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
-            with np.errstate(over='ignore', divide='ignore'):
-                in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)), in_step)
+        close = gap < self._half_dt * v
+        if close.any():
+            peak = close & (gap > 0.0)
+            if peak.any():
+                # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
+                with np.errstate(over='ignore', divide='ignore'):
+                    in_step = np.where(peak, (v * v) / (-2.0 * np.where(peak, gap, 1.0)),
+                                       in_step)
         vel = self._vel_term - self._inv_dt * v                               # (3)
         # Viability is searched only up to what the velocity and in-step bounds leave of the
         # box: above it the result would be cut by them anyway (and at the velocity limit the
