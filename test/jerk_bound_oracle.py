@@ -15,10 +15,11 @@
 """The first implementation of ``viability_jerk``'s bounds, kept as a test oracle.
 
 This is :mod:`joint_limits_qp.limits.viability_jerk` as it was before its search was made
-cheaper (the closed-form stop, the quick test and the search of two to four evaluations, with
-the twins and pull-backs), copied unchanged but for the imports. ``test_limits_viability_jerk.py``
-compares the bounds of the package against it on random states: the derivation is in
-``docs/jerk_viability.md``.
+cheaper (the quick test and the search of two to four evaluations, with the twins and
+pull-backs), copied unchanged but for the imports; the closed-form stop, unchanged since, is
+the module's own (``stop_summary``: the comparison is of the searches).
+``test_limits_viability_jerk.py`` compares the bounds of the package against it on random
+states: the derivation is in ``docs/jerk_viability.md``.
 """
 
 from joint_limits_qp.errors import PreconditionError
@@ -28,6 +29,7 @@ from joint_limits_qp.limits.base import (
     mirrored,
     prioritized_mirrored,
 )
+from joint_limits_qp.limits.viability_jerk import stop_summary, target_acceleration
 import numpy as np
 
 #: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
@@ -44,99 +46,6 @@ _PULLBACK = (0.0, 1e-9, 1e-7)
 _TINY = 1e-250
 #: A bracket narrower than this (a fraction of the jerk box) after the second pass is done.
 _CONVERGED = 1e-7
-
-
-def g_of(s):
-    r"""``G(s) = (M + 1)(s - M / 2)``, ``M = ceil(s) - 1``: the speed removed by ramping back.
-
-    In the units of the module: from the acceleration ``-s`` (``s >= 0``), the steps
-    ``-s, -s + 1, ..., -s + M`` then zero remove exactly the velocity ``G(s)``.
-    """
-    m = np.ceil(s) - 1.0
-    return (m + 1.0) * (s - 0.5 * m)
-
-
-def g_inverse(w):
-    r"""The ``s >= 0`` with ``G(s) = w`` for ``w >= 0`` (closed form, see the module)."""
-    m = np.maximum(np.ceil(0.5 * (np.sqrt(1.0 + 8.0 * w) - 1.0)) - 1.0, 0.0)
-    return (w + 0.5 * m * (m + 1.0)) / (m + 1.0)
-
-
-def target_acceleration(u):
-    r"""``alpha*(u)``: the acceleration from which ramping back to zero stops exactly."""
-    return -np.sign(u) * g_inverse(np.abs(u))
-
-
-def _ramp_position(n, u0, a0):
-    r"""Position after ``n`` steps of the ramp ``alpha_l = a0 - l`` from velocity ``u0``.
-
-    :math:`n u_0 + \sum_{l=1}^n (a_0 - l)(n - l + 1/2)
-    = n \left(u_0 + \tfrac{n a_0}{2} - \tfrac{(n + 1)(2 n + 1)}{12}\right)`.
-    """
-    return n * (u0 + n * (0.5 * a0) - (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
-
-
-def _back_position(w):
-    r"""Position travelled by ramping back to rest from the velocity ``w >= 0`` on the stop.
-
-    From ``alpha = -s``, ``s = G^{-1}(w)``: ``N = ceil(s)`` steps ``alpha_l = c + l``,
-    ``c = -s - 1``: :math:`N w + \sum_{l=1}^N (c + l)(N - l + 1/2)
-    = N \left(w + \tfrac{c N}{2} + \tfrac{(N + 1)(2 N + 1)}{12}\right)`.
-    """
-    s = g_inverse(w)
-    n = np.ceil(s)
-    return n * (w - (0.5 * n) * (s + 1.0) + (n + 1.0) * (2.0 * n + 1.0) * (1.0 / 12.0))
-
-
-def stop_summary(u0, a0, beta):
-    r"""The policy's stop from ``(u0, a0)`` when it starts by ramping down: ``alpha*(u0) <= a0``.
-
-    In the units of the module, relative to the current position. The phases: the ramp
-    ``alpha_j = a_0 - j`` for ``j < min(j^*, j_h)``, where ``j_h`` is the first step at which
-    the ramp reaches ``-beta`` and ``j^*`` the first at which the stop can begin,
-    ``u_{j-1} <= u^*(a_0 - j)`` (with ``D(j) = u_{j-1} - u^*(a_0 - j)`` constant while
-    ``a_0 - j >= 1`` and ``D(j) = -j^2 + 2 a_0 j + K_0`` once ``a_0 - j <= 0``,
-    ``K_0 = u_0 - a_0 - (c^2 - c (1 + 2 f) + 2 f) / 2``, ``c = a_0 + f``, ``f`` the fractional
-    part of ``j - a_0`` in ``(0, 1]``); then the hold at ``-beta`` while
-    ``u > G(beta)``; then the ramp back from ``alpha*(u)``.
-
-    Returns:
-        ``(rest, peak, lowest)``: the rest position, the largest velocity on the way (at least
-        ``max(u0, 0)``) and the lowest position, within the steps too (0 unless ``u0 < 0``).
-    """
-    # The first step (j >= 1) at which the ramped acceleration a0 - j is <= 0.
-    j_n = np.maximum(np.ceil(a0), 1.0)
-    s_n = j_n - a0
-    f = s_n - (np.ceil(s_n) - 1.0)                      # in (0, 1]
-    c = a0 + f
-    k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
-    root = np.ceil(a0 + np.sqrt(np.maximum(a0 * a0 + k0, 0.0)))
-    # u*(a0 - 1) = sign(1 - a0) G(|1 - a0|), G's odd extension.
-    ramp = 1.0 - a0
-    d1 = u0 - np.sign(ramp) * g_of(np.abs(ramp))
-    # D(1) = u0 - u*(a0 - 1); D is constant while a0 - j >= 1, so j* = 1 or the root.
-    j_star = np.where(d1 <= 0.0, 1.0, np.maximum(j_n, root))
-    j_h = np.maximum(np.ceil(a0 + beta), 1.0)
-    n_r = np.minimum(j_star, j_h) - 1.0
-    u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
-    x_h = _ramp_position(n_r, u0, a0)
-    n_h = np.maximum(np.ceil((u_h - g_of(beta)) / beta), 0.0)
-    u_m = u_h - n_h * beta
-    x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
-    rest = x_m + np.sign(u_m) * _back_position(np.abs(u_m))
-    n_p = np.minimum(n_r, np.maximum(np.ceil(a0) - 1.0, 0.0))
-    u_p = u0 + n_p * a0 - 0.5 * n_p * (n_p + 1.0)
-    peak = np.maximum(np.maximum(u0, u_p), 0.0)
-    # The lowest point: where the velocity first turns positive, inside a ramp step.
-    b = 2.0 * a0 - 1.0
-    first = np.maximum(np.ceil(0.5 * (b - np.sqrt(np.maximum(b * b + 8.0 * u0, 0.0)))), 1.0)
-    before = first - 1.0
-    u_before = u0 + before * a0 - 0.5 * before * (before + 1.0)
-    slope = np.maximum(a0 - first, 1e-12)       # used only where a0 - first > -u_before > 0
-    crossing = _ramp_position(before, u0, a0) - np.minimum(u_before, 0.0) ** 2 / (2.0 * slope)
-    lowest = np.where(u0 >= 0.0, 0.0, np.where(u_m < 0.0, np.minimum(rest, 0.0),
-                                               np.minimum(crossing, 0.0)))
-    return rest, peak, lowest
 
 
 #: Stacks a ``(K, m)`` array with its negation, ``(2, K, m)``, by broadcasting.
@@ -357,45 +266,4 @@ class OracleJerkViabilityBounds(BoundMethod):
                                     np.minimum(in_step, via))
 
 
-def viable(limits, dt, q, dq, ddq):
-    """Whether each state ``(q, dq, ddq)`` is in the jerk-limited viable set (see the module).
-
-    Inside the position and velocity limits, and the braking policy's stop from it keeps them
-    (at every instant). ``limits`` must have ``dddq_max``; the arrays are per joint.
-    """
-    q = np.asarray(q, dtype=float)
-    dq = np.asarray(dq, dtype=float)
-    ddq = np.asarray(ddq, dtype=float)
-    summary = stop_extremes(limits, dt, q, dq, ddq)
-    return ((q >= limits.q_min) & (q <= limits.q_max) & (dq >= limits.dq_min)
-            & (dq <= limits.dq_max) & (summary['highest'] <= limits.q_max)
-            & (summary['lowest'] >= limits.q_min) & (summary['fastest'] <= limits.dq_max)
-            & (summary['slowest'] >= limits.dq_min))
-
-
-def stop_extremes(limits, dt, q, dq, ddq):
-    """The extremes of the braking policy's stop from ``(q, dq, ddq)``, in SI units.
-
-    Returns:
-        dict of arrays: ``rest`` (the rest position), ``highest`` / ``lowest`` (position,
-        within the steps too) and ``fastest`` / ``slowest`` (velocity) on the way.
-    """
-    step = limits.dddq_max * dt
-    u = dq / (dt * step)
-    a = ddq / step
-    down = target_acceleration(u) <= a
-    rest_d, peak_d, low_d = stop_summary(u, a, -limits.ddq_min / step)
-    rest_u, peak_u, low_u = stop_summary(-u, -a, limits.ddq_max / step)
-    h2d = dt * dt * step
-    hd = dt * step
-    rest = q + h2d * np.where(down, rest_d, -rest_u)
-    highest = q + h2d * np.where(down, np.maximum(rest_d, 0.0), -low_u)
-    lowest = q + h2d * np.where(down, low_d, np.minimum(-rest_u, 0.0))
-    fastest = np.where(down, hd * peak_d, np.maximum(dq, 0.0))
-    slowest = np.where(down, np.minimum(dq, 0.0), -hd * peak_u)
-    return {'rest': rest, 'highest': highest, 'lowest': lowest, 'fastest': fastest,
-            'slowest': slowest}
-
-
-__all__ = ['OracleJerkViabilityBounds', 'g_inverse', 'g_of', 'stop_extremes', 'stop_summary',
-           'target_acceleration', 'viable']
+__all__ = ['OracleJerkViabilityBounds']
