@@ -88,10 +88,6 @@ except (ImportError, AttributeError):  # pragma: no cover
     _det = np.linalg.det
 
 
-#: What :meth:`CartesianController._rows` has not copied yet.
-_UNSENT = object()
-
-
 def _vector(name, value, n, positive=False):
     try:
         array = np.array(value, dtype=float)
@@ -266,7 +262,6 @@ class CartesianController:
         solver_options.setdefault('max_iter_in', self.MAX_ITER_IN)
         # The box QP's most iterations per solve (max_iterations: with the rows).
         self._box_iterations = solver_options['max_iter'] * (solver_options['max_iter_in'] + 1)
-        self.max_iterations = self._box_iterations
         self._solver_options = solver_options
         self._qp = BoxQP(self.n, **solver_options)
         self.set_constraints(constraints)
@@ -313,8 +308,6 @@ class CartesianController:
         self._row_lower = np.empty(m)
         self._row_upper = np.empty(m)
         self._row_active = np.ones(m, dtype=bool)
-        # Per constraint, the read-only matrix, sides and active mask copied last (_rows).
-        self._rows_sent = [[_UNSENT] * 4 for _ in constraints]
         #: The most iterations one solve can take (the row QP's, with rows).
         self.max_iterations = self._row_qp.max_iterations if m else self._box_iterations
 
@@ -366,25 +359,16 @@ class CartesianController:
                                  posture_weight, rows, qp.slack_used)
 
     def _rows(self, q, dq, kinematics):
-        """Every constraint's rows, stacked into the preallocated ``C``, ``l``, ``u``, active.
-
-        A read-only array that was copied last step (a constraint's constant lower sides, its
-        shared rows without an active pair) is not copied again.
-        """
+        """Every constraint's rows, stacked into the preallocated ``C``, ``l``, ``u``, active."""
         out = []
         start = 0
-        sent = self._rows_sent
-        for i, constraint in enumerate(self.constraints):
+        for constraint in self.constraints:
             rows = constraint.rows(q, dq, kinematics)
             stop = start + constraint.n_rows
-            last = sent[i]
-            for j, (value, target) in enumerate(((rows.matrix, self._C),
-                                                 (rows.lower, self._row_lower),
-                                                 (rows.upper, self._row_upper),
-                                                 (rows.active, self._row_active))):
-                if value is not last[j] or (value is not None and value.flags.writeable):
-                    target[start:stop] = True if value is None else value    # None: all active
-                    last[j] = value
+            self._C[start:stop] = rows.matrix
+            self._row_lower[start:stop] = rows.lower
+            self._row_upper[start:stop] = rows.upper
+            self._row_active[start:stop] = True if rows.active is None else rows.active
             start = stop
             out.append(rows)
         return tuple(out)

@@ -458,7 +458,7 @@ class RowQP:
                         status='PROXQP_SOLVED', iterations=iterations,
                         solve_time_us=(time.perf_counter() - start) * 1e6,
                         slack=self._no_slack, slack_used=0, rows_sent=int(rows.size))
-        results = self._solve_soft(H, g, lower, upper, C, rows, upper_side, lower_side,
+        results = self._solve_soft(H, g, lower, upper, C_rows, rows, upper_side, lower_side,
                                    row_lower, row_upper, hopeless)
         iterations += int(results.info.iter)
         status = results.info.status.name
@@ -504,13 +504,13 @@ class RowQP:
         solver.initialized = False
         return None, iterations
 
-    def _solve_soft(self, H, g, lower, upper, C, rows, upper_side, lower_side, row_lower,
+    def _solve_soft(self, H, g, lower, upper, C_rows, rows, upper_side, lower_side, row_lower,
                     row_upper, hopeless=False):
         """The soft QP of ``rows``: one slack each, one proxsuite row per side that can bind.
 
-        ``hopeless``: a row certainly needs its slack; the solve then starts from
-        :data:`SOFT_MU_IN` (else :class:`BoxQP`'s 1e-3, which warm-started sequences of rows
-        that can be met need: from 1e-7 some of them ended at the cap).
+        ``C_rows`` is ``C[rows]``. ``hopeless``: a row certainly needs its slack; the solve then
+        starts from :data:`SOFT_MU_IN` (else :class:`BoxQP`'s 1e-3, which warm-started sequences
+        of rows that can be met need: from 1e-7 some of them ended at the cap).
         """
         n, r = self.n, rows.size
         if lower_side is None:            # upper sides only: the slack block is -I
@@ -530,15 +530,15 @@ class RowQP:
         solver.H[:n, :n] = H
         solver.g[:n] = g
         if uppers is None:
-            solver.C[:, :n] = C[rows]
+            solver.C[:, :n] = C_rows
             solver.up[:] = row_upper[rows]
         else:
             block = solver.C
             block[:, n:] = 0.0
-            block[:ku, :n] = C[rows[uppers]]
+            block[:ku, :n] = C_rows[uppers]
             block[np.arange(ku), n + uppers] = -1.0
             solver.up[:ku] = row_upper[rows[uppers]]
-            block[ku:, :n] = C[rows[lowers]]
+            block[ku:, :n] = C_rows[lowers]
             block[np.arange(ku, ku + kl), n + lowers] = 1.0
             solver.lo[ku:] = row_lower[rows[lowers]]
         solver.l_box[:n] = lower

@@ -43,9 +43,6 @@ class ConstraintRows(NamedTuple):
         active: per row, whether it can bind at this state (``None``: every row); an inactive
             row (a collision pair beyond its detection distance) is not sent to the QP, its
             slack is 0. Its ``matrix`` row and sides are still valid (``0 <= 0``).
-
-    An array returned read-only must not change afterwards: the controller copies it once
-    (constant lower sides, rows shared between steps).
     """
 
     name: str

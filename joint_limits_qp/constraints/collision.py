@@ -70,7 +70,7 @@ import numpy as np
 import pinocchio as pin
 
 from .base import Constraint, ConstraintRows
-from .wall import _number, VirtualWall, wall_acceleration_bound, WALL_METHODS
+from .wall import _number, VirtualWall, wall_acceleration_bound, WALL_METHODS, wall_viable
 from ..errors import InvalidParameterError
 from ..model import package_file
 
@@ -485,8 +485,7 @@ class CollisionDistance(Constraint):
         else:
             bounds = wall_acceleration_bound(gap, approach, self.braking, self.dt, self.method,
                                              self.p)
-            viable_pairs = (gap >= 0.0) & ((approach <= 0.0) | (
-                approach * approach <= 2.0 * self.braking * np.maximum(gap, 0.0)))
+            viable_pairs = wall_viable(gap, approach, self.braking)
         matrix = np.zeros((k, model.n))
         matrix[index] = rows if self._order is None else rows[:, self._order]
         upper = np.zeros(k)
