@@ -276,6 +276,9 @@ class ControlLoop:
         self.resync_count = 0
         #: Steps whose command is the braking fallback (QP failure, gate, exception).
         self.fallback_count = 0
+        #: Goals taken since start-up (a re-sent goal it already tracks counts): a caller sees
+        #: from it whether the goal it handed to a step was accepted or refused.
+        self.goals_accepted = 0
         #: Joint states refused as implausible (outside the robot's limits, too fast).
         self.states_refused = 0
         #: Steps that came more than 1.5 periods after the previous one.
@@ -661,6 +664,7 @@ class ControlLoop:
             values = None
         tracking = self._reference.goal is not None and (self.goal_active or self.goal_reached)
         if tracking and values is not None and values == self._goal_values:
+            self.goals_accepted += 1
             return    # the goal it is already tracking (a planner re-sending it): no re-plan
         try:
             pose = goal_pose(goal)
@@ -672,6 +676,7 @@ class ControlLoop:
         self._goal_values = values
         self.goal_active = True
         self.goal_reached = False
+        self.goals_accepted += 1
 
     def brake(self, t: float, reason: str) -> StepResult:
         """A braking step from the commanded state, for a caller whose step failed.

@@ -190,11 +190,9 @@ class GoalSequence:
         self._index = index
         self._reached_since = None
         goal = PoseGoal(now, self.frame_id, waypoint.position, waypoint.quaternion_xyzw)
+        # Sent while the controller still tracks the previous goal (given up), its acceptance
+        # is a ``tracking`` status again: the controller publishes it for every goal it takes.
         outcome = GoalOutcome(waypoint.name, now - self._start, goal=goal)
-        if self.status == TRACKING:
-            # Sent while the controller still tracks the previous goal (given up): the status
-            # stays ``tracking`` and its acceptance cannot show; goal_timeout judges it.
-            outcome.accepted = outcome.sent
         self.outcomes.append(outcome)
         messages.append(('info', f'goal {index + 1}/{len(self.waypoints)} {waypoint.name!r}: '
                                  f'position {waypoint.position.tolist()}, orientation '

@@ -136,21 +136,39 @@ def test_send_at_stamps_the_goal_and_runs_the_goal_timeout_from_the_next_step():
     goal, messages = seq.tick(1.0 - dt, send_at=1.0)  # 1 s after the send, at the next step
     assert goal is not None and goal.stamp == 1.0 and seq.outcomes[1].sent == 1.0
     assert seq.outcomes[0].failure == 'not reached within 1 s'
+    seq.on_status('tracking', 1.0)                    # taken: the status published again
     seq.on_status('reached', 1.2)
     goal, _ = seq.tick(1.2, send_at=1.2 + dt)         # settle_time 0: at once
     assert seq.outcomes[1].reached_at == 1.2 and goal.stamp == 1.2 + dt
 
 
-def test_a_goal_sent_while_the_previous_is_still_tracked_counts_as_accepted():
-    # The previous goal given up while tracking: the latched status stays 'tracking' and
-    # publishes nothing new; the next goal must not fail for want of a status change.
+def test_a_goal_sent_while_the_previous_is_still_tracked_is_accepted_by_the_status_again():
+    # The previous goal given up while tracking: the status stays 'tracking'; the controller
+    # publishes it again for the goal it takes, and that is the acceptance.
     seq = sequence(goal_timeout=5.0, accept_timeout=2.0)
     seq.on_status('holding', 0.0)
     seq.tick(0.0)
     seq.on_status('tracking', 0.5)
     goal, _ = seq.tick(5.1)
-    assert goal is not None and seq.outcomes[1].accepted == seq.outcomes[1].sent
+    assert goal is not None and seq.outcomes[1].accepted is None
+    seq.on_status('tracking', 5.2)
+    assert seq.outcomes[1].accepted == pytest.approx(5.2)
     assert seq.tick(7.5)[0] is None and not seq.done      # past accept_timeout: still on
     seq.on_status('reached', 8.0)
     seq.tick(8.3)
     assert seq.outcomes[1].reached and not seq.outcomes[1].failure
+
+
+def test_a_goal_refused_while_the_previous_is_still_tracked_is_not_reached_with_it():
+    # The controller refuses the new goal and tracks on: no status is published again, so
+    # the goal is not accepted, and the previous goal's 'reached' is not its.
+    seq = sequence(goal_timeout=5.0, accept_timeout=2.0)
+    seq.on_status('holding', 0.0)
+    seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    seq.tick(5.1)
+    seq.on_status('reached', 6.0)                         # the previous goal, not this one
+    seq.tick(6.5)
+    assert not seq.outcomes[1].reached
+    seq.tick(7.2)                                         # 2.1 s after the send
+    assert seq.done and 'not accepted within 2 s' in seq.outcomes[1].failure

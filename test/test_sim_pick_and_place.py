@@ -264,6 +264,37 @@ def test_a_goal_not_reached_in_time_is_given_up_for_the_next_in_the_simulator():
     assert simulator.t == pytest.approx(1.0, abs=1e-9)
 
 
+def test_a_goal_refused_while_tracking_another_is_not_reported_reached():
+    # pick is given up after 6 s (it takes ~8 s) and the next goal, out of reach, is sent
+    # while the loop still tracks pick: the loop refuses it and tracks on, so the status
+    # stays ``tracking``; it must not count as accepted, nor as reached when pick is.
+    from joint_limits_qp.config import load_task_config
+    from joint_limits_qp.state import PoseGoal
+    task = load_task_config()
+    pick = PoseGoal(0.0, task.frame_id, task.waypoints[0].position,
+                    task.waypoints[0].quaternion_xyzw)
+    far = PoseGoal(0.0, task.frame_id, [5.0, 5.0, 5.0], [0.0, 1.0, 0.0, 0.0])
+    simulator = _simulator()
+    outcomes = simulator.run_goals([pick, far], timeout=6.0, names=['pick', 'far'],
+                                   accept_timeout=0.1)
+    assert [o.name for o in outcomes] == ['pick', 'far']
+    assert outcomes[0].failure == 'not reached within 6 s'
+    assert not outcomes[1].reached and outcomes[1].accepted is None
+    assert 'not accepted within 0.1 s' in outcomes[1].failure
+    assert simulator.loop.goal_active        # still on its way to pick
+
+
+def test_a_goal_taken_while_tracking_another_is_accepted_in_the_simulator():
+    from joint_limits_qp.config import load_task_config
+    from joint_limits_qp.state import PoseGoal
+    task = load_task_config()
+    goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
+             for w in task.waypoints[:2]]
+    simulator = _simulator()
+    outcomes = simulator.run_goals(goals, timeout=0.5, names=['pick', 'intermediate'])
+    assert outcomes[1].accepted == pytest.approx(0.5, abs=1.5 * CONFIG.dt)
+
+
 def test_run_sequence_refuses_a_sequence_that_waits_for_a_ready_status():
     from joint_limits_qp.config import load_task_config
     from joint_limits_qp.errors import InvalidParameterError

@@ -654,12 +654,14 @@ class ControllerNode(LifecycleNode):
         goal, self._goal = self._goal, None
         self._last_step = t
         try:
-            self._publish(self.loop.step(t, measured, goal), goal)
+            taken = self.loop.goals_accepted
+            result = self.loop.step(t, measured, goal)
+            self._publish(result, goal, self.loop.goals_accepted != taken)
         except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
             self._on_step_exception(t)
         self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
 
-    def _publish(self, result: StepResult, goal):
+    def _publish(self, result: StepResult, goal, accepted: bool = False):
         # The command every step; the rest only where it says something (no per-step
         # formatting or logging unless a warning is emitted).
         if result.command is not None:
@@ -667,7 +669,7 @@ class ControllerNode(LifecycleNode):
         if result.lower is not None and self.timing.steps % self._bounds_every == 0:
             self._bounds_pub.publish(self._bounds.fill(result.lower, result.upper))
         if goal is not None:
-            if result.goal_active:
+            if accepted:
                 self.goals_accepted += 1
             else:
                 self.goals_refused += 1
@@ -677,10 +679,14 @@ class ControllerNode(LifecycleNode):
                 self._warn(warning, throttle=goal is None)
         if result.status != self.status:
             self._set_status(result.status)
+        elif accepted:
+            # A goal taken while tracking another: the status again, so that a goal sender
+            # sees its goal accepted (a refused one leaves the status as it was).
+            self._set_status(result.status, again=True)
         self.last_result = result
 
-    def _set_status(self, status: str):
-        if status != self.status:
+    def _set_status(self, status: str, again: bool = False):
+        if again or status != self.status:
             self.status = status
             self._status_msg.data = status
             self._status_pub.publish(self._status_msg)

@@ -202,7 +202,8 @@ class Simulator:
         """Run the goals of ``sequence`` to its end, as the ``pick_and_place`` node sends them.
 
         One data path with the node: after each step the loop's status goes to
-        :meth:`GoalSequence.on_status` when it changed (the node's latched status topic) and
+        :meth:`GoalSequence.on_status` when it changed or a goal was taken (the node's latched
+        status topic) and
         :meth:`GoalSequence.tick` decides at the step's time, with ``send_at`` the next
         step's: the goal it hands out (stamped then) goes with that step. The first goal
         goes with the first step, with the first joint state (``sequence`` is made with
@@ -224,8 +225,10 @@ class Simulator:
         goal, _ = sequence.tick(self.t, send_at=self.t)
         measured = 0            # outcomes whose final errors are filled in
         while not sequence.done:
+            taken = self.loop.goals_accepted
             result = self.tick(goal)
-            if result.status != sequence.status:
+            # As the node publishes it: on a change, and again for a goal taken while tracking.
+            if result.status != sequence.status or self.loop.goals_accepted != taken:
                 sequence.on_status(result.status, result.t)
             goal, _ = sequence.tick(result.t, send_at=self.t)
             finished = len(outcomes) if sequence.done else len(outcomes) - 1
