@@ -56,17 +56,17 @@ def main():
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix='ab_loop_step_') as scratch:
         trees = []
-        for index, commit in enumerate(args.commits):
-            if commit == '.':
-                trees.append((commit, REPO))
-                continue
-            sha = subprocess.run(['git', '-C', REPO, 'rev-parse', '--short', commit],
-                                 check=True, capture_output=True, text=True).stdout.strip()
-            tree = os.path.join(scratch, f'{index}-{sha}')
-            subprocess.run(['git', '-C', REPO, 'worktree', 'add', '--detach', '-q', tree, sha],
-                           check=True)
-            trees.append((f'{commit} ({sha})', tree))
-        try:
+        try:    # the worktrees made are removed also when a later commit cannot be had
+            for index, commit in enumerate(args.commits):
+                if commit == '.':
+                    trees.append((commit, REPO))
+                    continue
+                sha = subprocess.run(['git', '-C', REPO, 'rev-parse', '--short', commit],
+                                     check=True, capture_output=True, text=True).stdout.strip()
+                tree = os.path.join(scratch, f'{index}-{sha}')
+                subprocess.run(['git', '-C', REPO, 'worktree', 'add', '--detach', '-q', tree,
+                                sha], check=True)
+                trees.append((f'{commit} ({sha})', tree))
             for round_index in range(args.rounds):
                 print(f'round {round_index + 1}')
                 for label, tree in trees:

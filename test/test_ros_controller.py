@@ -23,13 +23,12 @@ running nodes and run in file order; each leaves the arm at rest.
 """
 
 import math
-import os
-import random
 import threading
 import time
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -59,9 +58,8 @@ LIMITS = CONFIG.limits
 TASK = {w.name: w for w in load_task_config().waypoints}
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 RELAY = '/test_relay/joint_states'
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 
 
 class Relay:

@@ -15,15 +15,14 @@
 """The fake_hardware node as its own process (real rclpy): updates, rejection, driver's view, bag.
 
 The node runs with ``python -m joint_limits_qp.ros.fake_hardware_node`` on a DDS domain of its
-own (``ROS_DOMAIN_ID`` when set, else a random one) and records to a temporary MCAP file; the
-test publishes the commands, a goal, the diagnostics, the bounds and the status as the
+own (``ROS_DOMAIN_ID`` when set, else a random one in 0-101) and records to a temporary MCAP
+file; the test publishes the commands, a goal, the diagnostics, the bounds and the status as the
 controller would, stops the node with SIGINT (Ctrl-C) or SIGTERM, and reads the bag back with
 rosbags, an independent reader.
 """
 
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -31,6 +30,7 @@ import time
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -61,12 +61,6 @@ RATE = 100.0
 HARDWARE = load_fake_hardware_config()
 NAMES = HARDWARE.joint_names
 HOME = HARDWARE.initial_positions
-
-
-def _domain_id() -> int:
-    """The run's ``ROS_DOMAIN_ID`` when set (runs side by side pick their own), else random."""
-    given = os.environ.get('ROS_DOMAIN_ID', '')
-    return int(given) if given.isdigit() else random.randint(100, 200)
 
 
 def _default_sigint():
@@ -156,10 +150,10 @@ def test_command_subscription_keeps_the_newest_command_reliably():
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
 def test_applies_commands_at_its_updates_and_records_a_complete_bag(tmp_path, stop_signal):
-    domain_id = _domain_id()
+    domain = domain_id()
     bag = tmp_path / 'session.mcap'
-    process = _start(domain_id, f'record_path:={bag}', 'diagnostics_period:=0.2')
-    peer = Peer(domain_id)
+    process = _start(domain, f'record_path:={bag}', 'diagnostics_period:=0.2')
+    peer = Peer(domain)
     try:
         peer.wait(lambda: len(peer.states) > 5, 30.0, 'joint states')
         for publisher in (peer.command, peer.goal, peer.diagnostics, peer.bounds, peer.status):
@@ -241,10 +235,10 @@ def test_applies_commands_at_its_updates_and_records_a_complete_bag(tmp_path, st
 
 
 def test_states_are_stamped_at_the_updates_and_a_jump_shows_in_the_drivers_view():
-    domain_id = _domain_id()
-    process = _start(domain_id, 'diagnostics_period:=0.05', 'dq_max:=[3.14159]',
+    domain = domain_id()
+    process = _start(domain, 'diagnostics_period:=0.05', 'dq_max:=[3.14159]',
                      'ddq_max:=[10.0]')
-    peer = Peer(domain_id)
+    peer = Peer(domain)
     try:
         peer.wait(lambda: len(peer.states) > 20, 30.0, 'joint states')
         peer.wait(lambda: peer.command.get_subscription_count() > 0, 10.0, 'the subscriber')

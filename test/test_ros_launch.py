@@ -24,15 +24,14 @@ the switch in the diagnostics. Skipped where rclpy or launch_testing is missing,
 is not installed (``colcon build``, then ``source install/setup.bash``).
 """
 
-import os
 from pathlib import Path
-import random
 import tempfile
 import time
 import unittest
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
@@ -64,9 +63,8 @@ except PackageNotFoundError:
 
 pytestmark = pytest.mark.ros
 
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 CONFIG = load_config()
 LIMITS = CONFIG.limits
 

@@ -39,7 +39,6 @@ is not installed.
 import json
 import os
 from pathlib import Path
-import random
 import shutil
 import tempfile
 import threading
@@ -48,6 +47,7 @@ import unittest
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
@@ -84,8 +84,8 @@ if shutil.which('xacro') is None:
 
 pytestmark = pytest.mark.ros
 
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 STEP_TRIGGER = os.environ.get('JOINT_LIMITS_QP_STEP_TRIGGER', 'joint_state')
 #: Assert the driver's view (1) or only report it (0, the default): on a shared, loaded machine
 #: the controller manager's command and joint-state threads miss updates whatever the

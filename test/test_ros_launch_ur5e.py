@@ -20,13 +20,12 @@ topic and listens to the remapped command topic. Skipped where rclpy or launch_t
 missing, or the package is not installed.
 """
 
-import os
-import random
 import time
 import unittest
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
@@ -56,9 +55,8 @@ except PackageNotFoundError:
 
 pytestmark = pytest.mark.ros
 
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 COMMAND_ORDER = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
                  'wrist_2_joint', 'wrist_3_joint']
 Q = np.array([0.1, -1.5, 1.4, -1.6, -1.5, 0.2])      # a pose within the task limits

@@ -24,7 +24,6 @@ does (and once through that command itself). Waits are on conditions with genero
 
 import math
 import os
-import random
 import shutil
 import subprocess
 import threading
@@ -33,6 +32,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -63,9 +63,8 @@ CONFIG = load_config()
 LIMITS = CONFIG.limits
 TASK = {w.name: w for w in load_task_config().waypoints}
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-#: The run's DDS domain: ROS_DOMAIN_ID (one per test process), else a random one in 0-101.
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 SIM_START = 1000.0
 
 

@@ -18,12 +18,11 @@ The node publishes the goals and follows ``/controller/status``; here a test nod
 controller: it subscribes to the goals and answers with statuses. Each test has its own context.
 """
 
-import os
-import random
 import threading
 import time
 
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -36,8 +35,8 @@ from std_msgs.msg import String  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-_DOMAIN = os.environ.get('ROS_DOMAIN_ID', '')
-DOMAIN_ID = int(_DOMAIN) if _DOMAIN.isdigit() else random.randint(0, 101)
+#: The run's DDS domain (ros_support.domain_id).
+DOMAIN_ID = domain_id()
 
 
 class StandIn:

@@ -25,7 +25,6 @@ timeout, also with no joint states at all.
 
 import os
 from pathlib import Path
-import random
 import signal
 import subprocess
 import sys
@@ -34,6 +33,7 @@ import time
 
 import numpy as np
 import pytest
+from ros_support import domain_id
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -62,12 +62,7 @@ PICK = {w.name: w for w in load_task_config().waypoints}['pick']
 EXIT_TIMEOUT = 30.0
 
 
-def _domain_id() -> int:
-    given = os.environ.get('ROS_DOMAIN_ID', '')
-    return int(given) if given.isdigit() else random.randint(0, 101)
-
-
-DOMAIN_ID = _domain_id()
+DOMAIN_ID = domain_id()
 
 
 def _default_sigint():

@@ -50,12 +50,13 @@ from .parameters import (
 )
 from .runner import run_node
 from ..config import Parameter, TASK_PARAMETERS
-from ..goal_sequence import GoalOutcome, GoalSequence
+from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
 from ..messages import pose_goal_to_dict
 from ..topics import GOAL_TOPIC, STATUS_TOPIC
 
 NODE_PARAMETERS = {
-    'accept_timeout': Parameter('double', 2.0, 'longest wait for a goal to be accepted, s'),
+    'accept_timeout': Parameter('double', ACCEPT_TIMEOUT,
+                                'longest wait for a goal to be accepted, s'),
 }
 
 
