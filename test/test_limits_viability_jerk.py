@@ -539,3 +539,58 @@ def test_the_scalar_margin_is_the_vectorised_one_to_the_last_bit(limits):
                       for *values, i in zip(x.tolist(), v.tolist(), c.tolist(), side.tolist(),
                                             strict=True)]
             assert np.array_equal(vectorised, scalar)
+
+
+
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_the_scalar_search_ends_within_two_hairs_of_the_root(limits):
+    # _scalar_bound ends on a point evaluated admissible whose margin is below hair dt^2 / 2
+    # (taken to fall at least dt^2 / 2 per unit of c: the next position alone), or with an
+    # inadmissible point less than two hairs above; and steps -m / (dt^2 / 2) below an
+    # inadmissible point. Whichever way it ends, the end is admissible and two hairs above it
+    # (inside the box) is not, on every row it searches from viable states and on arbitrary
+    # states.
+    import joint_limits_qp.limits.viability_jerk as module
+
+    n = 6
+    stacked = replicate(limits, n)
+    inside = searched = 0
+    for jerk in JERKS:
+        for dt in (0.001, 0.004, 0.016, 0.032):
+            rng = np.random.default_rng(int(jerk) + int(dt * 1e6) + 41)
+            method = make('viability_jerk', with_jerk(stacked, jerk), dt)
+            calls = []
+            search = method.viable_bound
+
+            def recording(x, v, bottom, top, search=search, calls=calls):
+                calls.append((x, v, bottom, top))
+                return search(x, v, bottom, top)
+
+            method.viable_bound = recording
+            q, dq, ddq_prev = viable_jerk_states(limits, dt, rng, 600)
+            arbitrary = (rng.uniform(limits.q_min[0] - 0.2, limits.q_max[0] + 0.2, 600),
+                         rng.uniform(1.2 * limits.dq_min[0], 1.2 * limits.dq_max[0], 600),
+                         rng.uniform(1.1 * limits.ddq_min[0], 1.1 * limits.ddq_max[0], 600))
+            for states in ((q, dq, ddq_prev), arbitrary):
+                count = states[0].size - states[0].size % n
+                for k in range(0, count, n):
+                    method.bounds(*(part[k:k + n] for part in states))
+            for x, v, bottom, top in calls:
+                for i in np.flatnonzero(~method._far(x, v, top)):
+                    row = method._row_list[i]
+                    xi, vi = x.ravel()[i], v.ravel()[i]
+                    low, high = bottom.ravel()[i], top.ravel()[i]
+                    end = method._scalar_bound(xi, vi, low, high, row)
+                    searched += 1
+                    assert low <= end <= high
+                    if end == low and module._margin_one(xi, vi, low, row, dt) < 0.0:
+                        continue                # no admissible point: the end that brakes
+                    assert module._margin_one(xi, vi, end, row, dt) >= 0.0
+                    width = high - low
+                    hair = max(module._HAIR * width, module._RESOLVED / row[3],
+                               4e-16 * max(abs(low), abs(high)))
+                    if end + 2.0 * hair < high:
+                        inside += 1
+                        assert module._margin_one(xi, vi, end + 2.0 * hair, row, dt) < 0.0, (
+                            jerk, dt, xi, vi, low, high, end)
+    assert searched > 2000 and inside > 100, (searched, inside)

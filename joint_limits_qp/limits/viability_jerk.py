@@ -505,22 +505,39 @@ class JerkViabilityBounds(BoundMethod):
         r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
 
         The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
-        search on the margin, which is piecewise linear and decreasing in ``c``: ``high`` if it
-        is admissible; else ``low`` if it is not (outside the viable set: the end that brakes;
-        29 % of the rows searched on the bench's 100-joint states, on the boundary braking at
-        the jerk limit); else secants between the largest admissible point ``g`` and the
-        smallest inadmissible ``b`` found so far (through the last two points when that falls
-        inside the bracket, else the bracket's, with the Illinois halving of the margin of the
-        end that stays twice), each point kept at least :data:`_HAIR` of the box above ``g`` and
-        :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
-        again; after four moves of one end alone, bisection), until ``b - g`` is less than
-        twice the hair (a hair is also at least :data:`_RESOLVED` of the jerk step). On one
-        linear piece the root is exact in one step; the next point, a hair above it, is then
-        found inadmissible. After six points, every other one is the bisection's (a margin
-        with many breaks in the bracket: rare). The result is always a point evaluated
-        admissible (``low`` if none is: outside the viable set), so the bounds are sound
-        whatever the margin's shape, and ``b``, less than two hairs above it, was evaluated
-        inadmissible (unless the search stops at :data:`_SCALAR_ITERATIONS`: not on the bench).
+        search on the margin, which is piecewise linear and decreasing in ``c``, and falls at
+        least as fast as ``dt^2 / 2`` (the next position alone; the rest position and the
+        velocity only add to it):
+
+        1. ``high`` if it is admissible (19 % of the rows searched on the bench's 100-joint
+           states: the quick test's misses).
+        2. Else the root is at least ``-m(high) / (dt^2 / 2)`` below ``high``: that point, if
+           it is inside the box (and at least a few rounding units below ``high``), is
+           evaluated. Admissible and within two hairs of ``high``, it is the end (a joint on
+           the boundary of the viable set, whose cap misses it by rounding: half the rows
+           searched). Admissible with a margin below ``hair dt^2 / 2`` it is the end too: the
+           root is less than a hair above it.
+        3. Else ``low``: inadmissible, it is the end that brakes (outside the viable set, or on
+           the boundary braking at the jerk limit, missed by rounding); admissible with a
+           margin below ``hair dt^2 / 2``, it is the end (on the boundary braking at the jerk
+           limit: a quarter of the rows).
+        4. Else secants between the largest admissible point ``g`` and the smallest
+           inadmissible ``b`` found so far (through the last two points when that falls inside
+           the bracket, else the bracket's, with the Illinois halving of the margin of the end
+           that stays twice), each point kept at least :data:`_HAIR` of the box above ``g`` and
+           :data:`_PULL` of it below ``b`` (a hundred times more each time ``b`` alone moves
+           again; after four moves of one end alone, bisection), until ``b - g`` is less than
+           twice the hair (a hair is also at least :data:`_RESOLVED` of the jerk step) or an
+           admissible point's margin is below ``hair dt^2 / 2``. On one linear piece the root
+           is exact in one step. After six points, every other one is the bisection's (a
+           margin with many breaks in the bracket: rare).
+
+        1.9 evaluations a row on the bench's 100-joint states (2.6 before steps 2 and 3 used
+        the least slope). The result is always a point evaluated admissible (``low`` if none
+        is: outside the viable set), so the bounds are sound whatever the margin's shape; it
+        is within two hairs of the root (an inadmissible point evaluated less than two hairs
+        above it, or the least slope; unless the search stops at :data:`_SCALAR_ITERATIONS`:
+        not on the bench).
         """
         dt = self.dt
         m_b = _margin_one(x, v, high, row, dt)
@@ -532,16 +549,36 @@ class JerkViabilityBounds(BoundMethod):
         hair = max(_HAIR * width, _RESOLVED / row[3], 4e-16 * max(abs(low), abs(high)))
         if width < 2.0 * hair:
             return low
+        # The margin falls at least this fast with c (see above): a point whose margin is
+        # below slope * hair has its root less than a hair above it.
+        slope = 0.5 * dt * dt
+        certain = slope * hair
         b = high
-        m_low = _margin_one(x, v, low, row, dt)
+        # How far below b a point is kept at least: from a few rounding units, so that a root a
+        # hair below b is not pulled back by a whole hair, growing while b alone moves.
+        small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
+        # The root is at least -m_b / slope below b: a step there is admissible (to rounding).
+        # It is within a hair of b on the boundary of the viable set (the cap missed by a few
+        # rounding units, half the rows searched near a limit): then one evaluation ends it.
+        r = high + m_b / slope
+        if r > low + hair:
+            r = min(r, high - small)
+            m_r = _margin_one(x, v, r, row, dt)
+            if m_r >= 0.0:
+                if high - r < 2.0 * hair or m_r <= certain:
+                    return r
+                low, m_low = r, m_r
+            else:
+                m_low = _margin_one(x, v, low, row, dt)
+        else:
+            m_low = _margin_one(x, v, low, row, dt)
         if m_low < 0.0:
             return low                  # outside the viable set: the end that brakes
+        if m_low <= certain:
+            return low                  # braking at the jerk limit along the boundary
         g, m_g = low, m_low
         side = streak = 0
         c_prev, m_prev, c_last, m_last = high, m_b, low, m_low
-        # How far below b the next point is kept at least: from a few rounding units, so that
-        # a root a hair below b is not pulled back by a whole hair, growing while b alone moves.
-        small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
         pull = small
         for it in range(_SCALAR_ITERATIONS):
             if b - g < 2.0 * hair:
@@ -563,6 +600,8 @@ class JerkViabilityBounds(BoundMethod):
             m_r = _margin_one(x, v, r, row, dt)
             c_prev, m_prev, c_last, m_last = c_last, m_last, r, m_r
             if m_r >= 0.0:
+                if m_r <= certain:
+                    return r
                 g, m_g = r, m_r
                 if side == 1:
                     m_b *= 0.5
