@@ -594,3 +594,59 @@ def test_the_scalar_search_ends_within_two_hairs_of_the_root(limits):
                         assert module._margin_one(xi, vi, end + 2.0 * hair, row, dt) < 0.0, (
                             jerk, dt, xi, vi, low, high, end)
     assert searched > 2000 and inside > 100, (searched, inside)
+
+
+@pytest.mark.parametrize('limits', LIMITS, ids=['paper', 'asymmetric'])
+def test_the_quick_test_is_sufficient(limits):
+    # A row that passes _far at c takes c without an evaluation of the stop: its margin must
+    # then be >= 0 but for rounding, for every c in the acceleration box up to the velocity
+    # bound (3) (the cap never exceeds it), at it, and from states at the velocity limit.
+    rng = np.random.default_rng(31)
+    passed = 0
+    for jerk in JERKS:
+        for dt in (0.001, 0.004, 0.016, 0.032):
+            count = 4000
+            method = make('viability_jerk', replicate(with_jerk(limits, jerk), count), dt)
+            span = limits.q_max[0] - limits.q_min[0]
+            q = rng.uniform(limits.q_min[0] - 0.05 * span, limits.q_max[0] + 0.05 * span, count)
+            dq = rng.uniform(1.1 * limits.dq_min[0], 1.1 * limits.dq_max[0], count)
+            dq[::3] *= rng.random(q[::3].size) ** 4
+            dq[1::4] = np.where(rng.random(dq[1::4].size) < 0.5, limits.dq_max[0],
+                                limits.dq_min[0])
+            x, v = np.vstack((q, -q)), np.vstack((dq, -dq))
+            floor, box = method._acc_floor, method._acc_box
+            vel = method._vel_term - method._inv_dt * v
+            c = np.minimum(rng.uniform(floor, box), vel)
+            c[:, ::3] = vel[:, ::3]
+            c[:, ::5] = np.minimum(0.0, vel[:, ::5])
+            far = np.flatnonzero(method._far(x, v, c) & (c >= floor))
+            margin = method._margin(x.ravel()[far], v.ravel()[far], c.ravel()[far][None],
+                                    method._rows[:, far])[0]
+            assert margin.min() >= -1e-15, (jerk, dt)
+            passed += far.size
+    assert passed > 10000
+
+
+@pytest.mark.parametrize('dt', (0.001, 0.008, 0.032))
+def test_a_joint_cruising_at_its_velocity_limit_is_not_searched(dt, monkeypatch):
+    # Far from its position limits at or just below dq_max (ddq_prev = 0) the cap is the
+    # velocity bound (3) and the next velocity dq_max to a rounding unit: the quick test passes
+    # it (the acceleration to reach dq_max is below half the jerk step: no speed gained after
+    # the step), no search.
+    import joint_limits_qp.limits.viability_jerk as module
+
+    method = make('viability_jerk', with_jerk(PAPER_JERK, 2000.0), dt)
+    searched = []
+    monkeypatch.setattr(module, '_margin_one', lambda *a: searched.append(a) or 1.0)
+    q_middle = 0.5 * (PAPER_JERK.q_min[0] + PAPER_JERK.q_max[0])
+    step = min(2000.0 * dt, 20.0)
+    for below in (0.0, 1e-9, 1e-7, 1e-5, 1e-3):
+        speed = PAPER_JERK.dq_max[0] * (1.0 - below)
+        lower, upper = method.bounds([q_middle], [speed], [0.0])
+        velocity_bound = min((PAPER_JERK.dq_max[0] - speed) / dt, step)
+        assert upper[0] == pytest.approx(velocity_bound, abs=1e-9)
+        assert lower[0] == pytest.approx(-step, abs=1e-9)
+        lower, upper = method.bounds([q_middle], [-speed], [0.0])
+        assert lower[0] == pytest.approx(-velocity_bound, abs=1e-9)
+        assert upper[0] == pytest.approx(step, abs=1e-9)
+    assert searched == []

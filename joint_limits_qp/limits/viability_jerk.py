@@ -418,11 +418,13 @@ class JerkViabilityBounds(BoundMethod):
         shape = (2, self._n)
         step = mirrored(lim.dddq_max * dt, -lim.dddq_max * dt)   # d in both rows
         self._step = step
+        self._half_step = 0.5 * step
         self._acc_box = mirrored(lim.ddq_max, lim.ddq_min)
         self._acc_floor = -self._acc_box[::-1]
         self._limit = mirrored(lim.q_max, lim.q_min)
         self._vel_limit = mirrored(lim.dq_max, lim.dq_min)
         self._dt_vec = np.full(shape, dt)
+        self._zeros = np.zeros(shape)
         self._half_dt = np.full(shape, 0.5 * dt)
         self._half_dt2 = np.full(shape, 0.5 * dt * dt)
         self._scale = np.full(shape, 2.0 / (dt * dt))
@@ -454,12 +456,24 @@ class JerkViabilityBounds(BoundMethod):
     def _far(self, x, v, c):
         r"""A quick sufficient test that :meth:`_margin` is ``>= 0`` for one ``c`` per row.
 
-        Along the stop from the next state the velocity towards the row's limit stays below
-        ``w = max(dq_1, 0) + c_+ (c_+ / (2 J) + dt)``, ``c_+ = max(c, 0)`` (the speed gained
-        while a positive acceleration ramps down; a joint moving away with ``c <= 0`` only
-        comes to rest). While it moves towards the limit, the ramp to ``-A`` lasts at most
-        ``2 A / J + dt``, the hold covers at most ``w^2 / (2 A') + w dt`` and the ramp back
-        lasts at most ``A / J + dt`` (each rounded up to a step), so the stop ends within
+        Sufficient but for rounding at the velocity limit (see below; the velocity bound (3)
+        is applied to the bounds as it is, so that rounding is that of every method). Along
+        the stop from the next state the velocity towards the row's limit stays below
+        ``w = max(min(dq_1, dq_M), 0) + (c - d / 2)_+^2 / (2 J)``. The second term is the
+        speed gained after the step while a positive acceleration ramps down: in the units of
+        the module ``n a_0 - n (n + 1) / 2`` for ``n = ceil(a_0) - 1`` steps, which is
+        ``(a_0^2 - a_0 + f - f^2) / 2 <= (a_0 - 1/2)^2 / 2`` with ``f = a_0 - n`` in ``(0, 1]``
+        (none for ``a_0 <= 1``; a joint moving away with ``c <= 0`` only comes to rest). The
+        first is the next velocity, held at the limit ``dq_M``: ``c`` is at most the velocity
+        bound (3), so ``dq_1 <= dq_M`` but for rounding, or the box is the single point
+        ``bottom`` (a joint beyond its velocity limit), which is then the result whatever the
+        test says. Without that, a joint cruising at its velocity limit, its next velocity the
+        limit to a rounding unit, was searched every step (a third of the rows searched on the
+        bench's 100-joint states).
+
+        While it moves towards the limit, the ramp to ``-A`` lasts at most ``2 A / J + dt``,
+        the hold covers at most ``w^2 / (2 A') + w dt`` and the ramp back lasts at most
+        ``A / J + dt`` (each rounded up to a step), so the stop ends within
         ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
         acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
         within the velocity limit: far from the limits, the common case, which then needs no
@@ -467,8 +481,9 @@ class JerkViabilityBounds(BoundMethod):
         """
         v1 = v + self._dt_vec * c
         x1 = x + self._half_dt * (v + v1)
-        gain = np.maximum(c, 0.0)
-        speed = np.maximum(v1, 0.0) + gain * (self._inv_2jerk * gain + self._dt_vec)
+        gain = np.maximum(c - self._half_step, self._zeros)
+        gain = (self._inv_2jerk * gain) * gain
+        speed = np.maximum(np.minimum(v1, self._vel_limit), self._zeros) + gain
         reach = x1 + speed * (self._time_0 + self._inv_2least * speed)
         return (reach <= self._limit) & (speed <= self._vel_limit)
 
