@@ -78,8 +78,9 @@ cut by the velocity bound (3) and the in-step bound (33)-(36): above it the resu
 by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
 searched one by one in Python floats when they are few (up to :data:`_SCALAR_ROWS`, the common
 case: :meth:`_scalar_bound`, a bracketed secant search on a copy of the margin that is the
-same to the last bit, ~2 us an evaluation and 2.6 evaluations a row on the bench's 100-joint
-states; the end is verified admissible and a hair above it not). More rows (or a row whose
+same to the last bit, started from the margin's least slope ``dt^2 / 2``; ~2 us an evaluation
+and 2.0 evaluations a row on the bench's 100-joint states, 5.7 rows a call; the end is
+evaluated admissible and within two hairs of the root). More rows (or a row whose
 magnitudes overflow) are searched together in two vectorised passes of fixed size
 (:meth:`viable_bound`): a grid
 across the box with the margin's slopes on either side of each point, then, only for the rows
@@ -131,11 +132,11 @@ _TINY = 1e-250
 _CONVERGED = 1e-7
 _RESOLVED = 1e-9
 #: Up to this many rows near their limits are searched one by one in Python float arithmetic
-#: (:meth:`JerkViabilityBounds._scalar_bound`: about 3 evaluations of the stop of ~2 us each,
-#: ~8 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
-#: as for 30). Measured on the bench's n = 100 states (6 rows searched a call on average): p50
-#: 284 us with the vectorised search alone, 82-83 us with 12 to 50 here; the means 295, 107
-#: (12), 88 (20, 30, 50) us.
+#: (:meth:`JerkViabilityBounds._scalar_bound`: about 2 evaluations of the stop of ~2 us each,
+#: ~6 us a row, against ~250 us for the vectorised passes, which cost about the same for 1 row
+#: as for 30). Measured when it was chosen, on the bench's n = 100 states (then 2.6
+#: evaluations a row): p50 284 us with the vectorised search alone, 82-83 us with 12 to 50
+#: here; the means 295, 107 (12), 88 (20, 30, 50) us.
 _SCALAR_ROWS = 30
 #: The scalar search stops when its bracket is narrower than this fraction of the jerk box: the
 #: end found is admissible and this much above it is not.
@@ -256,7 +257,7 @@ def _stop(u0, a0, beta, g_beta, with_lowest):
     return rest, peak, lowest
 
 
-def _margin_one(x, v, c, row, dt):
+def _margin_one(x, v, c, row, dt, ceil=math.ceil, sqrt=math.sqrt, isfinite=math.isfinite):
     """:meth:`JerkViabilityBounds._margin` for one row and one ``c`` in Python floats.
 
     :func:`_stop` and its helpers inlined (a Python call or a builtin ``max`` costs as
@@ -264,11 +265,12 @@ def _margin_one(x, v, c, row, dt):
     version, so the same margin to the last bit. ``row`` holds the row's constants (see
     ``JerkViabilityBounds._rows``).
 
+    ``ceil``, ``sqrt`` and ``isfinite`` are bound as defaults, local names (6 % of an
+    evaluation against looking them up in ``math`` each call).
+
     Raises:
         _Fallback, OverflowError, ValueError: an absurd magnitude.
     """
-    ceil = math.ceil
-    sqrt = math.sqrt
     limit, vel_limit, inv_hd, inv_d, hd, h2d, beta, beta_other, g_beta, g_other = row
     x1 = x + dt * v + (0.5 * dt * dt) * c
     u = (v + dt * c) * inv_hd
@@ -375,7 +377,7 @@ def _margin_one(x, v, c, row, dt):
                         - low * low / (2.0 * slope))
             lowest = crossing if crossing < 0.0 else 0.0
         margin = room + h2d * lowest
-    if not math.isfinite(margin):
+    if not isfinite(margin):
         raise _Fallback
     return margin
 
@@ -520,22 +522,25 @@ class JerkViabilityBounds(BoundMethod):
         r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
 
         The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
-        search on the margin, which is piecewise linear and decreasing in ``c``, and falls at
-        least as fast as ``dt^2 / 2`` (the next position alone; the rest position and the
-        velocity only add to it):
+        search on the margin, which is piecewise linear and decreasing in ``c``, and, where it
+        is below ``dt`` times the velocity limit (above, its velocity term can be flat), falls
+        at least as fast as ``dt^2 / 2``: the next position alone does, and the rest position
+        and the peak velocity only add to it (``test_the_scalar_search_ends_within_two_hairs``
+        checks what the search concludes from it). On the bench's 100-joint states (5,000
+        calls, 5.7 rows searched a call):
 
-        1. ``high`` if it is admissible (19 % of the rows searched on the bench's 100-joint
-           states: the quick test's misses).
+        1. ``high`` if it is admissible (21 % of the rows searched: the quick test's misses).
         2. Else the root is at least ``-m(high) / (dt^2 / 2)`` below ``high``: that point, if
            it is inside the box (and at least a few rounding units below ``high``), is
            evaluated. Admissible and within two hairs of ``high``, it is the end (a joint on
-           the boundary of the viable set, whose cap misses it by rounding: half the rows
-           searched). Admissible with a margin below ``hair dt^2 / 2`` it is the end too: the
-           root is less than a hair above it.
+           the boundary of the viable set whose cap misses it by rounding); admissible with a
+           margin below ``hair dt^2 / 2``, it is the end too: the root is less than a hair
+           above it.
         3. Else ``low``: inadmissible, it is the end that brakes (outside the viable set, or on
            the boundary braking at the jerk limit, missed by rounding); admissible with a
            margin below ``hair dt^2 / 2``, it is the end (on the boundary braking at the jerk
-           limit: a quarter of the rows).
+           limit, or ramping the acceleration down at the jerk limit short of the velocity
+           limit). Half the rows end at ``low``.
         4. Else secants between the largest admissible point ``g`` and the smallest
            inadmissible ``b`` found so far (through the last two points when that falls inside
            the bracket, else the bracket's, with the Illinois halving of the margin of the end
@@ -547,8 +552,8 @@ class JerkViabilityBounds(BoundMethod):
            is exact in one step. After six points, every other one is the bisection's (a
            margin with many breaks in the bracket: rare).
 
-        1.9 evaluations a row on the bench's 100-joint states (2.6 before steps 2 and 3 used
-        the least slope). The result is always a point evaluated admissible (``low`` if none
+        2.0 evaluations a row, at most 33 (2.6 before steps 2 and 3 used the least slope).
+        The result is always a point evaluated admissible (``low`` if none
         is: outside the viable set), so the bounds are sound whatever the margin's shape; it
         is within two hairs of the root (an inadmissible point evaluated less than two hairs
         above it, or the least slope; unless the search stops at :data:`_SCALAR_ITERATIONS`:
