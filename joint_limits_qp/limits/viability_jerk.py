@@ -70,10 +70,14 @@ is computed as above, in closed form), intersected with the position bounds with
 (33)-(36) and the velocity bounds (3). Whether the next state's stop passes the upper limit is
 monotone in the acceleration (the more acceleration now, the farther the stop; checked by the
 property tests), so the admissible set is an interval. Its end is the root of the *margin*
-(the room the stop leaves to the limit), which is continuous and piecewise *linear* in the
-acceleration: with the integer numbers of steps of the phases fixed, every formula above is
-linear in ``(u_0, a_0)`` (all but the highest point of a joint that first moves away, where
-the secants are merely close). Viability is searched only up to the *cap*, the end of the box
+(the room the stop leaves to the limit), which is piecewise *linear* in the acceleration:
+with the integer numbers of steps of the phases fixed, every formula above is linear in
+``(u_0, a_0)`` (all but the highest point of a joint that first moves away, where the secants
+are merely close). It is continuous but where the next velocity points away from the limit
+and the stop turns, as the acceleration grows, from ramping up (the margin is then the room
+to the next position) to ramping down (the room to the rest position, which is behind it):
+the margin jumps *up* there, from a room that is ``>= 0`` up to the in-step bound (36), so
+the end is not there. Viability is searched only up to the *cap*, the end of the box
 cut by the velocity bound (3) and the in-step bound (33)-(36): above it the result would be cut
 by them anyway. The rows that fail a quick sufficient test at the cap (:meth:`_far`) are
 searched one by one in Python floats when they are few (up to :data:`_SCALAR_ROWS`, the common
@@ -476,10 +480,10 @@ class JerkViabilityBounds(BoundMethod):
         While it moves towards the limit, the ramp to ``-A`` lasts at most ``2 A / J + dt``,
         the hold covers at most ``w^2 / (2 A') + w dt`` and the ramp back lasts at most
         ``A / J + dt`` (each rounded up to a step), so the stop ends within
-        ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (``A`` the larger
-        acceleration limit, ``A'`` the smaller). True where that is inside the limit and ``w``
-        within the velocity limit: far from the limits, the common case, which then needs no
-        search.
+        ``w (3 A / J + 4 dt) + w^2 / (2 A')`` of the next position (one ``dt`` of it slack;
+        ``A`` the larger acceleration limit, ``A'`` the smaller). True where that is inside the
+        limit and ``w`` within the velocity limit: far from the limits, the common case, which
+        then needs no search.
         """
         v1 = v + self._dt_vec * c
         x1 = x + self._half_dt * (v + v1)
@@ -522,11 +526,13 @@ class JerkViabilityBounds(BoundMethod):
         r"""The largest ``c`` in ``[low, high]`` whose next state can stop, for one row.
 
         The same answer as :meth:`_search` (to :data:`_HAIR` of the box) by a bracketed secant
-        search on the margin, which is piecewise linear and decreasing in ``c``, and, where it
-        is below ``dt`` times the velocity limit (above, its velocity term can be flat), falls
-        at least as fast as ``dt^2 / 2``: the next position alone does, and the rest position
-        and the peak velocity only add to it (``test_the_scalar_search_ends_within_two_hairs``
-        checks what the search concludes from it). On the bench's 100-joint states (5,000
+        search on the margin, which is piecewise linear and decreasing in ``c`` (but for the
+        jump up of the module's docstring, below which it is the room to the next position,
+        ``>= 0`` up to the cap), and, where it is below ``dt`` times the velocity limit (above,
+        its velocity term can be flat), falls at least as fast as ``dt^2 / 2``: the next
+        position alone does, and the rest position and the peak velocity only add to it
+        (``test_the_scalar_search_ends_within_two_hairs`` checks what the search concludes
+        from it). On the bench's 100-joint states (5,000
         calls, 5.7 rows searched a call):
 
         1. ``high`` if it is admissible (21 % of the rows searched: the quick test's misses).
