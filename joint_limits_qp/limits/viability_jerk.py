@@ -570,9 +570,21 @@ class JerkViabilityBounds(BoundMethod):
         if m_b >= 0.0:
             return high
         width = high - low
+        # A few rounding units of the box's ends. (Comparisons, not the builtins max and abs:
+        # eight calls of those cost 0.3 us a row.)
+        rounding = -low if low < 0.0 else low
+        if high > rounding:
+            rounding = high
+        elif -high > rounding:
+            rounding = -high
+        rounding *= 4e-16
         # A bracket narrower than two hairs (or than _RESOLVED of the jerk step: a box that is
         # nearly a point, pinned by the velocity or the in-step bound) is done.
-        hair = max(_HAIR * width, _RESOLVED / row[3], 4e-16 * max(abs(low), abs(high)))
+        hair = _HAIR * width
+        if _RESOLVED / row[3] > hair:
+            hair = _RESOLVED / row[3]
+        if rounding > hair:
+            hair = rounding
         if width < 2.0 * hair:
             return low
         # The margin falls at least this fast with c (see above): a point whose margin is
@@ -582,13 +594,16 @@ class JerkViabilityBounds(BoundMethod):
         b = high
         # How far below b a point is kept at least: from a few rounding units, so that a root a
         # hair below b is not pulled back by a whole hair, growing while b alone moves.
-        small = max(_PULL * width, 4e-16 * max(abs(low), abs(high)))
+        small = _PULL * width
+        if rounding > small:
+            small = rounding
         # The root is at least -m_b / slope below b: a step there is admissible (to rounding).
         # It is within a hair of b on the boundary of the viable set (the cap missed by a few
-        # rounding units, half the rows searched near a limit): then one evaluation ends it.
+        # rounding units): then one evaluation ends it.
         r = high + m_b / slope
         if r > low + hair:
-            r = min(r, high - small)
+            if r > high - small:
+                r = high - small
             m_r = _margin_one(x, v, r, row, dt)
             if m_r >= 0.0:
                 if high - r < 2.0 * hair or m_r <= certain:
