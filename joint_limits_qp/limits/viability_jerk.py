@@ -691,9 +691,11 @@ class JerkViabilityBounds(BoundMethod):
         only.
         """
         far = self._far(x, v, top)
-        if far.all():
+        # count_nonzero and ndarray.nonzero, not .all() and np.flatnonzero: their Python-level
+        # wrappers cost ~1 us each here, where a call without a search is ~50 numpy calls.
+        if np.count_nonzero(far) == far.size:
             return top
-        near = np.flatnonzero(~far)
+        near = (~far).ravel().nonzero()[0]
         if near.size <= _SCALAR_ROWS:
             out = self._scalar_rows(near, x, v, bottom, top)
             if out is not None:
@@ -807,7 +809,7 @@ class JerkViabilityBounds(BoundMethod):
         gap = self._limit - x
         in_step = self._scale * (gap - self._dt_vec * v)                      # (36)
         close = gap < self._half_dt * v
-        if close.any():
+        if np.count_nonzero(close):
             peak = close & (gap > 0.0)
             if peak.any():
                 # (35); it is -inf for a fast joint a hair from its limit: the box then brakes.
