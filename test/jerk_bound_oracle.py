@@ -16,29 +16,22 @@
 
 This is :mod:`joint_limits_qp.limits.viability_jerk` as it was before its search was made
 cheaper (the quick test and the search of two to four evaluations, with the twins and
-pull-backs), copied unchanged but for the imports; the closed-form stop, unchanged since, is
-the module's own (``stop_summary``: the comparison is of the searches).
+pull-backs), copied unchanged but for the imports and the constructor; the closed-form
+stop, unchanged since, and the constants are the module's own (``stop_summary``, the
+constructor and its 8 candidates a row: the comparison is of the searches).
 ``test_limits_viability_jerk.py`` compares the bounds of the package against it on random
 states: the derivation is in ``docs/jerk_viability.md``.
 """
 
-from joint_limits_qp.errors import PreconditionError
-from joint_limits_qp.limits.base import (
-    BoundMethod,
-    MIRROR,
-    mirrored,
-    prioritized_mirrored,
+from joint_limits_qp.limits.base import MIRROR, mirrored, prioritized_mirrored
+from joint_limits_qp.limits.viability_jerk import (
+    _CANDIDATES,
+    JerkViabilityBounds,
+    stop_summary,
+    target_acceleration,
 )
-from joint_limits_qp.limits.viability_jerk import stop_summary, target_acceleration
 import numpy as np
 
-#: Accelerations per row in the first pass of the search (from end to end of the jerk box), each
-#: with two twins :data:`_TWIN` of their spacing below and above (the slopes of the margin).
-#: With 8, about one joint in ten near a limit needs the second search (two breaks of the
-#: slope in its bracket); 16 halve that but double the arrays, which costs more once many
-#: joints are near their limits (n = 100).
-_CANDIDATES = 8
-_TWIN = 1e-2
 #: How far (fractions of the jerk box) the second pass also pulls each root back, so that
 #: rounding cannot make all of them inadmissible: the bounds lose at most ``2e-7 d``.
 _PULLBACK = (0.0, 1e-9, 1e-7)
@@ -52,69 +45,22 @@ _CONVERGED = 1e-7
 _BOTH = np.array([1.0, -1.0])[:, None, None]
 
 
-class OracleJerkViabilityBounds(BoundMethod):
-    """Jerk-limited viability: the next state ``(q, dq, ddq)`` can still stop (see the module).
+class OracleJerkViabilityBounds(JerkViabilityBounds):
+    """The first implementation's search over the package's constants (see the module).
 
-    The bounds of step ``k`` from ``(q_{k-1}, dq_{k-1}, ddq_{k-1})``: the jerk box
-    ``|ddq_k - ddq_{k-1}| <= dddq_max dt`` within the acceleration limits, the position within
-    the step (33)-(36), the velocity (3) and the jerk-limited viability of the next state,
-    resolved by priority when they conflict (outside the viable set only).
-
-    Args:
-        limits: the joint limits, with the jerk limit ``dddq_max``.
-        dt: control period in seconds.
-
-    Raises:
-        PreconditionError: (an :class:`~joint_limits_qp.errors.InvalidParameterError`) the
-            limits have no jerk limit (``dddq_max`` is None). The constructor needs nothing else:
-            unlike ``viability`` there is no condition on ``dt``, since from a viable state the
-            braking policy's own acceleration is always admissible.
+    The constructor is the package's (the mirrored limits, the row constants, the quick
+    test's times and the first pass's candidates: data, shared), but for the oracle's own
+    pull-backs and the speed gain of its quick test; the quick test, the margin, the search and
+    the bounds (no cap) are the first implementation's.
     """
 
     name = 'viability_jerk_oracle'
-    parameters = ()
-    guarantees_limits = True
-    uses_previous_acceleration = True
 
     def __init__(self, limits, dt):
         super().__init__(limits, dt)
-        lim = self.limits
-        if lim.dddq_max is None:
-            raise PreconditionError(
-                'viability_jerk needs a jerk limit: JointLimits(..., dddq_max=...) is None')
-        dt = self.dt
-        shape = (2, self._n)
-        step = mirrored(lim.dddq_max * dt, -lim.dddq_max * dt)   # d in both rows
-        self._step = step
-        self._acc_box = mirrored(lim.ddq_max, lim.ddq_min)
-        self._acc_floor = -self._acc_box[::-1]
-        self._limit = mirrored(lim.q_max, lim.q_min)
-        self._vel_limit = mirrored(lim.dq_max, lim.dq_min)
-        self._dt_vec = np.full(shape, dt)
-        self._half_dt = np.full(shape, 0.5 * dt)
-        self._half_dt2 = np.full(shape, 0.5 * dt * dt)
-        self._scale = np.full(shape, 2.0 / (dt * dt))
-        self._inv_dt = np.full(shape, 1.0 / dt)
-        self._vel_term = mirrored(lim.dq_max / dt, lim.dq_min / dt)
-        # Units of the module, per row: velocity h d, acceleration d, position h^2 d; beta
-        # the hold level of the row itself and of the other row (the mirror of the same
-        # state). Flat, (2 n,), to be gathered for the rows near a limit.
-        beta = np.vstack((-lim.ddq_min, lim.ddq_max)) / step
-        self._rows = np.stack([row.ravel() for row in (
-            self._limit, self._vel_limit, 1.0 / (dt * step), 1.0 / step, dt * step,
-            dt * dt * step, beta, beta[::-1])])
-        # The quick test's constants (see _far), A the larger acceleration limit, A' the
-        # smaller.
-        jerk = mirrored(lim.dddq_max, -lim.dddq_max)
-        most = np.maximum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
-        least = np.minimum(-lim.ddq_min, lim.ddq_max) * np.ones(shape)
-        self._speed_gain = 0.5 * most / jerk + dt
-        self._inv_2least = 0.5 / least
-        self._time_0 = 3.0 * most / jerk + 4.0 * dt
-        # The first pass's candidates as fractions of the jerk box, then their twins.
-        ends = np.linspace(0.0, 1.0, _CANDIDATES)
-        self._twin = _TWIN / (_CANDIDATES - 1)
-        self._offsets = np.concatenate((ends, ends - self._twin, ends + self._twin))[:, None]
+        most = np.maximum(-self.limits.ddq_min, self.limits.ddq_max) * np.ones((2, self._n))
+        self._speed_gain = 0.5 * most / mirrored(self.limits.dddq_max,
+                                                 -self.limits.dddq_max) + self.dt
         self._pullback = np.array(_PULLBACK)[:, None, None]
 
     def _far(self, x, v, c):
@@ -149,7 +95,7 @@ class OracleJerkViabilityBounds(BoundMethod):
         module), so the root of the margin is found by secants.
         """
         limit, vel_limit, inv_hd, inv_d, hd, h2d = rows[:6]
-        beta = rows[6:, None, :]
+        beta = rows[6:8, None, :]
         dt = self.dt
         x1 = x + dt * v + (0.5 * dt * dt) * c
         u = (v + dt * c) * inv_hd
