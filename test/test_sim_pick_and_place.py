@@ -252,6 +252,8 @@ def test_a_goal_the_loop_refuses_ends_the_simulated_sequence_as_the_node_does():
 
 
 def test_a_goal_not_reached_in_time_is_given_up_for_the_next_in_the_simulator():
+    # The next goal is sent while the loop still tracks the one given up: the loop takes it
+    # (a new ``tracking``), so it counts as accepted at its send time.
     from joint_limits_qp.config import load_task_config
     from joint_limits_qp.state import PoseGoal
     task = load_task_config()
@@ -261,6 +263,7 @@ def test_a_goal_not_reached_in_time_is_given_up_for_the_next_in_the_simulator():
     outcomes = simulator.run_goals(goals, timeout=0.5, names=['pick', 'intermediate'])
     assert [o.failure for o in outcomes] == ['not reached within 0.5 s'] * 2
     assert outcomes[1].sent == pytest.approx(0.5, abs=1e-9)
+    assert outcomes[1].accepted == pytest.approx(0.5, abs=1.5 * CONFIG.dt)
     assert simulator.t == pytest.approx(1.0, abs=1e-9)
 
 
@@ -282,17 +285,6 @@ def test_a_goal_refused_while_tracking_another_is_not_reported_reached():
     assert not outcomes[1].reached and outcomes[1].accepted is None
     assert 'not accepted within 0.1 s' in outcomes[1].failure
     assert simulator.loop.goal_active        # still on its way to pick
-
-
-def test_a_goal_taken_while_tracking_another_is_accepted_in_the_simulator():
-    from joint_limits_qp.config import load_task_config
-    from joint_limits_qp.state import PoseGoal
-    task = load_task_config()
-    goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
-             for w in task.waypoints[:2]]
-    simulator = _simulator()
-    outcomes = simulator.run_goals(goals, timeout=0.5, names=['pick', 'intermediate'])
-    assert outcomes[1].accepted == pytest.approx(0.5, abs=1.5 * CONFIG.dt)
 
 
 def test_run_sequence_refuses_a_sequence_that_waits_for_a_ready_status():
