@@ -432,22 +432,24 @@ class RowQP:
             if active is not None:
                 lower_side &= active
             binding = upper_side | lower_side
-        if not binding.any():
+        # nonzero and count_nonzero, not .any(): its Python-level wrapper costs ~1 us a step.
+        rows = binding.nonzero()[0]
+        if not rows.size:
             self._soft_before = False
             solution = self._box._solve_finite(H, g, lower, upper, start, self._no_slack)
             if not solution.solved:
                 self._cold()
             return solution
-        rows = binding.nonzero()[0]
         iterations = 0
         # A row the box cannot meet on its own needs its slack: no hard attempt, and the soft
         # QP starts with the small proximal parameter its large multipliers need.
         C_rows = C[rows]
         if lowest is None:
-            hopeless = (C_rows.dot(upper) - spread[rows] > row_upper[rows]).any()
+            hopeless = np.count_nonzero(C_rows.dot(upper) - spread[rows] > row_upper[rows]) > 0
         else:
-            hopeless = ((lowest[rows] > row_upper[rows]).any()
-                        or (self._two_sided[rows] & (highest[rows] < row_lower[rows])).any())
+            hopeless = (np.count_nonzero(lowest[rows] > row_upper[rows]) > 0
+                        or np.count_nonzero(self._two_sided[rows]
+                                            & (highest[rows] < row_lower[rows])) > 0)
         if self.hard_first and not self._soft_before:
             if not hopeless:
                 results, iterations = self._solve_hard(H, g, lower, upper, C_rows, rows,
