@@ -70,7 +70,14 @@ import numpy as np
 import pinocchio as pin
 
 from .base import Constraint, ConstraintRows
-from .wall import _number, VirtualWall, wall_acceleration_bound, WALL_METHODS, wall_viable
+from .wall import (
+    _number,
+    point_viable,
+    VirtualWall,
+    wall_acceleration_bound,
+    WALL_METHODS,
+    wall_viable,
+)
 from ..errors import InvalidParameterError
 from ..model import package_file
 
@@ -460,11 +467,11 @@ class CollisionDistance(Constraint):
         distance = np.array([result.min_distance for result in results])
         margin = distance - self.min_distance
         mask = distance <= self.detection
-        if not mask.any():
+        index = mask.nonzero()[0]          # not mask.any(): ~1 us of Python-level wrapper
+        if not index.size:
             self.active = 0
             return ConstraintRows(self.name, self.labels, self._no_matrix, self._lower,
                                   self._no_upper, margin, self._all_viable, self._none_active)
-        index = mask.nonzero()[0]
         self.active = m = index.size
         picked = [results[i] for i in index.tolist()]
         points = np.array([result.getNearestPoint1() for result in picked]
@@ -480,8 +487,7 @@ class CollisionDistance(Constraint):
             bound, braking = VirtualWall.bound, self.braking
             pairs = list(zip(gap.tolist(), approach.tolist(), strict=True))
             bounds = np.array([bound(self, x, v) for x, v in pairs])
-            viable_pairs = [x >= 0.0 and (v <= 0.0 or v * v <= 2.0 * braking * x)
-                            for x, v in pairs]
+            viable_pairs = [point_viable(x, v, braking) for x, v in pairs]
         else:
             bounds = wall_acceleration_bound(gap, approach, self.braking, self.dt, self.method,
                                              self.p)

@@ -153,6 +153,11 @@ def wall_viable(gap, velocity, braking, tol=0.0):
     return (gap >= -tol) & ((v <= 0.0) | (v * v <= 2.0 * braking * np.maximum(gap, 0.0) + tol))
 
 
+def point_viable(gap: float, velocity: float, braking: float) -> bool:
+    """:func:`wall_viable` for one point, in Python floats (a few points a step)."""
+    return gap >= 0.0 and (velocity <= 0.0 or velocity * velocity <= 2.0 * braking * gap)
+
+
 class VirtualWall(Constraint):
     """One half-space ``n . p <= d`` in the base frame, kept by each of ``points``.
 
@@ -279,7 +284,7 @@ class VirtualWall(Constraint):
             upper[i] = max(self.bound(gap, v) - float(n.dot(point_drift)),
                            -MAX_ROW_DECELERATION)
             margin[i] = self.offset - s
-            viable[i] = gap >= 0.0 and (v <= 0.0 or v * v <= 2.0 * a * gap)
+            viable[i] = point_viable(gap, v, a)
         return ConstraintRows(self.name, self.labels, matrix, self._lower, upper, margin,
                               viable)
 
@@ -408,4 +413,5 @@ def check_braking(wall: VirtualWall, ddq_min, ddq_max, q_min, q_max, samples=150
 
 
 __all__ = ['BrakingCapacity', 'VirtualWall', 'WALL_METHODS', 'WallPoint', 'braking_capacity',
-           'WallSpec', 'check_braking', 'wall_acceleration_bound', 'wall_viable']
+           'WallSpec', 'check_braking', 'point_viable', 'wall_acceleration_bound',
+           'wall_viable']
