@@ -101,6 +101,17 @@ controller:
     # No valid joint state for this long: the arm is brought to rest and the goal dropped.
     state.timeout: 0.1
 
+    # How the commands reach the driver (read-only; docs/ros.md, "Commands that survive a late
+    # tick"). position: each step one position on /forward_position_controller/commands, which
+    # the driver holds when the next one is late (a velocity step to zero in 2 ms); trajectory:
+    # each step a trajectory_msgs/JointTrajectory for joint_trajectory_controller (or the UR
+    # driver's scaled_joint_trajectory_controller) holding the committed motion and its braking
+    # continuation to rest, which the driver plays on when the next one is late.
+    command_interface: position
+    # trajectory: how late (s) a plan may reach the driver after its publication and change
+    # nothing already played; every command is this much later than with position.
+    command.latency_margin: 0.004
+
     # Payload on tool0 (as on the UR's installation screen): mass (kg), centre of mass in
     # tool0 (m) and the inertia about it (Ixx Iyy Izz Ixy Ixz Iyz, kg m^2; zeros: a point
     # mass). With a payload (or torque limits on) the configuration checks that every joint

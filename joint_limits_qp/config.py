@@ -57,6 +57,7 @@ from .errors import ConfigError, InvalidStateError, JointLimitsQPError, Precondi
 from .limits import accepted_parameters, JointLimits, make, METHODS
 from .model import package_file
 from .state import goal_values
+from .streaming import COMMAND_INTERFACES
 from .trajectory import QUINTIC_PEAK, SplineParameters
 from .validation import positive_number
 
@@ -147,6 +148,15 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
     'collision.braking': Parameter('double', 1.0, 'relative deceleration along d, m/s^2'),
     'collision.method': Parameter('string', 'viability', 'viability or invariance along d'),
     'collision.margin': Parameter('double', 0.0, 'm added to d_min by the rows'),
+    'command_interface': Parameter(
+        'string', 'position', 'position: each step a position on '
+        '/forward_position_controller/commands (held by the driver when late); trajectory: '
+        'each step a plan with its braking continuation for joint_trajectory_controller '
+        '(played on when late)'),
+    'command.latency_margin': Parameter(
+        'double', 0.004, 'trajectory interface: s a plan may reach the controller after its '
+        'publication and change nothing already played; each command is that much later '
+        "than the position interface's"),
 }
 
 #: Doubles whose 0 means "not set" (a ROS double always has a value).
@@ -216,6 +226,10 @@ class ControllerConfig:
     torque_limits: Optional[float] = None
     #: Collision distances (:class:`~joint_limits_qp.constraints.CollisionSpec`), ``None`` off.
     collision: Any = None
+    #: ``position`` or ``trajectory`` (:mod:`joint_limits_qp.streaming`).
+    command_interface: str = 'position'
+    #: The trajectory interface's latency margin, s.
+    latency_margin: float = 0.004
 
     @property
     def dt(self) -> float:
@@ -769,6 +783,14 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
                                     scale if v['torque_limits.enabled'] else 1.0)
     walls = _walls(node, wall_values, model, limits, dt, v['tf_prefix'])
     collision = _collision(node, v, model, dt)
+    interface = v['command_interface']
+    if interface not in COMMAND_INTERFACES:
+        raise ConfigError(f'{node}: command_interface must be one of '
+                          f'{", ".join(COMMAND_INTERFACES)}, got {interface!r}'
+                          f'{_suggest(interface, COMMAND_INTERFACES)}')
+    margin = v['command.latency_margin']
+    if not 0.0 <= margin <= 1.0:
+        raise ConfigError(f'{node}: command.latency_margin must be in [0, 1] s, got {margin!r}')
     return ControllerConfig(
         joint_names=tuple(names), urdf=v['urdf'], base_frame=v['base_frame'],
         tool_frame=v['tool_frame'], rate=rate, method=v['method'],
@@ -778,7 +800,8 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],
         parameters={**given, **wall_values}, model=model, walls=walls, payload=payload,
-        torque_limits=scale if v['torque_limits.enabled'] else None, collision=collision)
+        torque_limits=scale if v['torque_limits.enabled'] else None, collision=collision,
+        command_interface=interface, latency_margin=margin)
 
 
 def _collision(node, v, model, dt):
@@ -958,7 +981,7 @@ FIXED_KEYS = frozenset(('joint_names', 'urdf', 'tf_prefix', 'base_frame', 'tool_
                         'torque_limits.enabled', 'torque_limits.scale', 'collision.enabled',
                         'collision.model', 'collision.obstacles', 'collision.min_distance',
                         'collision.detection_distance', 'collision.braking', 'collision.method',
-                        'collision.margin'))
+                        'collision.margin', 'command_interface', 'command.latency_margin'))
 
 
 def is_wall_key(key: str) -> bool:

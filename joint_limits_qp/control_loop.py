@@ -333,6 +333,11 @@ class ControlLoop:
         return self._bounds.params
 
     @property
+    def jerk_limited(self) -> bool:
+        """Whether the bound method limits the jerk (its braking ramps the acceleration)."""
+        return bool(self._bounds.uses_previous_acceleration)
+
+    @property
     def gains(self) -> CartesianGains:
         return self._controller.gains
 
@@ -345,6 +350,32 @@ class ControlLoop:
     def commanded_state(self):
         """``(q_cmd, dq_cmd)`` copies, or ``None`` before the first valid joint state."""
         return None if self._q is None else (self._q.copy(), self._dq.copy())
+
+    def continue_from(self, t: float, q, dq, ddq) -> bool:
+        """Take ``(q, dq, ddq)`` as the commanded state: where the arm is on the braking plan.
+
+        For the trajectory interface (:mod:`joint_limits_qp.streaming`): after a late step the
+        arm has followed the last plan's braking continuation, and the next command must start
+        from there, not from where the loop stopped. The state is the loop's own braking, so it
+        is inside the limits; a state that is not finite, or outside the velocity or
+        acceleration limits (rounding aside), is refused and the loop keeps its own.
+
+        Returns:
+            Whether the state was taken (``False`` also before the first joint state).
+        """
+        if self._q is None:
+            return False
+        q = np.array(q, dtype=float)
+        dq = np.array(dq, dtype=float)
+        ddq = np.array(ddq, dtype=float)
+        if q.shape != (self.n,) or dq.shape != (self.n,) or ddq.shape != (self.n,):
+            return False
+        if self._gate.check(self._q, q, dq, np.zeros(self.n)) is not None:
+            return False
+        ddq = np.minimum(np.maximum(ddq, self._acc_limits[0]), self._acc_limits[1])
+        self._q, self._dq, self._ddq = q, dq, ddq
+        self._history.append(t, q)
+        return True
 
     def set_method(self, name: str, **params):
         """Switch the bound method from the next step on; the commanded state carries over.

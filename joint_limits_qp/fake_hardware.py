@@ -61,6 +61,18 @@ whose commands arrive out of phase with the updates (a ROS node with its own tim
 robot would: one update that holds and the next that jumps two commands ahead. Before this, the
 ROS node integrated every command as it arrived, from a queue of 100, which hid exactly that.
 
+The trajectory interface (``command_interface='trajectory'``): joint_trajectory_controller
+instead of forward_position_controller, as ros2_controllers' JTC runs it. :meth:`FakeHardware.plan`
+keeps the newest plan (:class:`~joint_limits_qp.streaming.plan.JointPlan`, in the command
+order) until the next update, which replaces the running one with it; each update reports the
+position written by the previous update (the mock hardware's read) and writes the running plan
+sampled at the update's time plus one period (JTC's cubic Hermite,
+:func:`~joint_limits_qp.streaming.plan.hermite`): a plan that does not come in time is played on,
+never held. The reported velocity is the plan's at that time (an encoder's, not a difference
+across a hold). A plan JTC would reject is rejected and counted, the running one goes on:
+non-finite, times not increasing, another number of joints, or ending before the update's
+time ("ends in the past"). Until the first plan the position is held.
+
 Measurements: :meth:`FakeHardware.joint_state` gives the names in alphabetical order (the UR
 driver's ``/joint_states`` order, whatever the command order), optionally with seeded Gaussian
 noise and a latency of whole steps. It is stamped, by default, with the sampling time: the time
@@ -86,6 +98,7 @@ from .driver_view import DriverView, DriverViewMonitor
 from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
 from .integration import integrate
 from .state import JointStateSample
+from .streaming import COMMAND_INTERFACES, hermite, JointPlan, POSITION, TRAJECTORY
 
 NON_FINITE_POLICIES = ('drop', 'deactivate')
 
@@ -140,17 +153,20 @@ class FakeHardware:
             view; ``None`` (with ``ddq_max``): not monitored.
         ddq_max: acceleration limits (rad/s^2) of the driver's view.
         start_time: the hardware clock at start (the stamp of the initial state), s.
+        command_interface: ``'position'`` (forward_position_controller, the default) or
+            ``'trajectory'`` (joint_trajectory_controller, see the module); the other
+            interface's commands are refused as to an inactive controller.
 
     Raises:
-        InvalidParameterError: bad names, ``dt``, noise, latency, policy or start time; only
-            one of ``dq_max`` and ``ddq_max``.
+        InvalidParameterError: bad names, ``dt``, noise, latency, policy, start time or
+            command interface; only one of ``dq_max`` and ``ddq_max``.
         InvalidLimitsError: limits of the driver's view not positive, or not one per joint.
         InvalidStateError: initial positions or velocities of the wrong length or non-finite.
     """
 
     @classmethod
-    def from_config(cls, config, dt: Optional[float] = None,
-                    limits=None) -> 'FakeHardware':
+    def from_config(cls, config, dt: Optional[float] = None, limits=None,
+                    command_interface: str = POSITION) -> 'FakeHardware':
         """The fake hardware of a :class:`~joint_limits_qp.config.FakeHardwareConfig`.
 
         Args:
@@ -160,6 +176,7 @@ class FakeHardware:
                 (the controller's, in its joint order, which is the command order); their
                 velocity and acceleration limits are made symmetric with
                 :func:`symmetric_limits`. ``None``: not monitored.
+            command_interface: ``position`` or ``trajectory`` (see the module).
         """
         dq_max = ddq_max = None
         if limits is not None:
@@ -167,13 +184,14 @@ class FakeHardware:
         return cls(config.joint_names, config.initial_positions,
                    config.dt if dt is None else dt, noise_std=config.noise_std,
                    latency_steps=config.latency_steps, seed=config.seed,
-                   dq_max=dq_max, ddq_max=ddq_max)
+                   dq_max=dq_max, ddq_max=ddq_max,
+                   command_interface=command_interface)
 
     def __init__(self, joint_names: Sequence[str], initial_positions, dt: float,
                  noise_std: float = 0.0, latency_steps: int = 0, seed: int = 0, *,
                  initial_velocities=None, velocity_noise_std: float = 0.0,
                  non_finite: str = 'drop', dq_max=None, ddq_max=None,
-                 start_time: float = 0.0):
+                 start_time: float = 0.0, command_interface: str = POSITION):
         names = tuple(joint_names)
         if not names or any(not isinstance(n, str) or not n for n in names):
             raise InvalidParameterError(f'FakeHardware: joint names {list(names)!r} invalid')
@@ -191,6 +209,10 @@ class FakeHardware:
         if non_finite not in NON_FINITE_POLICIES:
             raise InvalidParameterError(
                 f'FakeHardware: non_finite={non_finite!r}, expected one of {NON_FINITE_POLICIES}')
+        if command_interface not in COMMAND_INTERFACES:
+            raise InvalidParameterError(
+                f'FakeHardware: command_interface={command_interface!r}, expected one of '
+                f'{COMMAND_INTERFACES}')
         if not (isinstance(start_time, (int, float)) and math.isfinite(start_time)):
             raise InvalidParameterError(f'FakeHardware: start_time={start_time!r} not finite')
         if (dq_max is None) != (ddq_max is None):
@@ -218,6 +240,10 @@ class FakeHardware:
         self._dq = dq
         self._history = deque([(q, dq)], maxlen=self._latency + 1)
         self._pending: Optional[np.ndarray] = None
+        self.command_interface = command_interface
+        self._pending_plan = None       # the newest plan, taken at the next update
+        self._plan = None               # the running plan
+        self._written: Optional[tuple] = None   # (q, dq) the last update wrote
         self._active = True
         self._deactivation_reason: Optional[str] = None
         self._last_rejection: Optional[str] = None
@@ -263,7 +289,7 @@ class FakeHardware:
             InvalidStateError: values that are not numbers at all (no ROS message can carry
                 them: a programming error, not a fault to model).
         """
-        if not self._active:
+        if not self._active or self.command_interface != POSITION:
             return self._reject('controller inactive: command ignored', deactivate=False)
         try:
             cmd = np.array(positions, dtype=float).ravel()
@@ -284,6 +310,42 @@ class FakeHardware:
         self._pending = cmd
         return True
 
+    def plan(self, plan) -> bool:
+        """Send a plan to the trajectory controller (command order); ``True`` when accepted.
+
+        The newest accepted plan before an update replaces the running one at that update
+        (earlier ones not yet taken are overwritten, counted in ``commands_overwritten``). A
+        plan is refused, as joint_trajectory_controller refuses it (the running one goes on),
+        when it is not finite, its times do not increase, it has another number of joints, or
+        it ends before the latest update's time.
+        """
+        if not self._active or self.command_interface != TRAJECTORY:
+            return self._reject('trajectory controller inactive: plan ignored',
+                                deactivate=False)
+        times, positions, velocities = plan
+        times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        velocities = np.asarray(velocities, dtype=float)
+        if (times.ndim != 1 or times.shape[0] < 2 or positions.shape != (times.shape[0],
+                                                                         self._count)
+                or velocities.shape != positions.shape):
+            return self._reject(
+                f'plan of shape {positions.shape} for {self._count} joints', deactivate=False)
+        if not (np.isfinite(times).all() and np.isfinite(positions).all()
+                and np.isfinite(velocities).all()):
+            return self._reject('plan not finite', deactivate=False)
+        if times.shape[0] > 1 and not (np.diff(times) > 0.0).all():
+            return self._reject('plan times not strictly increasing', deactivate=False)
+        if times[-1] < self._sample_time:
+            return self._reject(
+                f'plan ends in the past ({times[-1]:.6f} < {self._sample_time:.6f})',
+                deactivate=False)
+        if self._pending_plan is not None:
+            self._overwritten += 1
+        self._pending_plan = plan if isinstance(plan, JointPlan) else JointPlan(
+            times, positions, velocities)
+        return True
+
     def _reject(self, reason: str, deactivate: bool) -> bool:
         self._rejected += 1
         self._last_rejection = reason
@@ -302,6 +364,7 @@ class FakeHardware:
         """
         self._active = True
         self._pending = None
+        self._pending_plan = self._plan = self._written = None
         self._deactivation_reason = None
 
     def deactivate(self, reason: str = 'deactivated'):
@@ -325,9 +388,11 @@ class FakeHardware:
             at: the sampling time of this update (the stamp of the states it produces), s;
                 default ``start_time + steps * dt`` (the hardware's own clock).
         """
+        self._steps += 1
+        if self.command_interface == TRAJECTORY:
+            return self._trajectory_step(at)
         cmd = self._pending
         self._pending = None
-        self._steps += 1
         if cmd is not None:
             dt = self._dt
             ddq = (2.0 / (dt * dt)) * (cmd - self._q - dt * self._dq)  # eq. (2) solved for ddq
@@ -346,6 +411,34 @@ class FakeHardware:
         if self._monitor is not None:
             self._monitor.update(q)
         return cmd is not None
+
+    def _trajectory_step(self, at: Optional[float]) -> bool:
+        """One update of joint_trajectory_controller on the mock (see the module)."""
+        self._sample_time = (self._start_time + self._steps * self._dt if at is None
+                             else float(at))
+        if self._written is not None:
+            q, dq = self._written
+        else:
+            q, dq = self._q, self._zero
+        took = self._pending_plan is not None and self._active
+        if took:
+            self._plan, self._pending_plan = self._pending_plan, None
+        if self._plan is not None and self._active:
+            q_next, dq_next, _ = hermite(self._plan, self._sample_time + self._dt)
+            self._written = (q_next, dq_next)
+            self._applied += 1
+        else:
+            self._written = None
+            self._held += 1
+        q = np.array(q, dtype=float)
+        dq = np.array(dq, dtype=float)
+        q.setflags(write=False)
+        dq.setflags(write=False)
+        self._q, self._dq = q, dq
+        self._history.append((q, dq))
+        if self._monitor is not None:
+            self._monitor.update(q)
+        return took
 
     # -- the measurement ----------------------------------------------------------------------
 
@@ -377,6 +470,11 @@ class FakeHardware:
     def active(self) -> bool:
         """Whether the controller accepts commands."""
         return self._active
+
+    @property
+    def running_plan(self):
+        """The plan the trajectory controller plays (``None`` before the first)."""
+        return self._plan
 
     @property
     def deactivation_reason(self) -> Optional[str]:

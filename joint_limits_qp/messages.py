@@ -25,7 +25,11 @@ The types:
 - ``geometry_msgs/msg/PoseStamped`` <-> :class:`~joint_limits_qp.state.PoseGoal`;
 - ``std_msgs/msg/Float64MultiArray``: the position command (empty layout, as the
   forward_position_controller expects) and the acceleration bounds (a 2 x n layout);
-- ``diagnostic_msgs/msg/DiagnosticArray``: the controller's diagnostics as key-values.
+- ``diagnostic_msgs/msg/DiagnosticArray``: the controller's diagnostics as key-values;
+- ``trajectory_msgs/msg/JointTrajectory`` <-> :class:`~joint_limits_qp.streaming.plan.JointPlan`:
+  the trajectory interface's plans (absolute timing: ``header.stamp`` is the first knot,
+  ``time_from_start`` of each point counts from it; positions and velocities, no
+  accelerations).
 
 :class:`~joint_limits_qp.state.JointOrder` (imported here too, for the callers that take it from
 here) puts a joint state, whatever its order, into the controller's joint order.
@@ -38,6 +42,7 @@ import numpy as np
 
 from .errors import InvalidParameterError, InvalidStateError
 from .state import goal_values, JointOrder, JointStateSample, PoseGoal
+from .streaming.plan import JointPlan
 
 #: Largest ``sec`` of ``builtin_interfaces/Time`` (int32; mcap_ros2 encodes it as uint32, so
 #: negative stamps are refused rather than written wrongly).
@@ -264,6 +269,99 @@ def diagnostics_from_msg(msg) -> Dict[str, Dict[str, str]]:
         raise InvalidStateError(f'not a diagnostic_msgs/msg/DiagnosticArray: {err}') from None
 
 
+def plan_times_ns(plan: JointPlan, origin_ns: int = 0) -> Tuple[int, np.ndarray]:
+    """``(stamp_ns, offsets_ns)``: the first knot's absolute time and each knot's from it, ns.
+
+    The plan's times are seconds after ``origin_ns`` (an integer of nanoseconds, so that the
+    plan's own float times stay exact to picoseconds whatever the clock reads).
+
+    Raises:
+        InvalidStateError: a first knot before time 0 or beyond int32 seconds, or knots that
+            rounding to nanoseconds would merge.
+    """
+    times = np.asarray(plan.times, dtype=float)
+    offsets = np.rint((times - times[0]) * 1e9).astype(np.int64)
+    stamp_ns = int(origin_ns) + int(round(float(times[0]) * 1e9))
+    if stamp_ns < 0 or stamp_ns // 1_000_000_000 > _MAX_SEC:
+        raise InvalidStateError(f'plan starts at {stamp_ns} ns: outside a ROS time')
+    if offsets.shape[0] > 1 and not (np.diff(offsets) > 0).all():
+        raise InvalidStateError('plan knots closer than a nanosecond')
+    return stamp_ns, offsets
+
+
+def trajectory_to_dict(plan: JointPlan, joint_names, origin_ns: int = 0,
+                       frame_id: str = '') -> dict:
+    """``trajectory_msgs/msg/JointTrajectory`` fields of a plan (positions, velocities).
+
+    Raises:
+        InvalidStateError: as :func:`plan_times_ns`; a joint count that differs from the plan's.
+    """
+    names = list(joint_names)
+    if len(names) != plan.positions.shape[1]:
+        raise InvalidStateError(
+            f'{len(names)} joint names for a plan of {plan.positions.shape[1]} joints')
+    stamp_ns, offsets = plan_times_ns(plan, origin_ns)
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    points = []
+    for offset, q, dq in zip(offsets.tolist(), plan.positions.tolist(),
+                             plan.velocities.tolist(), strict=True):
+        s_, ns_ = divmod(offset, 1_000_000_000)
+        points.append({'positions': q, 'velocities': dq, 'accelerations': [], 'effort': [],
+                       'time_from_start': {'sec': s_, 'nanosec': ns_}})
+    return {'header': {'stamp': {'sec': sec, 'nanosec': nanosec}, 'frame_id': frame_id},
+            'joint_names': names, 'points': points}
+
+
+def plan_from_trajectory_msg(msg, joint_names, origin_ns: int = 0) -> JointPlan:
+    """The :class:`JointPlan` of a ``trajectory_msgs/msg/JointTrajectory``, joints by name.
+
+    Joints are matched by name (extra joints ignored); times are seconds after ``origin_ns``.
+    Every point must have a position per joint; missing velocities are taken as zero.
+
+    Raises:
+        InvalidStateError: not a JointTrajectory, no points, a joint missing, arrays of
+            another length than the names, or times that do not increase.
+    """
+    try:
+        names = list(msg.joint_names)
+        points = list(msg.points)
+        stamp = msg.header.stamp
+        stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    except AttributeError as err:
+        raise InvalidStateError(f'not a trajectory_msgs/msg/JointTrajectory: {err}') from None
+    if not points:
+        raise InvalidStateError('JointTrajectory without points')
+    try:
+        index = [names.index(name) for name in joint_names]
+    except ValueError:
+        missing = [name for name in joint_names if name not in names]
+        raise InvalidStateError(f'JointTrajectory lacks joints {missing}') from None
+    m = len(points)
+    times = np.empty(m)
+    positions = np.empty((m, len(index)))
+    velocities = np.zeros((m, len(index)))
+    base = (stamp_ns - int(origin_ns)) * 1e-9
+    for j, point in enumerate(points):
+        try:
+            duration = point.time_from_start
+            offset = int(duration.sec) * 1_000_000_000 + int(duration.nanosec)
+            q = _float_array(point.positions, f'JointTrajectory point {j} positions')
+            dq = _float_array(point.velocities, f'JointTrajectory point {j} velocities')
+        except AttributeError as err:
+            raise InvalidStateError(f'JointTrajectory point {j}: {err}') from None
+        if q.shape[0] != len(names) or dq.shape[0] not in (0, len(names)):
+            raise InvalidStateError(
+                f'JointTrajectory point {j}: {q.shape[0]} positions, {dq.shape[0]} velocities '
+                f'for {len(names)} joints')
+        times[j] = base + offset * 1e-9
+        positions[j] = q[index]
+        if dq.shape[0]:
+            velocities[j] = dq[index]
+    if m > 1 and not (np.diff(times) > 0.0).all():
+        raise InvalidStateError('JointTrajectory times do not increase')
+    return JointPlan(times, positions, velocities)
+
+
 def _text(value) -> str:
     if isinstance(value, (float, np.floating)):
         return repr(float(value))
@@ -274,5 +372,6 @@ def _text(value) -> str:
 #: that take it with the conversions.
 __all__ = ['bounds_from_msg', 'bounds_to_dict', 'command_from_msg', 'command_to_dict',
            'DIAGNOSTIC_LEVELS', 'diagnostics_from_msg', 'diagnostics_to_dict',
-           'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'pose_goal_from_msg',
-           'pose_goal_to_dict', 'stamp_to_dict', 'stamp_to_seconds']
+           'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'plan_from_trajectory_msg',
+           'plan_times_ns', 'pose_goal_from_msg', 'pose_goal_to_dict', 'stamp_to_dict',
+           'stamp_to_seconds', 'trajectory_to_dict']

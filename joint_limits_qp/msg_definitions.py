@@ -237,6 +237,64 @@ DiagnosticStatus[] status # an array of components being reported on
 """
 
 
+BUILTIN_INTERFACES_DURATION = """\
+# Duration defines a period between two time points.
+# Messages of this datatype are of ROS Time following this design:
+# https://design.ros2.org/articles/clock_and_time.html
+
+# Seconds component, range is valid over any possible int32 value.
+int32 sec
+
+# Nanoseconds component in the range of [0, 1e9).
+uint32 nanosec
+"""
+
+
+TRAJECTORY_MSGS_JOINT_TRAJECTORY_POINT = """\
+# Each trajectory point specifies either positions[, velocities[, accelerations]]
+# or positions[, effort] for the trajectory to be executed.
+# All specified values are in the same order as the joint names in JointTrajectory.msg.
+
+# Single DOF joint positions for each joint relative to their "0" position.
+# The units depend on the specific joint type: radians for revolute or
+# continuous joints, and meters for prismatic joints.
+float64[] positions
+
+# The rate of change in position of each joint. Units are joint type dependent.
+# Radians/second for revolute or continuous joints, and meters/second for
+# prismatic joints.
+float64[] velocities
+
+# Rate of change in velocity of each joint. Units are joint type dependent.
+# Radians/second^2 for revolute or continuous joints, and meters/second^2 for
+# prismatic joints.
+float64[] accelerations
+
+# The torque or the force to be applied at each joint. For revolute/continuous
+# joints effort denotes a torque in newton-meters. For prismatic joints, effort
+# denotes a force in newtons.
+float64[] effort
+
+# Desired time from the trajectory start to arrive at this trajectory point.
+builtin_interfaces/Duration time_from_start
+"""
+
+
+TRAJECTORY_MSGS_JOINT_TRAJECTORY = """\
+# The header is used to specify the coordinate frame and the reference time for
+# the trajectory durations
+std_msgs/Header header
+
+# The names of the active joints in each trajectory point. These names are
+# ordered and must correspond to the values in each trajectory point.
+string[] joint_names
+
+# Array of trajectory points, which describe the positions, velocities,
+# accelerations and/or efforts of the joints at each time point.
+JointTrajectoryPoint[] points
+"""
+
+
 #: Verbatim ``.msg`` texts by full type name ``pkg/msg/Type``.
 MSG_DEFINITIONS: Dict[str, str] = {
     'builtin_interfaces/msg/Time': BUILTIN_INTERFACES_TIME,
@@ -253,6 +311,9 @@ MSG_DEFINITIONS: Dict[str, str] = {
     'diagnostic_msgs/msg/KeyValue': DIAGNOSTIC_MSGS_KEY_VALUE,
     'diagnostic_msgs/msg/DiagnosticStatus': DIAGNOSTIC_MSGS_DIAGNOSTIC_STATUS,
     'diagnostic_msgs/msg/DiagnosticArray': DIAGNOSTIC_MSGS_DIAGNOSTIC_ARRAY,
+    'builtin_interfaces/msg/Duration': BUILTIN_INTERFACES_DURATION,
+    'trajectory_msgs/msg/JointTrajectoryPoint': TRAJECTORY_MSGS_JOINT_TRAJECTORY_POINT,
+    'trajectory_msgs/msg/JointTrajectory': TRAJECTORY_MSGS_JOINT_TRAJECTORY,
 }
 
 #: The separator line rosbag2 writes before each dependency.

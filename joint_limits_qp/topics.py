@@ -24,6 +24,7 @@ resolve to for the node ``/controller``, as a bag records them.
 JOINT_STATES_TOPIC = '/joint_states'
 #: The position commands, ros2_control's forward_position_controller input.
 COMMAND_TOPIC = '/forward_position_controller/commands'
+TRAJECTORY_TOPIC = '/joint_trajectory_controller/joint_trajectory'
 #: Diagnostics (diagnostic_aggregator's input).
 DIAGNOSTICS_TOPIC = '/diagnostics'
 #: The robot's URDF (std_msgs/String, transient-local), as robot_state_publisher and the UR
@@ -43,6 +44,7 @@ STATUS_TOPIC = f'/{CONTROLLER_NODE}/status'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 COMMAND_TYPE = 'std_msgs/msg/Float64MultiArray'
+TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
 GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 BOUNDS_TYPE = 'std_msgs/msg/Float64MultiArray'
@@ -52,6 +54,7 @@ STATUS_TYPE = 'std_msgs/msg/String'
 TOPIC_TYPES = {
     JOINT_STATES_TOPIC: JOINT_STATE_TYPE,
     COMMAND_TOPIC: COMMAND_TYPE,
+    TRAJECTORY_TOPIC: TRAJECTORY_TYPE,
     GOAL_TOPIC: GOAL_TYPE,
     DIAGNOSTICS_TOPIC: DIAGNOSTICS_TYPE,
     BOUNDS_TOPIC: BOUNDS_TYPE,

@@ -42,6 +42,7 @@ def generate_launch_description():
     arguments = ['--realtime-priority', LaunchConfiguration('realtime_priority')]
     sim_time = {'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
                                                value_type=bool)}
+    interface = {'command_interface': LaunchConfiguration('command_interface')}
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -58,6 +59,11 @@ def generate_launch_description():
             description='when the controller steps: timer (the default here: the fake hardware '
                         'integrates each command when it arrives and publishes its joint states '
                         'on a timer of its own) or joint_state'),
+        DeclareLaunchArgument(
+            'command_interface', default_value='position',
+            description='position (the fake forward_position_controller) or trajectory (the '
+                        'fake joint_trajectory_controller: plans with their braking '
+                        'continuation)'),
         DeclareLaunchArgument(
             'record', default_value='false',
             description='record an MCAP bag of the session (fake_hardware record_path)'),
@@ -93,19 +99,19 @@ def generate_launch_description():
             ros_arguments=ros_arguments),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file, {'record_path': record_path}, sim_time],
+            parameters=[params_file, {'record_path': record_path}, interface, sim_time],
             arguments=arguments, ros_arguments=ros_arguments, output='screen',
             condition=IfCondition(record)),
         Node(
             package='joint_limits_qp', executable='fake_hardware', name='fake_hardware',
-            parameters=[params_file, sim_time], arguments=arguments,
+            parameters=[params_file, interface, sim_time], arguments=arguments,
             ros_arguments=ros_arguments, output='screen', condition=UnlessCondition(record)),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
             parameters=[params_file, {
                 'method': method, 'step_trigger': LaunchConfiguration('step_trigger'),
                 'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool)},
-                sim_time],
+                interface, sim_time],
             arguments=arguments, ros_arguments=ros_arguments, output='screen'),
         Node(
             package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',

@@ -26,6 +26,13 @@ and limits from. Then the commands need ``forward_position_controller`` active, 
    controller manager to activate it (and deactivate ``switch_from``,
    scaled_joint_trajectory_controller by default) and streams only once it is active.
 
+With ``command_interface:=trajectory`` the controller streams plans (the committed motion and
+its braking continuation, trajectory_msgs/JointTrajectory) to the driver's default
+``scaled_joint_trajectory_controller`` (``trajectory_topic``), which the driver starts with: no
+switch is needed, and a late message is played on along the last plan instead of held. The
+driver's speed slider scales the played time: below 100 % the arm follows the plans slower than
+they were made, behind the committed commands (see docs/ros.md).
+
 The controller is a lifecycle node, configured and activated at start (``autostart:=false``:
 ``ros2 lifecycle set /controller configure``, then ``activate``); ``ros2 lifecycle set
 /controller deactivate`` brakes the arm to rest within the limits and stops the commands.
@@ -74,6 +81,20 @@ def generate_launch_description():
             'switch_from', default_value='scaled_joint_trajectory_controller',
             description='the controllers that switch deactivates (comma-separated)'),
         DeclareLaunchArgument(
+            'command_interface', default_value='position',
+            description='position (forward_position_controller) or trajectory (plans with '
+                        "their braking continuation for the driver's "
+                        'scaled_joint_trajectory_controller)'),
+        DeclareLaunchArgument(
+            'latency_margin', default_value='0.004',
+            description='trajectory interface: how late (s) a plan may reach the driver and '
+                        'change nothing already played'),
+        DeclareLaunchArgument(
+            'trajectory_topic',
+            default_value='/scaled_joint_trajectory_controller/joint_trajectory',
+            description='the plans (trajectory_msgs/msg/JointTrajectory) of the trajectory '
+                        'interface'),
+        DeclareLaunchArgument(
             'joint_states_topic', default_value='/joint_states',
             description="the driver's joint states (sensor_msgs/msg/JointState)"),
         DeclareLaunchArgument(
@@ -89,6 +110,9 @@ def generate_launch_description():
             package='joint_limits_qp', executable='controller', name='controller',
             parameters=[LaunchConfiguration('params_file'), {
                 'method': LaunchConfiguration('method'),
+                'command_interface': LaunchConfiguration('command_interface'),
+                'command.latency_margin': ParameterValue(LaunchConfiguration('latency_margin'),
+                                                         value_type=float),
                 'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool),
                 'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
                                                value_type=bool),
@@ -101,6 +125,8 @@ def generate_launch_description():
             remappings=[
                 ('/joint_states', LaunchConfiguration('joint_states_topic')),
                 ('/forward_position_controller/commands', LaunchConfiguration('command_topic')),
+                ('/joint_trajectory_controller/joint_trajectory',
+                 LaunchConfiguration('trajectory_topic')),
                 ('~/goal_pose', LaunchConfiguration('goal_topic')),
             ],
             ros_arguments=['--log-level', LaunchConfiguration('log_level')],

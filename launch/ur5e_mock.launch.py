@@ -25,7 +25,9 @@
 - ``ros2_control_node`` at 500 Hz with ``joint_state_broadcaster`` and
   ``forward_position_controller`` (``config/ur5e_mock_controllers.yaml``), both started by the
   controller manager's ``spawner``, as the driver starts them with
-  ``initial_joint_controller:=forward_position_controller``;
+  ``initial_joint_controller:=forward_position_controller``; with
+  ``command_interface:=trajectory``, ``joint_trajectory_controller`` instead, and the
+  controller streams plans to it;
 - the ``controller`` (``config/ur5e.yaml``), its model and limits from the same
   ``/robot_description``, configured and activated at start (``autostart``); with
   ``switch_controller:=forward_position_controller`` its activation asks the controller
@@ -39,7 +41,7 @@ position_controllers), xacro and ur_description: ``ros-jazzy-ros2-control``,
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, LaunchConfigurationEquals
 from launch.substitutions import Command, LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -76,6 +78,14 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'method', default_value='invariance',
             description='bound method: naive, psap, cbf, invariance or viability'),
+        DeclareLaunchArgument(
+            'command_interface', default_value='position',
+            description='position (forward_position_controller) or trajectory '
+                        '(joint_trajectory_controller: plans with their braking continuation)'),
+        DeclareLaunchArgument(
+            'latency_margin', default_value='0.004',
+            description='trajectory interface: how late (s) a plan may reach the controller '
+                        'manager and change nothing already played'),
         DeclareLaunchArgument(
             'step_trigger', default_value='joint_state',
             description='when the controller steps: joint_state (on each /joint_states of the '
@@ -133,11 +143,20 @@ def generate_launch_description():
         Node(
             package='controller_manager', executable='spawner', output='screen',
             arguments=['joint_state_broadcaster', 'forward_position_controller',
-                       '--controller-manager', '/controller_manager']),
+                       '--controller-manager', '/controller_manager'],
+            condition=LaunchConfigurationEquals('command_interface', 'position')),
+        Node(
+            package='controller_manager', executable='spawner', output='screen',
+            arguments=['joint_state_broadcaster', 'joint_trajectory_controller',
+                       '--controller-manager', '/controller_manager'],
+            condition=LaunchConfigurationEquals('command_interface', 'trajectory')),
         Node(
             package='joint_limits_qp', executable='controller', name='controller',
             parameters=[params_file, {
                 'method': LaunchConfiguration('method'),
+                'command_interface': LaunchConfiguration('command_interface'),
+                'command.latency_margin': ParameterValue(LaunchConfiguration('latency_margin'),
+                                                         value_type=float),
                 'step_trigger': LaunchConfiguration('step_trigger'),
                 'bounds_rate': ParameterValue(LaunchConfiguration('bounds_rate'),
                                               value_type=float),

@@ -135,6 +135,7 @@ DEPENDENCY_OF = {
     'mcap_ros2': 'mcap-ros2-support', 'numpy': 'python3-numpy', 'pinocchio': 'pinocchio',
     'proxsuite': 'proxsuite', 'rcl_interfaces': 'rcl_interfaces', 'rclpy': 'rclpy',
     'sensor_msgs': 'sensor_msgs', 'std_msgs': 'std_msgs', 'yaml': 'python3-yaml',
+    'trajectory_msgs': 'trajectory_msgs',
     # Imported directly, declared through the package that requires them: mcap's codecs, and
     # the message introspection that comes with rclpy.
     'lz4': 'mcap-ros2-support', 'zstandard': 'mcap-ros2-support', 'rosidl_parser': 'rclpy',

@@ -49,6 +49,7 @@ from joint_limits_qp.msg_definitions import (
     type_hash,
 )
 from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.streaming import JointPlan
 from joint_limits_qp.topics import (
     BOUNDS_TOPIC,
     COMMAND_TOPIC,
@@ -83,6 +84,10 @@ def record(path, steps=STEPS, **recorder_args):
             bag.write_joint_state(t, JointStateSample(t, NAMES, np.full(6, 0.01 * k),
                                                       np.zeros(6)))
             bag.write_command(t, np.full(6, 0.01 * k))
+            if k % 50 == 0:
+                bag.write_trajectory(t, JointPlan(t + np.array([0.0, 0.002, 1.0]),
+                                                  np.full((3, 6), 0.01 * k), np.zeros((3, 6))),
+                                     NAMES)
             if k % 10 == 0:
                 bag.write_diagnostics(t, 'invariance', 12.5, -np.ones(6), np.ones(6))
             else:

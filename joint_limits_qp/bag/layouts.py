@@ -30,6 +30,13 @@ values change). In CDR, where each field lands depends only on the lengths of wh
 it, so a message of a known layout is the layout's encoding with the stamp and the float64
 sequences overwritten in place: ~1 us instead of ~10-25 us of pure Python per message.
 
+The trajectory interface's plans (:class:`TrajectoryLayout`): a ``trajectory_msgs/JointTrajectory``
+for fixed joint names, packed with one precompiled ``struct`` per number of points (positions and
+velocities, no accelerations or efforts): ~10 us for a 10-point plan where rclpy's own
+serialisation of the message object takes ~170 us; published as bytes
+(``Publisher.publish(bytes)``) and tested against rclpy's ``serialize_message`` and the generic
+encoder byte for byte.
+
 Reading: :func:`joint_state_sizes` walks a JointState's CDR to its array lengths without
 decoding it, so the reader refuses a message with millions of joints before building it.
 """
@@ -40,7 +47,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..errors import BagError
+from ..errors import BagError, InvalidStateError
+from ..messages import plan_times_ns
 from ..msg_definitions import Field, fields, MSG_DEFINITIONS, normalize_type
 
 #: CDR little-endian encapsulation header.
@@ -274,6 +282,94 @@ class Template:
             if size:
                 data[at:at + 8 * size] = values.tobytes()
         return bytes(data)
+
+
+class TrajectoryLayout:
+    """CDR bytes of ``trajectory_msgs/msg/JointTrajectory`` for fixed joint names (see the module).
+
+    Args:
+        joint_names: the joints of every message.
+        frame_id: ``header.frame_id``.
+    """
+
+    def __init__(self, joint_names: Sequence[str], frame_id: str = ''):
+        self.joint_names = tuple(str(name) for name in joint_names)
+        self.n = len(self.joint_names)
+        head = _Buffer()
+        head.primitive('int32', 0)      # header.stamp, overwritten
+        head.primitive('uint32', 0)
+        head.string(frame_id)
+        head.align(4)
+        head.data += _UINT32.pack(self.n)
+        for name in self.joint_names:
+            head.string(name)
+        head.align(4)
+        self._head = head.data          # then the number of points, then the points
+        self._points: Dict[int, struct.Struct] = {}
+
+    def _points_struct(self, count: int) -> struct.Struct:
+        """The ``struct`` of the point count and ``count`` points, as they fall after the head."""
+        packer = self._points.get(count)
+        if packer is not None:
+            return packer
+        at = len(self._head) - 4        # CDR alignment counts from after the encapsulation
+        parts = ['<I']
+        at += 4
+        for _ in range(count):
+            for _array in range(2):     # positions, velocities: count, then the doubles
+                parts.append('I')
+                at += 4
+                pad = -at % 8 if self.n else 0
+                parts.append('x' * pad + 'd' * self.n)
+                at += pad + 8 * self.n
+            parts.append('II')          # accelerations, effort: empty
+            at += 8
+            parts.append('iI')          # time_from_start
+            at += 8
+        packer = struct.Struct(''.join(parts))
+        self._points[count] = packer
+        return packer
+
+    def encode(self, stamp_ns: int, offsets_ns: Sequence[int], positions: np.ndarray,
+               velocities: np.ndarray) -> bytes:
+        """The message: stamp, and per point its time from the stamp, positions, velocities.
+
+        Args:
+            stamp_ns: ``header.stamp``, ns (>= 0).
+            offsets_ns: each point's ``time_from_start``, ns.
+            positions: ``(m, n)``.
+            velocities: ``(m, n)``.
+        """
+        count = len(offsets_ns)
+        packer = self._points_struct(count)
+        n = self.n
+        values = [count]
+        for offset, q, dq in zip(offsets_ns, np.asarray(positions, dtype=float).tolist(),
+                                 np.asarray(velocities, dtype=float).tolist(), strict=True):
+            values.append(n)
+            values += q
+            values.append(n)
+            values += dq
+            values += (0, 0, *divmod(int(offset), 1_000_000_000))
+        head = bytearray(self._head)
+        STAMP.pack_into(head, 4, *divmod(int(stamp_ns), 1_000_000_000))
+        return bytes(head) + packer.pack(*values)
+
+    def encode_plan(self, plan, origin_ns: int = 0) -> bytes:
+        """The message of a :class:`~joint_limits_qp.streaming.plan.JointPlan`, encoded.
+
+        The plan's times count from ``origin_ns``; the bytes are those of
+        :func:`~joint_limits_qp.messages.trajectory_to_dict`'s message.
+
+        Raises:
+            InvalidStateError: as :func:`~joint_limits_qp.messages.plan_times_ns`, or a plan of
+                another number of joints.
+        """
+        if plan.positions.shape[1] != self.n:
+            raise InvalidStateError(
+                f'a plan of {plan.positions.shape[1]} joints for {self.n} joint names')
+        stamp_ns, offsets = plan_times_ns(plan, origin_ns)
+        return self.encode(stamp_ns, offsets.tolist(), plan.positions, plan.velocities)
 
 
 def _aligned(at: int, size: int) -> int:

@@ -49,6 +49,7 @@ from ..topics import (
     GOAL_TOPIC,
     JOINT_STATES_TOPIC,
     STATUS_TOPIC,
+    TRAJECTORY_TOPIC,
 )
 
 #: The version of rosbag2's BagMetadata that rosbag2 0.26.5 writes.
@@ -134,6 +135,7 @@ LATCHED = QosProfile(durability='transient_local', depth=1)
 OFFERED_QOS: Dict[str, QosProfile] = {
     JOINT_STATES_TOPIC: RELIABLE,
     COMMAND_TOPIC: RELIABLE,
+    TRAJECTORY_TOPIC: RELIABLE,
     GOAL_TOPIC: RELIABLE,
     DIAGNOSTICS_TOPIC: RELIABLE,
     BOUNDS_TOPIC: RELIABLE,

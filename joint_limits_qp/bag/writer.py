@@ -81,6 +81,7 @@ from ..messages import (
     joint_state_to_dict,
     pose_goal_to_dict,
     stamp_to_dict,
+    trajectory_to_dict,
 )
 from ..msg_definitions import (
     definitions_from_text,
@@ -101,6 +102,8 @@ from ..topics import (
     GOAL_TYPE,
     JOINT_STATE_TYPE,
     JOINT_STATES_TOPIC,
+    TRAJECTORY_TOPIC,
+    TRAJECTORY_TYPE,
 )
 
 #: Uncompressed bytes per chunk at most.
@@ -553,6 +556,19 @@ class McapRecorder:
                 self._write_encoded(COMMAND_TOPIC, template.encode(None, (values,)), t)
                 return
         self.write(COMMAND_TOPIC, COMMAND_TYPE, command_to_dict(positions), t)
+
+    def write_trajectory(self, t: float, plan, joint_names, origin_ns: int = 0):
+        """``/joint_trajectory_controller/joint_trajectory`` (trajectory_msgs/msg/JointTrajectory).
+
+        Args:
+            t: log time, s.
+            plan: a :class:`~joint_limits_qp.streaming.plan.JointPlan` (times after
+                ``origin_ns``).
+            joint_names: the plan's joints, in its order.
+            origin_ns: the plan's time origin, ns.
+        """
+        self.write(TRAJECTORY_TOPIC, TRAJECTORY_TYPE,
+                   trajectory_to_dict(plan, joint_names, origin_ns), t)
 
     def write_goal(self, t: float, goal: PoseGoal):
         """The goal topic (geometry_msgs/msg/PoseStamped), stamped with ``goal.stamp``."""

@@ -122,6 +122,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter as RosParameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import (
     bounds_message,
@@ -141,6 +142,8 @@ from .conversions import (
     JOINT_STATES_TOPIC,
     STATUS_QOS,
     STATUS_TOPIC,
+    TRAJECTORY_QOS,
+    TRAJECTORY_TOPIC,
 )
 from .parameters import (
     controller_config,
@@ -154,6 +157,7 @@ from .parameters import (
 )
 from .runner import run_node
 from .switching import ControllerSwitch
+from ..bag.layouts import TrajectoryLayout
 from ..config import (
     CONTROLLER_PARAMETERS,
     ControllerConfig,
@@ -168,6 +172,7 @@ from ..loop_parameters import apply_to_loop, check_walls_at_state
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
 from ..model import parse_urdf_string
 from ..stamp_age import StampAge
+from ..streaming import PlanStream, TRAJECTORY
 from ..throttle import MessageThrottle
 from ..timing import TimingStats
 
@@ -232,6 +237,14 @@ _LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
+
+#: Seconds without a subscriber on the command topic before the node says so and holds.
+NO_RECEIVER_AFTER = 1.0
+
+#: The controller that takes each command interface's topic.
+RECEIVERS = {'position': 'forward_position_controller',
+             'trajectory': 'joint_trajectory_controller (scaled_joint_trajectory_controller '
+                           'on the UR driver)'}
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -310,6 +323,13 @@ class ControllerNode(LifecycleNode):
         self._entities = []          # what configure creates and cleanup destroys
         self._switch: Optional[ControllerSwitch] = None
         self._streaming = False
+        self.receiver_missing = False
+        self._receiver_missing_since = None
+        self._stream: Optional[PlanStream] = None    # the trajectory interface's plans
+        self._trajectory: Optional[TrajectoryLayout] = None
+        self._origin_ns = 0
+        self.command_interface = str(CONTROLLER_PARAMETERS['command_interface'].default)
+        self.command_topic = ''
         self._autostart = bool(extra('autostart'))
         self.braking_commands = 0     # sent by the last deactivation
         self._description: Optional[str] = None    # the newest robot_description text
@@ -425,7 +445,16 @@ class ControllerNode(LifecycleNode):
         # Preallocated, refilled in place each step (no list, no setter; see Float64Message).
         self._command = Float64Message(loop.n)
         self._bounds = bounds_message(loop.n)
-        self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, COMMAND_QOS)
+        self.command_interface = config.command_interface
+        if self.command_interface == TRAJECTORY:
+            self._trajectory = TrajectoryLayout(loop.joint_names)
+            self._command_pub = self.create_publisher(JointTrajectory, TRAJECTORY_TOPIC,
+                                                      TRAJECTORY_QOS)
+        else:
+            self._trajectory = None
+            self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
+                                                      COMMAND_QOS)
+        self.command_topic = self._command_pub.topic_name
         self._bounds_pub = self.create_publisher(Float64MultiArray, BOUNDS_TOPIC, BOUNDS_QOS)
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -448,7 +477,10 @@ class ControllerNode(LifecycleNode):
         self.get_logger().info(
             f'configured: {config.rate:g} Hz, step on {self.step_trigger}, method '
             f'{loop.method} {loop.method_params}, joints {list(loop.joint_names)}, goals in '
-            f'{loop.base_frame!r} on {self.resolve_topic_name(GOAL_TOPIC)}, the URDF from '
+            f'{loop.base_frame!r} on {self.resolve_topic_name(GOAL_TOPIC)}, commands '
+            + (f'as plans (latency margin {config.latency_margin * 1e3:g} ms)'
+               if self.command_interface == TRAJECTORY else 'as positions')
+            + f' on {self.command_topic}, the URDF from '
             + ('robot_description' if self.description_source == 'topic' else
                repr(config.urdf or 'urdf/ur5e.urdf')))
         return _SUCCESS
@@ -463,6 +495,12 @@ class ControllerNode(LifecycleNode):
             return _FAILURE
         self._reset_counters()
         self.timing = TimingStats(self.period, self._timing_window)
+        self._stream = (PlanStream(self.loop.limits, self.loop.dt, self.config.latency_margin,
+                                   jerk=self.loop.jerk_limited)
+                        if self.command_interface == TRAJECTORY else None)
+        # The plans' times count from a whole second of the clock at activation, so that
+        # they stay exact to picoseconds (see PlanStream.step).
+        self._origin_ns = (self._now_ns() // 1_000_000_000) * 1_000_000_000
         self.lifecycle_state = 'active'
         if self._switch is not None:
             self._set_status(SWITCHING)
@@ -487,6 +525,10 @@ class ControllerNode(LifecycleNode):
     def _start_streaming(self):
         self._measured = None
         self._goal = None
+        self._receiver_missing_since = None
+        self.receiver_missing = False
+        if self._stream is not None:
+            self._stream.reset()
         self._command.filled = False   # no "last command" from before: the arm may have moved
         self._streaming = True
         self._set_status(WAITING)
@@ -504,6 +546,8 @@ class ControllerNode(LifecycleNode):
         if loop is None or not loop.initialised or not self._streaming:
             return 0
         self._streaming = False
+        if self._stream is not None:
+            return self._stop_plan()
         _, dq = loop.commanded_state
         limits = loop.limits
         # Each joint sheds at least ddq_min = min(|ddq_min|, ddq_max) dt a step (more where
@@ -529,6 +573,22 @@ class ControllerNode(LifecycleNode):
             if pause > 0.0:
                 time.sleep(pause)
         return sent
+
+    def _stop_plan(self) -> int:
+        """The trajectory interface's braking: one last plan that ends at rest, played out.
+
+        The trajectory controller plays it to its end whatever happens to this node, so the
+        transition only waits (on the wall clock, at most 10 s) until the plan is at rest.
+        """
+        now_ns = self._now_ns()
+        stopped = self._stream.stop((now_ns - self._origin_ns) * 1e-9)
+        if stopped is None:
+            return 0
+        plan, rest = stopped
+        self._command_pub.publish(self._trajectory.encode_plan(plan, self._origin_ns))
+        wait = min(max(rest - (now_ns - self._origin_ns) * 1e-9, 0.0), 10.0)
+        time.sleep(wait + 2.0 * self.loop.dt)
+        return 1
 
     @_transition
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -595,7 +655,8 @@ class ControllerNode(LifecycleNode):
     def _on_joint_state(self, msg: JointState):
         if not self._streaming:
             return
-        now = self._seconds()
+        now_ns = self._now_ns()
+        now = now_ns * 1e-9
         try:
             measured = joint_state_from_msg(msg)
         except InvalidStateError as exc:
@@ -610,7 +671,7 @@ class ControllerNode(LifecycleNode):
             self._last_triggered = now
             if now - self._last_step >= self._min_interval:
                 self._measured = None
-                self._step(measured, now)   # one clock read per step
+                self._step(measured, now, now_ns)   # one clock read per step
                 return
             self.joint_states_deferred += 1
         self._measured = measured
@@ -623,12 +684,13 @@ class ControllerNode(LifecycleNode):
     def _on_timer(self):
         if not self._streaming:
             return
-        now = self._seconds()
+        now_ns = self._now_ns()
+        now = now_ns * 1e-9
         if self.step_trigger == 'timer' or now - self._last_triggered > self._watchdog_after:
             if self.step_trigger != 'timer':
                 self.watchdog_steps += 1
             measured, self._measured = self._measured, None
-            self._step(measured, now)
+            self._step(measured, now, now_ns)
 
     def _on_goal(self, msg: PoseStamped):
         if not self._streaming:
@@ -647,24 +709,40 @@ class ControllerNode(LifecycleNode):
 
     # -- the step ----------------------------------------------------------------------------
 
-    def _step(self, measured, t: float):
-        """One step at ``t`` (the node's clock, read once by the callback)."""
+    def _step(self, measured, t: float, t_ns: Optional[int] = None):
+        """One step at ``t`` (the node's clock, read once by the callback; ``t_ns`` in ns)."""
+        if self.receiver_missing:
+            return               # held: see _check_receiver
         start = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
         self._last_step = t
         try:
             taken = self.loop.goals_accepted
-            result = self.loop.step(t, measured, goal)
+            if self._stream is not None:
+                if t_ns is None:
+                    t_ns = round(t * 1e9)
+                planned = self._stream.step(self.loop, t, measured, goal,
+                                            plan_time=(t_ns - self._origin_ns) * 1e-9)
+                result = planned.result
+                if result is None:        # ahead of its plan: no step, the goal waits
+                    self._goal = goal
+                    return
+                if planned.plan is not None:
+                    self._command_pub.publish(self._trajectory.encode_plan(planned.plan,
+                                                                           self._origin_ns))
+            else:
+                result = self.loop.step(t, measured, goal)
             self._publish(result, goal, self.loop.goals_accepted != taken)
         except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
             self._on_step_exception(t)
-        self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
+        finally:
+            self.timing.record(start, time.perf_counter(), time.thread_time() - cpu_start)
 
     def _publish(self, result: StepResult, goal, accepted: bool = False):
         # The command every step; the rest only where it says something (no per-step
         # formatting or logging unless a warning is emitted).
-        if result.command is not None:
+        if result.command is not None and self._stream is None:
             self._command_pub.publish(self._command.fill(result.command))
         if result.lower is not None and self.timing.steps % self._bounds_every == 0:
             self._bounds_pub.publish(self._bounds.fill(result.lower, result.upper))
@@ -700,6 +778,17 @@ class ControllerNode(LifecycleNode):
         self.step_exceptions += 1
         details = traceback.format_exc()
         self._last_exception = details.strip().splitlines()[-1]
+        if self._stream is not None:
+            # The trajectory controller plays the last plan on, whose end is the braking to
+            # rest: publishing nothing is the braking (a new plan would need the failed step).
+            if not self._throttled(f'step raised {self._last_exception}'):
+                self.get_logger().error(
+                    f'the step raised; the last plan brakes to rest:\n{details}')
+            try:
+                self._set_status(ERROR)
+            except Exception:   # noqa: BLE001, S110 (nothing left to do in this step)
+                pass
+            return
         try:
             if not self._throttled(f'step raised {self._last_exception}'):
                 self.get_logger().error(f'the step raised; braking instead:\n{details}')
@@ -755,6 +844,14 @@ class ControllerNode(LifecycleNode):
         values += [(f'timer_{key}' if key.startswith(('period', 'jitter')) else
                     f'callback_{key}' if key.startswith(('duration', 'cpu')) else key, value)
                    for key, value in timing.as_dict().items() if key != 'deadline_misses']
+        values += [('command_interface', self.command_interface),
+                   ('command_topic', self.command_topic),
+                   ('command_subscribers', self._command_pub.get_subscription_count())]
+        if self._stream is not None:
+            values += [('latency_margin_ms', self._stream.margin * 1e3),
+                       ('late_takeovers', self._stream.late_takeovers),
+                       ('periods_late', self._stream.periods_late),
+                       ('steps_ahead', self._stream.skipped)]
         values += [('step_trigger', self.step_trigger),
                    ('watchdog_steps', self.watchdog_steps),
                    ('joint_states_deferred', self.joint_states_deferred),
@@ -778,14 +875,55 @@ class ControllerNode(LifecycleNode):
             values.append(('last_joint_state_refusal', self._last_refusal))
         return values
 
+    def _check_receiver(self, now: float):
+        """Commands that go nowhere are named: no subscriber on the command topic for a second.
+
+        The arm is held meanwhile (no step: nothing could move it, and a loop whose commands
+        are not followed would re-synchronise to the measurement over and over); once a
+        subscriber is there, the loop starts afresh from the measured state, as at activation.
+        """
+        if not self._streaming:
+            return
+        if self._command_pub.get_subscription_count() > 0:
+            if self.receiver_missing:
+                self.get_logger().info(
+                    f'{self.command_topic} has a subscriber again: starting from the measured '
+                    'state')
+                self.loop = ControlLoop.from_config(self.config, model=self.config.model)
+                if self._stream is not None:
+                    self._stream.reset()
+                self.receiver_missing = False
+                self._set_status(WAITING)
+            self._receiver_missing_since = None
+            return
+        if self._receiver_missing_since is None:
+            self._receiver_missing_since = now
+        if self.receiver_missing or now - self._receiver_missing_since < NO_RECEIVER_AFTER:
+            return
+        self.receiver_missing = True
+        other = 'position' if self.command_interface == TRAJECTORY else 'trajectory'
+        self._last_exception = (
+            f'no subscriber on {self.command_topic}: the {self.command_interface} '
+            'interface sends its commands to ' + RECEIVERS[self.command_interface])
+        self.get_logger().error(
+            f'{self._last_exception}, which is not running or not active, so the commands go '
+            'nowhere and the arm does not move. Holding. Check `ros2 control list_controllers`; '
+            'activate it with `ros2 control switch_controllers --activate <controller> '
+            '--deactivate <the active one>` (or the switch_controller parameter), or run this '
+            f"node with command_interface:={other} if that is the active controller's.")
+        self._set_status(ERROR)
+
     def _publish_diagnostics(self):
         if self.loop is None:
             return
         now = self._seconds()
+        self._check_receiver(now)
         message = self.status
         level = _LEVELS.get(self.status, 1)
         if self.status == WAITING:
             message = f'waiting for {self.resolve_topic_name(JOINT_STATES_TOPIC)}'
+        elif self.receiver_missing:
+            message = f'error: {self._last_exception}: not running or not active; holding'
         elif self.status == ERROR and self._last_exception:
             message = f'error: the step raised {self._last_exception}; braking'
         data = diagnostics_to_dict(now, f'joint_limits_qp: {self.get_name()}', message,

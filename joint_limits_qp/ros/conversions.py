@@ -35,7 +35,13 @@ QoS:
 - ``~/status`` is latched: reliable, transient local, depth 1, so a late subscriber (the goal
   sender, ``ros2 topic echo``) gets the current status at once; so is ``robot_description``
   (robot_state_publisher's profile), published and subscribed with it;
-- goals, diagnostics and bounds are reliable, depth 10.
+- goals, diagnostics and bounds are reliable, depth 10;
+- the plans of the trajectory interface are published reliable, depth 1, as CDR bytes
+  (:class:`~joint_limits_qp.bag.layouts.TrajectoryLayout`: ~10 us where rclpy's serialisation
+  of a JointTrajectory object takes ~170 us a message): only the newest plan
+  matters (joint_trajectory_controller subscribes SystemDefaults, reliable keep-last 1 with
+  Cyclone DDS, and replaces its trajectory with the newest at each update), and a backlog of
+  retransmissions collapses to the newest instead of delivering stale plans one by one.
 """
 
 import array
@@ -58,6 +64,7 @@ from ..topics import (
     DESCRIPTION_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
+    TRAJECTORY_TOPIC,
 )
 from ..topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
 from ..topics import NODE_GOAL_TOPIC as GOAL_TOPIC
@@ -86,6 +93,7 @@ STATUS_QOS = _qos(1, latched=True)
 DESCRIPTION_QOS = _qos(1, latched=True)
 DIAGNOSTICS_QOS = _qos(10)
 BOUNDS_QOS = DIAGNOSTICS_QOS
+TRAJECTORY_QOS = _qos(1)
 
 
 def _message_class(namespaced: NamespacedType):
@@ -274,7 +282,7 @@ class Float64Message:
 
 
 __all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_SUBSCRIPTION_QOS',
-           'COMMAND_TOPIC',
+           'COMMAND_TOPIC', 'TRAJECTORY_QOS', 'TRAJECTORY_TOPIC',
            'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
            'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
            'STATUS_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS', 'DESCRIPTION_TOPIC', 'bounds_layout',

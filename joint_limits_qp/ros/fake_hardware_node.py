@@ -30,6 +30,11 @@ driver's controller manager:
   joint_state_broadcaster. A controller out of phase with the updates therefore sees, as on the
   robot, one update that holds and the next that jumps two commands ahead (until this version
   the node queued 100 commands and integrated each on arrival, which hid that);
+- with ``command_interface:=trajectory`` it is joint_trajectory_controller instead: plans on
+  ``/joint_trajectory_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory, joints by
+  name), the newest taken at the next update and sampled at each update's time plus one
+  period (:class:`~joint_limits_qp.fake_hardware.FakeHardware`'s trajectory interface); a plan
+  JTC would reject is refused and logged;
 - the driver's view (:class:`~joint_limits_qp.driver_view.DriverViewMonitor`) of every
   position applied, against ``dq_max`` and ``ddq_max`` (parameters; unset: the velocity and
   acceleration limits of the package's ``config/ur5e.yaml`` controller section): published
@@ -61,6 +66,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import (
     BACKLOG_QOS,
@@ -74,6 +80,7 @@ from .conversions import (
     msg_from_dict,
     msg_to_dict,
     STATUS_QOS,
+    TRAJECTORY_TOPIC,
 )
 from .parameters import (
     DeclaredParameters,
@@ -84,9 +91,10 @@ from .parameters import (
 from .runner import run_node
 from ..bag import LATCHED, McapRecorder
 from ..config import FAKE_HARDWARE_PARAMETERS, load_config, Parameter
-from ..errors import ConfigError, JointLimitsQPError
+from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..fake_hardware import FakeHardware, symmetric_limits
-from ..messages import diagnostics_to_dict
+from ..messages import diagnostics_to_dict, plan_from_trajectory_msg
+from ..streaming import COMMAND_INTERFACES, POSITION, TRAJECTORY
 from ..topics import (
     BOUNDS_TYPE,
     COMMAND_TYPE,
@@ -94,6 +102,7 @@ from ..topics import (
     GOAL_TYPE,
     JOINT_STATE_TYPE,
     STATUS_TYPE,
+    TRAJECTORY_TYPE,
 )
 
 #: The name of the node's own status on ``/diagnostics``.
@@ -126,6 +135,9 @@ NODE_PARAMETERS = {
                          "(unset: the package configuration's)"),
     'diagnostics_period': Parameter(
         'double', 1.0, "s between the driver's view on /diagnostics"),
+    'command_interface': Parameter(
+        'string', POSITION, 'position (forward_position_controller) or trajectory '
+        '(joint_trajectory_controller), as the controller sends'),
 }
 
 
@@ -159,13 +171,21 @@ class FakeHardwareNode(Node):
             extra=NODE_PARAMETERS, extra_read_only=NODE_PARAMETERS)
         config = fake_hardware_config(self._declared.values())
         self.config = config
+        self.command_interface = str(self._declared.extra_value('command_interface'))
+        if self.command_interface not in COMMAND_INTERFACES:
+            raise ConfigError(f'command_interface must be one of {", ".join(COMMAND_INTERFACES)}'
+                              f', got {self.command_interface!r}')
         dq_max, ddq_max = self._driver_view_limits(len(config.joint_names))
+        # The hardware's clock counts from a whole second at start: the plans' times stay
+        # exact (a float reads 1.7e9 s to 0.24 us).
+        self._origin_ns = (self.get_clock().now().nanoseconds // 1_000_000_000) * 1_000_000_000
         try:
             self.hardware = FakeHardware(
                 config.joint_names, config.initial_positions, config.dt,
                 noise_std=config.noise_std, latency_steps=config.latency_steps,
                 seed=config.seed, dq_max=dq_max, ddq_max=ddq_max,
-                start_time=self._now())
+                start_time=self._hardware_time(self.get_clock().now().nanoseconds),
+                command_interface=self.command_interface)
         except JointLimitsQPError as err:
             raise ConfigError(f'fake_hardware: {err}') from None
         self.period = config.dt
@@ -183,9 +203,14 @@ class FakeHardwareNode(Node):
                                                 JOINT_STATE_PUBLISHER_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                       DIAGNOSTICS_QOS)
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
-                                 COMMAND_SUBSCRIPTION_QOS)
-        self._command_topic = self.resolve_topic_name(COMMAND_TOPIC)
+        if self.command_interface == TRAJECTORY:
+            self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._on_trajectory,
+                                     COMMAND_SUBSCRIPTION_QOS)
+            self._command_topic = self.resolve_topic_name(TRAJECTORY_TOPIC)
+        else:
+            self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
+                                     COMMAND_SUBSCRIPTION_QOS)
+            self._command_topic = self.resolve_topic_name(COMMAND_TOPIC)
         record_path = self._declared.extra_value('record_path')
         if record_path:
             self._start_recording(Path(record_path))
@@ -197,6 +222,10 @@ class FakeHardwareNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _hardware_time(self, nanoseconds: int) -> float:
+        """The hardware's clock: the node's, in s after the whole second it started in."""
+        return (nanoseconds - self._origin_ns) * 1e-9
 
     def _driver_view_limits(self, count: int):
         """``dq_max``, ``ddq_max`` of the driver's view: the parameters, else the package's."""
@@ -234,6 +263,7 @@ class FakeHardwareNode(Node):
                 # Every command as sent, as ``ros2 bag record`` would see it: a subscription of
                 # its own, apart from the hardware's, which keeps only the newest.
                 (COMMAND_TOPIC, Float64MultiArray, COMMAND_TYPE, BACKLOG_QOS),
+                (TRAJECTORY_TOPIC, JointTrajectory, TRAJECTORY_TYPE, BACKLOG_QOS),
                 (topics['goal_topic'], PoseStamped, GOAL_TYPE, GOAL_QOS),
                 (DIAGNOSTICS_TOPIC, DiagnosticArray, DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS),
                 (topics['bounds_topic'], Float64MultiArray, BOUNDS_TYPE, BACKLOG_QOS),
@@ -266,6 +296,16 @@ class FakeHardwareNode(Node):
             self.get_logger().warning(f'command refused: {hardware.last_rejection}',
                                       throttle_duration_sec=1.0)
 
+    def _on_trajectory(self, msg: JointTrajectory):
+        try:
+            plan = plan_from_trajectory_msg(msg, self.hardware.joint_names, self._origin_ns)
+        except InvalidStateError as err:
+            self.get_logger().error(f'trajectory refused: {err}', throttle_duration_sec=1.0)
+            return
+        if not self.hardware.plan(plan):
+            self.get_logger().error(f'trajectory refused: {self.hardware.last_rejection}',
+                                    throttle_duration_sec=1.0)
+
     def _tick(self):
         """One update of the driver: apply the newest command (or hold), publish the state."""
         if not self.context.ok():
@@ -280,7 +320,7 @@ class FakeHardwareNode(Node):
     def _update(self):
         stamp = self.get_clock().now()
         at = stamp.nanoseconds * 1e-9
-        self.hardware.step(at)
+        self.hardware.step(self._hardware_time(stamp.nanoseconds))
         sample = self.hardware.joint_state()     # stamped with this update's sampling time
         msg = JointState()
         msg.header.stamp = stamp.to_msg()
@@ -338,6 +378,11 @@ class FakeHardwareNode(Node):
         command is applied and published. Called by the runner between callbacks.
         """
         now = time.monotonic()
+        if self.command_interface == TRAJECTORY:
+            # joint_trajectory_controller plays the last plan to its end, the controller gone
+            # or not: on while the arm moves (the plan's braking), or a publisher still sends.
+            if float(abs(self.hardware.velocity).max()) > 0.0:
+                return True
         applied = self.hardware.stats.commands_applied
         if self._drain is None or applied != self._drain[0]:
             self._drain = (applied, now, self._ticks)

@@ -92,6 +92,7 @@ CONTROLLER_RANGES: Dict[str, Tuple[float, float]] = {
     'goal.orientation_tolerance': (0.0, math.pi),
     'state.resync_threshold': (0.0, 10.0),
     'state.timeout': (0.0, 10.0),
+    'command.latency_margin': (0.0, 1.0),
 }
 
 FAKE_HARDWARE_RANGES: Dict[str, Tuple[float, float]] = {

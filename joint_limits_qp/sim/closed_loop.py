@@ -18,7 +18,14 @@ Each tick at ``t_k = k dt`` (the controller's period):
 
 1. the fake hardware publishes its joint state (alphabetical names, as the UR driver does);
 2. the control loop steps with it (and the goal sent this tick, if any);
-3. its position command goes to the fake hardware, which integrates it over ``dt``.
+3. its command goes to the fake hardware: with ``command_interface='position'`` the position
+   (forward_position_controller), with ``'trajectory'`` the step's plan with its braking
+   continuation (:class:`~joint_limits_qp.streaming.PlanStream`, joint_trajectory_controller);
+4. the fake hardware's next update applies the newest command that reached it.
+
+With a :class:`~joint_limits_qp.sim.latency.Latency` the commands travel with delays, losses
+and the controller's stalls, and the updates jitter; without one every command is in time for
+the next update (lockstep).
 
 Everything the ROS node would publish is recorded to an optional
 :class:`~joint_limits_qp.bag.McapRecorder`: ``/joint_states`` and the command every tick,
@@ -34,12 +41,14 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from .latency import Latency, Wire
 from ..config import Waypoint
 from ..control_loop import ControlLoop, StepResult
 from ..errors import InvalidParameterError, InvalidStateError
 from ..fake_hardware import FakeHardware
 from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
 from ..state import PoseGoal
+from ..streaming import PlanStream, POSITION, TRAJECTORY
 
 
 @dataclass
@@ -74,13 +83,20 @@ class Simulator:
         recorder: an open :class:`~joint_limits_qp.bag.McapRecorder`, or ``None``.
         diagnostics_period: seconds between ``/diagnostics`` messages.
         capacity: ticks to preallocate (grows when exceeded).
+        latency: the controller's output (:class:`~joint_limits_qp.sim.latency.Latency`);
+            ``None``: lockstep.
+        margin: the trajectory interface's latency margin, s
+            (:class:`~joint_limits_qp.streaming.PlanStream`).
+
+    The command interface is the hardware's (``hardware.command_interface``).
 
     Raises:
         InvalidParameterError: the loop and the hardware disagree on joints or period.
     """
 
     def __init__(self, loop: ControlLoop, hardware: FakeHardware, recorder=None,
-                 diagnostics_period: float = 0.1, capacity: int = 20000):
+                 diagnostics_period: float = 0.1, capacity: int = 20000,
+                 latency: Optional[Latency] = None, margin: float = 0.004):
         if tuple(hardware.joint_names) != tuple(loop.joint_names):
             raise InvalidParameterError(
                 f"hardware joints {list(hardware.joint_names)} differ from the controller's "
@@ -93,6 +109,14 @@ class Simulator:
         self.recorder = recorder
         self.dt = loop.dt
         self.k = 0
+        self.command_interface = getattr(hardware, 'command_interface', POSITION)
+        self.stream = (PlanStream(loop.limits, loop.dt, margin, jerk=loop.jerk_limited)
+                       if self.command_interface == TRAJECTORY else None)
+        self.wire = Wire(latency if latency is not None else Latency())
+        self._lockstep = self.wire.latency.lockstep
+        self._stalled_goal: Optional[PoseGoal] = None
+        #: Ticks whose step the controller did not run (a stall, or ahead of its plan).
+        self.steps_missed = 0
         self._diagnostics_every = max(1, round(diagnostics_period / self.dt))
         self._last_status = None
         n = loop.n
@@ -104,6 +128,7 @@ class Simulator:
                          ('t', 'step_time_us', 'solve_time_us', 'position_error',
                           'orientation_error')}
         self._status: List[str] = []
+        self._last_result: Optional[StepResult] = None
         self.wall_time = 0.0
 
     @property
@@ -117,21 +142,54 @@ class Simulator:
                 store[name] = np.concatenate((array, np.empty_like(array)))
 
     def tick(self, goal: Optional[PoseGoal] = None) -> StepResult:
-        """One controller period: measure, step the loop, command, integrate, record."""
+        """One controller period: measure, step the loop, command, integrate, record.
+
+        During a stall of the latency model the loop does not step: the result is the
+        previous one, and a goal sent then goes with the next step.
+        """
         start = time.perf_counter()
         t = self.t
         hardware = self.hardware
-        measured = hardware.joint_state(t)
-        result = self.loop.step(t, measured, goal)
-        if result.command is not None:
-            hardware.command(result.command)
-        hardware.step()
+        lockstep = self._lockstep
+        measured = hardware.joint_state(t) if lockstep else hardware.joint_state()
+        if self._stalled_goal is not None and goal is None:
+            goal, self._stalled_goal = self._stalled_goal, None
+        result = plan = None
+        if self.wire.latency.stalled(t):
+            self._stalled_goal = goal
+        elif self.stream is not None:
+            planned = self.stream.step(self.loop, t, measured, goal)
+            result, plan = planned.result, planned.plan
+            if plan is not None:
+                self.wire.send(t, plan)
+        else:
+            result = self.loop.step(t, measured, goal)
+            if result.command is not None:
+                self.wire.send(t, result.command)
+        if result is None:          # no step this tick
+            self.steps_missed += 1
+            result = self._last_result if self._last_result is not None else StepResult(
+                t=t, status='waiting')
+        else:
+            self._last_result = result
+        update = math.inf if lockstep else self.wire.update_time(self.k + 1, self.dt)
+        for message in self.wire.deliver(update):
+            if self.stream is not None:
+                hardware.plan(message)
+            else:
+                hardware.command(message)
+        if lockstep:
+            hardware.step()
+        else:
+            hardware.step(update)
         recorder = self.recorder
         if recorder is not None:
             recorder.write_joint_state(t, measured)
-            if goal is not None:
+            if goal is not None and self._stalled_goal is None:
                 recorder.write_goal(t, goal)
-            if result.command is not None:
+            if plan is not None:
+                recorder.write_trajectory(t, plan, self.loop.joint_names)
+            elif result.command is not None and self.stream is None and result.t == t:
                 recorder.write_command(t, result.command)
             # /diagnostics comes with the bounds; between them the bounds come alone.
             if (self.k % self._diagnostics_every == 0 or result.warnings

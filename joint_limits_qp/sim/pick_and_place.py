@@ -81,7 +81,8 @@ def add_arguments(parser: argparse.ArgumentParser):
 
 
 def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
-                       ignore_task_limits=False, figure=True, wrap_loop=None):
+                       ignore_task_limits=False, figure=True, wrap_loop=None,
+                       command_interface=None, latency=None, margin=None):
     """Run the task; write the bag, the figure and the summary into ``out`` (if given).
 
     ``wrap_loop``, optional, is called with the :class:`ControlLoop` and returns what the
@@ -118,7 +119,10 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     enforced = config.with_limits(config.robot_q_min, config.robot_q_max) if (
         ignore_task_limits) else config
     loop = ControlLoop.from_config(enforced)
-    hardware = FakeHardware.from_config(hardware_config, limits=config.limits)
+    if command_interface is None:
+        command_interface = config.command_interface
+    hardware = FakeHardware.from_config(hardware_config, limits=config.limits,
+                                        command_interface=command_interface)
     # The pick_and_place node's sequencing (one data path): the same goals, timeouts and
     # settle time, and its accept timeout.
     sequence = GoalSequence(task.waypoints, task.frame_id, ACCEPT_TIMEOUT, task.goal_timeout,
@@ -136,7 +140,8 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     if wrap_loop is not None:
         loop = wrap_loop(loop)
     try:
-        simulator = Simulator(loop, hardware, recorder)
+        simulator = Simulator(loop, hardware, recorder, latency=latency,
+                              margin=config.latency_margin if margin is None else margin)
         outcomes = simulator.run_sequence(sequence)
     finally:
         if recorder is not None:

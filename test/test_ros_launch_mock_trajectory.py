@@ -1,0 +1,226 @@
+# Copyright 2026 The joint_limits_qp Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""launch_testing of ``ur5e_mock.launch.py command_interface:=trajectory`` against the real JTC.
+
+ros2_control's controller manager at 500 Hz with mock hardware and joint_trajectory_controller,
+started as the UR driver starts them (only the update loop real-time), the controller streaming
+a plan a step, the goal sender playing the four pick-and-place goals. The test listens to the
+broadcaster's ``/joint_states`` (what the hardware applied at each update) and to the plans
+the controller published, and asserts, whatever the load:
+
+- the four goals reached, every position inside the limits;
+- no update stepping more than ``dq_max dt`` (a UR's protective stop), at most 0.1 % of the
+  updates while moving without a new position (a hold);
+- what JTC wrote equals the published plans: each applied position is one of the last plans
+  sampled at a time within a millisecond of the update's stamp (fitted per update: JTC samples
+  by the controller manager's clock, whose wake-ups jitter), to 1e-6 rad.
+
+It prints the driver's view by update index too (second differences over ``ddq_max dt^2``,
+which the update-time jitter makes of a smooth plan). Skipped where rclpy, launch_testing,
+controller_manager, ur_description or xacro is missing, or the package is not installed.
+"""
+
+import json
+import os
+from pathlib import Path
+import tempfile
+import threading
+import unittest
+
+import numpy as np
+import pytest
+from ros_support import domain_id
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
+launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
+
+from joint_limits_qp.config import load_config  # noqa: E402
+from joint_limits_qp.messages import plan_from_trajectory_msg  # noqa: E402
+from joint_limits_qp.ros.timing import applied_motion  # noqa: E402
+from joint_limits_qp.streaming import hermite  # noqa: E402
+from launch import LaunchDescription  # noqa: E402
+from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
+from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
+import launch_ros.actions  # noqa: E402
+import launch_testing.actions  # noqa: E402, F811
+import launch_testing.asserts  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from test_ros_launch_mock import Listener, SHARE, wait_for  # noqa: E402, I100, I202
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+DOMAIN_ID = domain_id()
+CONFIG = load_config()
+LIMITS = CONFIG.limits
+#: Share of the updates while moving that may get no new position (a hold), %.
+MAX_HELD = 0.1
+#: What JTC wrote against the published plans, rad.
+MATCH = 1e-6
+
+
+@pytest.mark.launch_test
+def generate_test_description():
+    # As the position test: a joint-state timeout of 0.5 s, so that a stall of a loaded machine
+    # does not drop a goal (the timeout's braking is tested in the core).
+    params = Path(tempfile.mkdtemp(prefix='joint_limits_qp_jtc_')) / 'ur5e.yaml'
+    text = (SHARE / 'config' / 'ur5e.yaml').read_text()
+    assert 'state.timeout: 0.1' in text
+    params.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
+    pick_and_place = launch_ros.actions.Node(
+        package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
+        parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
+    return LaunchDescription([
+        SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(str(SHARE / 'launch' / 'ur5e_mock.launch.py')),
+            launch_arguments={'command_interface': 'trajectory', 'log_level': 'warn',
+                              'params_file': str(params)}.items()),
+        pick_and_place,
+        launch_testing.actions.ReadyToTest(),
+    ]), {'pick_and_place': pick_and_place}
+
+
+class Plans:
+    """The plans the controller published, with their arrival here."""
+
+    def __init__(self, node):
+        self.lock = threading.Lock()
+        self.plans = []     # the messages, in order
+        node.create_subscription(JointTrajectory, '/joint_trajectory_controller/joint_trajectory',
+                                 self._on_plan,
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_plan(self, msg):
+        with self.lock:
+            self.plans.append(msg)
+
+
+def fitted_residual(plans, stamp, q):
+    """The smallest max-joint distance of ``q`` from one of ``plans`` near ``stamp``.
+
+    Per plan, the sample time within a millisecond of the stamp that fits the fastest joint
+    (the plan is monotone there over so short a time), then every joint's distance.
+    """
+    best = np.inf
+    for plan in plans:
+        times = stamp + np.linspace(-1e-3, 1e-3, 41)
+        positions, velocities, _ = hermite(plan, times)
+        joint = int(np.argmax(np.abs(velocities).max(axis=0)))
+        if np.abs(velocities[:, joint]).max() < 1e-9:          # at rest: any time fits
+            best = min(best, float(np.abs(positions[20] - q).max()))
+            continue
+        error = positions[:, joint] - q[joint]
+        crossing = np.flatnonzero(np.sign(error[:-1]) != np.sign(error[1:]))
+        for i in crossing:
+            low, high = times[i], times[i + 1]
+            for _ in range(40):                                # bisection to < 1 ns
+                middle = 0.5 * (low + high)
+                value = hermite(plan, middle)[0][joint] - q[joint]
+                if np.sign(value) == np.sign(error[i]):
+                    low = middle
+                else:
+                    high = middle
+            best = min(best, float(np.abs(hermite(plan, 0.5 * (low + high))[0] - q).max()))
+    return best
+
+
+class TestPickAndPlaceThroughJTC(unittest.TestCase):
+
+    def test_goals_reached_the_driver_view_and_the_plans_played(self, proc_info,
+                                                               pick_and_place):
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=DOMAIN_ID)
+        node = rclpy.create_node('jtc_launch_test', context=context)
+        listener = Listener(node)
+        plans = Plans(node)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        try:
+            self.assertTrue(wait_for(lambda: listener.states, 120.0),
+                            'no /joint_states from the broadcaster')
+            self.assertTrue(wait_for(lambda: listener.first('tracking') is not None, 120.0),
+                            'no goal accepted')
+            # The goal sender exits once the last goal is reached (its exit code says how
+            # many were: the test after shutdown); a quick reached -> tracking can pass this
+            # listener's latched depth-1 status subscription unseen.
+            proc_info.assertWaitForShutdown(process=pick_and_place, timeout=300.0)
+            reached = listener.reached()
+            self.assertTrue(reached, 'no goal reached')
+            start, end = listener.first('tracking'), reached[-1]
+        finally:
+            executor.shutdown(timeout_sec=2.0)
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+            spinner.join(timeout=2.0)
+        with listener.lock:
+            states = list(listener.states)
+        with plans.lock:
+            messages = list(plans.plans)
+        every = np.array([q for _, _, q in states])
+        excess = np.maximum(LIMITS.q_min - every, every - LIMITS.q_max).max()
+        self.assertLessEqual(excess, 1e-9, 'a joint state outside the position limits')
+
+        moving = [(stamp, q) for t, stamp, q in states if start <= t <= end]
+        view = applied_motion(np.array([q for _, q in moving]), LIMITS.dq_max,
+                              LIMITS.ddq_max, CONFIG.dt, stamps=[s for s, _ in moving])
+        stamps = np.array([s for s, _ in moving])
+        jitter = np.abs(np.diff(stamps, 2))
+        jitter = jitter[np.diff(stamps)[1:] < 1.5 * CONFIG.dt]
+
+        # What JTC wrote against what was published: the plans as seconds after a whole
+        # second (exact), each state against the last plans stamped before it.
+        origin_ns = int(stamps[0]) * 1_000_000_000
+        decoded = [plan_from_trajectory_msg(msg, CONFIG.joint_names, origin_ns)
+                   for msg in messages]
+        starts = np.array([plan.times[0] for plan in decoded])
+        residuals = []
+        for stamp, q in moving[::7]:              # a seventh of the updates: enough to judge
+            at = stamp - origin_ns * 1e-9
+            last = int(np.searchsorted(starts, at)) - 1
+            if last < 0:
+                continue
+            residuals.append(fitted_residual(decoded[max(0, last - 8):last + 1], at, q))
+        residuals = np.array(residuals)
+        held_share = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
+        print(f"\ndriver view (trajectory interface), {view['samples']} updates while moving: "
+              f"{view['steps_over']} over dq_max dt (worst {view['worst_step_ratio']:.3g}), "
+              f"{view['held_while_moving']} without a new position ({held_share:.3f} %), "
+              f"{view['share_second_differences_over']:.2f} % over ddq_max dt^2 by update "
+              f"index (worst {view['worst_second_difference_ratio']:.3g} x; update-time "
+              f'second differences p99 {np.percentile(jitter, 99) * 1e6:.0f} us), '
+              f"{view['gaps']} lost; {len(messages)} plans; JTC's positions against the plans "
+              f'(fitted sample time): worst {residuals.max():.2g} rad over '
+              f'{residuals.size} updates')
+        report = os.environ.get('JOINT_LIMITS_QP_DRIVER_VIEW_REPORT')
+        if report:
+            with open(report, 'a') as out:
+                out.write(json.dumps(dict(view, trigger='trajectory', realtime=False,
+                                          plan_residual=float(residuals.max()))) + '\n')
+        self.assertGreater(view['samples'], 1000)
+        self.assertEqual(view['steps_over'], 0, view)
+        self.assertLessEqual(held_share, MAX_HELD, view)
+        self.assertGreater(residuals.size, 100)
+        self.assertLessEqual(float(residuals.max()), MATCH)
+
+
+@launch_testing.post_shutdown_test()
+class TestAfterShutdown(unittest.TestCase):
+
+    def test_the_goal_sender_reached_every_goal(self, proc_info, pick_and_place):
+        launch_testing.asserts.assertExitCodes(proc_info, process=pick_and_place)
