@@ -351,6 +351,13 @@ class ControlLoop:
         """``(q_cmd, dq_cmd)`` copies, or ``None`` before the first valid joint state."""
         return None if self._q is None else (self._q.copy(), self._dq.copy())
 
+    def measured_positions(self, measured) -> Optional[np.ndarray]:
+        """The positions of a joint state in the loop's joint order, or ``None`` (never raises)."""
+        try:
+            return self._order.order(measured)[0]
+        except Exception:   # noqa: B902 - any malformed sample is the step's to judge
+            return None
+
     def continue_from(self, t: float, q, dq, ddq) -> bool:
         """Take ``(q, dq, ddq)`` as the commanded state: where the arm is on the braking plan.
 

@@ -87,6 +87,13 @@ def generate_launch_description():
             description='trajectory interface: how late (s) a plan may reach the controller '
                         'manager and change nothing already played'),
         DeclareLaunchArgument(
+            'command_topic', default_value='/forward_position_controller/commands',
+            description="the controller's position commands (remapped; bench-node puts its "
+                        'fault relay between)'),
+        DeclareLaunchArgument(
+            'trajectory_topic', default_value='/joint_trajectory_controller/joint_trajectory',
+            description="the controller's plans (remapped, as command_topic)"),
+        DeclareLaunchArgument(
             'step_trigger', default_value='joint_state',
             description='when the controller steps: joint_state (on each /joint_states of the '
                         'broadcaster, the default) or timer (a timer at rate)'),
@@ -170,6 +177,10 @@ def generate_launch_description():
                                                     value_type=str),
                 'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
                                                value_type=bool)}],
+            remappings=[
+                ('/forward_position_controller/commands', LaunchConfiguration('command_topic')),
+                ('/joint_trajectory_controller/joint_trajectory',
+                 LaunchConfiguration('trajectory_topic'))],
             arguments=['--realtime-priority', LaunchConfiguration('realtime_priority'),
                        '--cpus', LaunchConfiguration('cpus')],
             ros_arguments=['--log-level', log_level], output='screen',

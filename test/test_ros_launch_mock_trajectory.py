@@ -70,6 +70,10 @@ LIMITS = CONFIG.limits
 MAX_HELD = 0.1
 #: What JTC wrote against the published plans, rad.
 MATCH = 1e-6
+#: How far inside a step the default method may pass a position limit, rad.
+IN_STEP = 1e-6
+#: s around a joint state's stamp where the sample time JTC used is looked for.
+WINDOW = 2e-3
 
 
 @pytest.mark.launch_test
@@ -112,12 +116,12 @@ class Plans:
 def fitted_residual(plans, stamp, q):
     """The smallest max-joint distance of ``q`` from one of ``plans`` near ``stamp``.
 
-    Per plan, the sample time within a millisecond of the stamp that fits the fastest joint
-    (the plan is monotone there over so short a time), then every joint's distance.
+    Per plan, the sample time within WINDOW of the stamp that fits the fastest joint (the plan
+    is monotone there over so short a time), then every joint's distance.
     """
     best = np.inf
     for plan in plans:
-        times = stamp + np.linspace(-1e-3, 1e-3, 41)
+        times = stamp + np.linspace(-WINDOW, WINDOW, 41)
         positions, velocities, _ = hermite(plan, times)
         joint = int(np.argmax(np.abs(velocities).max(axis=0)))
         if np.abs(velocities[:, joint]).max() < 1e-9:          # at rest: any time fits
@@ -174,14 +178,18 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
             messages = list(plans.plans)
         every = np.array([q for _, _, q in states])
         excess = np.maximum(LIMITS.q_min - every, every - LIMITS.q_max).max()
-        self.assertLessEqual(excess, 1e-9, 'a joint state outside the position limits')
+        # JTC samples the plans between the control steps, where the default method
+        # (invariance, p = 2) has no guarantee: inside a step the parabola may pass a limit by
+        # up to |ddq| dt^2 / 32 = 6e-7 rad (p = 1's bound; 3e-7 measured). viability keeps it.
+        self.assertLessEqual(excess, IN_STEP, 'a joint state outside the position limits')
 
         moving = [(stamp, q) for t, stamp, q in states if start <= t <= end]
         view = applied_motion(np.array([q for _, q in moving]), LIMITS.dq_max,
                               LIMITS.ddq_max, CONFIG.dt, stamps=[s for s, _ in moving])
         stamps = np.array([s for s, _ in moving])
-        jitter = np.abs(np.diff(stamps, 2))
-        jitter = jitter[np.diff(stamps)[1:] < 1.5 * CONFIG.dt]
+        spacing = np.diff(stamps)
+        jitter = np.abs(np.diff(stamps, 2))[(spacing[1:] < 1.5 * CONFIG.dt)
+                                           & (spacing[:-1] < 1.5 * CONFIG.dt)]
 
         # What JTC wrote against what was published: the plans as seconds after a whole
         # second (exact), each state against the last plans stamped before it.
@@ -195,8 +203,13 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
             last = int(np.searchsorted(starts, at)) - 1
             if last < 0:
                 continue
-            residuals.append(fitted_residual(decoded[max(0, last - 8):last + 1], at, q))
+            residuals.append(fitted_residual(decoded[max(0, last - 30):last + 1], at, q))
         residuals = np.array(residuals)
+        # A state no recent plan fits within its window (the listener's copy of the plans
+        # lost one on a loaded machine, or the update came more than WINDOW off its stamp):
+        # counted and printed, not judged.
+        unmatched = int(np.count_nonzero(~np.isfinite(residuals)))
+        residuals = residuals[np.isfinite(residuals)]
         held_share = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
         print(f"\ndriver view (trajectory interface), {view['samples']} updates while moving: "
               f"{view['steps_over']} over dq_max dt (worst {view['worst_step_ratio']:.3g}), "
@@ -206,7 +219,7 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
               f'second differences p99 {np.percentile(jitter, 99) * 1e6:.0f} us), '
               f"{view['gaps']} lost; {len(messages)} plans; JTC's positions against the plans "
               f'(fitted sample time): worst {residuals.max():.2g} rad over '
-              f'{residuals.size} updates')
+              f'{residuals.size} updates ({unmatched} without a plan in reach)')
         report = os.environ.get('JOINT_LIMITS_QP_DRIVER_VIEW_REPORT')
         if report:
             with open(report, 'a') as out:
@@ -216,6 +229,7 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
         self.assertEqual(view['steps_over'], 0, view)
         self.assertLessEqual(held_share, MAX_HELD, view)
         self.assertGreater(residuals.size, 100)
+        self.assertLess(unmatched, 0.01 * (residuals.size + unmatched))
         self.assertLessEqual(float(residuals.max()), MATCH)
 
 

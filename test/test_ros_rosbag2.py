@@ -64,6 +64,7 @@ from joint_limits_qp.topics import (  # noqa: E402
     JOINT_STATES_TOPIC,
     STATUS_TOPIC,
     TOPIC_TYPES,
+    TRAJECTORY_TOPIC,
 )
 from mcap.reader import make_reader  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -137,7 +138,7 @@ def test_ros2_bag_info_reads_distro_and_counts(bags, which):
     assert re.search(rf'Messages:\s+{sum(counts.values())}\b', text)
     found = dict(re.findall(r'Topic: (\S+) \| Type: \S+ \| Count: (\d+)', text))
     assert {topic: int(count) for topic, count in found.items()} == counts
-    assert set(counts) == set(TOPIC_TYPES)
+    assert set(counts) == set(TOPIC_TYPES) - {TRAJECTORY_TOPIC}    # the position interface
 
 
 def test_rosbag2_metadata_has_the_recorded_qos_and_hashes(bags):

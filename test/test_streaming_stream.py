@@ -125,26 +125,47 @@ def test_a_plan_arriving_late_joins_within_the_derived_bound(model, late_periods
     dq_max, ddq_max = symmetric_limits(config.limits)
     hardware = Recorded(config.joint_names, HOME, dt, dq_max=dq_max, ddq_max=ddq_max)
     simulator = Simulator(loop, hardware, latency=latency, margin=0.004)
-    committed = {}          # each plan's end of the committed part: its continuation starts
+    lineage = {}      # id(plan) -> (id of the plan it was made from, time up to which they agree)
+    stream = simulator.stream
 
-    def send(t, plan, send=simulator.wire.send):
-        committed[id(plan)] = simulator.stream.time
-        send(t, plan)
-    simulator.wire.send = send
+    def commit(t, takeover, state, next_state, commit=stream.commit):
+        parent = stream.plan
+        plan = commit(t, takeover, state, next_state)
+        lineage[id(plan)] = (id(parent) if parent is not None else None, takeover.time)
+        return plan
+    stream.commit = commit
     for k in range(int(1.2 / dt)):
         simulator.tick(drive_goal(model, config) if k == 0 else None)
     spread = config.limits.ddq_max - config.limits.ddq_min
     joins = 0
     for at, old, new in hardware.switches:
         sample = at + dt
-        tau = max(sample - committed[id(old)], 0.0)
+        # Where the two plans part (each plan agrees with the one it was made from up to its
+        # takeover, so two plans agree up to the earliest takeover on the way to their common
+        # ancestor): from there both are motions within the acceleration limits.
+        tau = max(sample - agree_until(lineage, old, new), 0.0)
         jump = np.abs(hermite(new, sample)[0] - hermite(old, sample)[0])
         assert (jump <= spread * tau * tau / 2.0 + 1e-12).all(), (at, tau, jump)
-        joins += tau > 0.0 and jump.max() > 1e-9
+        joins += jump.max() > 1e-9
     assert joins > 0            # some joins did take over from a continuation
     view = hardware.driver_view
     if late_periods <= 5:
         assert view.steps_over == 0
+
+
+def agree_until(lineage, a, b) -> float:
+    """The time up to which plans ``a`` and ``b`` agree, from their lineage."""
+    def ancestors(plan_id):
+        chain, until = {}, math.inf
+        while plan_id is not None:
+            chain[plan_id] = until
+            parent, takeover = lineage.get(plan_id, (None, -math.inf))
+            until = min(until, takeover)
+            plan_id = parent
+        return chain
+    first, second = ancestors(id(a)), ancestors(id(b))
+    common = [min(first[k], second[k]) for k in first if k in second]
+    return max(common) if common else -math.inf
 
 
 @pytest.mark.parametrize('stall', (0.1, 0.5, 2.0))
@@ -160,6 +181,34 @@ def test_a_stall_never_yields_a_rejected_or_jumping_plan(model, stall):
     assert (hardware.position[LIFT] <= config.limits.q_max[LIFT] + 1e-12)
     assert simulator.stream.late_takeovers >= 2
     assert results[-1].status in ('tracking', 'reached')
+
+
+def test_a_transport_stall_is_seen_in_the_joint_states_and_joined_without_a_jump(model):
+    # 100 ms in which no plan reaches the controller while the loop runs on: the joint states
+    # show the last plan's continuation played, the stream goes on from it, and the plans that
+    # arrive after the stall join it.
+    latency = Latency(holds=((0.25, 0.1),))
+    config, simulator, hardware, results = drive(model, latency=latency, seconds=0.9)
+    assert simulator.stream.diverged >= 1
+    view = hardware.driver_view
+    assert view.steps_over == 0
+    assert view.worst_second_difference_ratio <= 1.0 + 1e-6
+    assert hardware.position[LIFT] <= config.limits.q_max[LIFT] + 1e-12
+    # Without the joint states' word (observe off), the same stall jumps on arrival.
+    config, simulator, hardware, _ = drive_blind(model, latency)
+    assert hardware.driver_view.worst_second_difference_ratio > 10.0
+
+
+def drive_blind(model, latency):
+    config = load_config(overrides=OVERRIDES + ['method=viability'])
+    loop = ControlLoop.from_config(config, model=model)
+    dq_max, ddq_max = symmetric_limits(config.limits)
+    hardware = Recorded(config.joint_names, HOME, config.dt, dq_max=dq_max, ddq_max=ddq_max)
+    simulator = Simulator(loop, hardware, latency=latency)
+    simulator.stream.observe = lambda stamp, q: False
+    for k in range(int(0.9 / config.dt)):
+        simulator.tick(drive_goal(model, config) if k == 0 else None)
+    return config, simulator, hardware, None
 
 
 def test_the_position_interface_holds_where_the_trajectory_interface_plays_on(model):

@@ -57,6 +57,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Optional
 
 import numpy as np
 import rclpy
@@ -65,6 +66,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from .bench_relay import FaultyRelay
+from ..sim.latency import Latency
 from ..timing import applied_motion, names_to_order, TimingStats
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -542,29 +545,83 @@ def realtime_threads(pid, priority: int) -> int:
     return count
 
 
+#: The faults ``--faults`` injects at the controller's output (the relay's): every 20th
+#: command 5 ms late, 1 % lost, one 100 ms transport stall 10 s after the first command.
+FAULTS = Latency(late_every=20, late_delay=0.005, drop_rate=0.01, stalls=((10.0, 0.1),),
+                 seed=7)
+
+
+def sample_time_view(positions, stamps, ddq_max, tolerance: float = 1e-6) -> dict:
+    """Second differences at the updates' own times (their stamps), against ``ddq_max``.
+
+    ``2 ((q2 - q1) / h2 - (q1 - q0) / h1) / (h1 + h2)`` for the spacings ``h`` of the stamps:
+    what a plan sampled at jittering times looks like at those times, where the differences
+    by update index (``applied_motion``) take every spacing as one period. Spacings above 1.5
+    periods (a lost joint state) are left out. Also the stamps' own second differences (the
+    update-time jitter), p99.
+    """
+    q = np.asarray(positions, dtype=float)
+    t = np.asarray(stamps, dtype=float)
+    if len(q) < 3:
+        return {'share_over': 0.0, 'worst_ratio': 0.0, 'update_jitter_p99_us': 0.0}
+    h = np.diff(t)
+    ok = (h[1:] < 1.5 * PERIOD) & (h[:-1] < 1.5 * PERIOD) & (h[1:] > 0) & (h[:-1] > 0)
+    h1, h2 = h[:-1][ok], h[1:][ok]
+    step1 = np.diff(q, axis=0)[:-1][ok]
+    step2 = np.diff(q, axis=0)[1:][ok]
+    acceleration = 2.0 * (step2 / h2[:, None] - step1 / h1[:, None]) / (h1 + h2)[:, None]
+    ratio = (np.abs(acceleration) / np.asarray(ddq_max, dtype=float)).max(axis=1)
+    jitter = np.abs(np.diff(t, 2))[ok]
+    return {'share_over': float(100.0 * np.mean(ratio > 1.0 + tolerance)) if len(ratio) else 0.0,
+            'worst_ratio': float(ratio.max()) if len(ratio) else 0.0,
+            'update_jitter_p99_us': float(np.percentile(jitter, 99) * 1e6) if len(jitter)
+            else 0.0}
+
+
 def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
-             manager_priority: int = 0) -> dict:
+             manager_priority: int = 0, interface: str = 'position',
+             faults: Optional[Latency] = None) -> dict:
     """One pick-and-place against the mock hardware (see the module); the figures."""
     from ..config import load_config
 
-    limits = load_config().limits
+    config = load_config()
+    limits = config.limits
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
-    observer = MockObserver(load_config().joint_names, context=context)
+    observer = MockObserver(config.joint_names, context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(observer)
+    relay = None
+    arguments = [f'command_interface:={interface}']
+    if faults is not None:
+        if interface == 'trajectory':
+            from trajectory_msgs.msg import JointTrajectory
+
+            from .conversions import TRAJECTORY_QOS, TRAJECTORY_TOPIC
+            relay = FaultyRelay(JointTrajectory, '/bench/joint_trajectory', TRAJECTORY_TOPIC,
+                                faults, TRAJECTORY_QOS, context=context)
+            arguments.append('trajectory_topic:=/bench/joint_trajectory')
+        else:
+            from std_msgs.msg import Float64MultiArray
+
+            from .conversions import COMMAND_QOS, COMMAND_TOPIC
+            relay = FaultyRelay(Float64MultiArray, '/bench/commands', COMMAND_TOPIC, faults,
+                                COMMAND_QOS, context=context)
+            arguments.append('command_topic:=/bench/commands')
+        executor.add_node(relay)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     launch = subprocess.Popen(
         ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', f'step_trigger:={trigger}',
          'pick_and_place:=true', 'log_level:=warn', 'timing_window:=100000',
-         *launch_arguments],
+         *arguments, *launch_arguments],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         start_new_session=True)
     try:
         if not _wait(lambda: observer.first('tracking') is not None, 120.0):
-            raise RuntimeError(f'no goal accepted within 120 s (trigger {trigger})')
+            raise RuntimeError(f'no goal accepted within 120 s (trigger {trigger}, interface '
+                               f'{interface})')
         start = observer.first('tracking')
         pid = find_process(launch.pid, 'lib/joint_limits_qp/controller')
         if manager_priority:
@@ -579,8 +636,12 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     finally:
         stop(launch)
         stop_group(launch.pid)
+        if relay is not None:
+            relay.close()
         executor.shutdown(timeout_sec=2.0)
         observer.destroy_node()
+        if relay is not None:
+            relay.destroy_node()
         rclpy.try_shutdown(context=context)
         spinner.join(timeout=2.0)
     with observer.lock:
@@ -589,13 +650,20 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     stamps = np.array([stamp for stamp, _ in states])
     positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
     view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
+    view['held_share_percent'] = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
+    at_stamps = sample_time_view(positions, stamps, limits.ddq_max)
     excess = (np.maximum(limits.q_min - positions, positions - limits.q_max).max()
               if len(positions) else float('nan'))
     keys = ('steps', 'deadline_misses', 'late_ticks', 'timer_period_p50_us',
             'timer_period_p99_us', 'timer_period_p999_us', 'timer_period_max_us',
             'callback_cpu_p50_us', 'callback_cpu_p99_us', 'callback_duration_p99_us',
-            'watchdog_steps', 'joint_states_deferred', 'step_exceptions', 'solve_time_us')
+            'watchdog_steps', 'joint_states_deferred', 'step_exceptions', 'solve_time_us',
+            'late_takeovers', 'periods_late', 'steps_ahead', 'latency_margin_ms')
+    delay_ms = PERIOD * 1e3 + (config.latency_margin * 1e3 if interface == 'trajectory' else 0.0)
     return {
+        'interface': interface, 'faults': faults is not None,
+        'relay': relay.counts() if relay is not None else None,
+        'command_delay_ms': delay_ms, 'at_sample_times': at_stamps,
         'trigger': trigger, 'goals_reached': observer.reached(), 'all_goals': done,
         'moving_s': end - start, 'cpu_share_percent': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
         'position_limit_excess_rad': float(excess),
@@ -604,7 +672,59 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     }
 
 
+def run_echo(domain_id: int, seconds: float) -> dict:
+    """The echo node against the mock (no controller): the floor of the position chain."""
+    from ..config import load_config
+
+    config = load_config()
+    limits = config.limits
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    observer = MockObserver(config.joint_names, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(observer)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    launch = subprocess.Popen(
+        ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', 'controller:=false',
+         'log_level:=warn'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    echo = None
+    try:
+        if not _wait(lambda: len(observer.states) > 100, 120.0):
+            raise RuntimeError('no joint states from the mock within 120 s')
+        echo = subprocess.Popen(
+            [sys.executable, '-c', 'from joint_limits_qp.ros.bench_relay import echo_main; '
+             'echo_main()'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True)
+        time.sleep(3.0)
+        start = time.monotonic()
+        time.sleep(seconds)
+        end = time.monotonic()
+    finally:
+        stop(echo)
+        stop(launch)
+        stop_group(launch.pid)
+        executor.shutdown(timeout_sec=2.0)
+        observer.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(timeout=2.0)
+    with observer.lock:
+        states = [(stamp, q) for t, stamp, q in observer.states if start <= t <= end]
+    stamps = np.array([stamp for stamp, _ in states])
+    positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
+    view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
+    view['held_share_percent'] = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
+    return {'interface': 'echo', 'trigger': 'joint_state', 'driver_view': view,
+            'moving_s': end - start, 'command_delay_ms': PERIOD * 1e3,
+            'at_sample_times': sample_time_view(positions, stamps, limits.ddq_max)}
+
+
 MOCK_ROWS = (
+    ('interface', 'command interface'),
+    ('faults', 'faults at the output'),
+    ('command_delay_ms', 'command delay, ms'),
     ('goals_reached', 'goals reached'),
     ('controller.timer_period_p50_us', 'step period p50, us'),
     ('controller.timer_period_p99_us', 'step period p99, us'),
@@ -623,6 +743,12 @@ MOCK_ROWS = (
     ('driver_view.share_second_differences_over', '% updates > ddq_max'),
     ('driver_view.worst_second_difference_ratio', 'worst / ddq_max'),
     ('driver_view.held_while_moving', 'updates w/o new command'),
+    ('driver_view.held_share_percent', '% updates held'),
+    ('at_sample_times.share_over', '% > ddq_max at stamps'),
+    ('at_sample_times.worst_ratio', 'worst / ddq_max at stamps'),
+    ('at_sample_times.update_jitter_p99_us', 'update jitter p99, us'),
+    ('controller.late_takeovers', 'late takeovers'),
+    ('controller.steps_ahead', 'steps ahead (skipped)'),
     ('driver_view.gaps', 'lost joint states'),
 )
 
@@ -659,18 +785,28 @@ def main_mock(args, machine, result) -> int:
         try:
             time.sleep(1.0 if hog else 0.0)
             empty = run_empty(args.empty_duration, args.domain_id)
+            if args.echo:
+                print(f'echo{" +hog" if hog else ""}: the position chain without a step',
+                      file=sys.stderr, flush=True)
+                run = run_echo(args.domain_id, args.echo_duration)
+                run.update(label=f'echo{" +hog" if hog else ""}', hog=bool(hog))
+                result['runs'].append(run)
             for repeat in range(args.repeat):
-                for trigger in args.trigger:
-                    label = f'{trigger}{" +hog" if hog else ""}'
-                    print(f'{label}: pick-and-place on the mock hardware', file=sys.stderr,
-                          flush=True)
-                    run = run_mock(trigger, args.domain_id, args.duration,
-                                   args.launch_argument, args.manager_priority)
-                    run.update(label=label, hog=bool(hog), repeat=repeat,
-                               empty_cpu_share_percent=empty['cpu_share_percent'],
-                               empty=empty)
-                    failures += not run['all_goals']
-                    result['runs'].append(run)
+                for interface in args.interface:
+                    for faults in args.faults:
+                        for trigger in args.trigger:
+                            label = (f'{interface[:4]} {trigger[:5]}{" +hog" if hog else ""}'
+                                     f'{" +faults" if faults else ""}')
+                            print(f'{label}: pick-and-place on the mock hardware',
+                                  file=sys.stderr, flush=True)
+                            run = run_mock(trigger, args.domain_id, args.duration,
+                                           args.launch_argument, args.manager_priority,
+                                           interface, FAULTS if faults else None)
+                            run.update(label=label, hog=bool(hog), repeat=repeat,
+                                       empty_cpu_share_percent=empty['cpu_share_percent'],
+                                       empty=empty)
+                            failures += not run['all_goals']
+                            result['runs'].append(run)
         finally:
             stop(hog_process, signal.SIGTERM)
     machine['load_average_end'] = _load()
@@ -770,6 +906,18 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='step triggers to run (mock; default both)')
     parser.add_argument('--hog', nargs='+', type=int, choices=(0, 1), default=[0, 1],
                         help='without (0) and with (1) a busy loop on core 0 (mock)')
+    parser.add_argument('--interface', nargs='+', choices=('position', 'trajectory'),
+                        default=['position', 'trajectory'],
+                        help='command interfaces to run (mock; default both)')
+    parser.add_argument('--faults', nargs='+', type=int, choices=(0, 1), default=[0],
+                        help="without (0) and with (1) faults at the controller's output: "
+                             'every 20th command 5 ms late, 1 %% lost, one 100 ms stall '
+                             '(mock; default 0)')
+    parser.add_argument('--echo', action='store_true',
+                        help='also the echo node (mock): each joint state answered with a '
+                             'position, no step: the floor of the position chain')
+    parser.add_argument('--echo-duration', type=float, default=20.0,
+                        help='run of the echo node, s (default 20)')
     parser.add_argument('--repeat', type=int, default=1, help='runs of each (mock)')
     parser.add_argument('--launch-argument', action='append', default=[],
                         metavar='NAME:=VALUE',

@@ -50,6 +50,8 @@ class Latency:
         drop_rate: share of messages lost, in [0, 1).
         stalls: ``(start, duration)`` pairs, s: the controller runs no step in
             ``[start, start + duration)`` (its next step takes the newest joint state).
+        holds: ``(start, duration)`` pairs, s: the transport stalls; the messages published
+            in ``[start, start + duration)`` arrive at its end (the controller runs on).
         update_jitter: standard deviation of the hardware updates' times around ``k dt``, s
             (a controller manager's wake-up jitter; at most half a period is drawn).
         seed: of the random draws (the same seed, the same run).
@@ -61,6 +63,7 @@ class Latency:
     late_delay: float = 0.0
     drop_rate: float = 0.0
     stalls: Tuple[Tuple[float, float], ...] = ()
+    holds: Tuple[Tuple[float, float], ...] = ()
     update_jitter: float = 0.0
     seed: int = 0
 
@@ -76,13 +79,14 @@ class Latency:
         if not (isinstance(self.drop_rate, (int, float)) and 0.0 <= self.drop_rate < 1.0):
             raise InvalidParameterError(
                 f'latency drop_rate must be in [0, 1), got {self.drop_rate!r}')
-        stalls = tuple((float(a), float(b)) for a, b in self.stalls)
-        for start, duration in stalls:
-            if not (math.isfinite(start) and math.isfinite(duration) and duration > 0.0):
-                raise InvalidParameterError(
-                    f'latency stall ({start!r}, {duration!r}): needs a finite start and a '
-                    'duration > 0 s')
-        object.__setattr__(self, 'stalls', stalls)
+        for name in ('stalls', 'holds'):
+            pairs = tuple((float(a), float(b)) for a, b in getattr(self, name))
+            for start, duration in pairs:
+                if not (math.isfinite(start) and math.isfinite(duration) and duration > 0.0):
+                    raise InvalidParameterError(
+                        f'latency {name[:-1]} ({start!r}, {duration!r}): needs a finite start '
+                        'and a duration > 0 s')
+            object.__setattr__(self, name, pairs)
 
     @property
     def lockstep(self) -> bool:
@@ -102,12 +106,14 @@ class Latency:
         """
         values = {}
         stalls: List[Tuple[float, float]] = []
+        holds: List[Tuple[float, float]] = []
         for item in filter(None, (part.strip() for part in text.split(','))):
             key, _, value = item.partition('=')
             try:
-                if key == 'stall':
+                if key in ('stall', 'hold'):
                     start, _, duration = value.partition(':')
-                    stalls.append((float(start), float(duration)))
+                    (stalls if key == 'stall' else holds).append((float(start),
+                                                                  float(duration)))
                 elif key in ('late_every', 'seed'):
                     values[key] = int(value)
                 elif key in ('delay', 'jitter', 'late_delay', 'drop_rate', 'update_jitter'):
@@ -115,10 +121,11 @@ class Latency:
                 else:
                     raise InvalidParameterError(
                         f'latency: unknown key {key!r} (delay, jitter, late_every, late_delay, '
-                        'drop_rate, stall=START:DURATION, update_jitter, seed)')
+                        'drop_rate, stall=START:DURATION, hold=START:DURATION, update_jitter, '
+                        'seed)')
             except ValueError:
                 raise InvalidParameterError(f'latency: {item!r} is not KEY=NUMBER') from None
-        return cls(stalls=tuple(stalls), **values)
+        return cls(stalls=tuple(stalls), holds=tuple(holds), **values)
 
 
 class Wire:
@@ -151,6 +158,9 @@ class Wire:
         if latency.late_every and self._sent % latency.late_every == 0:
             delay += latency.late_delay
         arrival = max(t + delay, self._last_arrival)      # in order
+        for start, duration in latency.holds:
+            if start <= t < start + duration:
+                arrival = max(arrival, start + duration)
         self._last_arrival = arrival
         heapq.heappush(self._queue, (arrival, self._sent, message))
 

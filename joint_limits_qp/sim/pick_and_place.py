@@ -43,6 +43,16 @@ Outputs in ``--out DIR``:
   slack), ``simulated_time_s``,
   ``wall_time_s`` and ``real_time_factor``.
 
+``--command-interface position trajectory`` runs the task once with each command interface
+(the controller section's ``command_interface``: positions held by the fake
+forward_position_controller when late, or plans played on by the fake
+joint_trajectory_controller, :mod:`joint_limits_qp.streaming`), each into ``DIR/<interface>/``,
+and prints them side by side; ``--latency`` puts a
+:class:`~joint_limits_qp.sim.latency.Latency` between the controller and the hardware (late,
+lost and held messages, stalls of the controller, jitter of the updates). The summary then
+also has ``command_interface``, ``latency``, ``hardware`` (the fake hardware's counters),
+``steps_missed`` and ``stream`` (the plans' late takeovers and the plans taken over from).
+
 ``--ignore-task-limits`` enforces only the robot's own limits (+-2 pi, elbow +-pi) while the
 summary still measures against the task limits: how far the same task would go past them.
 """
@@ -78,6 +88,16 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help="enforce only the robot's own position limits and measure the "
                              'excursion past the task limits')
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
+    parser.add_argument('--command-interface', nargs='+', choices=('position', 'trajectory'),
+                        default=None, metavar='INTERFACE',
+                        help="position and/or trajectory (default: the configuration's); with "
+                             'both, each run in a subfolder and a table side by side')
+    parser.add_argument('--latency', default='', metavar='KEY=VALUE,...',
+                        help='the controller output\'s faults, e.g. "late_every=20,'
+                             'late_delay=0.005,drop_rate=0.01,hold=10:0.1,update_jitter=0.0001"'
+                             ' (delay, jitter, late_every, late_delay, drop_rate, '
+                             'stall=START:DURATION of the controller, hold=START:DURATION of '
+                             'the transport, update_jitter, seed; default: lockstep)')
 
 
 def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
@@ -96,6 +116,7 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         ConfigError: a bad configuration or override.
         InvalidParameterError: an unknown method.
     """
+    import dataclasses
     import json
 
     import numpy as np
@@ -171,6 +192,17 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
         'driver_view': {**hardware.driver_view.as_dict(),
                         'tolerance': DRIVER_VIEW_TOLERANCE},
         'limits_enforced': 'robot' if ignore_task_limits else 'task',
+        'command_interface': command_interface,
+        'latency': dataclasses.asdict(latency) if latency is not None else None,
+        'hardware': hardware.stats._asdict(),
+        'steps_missed': simulator.steps_missed,
+        'stream': {} if simulator.stream is None else {
+            'latency_margin_s': simulator.stream.margin,
+            'late_takeovers': simulator.stream.late_takeovers,
+            'periods_late': simulator.stream.periods_late,
+            'steps_ahead': simulator.stream.skipped,
+            'late_seen': simulator.stream.late_seen,
+            'diverged': simulator.stream.diverged},
         'constraints': [c.name for c in loop.constraints],
         'slack_steps': loop.slack_steps,
         'simulated_time_s': simulated,
@@ -233,10 +265,46 @@ def plot_figure(trace, config, outcomes, path, title=''):
     plt.close(fig)
 
 
+#: The rows of the side-by-side table: label, and how to read it from a summary.
+COMPARISON = (
+    ('goals reached', lambda s: f"{s['goals_reached']}/{s['goals_total']}"),
+    ('largest violation, rad', lambda s: f"{max(j['max_violation_rad'] for j in s['joints'].values()):.3g}"),  # noqa: E501
+    ('updates > dq_max dt', lambda s: str(s['driver_view']['steps_over'])),
+    ('worst step / dq_max dt', lambda s: f"{s['driver_view']['worst_step_ratio']:.3g}"),
+    ('updates > ddq_max dt^2', lambda s: str(s['driver_view']['second_differences_over'])),
+    ('worst / ddq_max dt^2', lambda s: f"{s['driver_view']['worst_second_difference_ratio']:.3g}"),  # noqa: E501
+    ('updates without a command', lambda s: str(s['hardware']['steps_without_command'])),
+    ('steps not run', lambda s: str(s['steps_missed'])),
+    ('late takeovers', lambda s: str(s['stream'].get('late_takeovers', '-'))),
+    ("taken over from JTC's plan", lambda s: str(s['stream'].get('diverged', '-'))),
+    ('step p50 / max, us', lambda s: f"{s['step_time_us']['p50']:.0f} / {s['step_time_us']['max']:.0f}"),  # noqa: E501
+)
+
+
 def run(args) -> int:
+    from .latency import Latency
+
+    latency = Latency.parse(args.latency) if args.latency else None
+    interfaces = args.command_interface or [None]
+    if len(interfaces) > 1:
+        summaries = []
+        for interface in interfaces:
+            summary, _, _ = run_pick_and_place(
+                args.config, args.method, args.overrides, args.out / interface,
+                args.ignore_task_limits, figure=not args.no_figure,
+                command_interface=interface, latency=latency)
+            summaries.append(summary)
+        print(f'pick-and-place with {summaries[0]["method"]}, '
+              f'{"latency " + args.latency if args.latency else "lockstep"}:')
+        print(f'{"":<30}' + ''.join(f'{s["command_interface"]:>16}' for s in summaries))
+        for label, read in COMPARISON:
+            print(f'{label:<30}' + ''.join(f'{read(s):>16}' for s in summaries))
+        print(f'  bags and summaries: {args.out}/<interface>/')
+        return 0
     out = args.out
     summary, _, _ = run_pick_and_place(args.config, args.method, args.overrides, out,
-                                       args.ignore_task_limits, figure=not args.no_figure)
+                                       args.ignore_task_limits, figure=not args.no_figure,
+                                       command_interface=interfaces[0], latency=latency)
     print(f'pick-and-place with {summary["method"]} '
           f'({summary["limits_enforced"]} limits enforced): '
           f'{summary["goals_reached"]}/{summary["goals_total"]} goals reached')

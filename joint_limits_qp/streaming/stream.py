@@ -59,10 +59,20 @@ where it starts or falls out of that window:
   after a delay, watchdog steps): the step is skipped, its plan would only be further ahead.
 
 **A message that arrives later than the margin** (after it was published: the network, the
-controller manager's executor; the controller cannot know) finds JTC on the continuation of
-the last plan it got, and the messages after it, delivered in order, queue behind it. When
+controller manager's executor) finds JTC on the continuation of the last plan it got, and the
+messages after it, delivered in order, queue behind it. The joint states tell: each one is
+compared with the newest plan around its stamp (:meth:`PlanStream.observe`; the range the plan
+covers within :data:`OBSERVE_WINDOW` of the stamp, which the controller manager's wake-up
+jitter needs); one that is off it by more than :data:`OBSERVE_TOLERANCE` but on an older plan
+says JTC plays that one. Once it has played that plan's continuation for :data:`ADOPT_AFTER`
+(its coast: a transport stall, not a message a few periods late, whose followers are already
+on their way and would then be the ones that do not fit), the stream takes over from that
+continuation as from a late step, so that the plans that arrive once the stall is over join
+what was played (the backlog, delivered in order, collapses to its newest in the controller's
+one-message buffer). When
 JTC has played :math:`\tau` s of that continuation (braking from the state at its start) and
-the newest plan arrives (which followed the QP from the same state), the two differ by at most
+the newest plan arrives before that was seen (which followed the QP from the same state), the
+two differ by at most
 what two motions from one state with accelerations within the limits can,
 
 .. math::
@@ -78,6 +88,7 @@ periods in ``test/test_streaming_stream.py``). A stall of the controller itself 
 case: the step knows it is late and takes over from the continuation, with no jump at all.
 """
 
+from collections import deque
 import math
 from typing import NamedTuple, Optional
 
@@ -91,6 +102,16 @@ from ..errors import InvalidParameterError
 _KNOT_GAP = 1e-6
 #: s for which the continuation of a step's plan keeps each joint's velocity (see the module).
 COAST = 0.02
+#: A joint state is on a plan if within this (rad) of what the plan covers ...
+OBSERVE_TOLERANCE = 1e-6
+#: ... within this (s) of the state's stamp (the update-time jitter: p99 70-165 us measured).
+OBSERVE_WINDOW = 5e-4
+#: Plans kept to find the one JTC plays (a second at 500 Hz).
+HISTORY = 500
+#: s of a plan's continuation played before the stream takes over from it (see the module).
+ADOPT_AFTER = COAST
+#: How far back (s) the plan the controller manager plays is looked for.
+SEARCH_BACK = 0.25
 ON_TIME = 'on_time'
 LATE = 'late'
 AHEAD = 'ahead'
@@ -155,6 +176,11 @@ class PlanStream:
         self.periods_late = 0
         #: Steps skipped as ahead of time.
         self.skipped = 0
+        #: Joint states that showed the controller manager on an older plan (messages late),
+        #: and the times the stream took over from such a plan's continuation.
+        self.late_seen = 0
+        self.diverged = 0
+        self._history = deque(maxlen=HISTORY)   # (plan, end of its committed part)
 
     @property
     def delay(self) -> float:
@@ -165,6 +191,39 @@ class PlanStream:
         """Forget the plan (a new activation): the next step starts a new one."""
         self.plan = None
         self.time = None
+        self._history.clear()
+
+    def observe(self, stamp: float, q) -> bool:
+        """Check a joint state against the plans: is JTC playing the newest one?
+
+        Args:
+            stamp: the state's stamp on the plan's clock, s.
+            q: its positions, in the plans' joint order.
+
+        Returns:
+            Whether the state showed an older plan's continuation played for
+            :data:`ADOPT_AFTER` or more; the stream then goes on from it (the next step takes
+            over from it, as a late one does). A state on an older plan is counted in
+            :attr:`late_seen` either way.
+        """
+        if self.plan is None or not self._history:
+            return False
+        times = stamp + np.array((-OBSERVE_WINDOW, 0.0, OBSERVE_WINDOW))
+        if _covers(self.plan, times, q):
+            return False
+        for plan, committed in reversed(self._history):
+            if plan is self.plan or committed > stamp + OBSERVE_WINDOW:
+                continue       # it agrees with the newest plan around the stamp
+            if committed < stamp - SEARCH_BACK:
+                break
+            if _covers(plan, times, q):
+                self.late_seen += 1
+                if stamp - committed < ADOPT_AFTER:
+                    return False       # its followers are on their way
+                self.plan, self.time = plan, committed
+                self.diverged += 1
+                return True
+        return False
 
     def takeover(self, t: float) -> Takeover:
         """Where the plan of a step at time ``t`` (the plan's clock) takes over; counts it."""
@@ -214,6 +273,7 @@ class PlanStream:
         plan = JointPlan(np.concatenate(times), np.vstack(positions), np.vstack(velocities))
         self.plan = plan
         self.time = time + self.dt
+        self._history.append((plan, self.time))
         return plan
 
     def _prefix(self, t: float, time: float):
@@ -272,6 +332,11 @@ class PlanStream:
         """
         if plan_time is None:
             plan_time = t
+        if measured is not None and self.plan is not None:
+            q = loop.measured_positions(measured)
+            stamp = getattr(measured, 'stamp', None)
+            if q is not None and isinstance(stamp, (int, float)) and math.isfinite(stamp):
+                self.observe(stamp + (plan_time - t), q)
         takeover = self.takeover(plan_time)
         if takeover.kind == AHEAD:
             return PlanStep(None, None, takeover)
@@ -289,6 +354,14 @@ class PlanStream:
         plan = self.commit(plan_time, takeover, state,
                            (result.command, result.velocity, result.acceleration))
         return PlanStep(result, plan, takeover)
+
+
+def _covers(plan: JointPlan, times, q) -> bool:
+    """Whether every joint of ``q`` lies within what ``plan`` covers at ``times``."""
+    positions, _, _ = hermite(plan, times)
+    low = positions.min(axis=0) - OBSERVE_TOLERANCE
+    high = positions.max(axis=0) + OBSERVE_TOLERANCE
+    return bool(np.count_nonzero((q >= low) & (q <= high)) == q.shape[0])
 
 
 class PlanStep(NamedTuple):
