@@ -552,13 +552,14 @@ FAULTS = Latency(late_every=20, late_delay=0.005, drop_rate=0.01, stalls=((10.0,
 
 
 def sample_time_view(positions, stamps, ddq_max, tolerance: float = 1e-6) -> dict:
-    """Second differences at the updates' own times (their stamps), against ``ddq_max``.
+    """Second differences at the joint states' stamps, against ``ddq_max``; the stamps' jitter.
 
-    ``2 ((q2 - q1) / h2 - (q1 - q0) / h1) / (h1 + h2)`` for the spacings ``h`` of the stamps:
-    what a plan sampled at jittering times looks like at those times, where the differences
-    by update index (``applied_motion``) take every spacing as one period. Spacings above 1.5
-    periods (a lost joint state) are left out. Also the stamps' own second differences (the
-    update-time jitter), p99.
+    ``2 ((q2 - q1) / h2 - (q1 - q0) / h1) / (h1 + h2)`` for the spacings ``h`` of the stamps,
+    where the differences by update index (``applied_motion``) take every spacing as one
+    period. The broadcaster stamps a state some microseconds after the time JTC sampled, with a
+    jitter of its own, so this is no measure of the plans (the launch test fits each update's
+    sample time instead); kept in the JSON. Spacings above 1.5 periods (a lost joint state) are
+    left out. ``update_jitter_p99_us``: the stamps' own second differences, p99.
     """
     q = np.asarray(positions, dtype=float)
     t = np.asarray(stamps, dtype=float)
@@ -658,7 +659,8 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
             'timer_period_p99_us', 'timer_period_p999_us', 'timer_period_max_us',
             'callback_cpu_p50_us', 'callback_cpu_p99_us', 'callback_duration_p99_us',
             'watchdog_steps', 'joint_states_deferred', 'step_exceptions', 'solve_time_us',
-            'late_takeovers', 'periods_late', 'steps_ahead', 'latency_margin_ms')
+            'late_takeovers', 'periods_late', 'steps_ahead', 'latency_margin_ms',
+            'plans_seen_late', 'taken_over_from_played_plan')
     delay_ms = PERIOD * 1e3 + (config.latency_margin * 1e3 if interface == 'trajectory' else 0.0)
     return {
         'interface': interface, 'faults': faults is not None,
@@ -744,11 +746,10 @@ MOCK_ROWS = (
     ('driver_view.worst_second_difference_ratio', 'worst / ddq_max'),
     ('driver_view.held_while_moving', 'updates w/o new command'),
     ('driver_view.held_share_percent', '% updates held'),
-    ('at_sample_times.share_over', '% > ddq_max at stamps'),
-    ('at_sample_times.worst_ratio', 'worst / ddq_max at stamps'),
     ('at_sample_times.update_jitter_p99_us', 'update jitter p99, us'),
     ('controller.late_takeovers', 'late takeovers'),
-    ('controller.steps_ahead', 'steps ahead (skipped)'),
+    ('controller.plans_seen_late', 'states on an older plan'),
+    ('controller.taken_over_from_played_plan', 'taken over from it'),
     ('driver_view.gaps', 'lost joint states'),
 )
 

@@ -20,8 +20,10 @@ controller manager's topic, late, in order, or not at all, as a
 :class:`~joint_limits_qp.sim.latency.Latency` says (every ``late_every``-th message
 ``late_delay`` later, the ones after it queued behind; ``drop_rate`` of them lost; during a
 *transport* stall ``(start, duration)``, counted from the first message, nothing passes and
-then the backlog does). Its own hop (a subscription, a thread, a publish) adds about a tenth of
-a millisecond to every message.
+then the newest of the backlog does: the publisher's and joint_trajectory_controller's
+keep-last-1 queues collapse a backlog to its newest, and so does the relay: of the messages due
+at once only the newest is forwarded). Its own hop (a subscription, a thread, a publish) adds
+about a tenth of a millisecond to every message.
 
 :class:`EchoNode` answers each ``/joint_states`` with a position command and does nothing
 else: the state's positions plus a fixed small velocity on one joint (so that an update that
@@ -63,7 +65,7 @@ class FaultyRelay(Node):
         self._condition = threading.Condition()
         self._last_due = -math.inf
         self._first = None
-        self.received = self.forwarded = self.dropped = self.delayed = 0
+        self.received = self.forwarded = self.dropped = self.delayed = self.superseded = 0
         self._running = True
         self._thread = threading.Thread(target=self._forward, daemon=True)
         self._thread.start()
@@ -99,11 +101,15 @@ class FaultyRelay(Node):
                 if not self._running:
                     return
                 due, _, data = self._queue[0]
-                wait = due - time.monotonic()
+                now = time.monotonic()
+                wait = due - now
                 if wait > 0.0:
                     self._condition.wait(wait)
                     continue
                 heapq.heappop(self._queue)
+                while self._queue and self._queue[0][0] <= now:     # keep-last-1: the newest
+                    data = heapq.heappop(self._queue)[2]
+                    self.superseded += 1
             try:
                 self._publisher.publish(data)
                 self.forwarded += 1
@@ -119,7 +125,8 @@ class FaultyRelay(Node):
 
     def counts(self) -> dict:
         return {'received': self.received, 'forwarded': self.forwarded,
-                'dropped': self.dropped, 'delayed': self.delayed}
+                'dropped': self.dropped, 'delayed': self.delayed,
+                'superseded': self.superseded}
 
 
 class EchoNode(Node):

@@ -851,7 +851,9 @@ class ControllerNode(LifecycleNode):
             values += [('latency_margin_ms', self._stream.margin * 1e3),
                        ('late_takeovers', self._stream.late_takeovers),
                        ('periods_late', self._stream.periods_late),
-                       ('steps_ahead', self._stream.skipped)]
+                       ('steps_ahead', self._stream.skipped),
+                       ('plans_seen_late', self._stream.late_seen),
+                       ('taken_over_from_played_plan', self._stream.diverged)]
         values += [('step_trigger', self.step_trigger),
                    ('watchdog_steps', self.watchdog_steps),
                    ('joint_states_deferred', self.joint_states_deferred),
@@ -900,7 +902,6 @@ class ControllerNode(LifecycleNode):
             self._receiver_missing_since = now
         if self.receiver_missing or now - self._receiver_missing_since < NO_RECEIVER_AFTER:
             return
-        self.receiver_missing = True
         other = 'position' if self.command_interface == TRAJECTORY else 'trajectory'
         self._last_exception = (
             f'no subscriber on {self.command_topic}: the {self.command_interface} '
@@ -912,6 +913,7 @@ class ControllerNode(LifecycleNode):
             '--deactivate <the active one>` (or the switch_controller parameter), or run this '
             f"node with command_interface:={other} if that is the active controller's.")
         self._set_status(ERROR)
+        self.receiver_missing = True    # last: the step checks it
 
     def _publish_diagnostics(self):
         if self.loop is None:

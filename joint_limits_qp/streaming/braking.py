@@ -98,39 +98,42 @@ def braking_plan(t0: float, q, dq, limits, dt: float, ddq=None, jerk: bool = Fal
 def _knots(q, dq, limits, dt, coast=0.0):
     """The stop at the acceleration limits, in continuous time: knots (s) and their states."""
     magnitude = np.abs(dq)
-    braking = np.where(dq > 0.0, -limits.ddq_min, limits.ddq_max)     # A, against the motion
+    up = dq > 0.0
+    braking = np.where(up, -limits.ddq_min, limits.ddq_max)     # A, against the motion
     duration = magnitude / braking               # of each joint's braking
+    half_stop = 0.5 * magnitude * duration       # its braking distance
     # The coast: up to `coast` s at the velocity, while the room to the limit ahead still
     # holds the braking distance after it (none where it does not: braking at once).
     if coast > 0.0:
-        room = np.where(dq > 0.0, limits.q_max - q, q - limits.q_min)
-        with np.errstate(divide='ignore', invalid='ignore'):
-            free = np.where(magnitude > 0.0,
-                            (room - 0.5 * magnitude * duration) / magnitude, 0.0)
-        held = np.clip(free, 0.0, coast)
+        room = np.where(up, limits.q_max - q, q - limits.q_min) - half_stop
+        moving = magnitude > 0.0
+        held = np.where(moving, np.minimum(np.maximum(room, 0.0), coast * magnitude)
+                        / np.where(moving, magnitude, 1.0), 0.0)
     else:
         held = np.zeros_like(q)
     stop = held + duration                      # each joint's stop time
     # Knots closer than KNOT_GAP merge into the later (a message's nanoseconds could not tell
     # them apart, and the cubic of so short a segment is rounding): a joint then comes to rest
     # less than KNOT_GAP before its knot, a position error below A KNOT_GAP^2 (2e-13 rad).
-    times = _merged(np.unique(np.concatenate(([0.0], held[held > 0.0], stop))))
+    times = _merged(np.sort(np.concatenate(([0.0], held, stop))))
     if times.shape[0] == 1:
         times = np.array([0.0, dt])            # at rest: one period of rest
     tt = times[:, None]
-    a = -np.sign(dq) * braking
-    s = np.clip(tt - held, 0.0, duration)     # time into the braking
-    positions = q + dq * np.minimum(tt, held) + dq * s + 0.5 * a * s * s
+    a = np.where(up, -braking, braking)
+    s = np.minimum(np.maximum(tt - held, 0.0), duration)     # time into the braking
+    positions = q + dq * (np.minimum(tt, held) + s) + 0.5 * a * s * s
     velocities = dq + a * s
     at_rest = tt >= stop
-    positions = np.where(at_rest, q + dq * held + 0.5 * dq * duration, positions)
-    velocities = np.where(at_rest, 0.0, velocities)
+    positions = np.where(at_rest, q + dq * held + np.copysign(half_stop, dq), positions)
+    velocities[at_rest] = 0.0
     return times, positions, velocities
 
 
 def _merged(times):
     """Sorted knot times without those within KNOT_GAP before the next kept one (0 kept)."""
-    if times.shape[0] < 2 or np.diff(times).min() > KNOT_GAP:
+    if times.shape[0] < 2:
+        return times
+    if np.count_nonzero(np.diff(times) <= KNOT_GAP) == 0:
         return times
     kept = [float(times[-1])]
     for value in times[-2:0:-1].tolist():

@@ -104,11 +104,14 @@ def hermite(plan: JointPlan, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         ``ddq`` is zero before the start and after the end.
     """
     times = plan.times
-    t_arr = np.atleast_1d(np.asarray(t, dtype=float))
-    j = np.clip(np.searchsorted(times, t_arr, side='right') - 1, 0, times.shape[0] - 2)
+    if np.ndim(t) == 0:
+        return _hermite_one(plan, float(t))
+    t_arr = np.asarray(t, dtype=float)
+    j = np.searchsorted(times, t_arr, side='right') - 1
+    np.minimum(np.maximum(j, 0), times.shape[0] - 2, out=j)
     t0 = times[j][:, None]
     span = (times[j + 1] - times[j])[:, None]
-    s = np.clip(t_arr[:, None] - t0, 0.0, span)
+    s = np.minimum(np.maximum(t_arr[:, None] - t0, 0.0), span)
     p0, p1 = plan.positions[j], plan.positions[j + 1]
     v0, v1 = plan.velocities[j], plan.velocities[j + 1]
     a2 = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * span) / (span * span)
@@ -117,13 +120,35 @@ def hermite(plan: JointPlan, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     dq = v0 + s * (2.0 * a2 + 3.0 * s * a3)
     ddq = 2.0 * a2 + 6.0 * s * a3
     outside = (t_arr >= times[-1]) | (t_arr < times[0])
-    if outside.any():
+    if np.count_nonzero(outside):
         after = t_arr >= times[-1]
         q[after] = plan.positions[-1]
         dq[after] = plan.velocities[-1]
         ddq[outside] = 0.0
-    if np.ndim(t) == 0:
-        return q[0], dq[0], ddq[0]
+    return q, dq, ddq
+
+
+def _hermite_one(plan: JointPlan, t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`hermite` at one time: the same cubic, in a third of the time (6-vectors)."""
+    times = plan.times
+    last = times.shape[0] - 1
+    if t >= times[last]:
+        return (plan.positions[last].copy(), plan.velocities[last].copy(),
+                np.zeros(plan.positions.shape[1]))
+    j = int(times.searchsorted(t, side='right')) - 1
+    before = j < 0
+    if before:
+        j = 0
+    t0 = float(times[j])
+    span = float(times[j + 1]) - t0
+    s = 0.0 if before else min(t - t0, span)
+    p0, p1 = plan.positions[j], plan.positions[j + 1]
+    v0, v1 = plan.velocities[j], plan.velocities[j + 1]
+    a2 = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * span) / (span * span)
+    a3 = (2.0 * (p0 - p1) + (v0 + v1) * span) / (span * span * span)
+    q = p0 + s * (v0 + s * (a2 + s * a3))
+    dq = v0 + s * (2.0 * a2 + 3.0 * s * a3)
+    ddq = np.zeros(p0.shape[0]) if before else 2.0 * a2 + 6.0 * s * a3
     return q, dq, ddq
 
 

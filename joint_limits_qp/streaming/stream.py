@@ -111,7 +111,7 @@ HISTORY = 500
 #: s of a plan's continuation played before the stream takes over from it (see the module).
 ADOPT_AFTER = COAST
 #: How far back (s) the plan the controller manager plays is looked for.
-SEARCH_BACK = 0.25
+SEARCH_BACK = 0.1
 ON_TIME = 'on_time'
 LATE = 'late'
 AHEAD = 'ahead'
@@ -207,6 +207,11 @@ class PlanStream:
             :attr:`late_seen` either way.
         """
         if self.plan is None or not self._history:
+            return False
+        # The common case in one sample: within what the newest plan moves in the window.
+        p, v, a = hermite(self.plan, stamp)
+        reach = np.abs(v) * OBSERVE_WINDOW + np.abs(a) * (0.5 * OBSERVE_WINDOW ** 2)
+        if np.count_nonzero(np.abs(q - p) <= reach + OBSERVE_TOLERANCE) == q.shape[0]:
             return False
         times = stamp + np.array((-OBSERVE_WINDOW, 0.0, OBSERVE_WINDOW))
         if _covers(self.plan, times, q):
