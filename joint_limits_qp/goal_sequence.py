@@ -24,7 +24,10 @@ status:
   while the status is ``tracking`` already, the previous one given up, counts as accepted: the
   latched status does not change);
 - ``reached`` held for ``settle_time`` s: the next goal;
-- ``stopping`` or ``error``: the controller dropped the goal; the sequence stops;
+- ``stopping`` or ``error``: the controller dropped the goal (a stall of its joint states, an
+  error); once it holds again the same goal is sent again (at most :data:`RESENDS` times a
+  goal; its ``goal_timeout`` starts anew), where it used to give up: a stall of a loaded
+  machine is no reason to abandon the task. Dropped again after that, the sequence stops;
 - a goal not reached within ``goal_timeout`` s is given up and the next one sent.
 
 Times are seconds on whatever clock the caller uses (the node's: sim time with
@@ -51,6 +54,9 @@ READY = (HOLDING, REACHED)
 #: Seconds to wait for ``tracking`` after a goal was sent (the node's ``accept_timeout``).
 ACCEPT_TIMEOUT = 2.0
 
+#: Times a goal the controller dropped is sent again once it holds again.
+RESENDS = 3
+
 
 @dataclass
 class GoalOutcome:
@@ -65,6 +71,7 @@ class GoalOutcome:
         goal: the goal sent.
         position_error: distance (m) of the tool from the goal at the end (NaN: not measured).
         orientation_error: the angle (rad) likewise.
+        resent: times it was sent again after the controller dropped it.
     """
 
     name: str
@@ -75,6 +82,7 @@ class GoalOutcome:
     goal: Optional[PoseGoal] = None
     position_error: float = math.nan
     orientation_error: float = math.nan
+    resent: int = 0
 
     @property
     def reached(self) -> bool:
@@ -117,6 +125,7 @@ class GoalSequence:
         self._index = -1
         self._start: Optional[float] = None
         self._reached_since: Optional[float] = None
+        self._dropped = False
 
     @property
     def reached_count(self) -> int:
@@ -170,8 +179,20 @@ class GoalSequence:
                                     f"{self.status!r}; see the controller's log)", messages)
             return None, messages
         if self.status in (STOPPING, ERROR):
-            self._fail(outcome, f'dropped by the controller (status {self.status!r})', messages)
+            if outcome.resent >= RESENDS:
+                self._fail(outcome, f'dropped by the controller (status {self.status!r}) after '
+                                    f'{RESENDS} re-sends', messages)
+            elif not self._dropped:
+                self._dropped = True
+                messages.append(('warning', f'{outcome.name!r}: dropped by the controller '
+                                            f'(status {self.status!r}); sent again once it '
+                                            'holds again'))
             return None, messages
+        if self._dropped:
+            if self.status not in READY:
+                return None, messages
+            self._dropped = False
+            return self._resend(outcome, send_at, messages), messages
         if self._reached_since is not None and now - self._reached_since >= self.settle_time:
             outcome.reached_at = self._reached_since - self._start
             messages.append(('info', f'{outcome.name!r} reached after '
@@ -199,6 +220,19 @@ class GoalSequence:
                                  f'{waypoint.quaternion_xyzw.tolist()}'))
         return goal
 
+    def _resend(self, outcome: GoalOutcome, now: float, messages) -> PoseGoal:
+        """The dropped goal again, as new: waiting for its acceptance, its timeout anew."""
+        waypoint = self.waypoints[self._index]
+        outcome.resent += 1
+        outcome.accepted = None
+        outcome.sent = now - self._start
+        self._reached_since = None
+        goal = PoseGoal(now, self.frame_id, waypoint.position, waypoint.quaternion_xyzw)
+        outcome.goal = goal
+        messages.append(('info', f'goal {self._index + 1}/{len(self.waypoints)} '
+                                 f'{waypoint.name!r} sent again ({outcome.resent}/{RESENDS})'))
+        return goal
+
     def _next(self, now: float, messages) -> Optional[PoseGoal]:
         if self._index + 1 < len(self.waypoints):
             return self._send(self._index + 1, now, messages)
@@ -215,4 +249,4 @@ class GoalSequence:
         messages.append(('info', f'{self.reached_count}/{len(self.waypoints)} goals reached'))
 
 
-__all__ = ['ACCEPT_TIMEOUT', 'GoalOutcome', 'GoalSequence', 'READY']
+__all__ = ['ACCEPT_TIMEOUT', 'GoalOutcome', 'GoalSequence', 'READY', 'RESENDS']

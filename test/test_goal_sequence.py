@@ -18,7 +18,7 @@ import math
 
 from joint_limits_qp.config import load_task_config
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.goal_sequence import GoalSequence
+from joint_limits_qp.goal_sequence import GoalSequence, RESENDS
 import pytest
 
 TASK = load_task_config()
@@ -75,13 +75,44 @@ def test_a_goal_not_accepted_stops_the_sequence():
 
 
 @pytest.mark.parametrize('status', ['stopping', 'error'])
-def test_a_dropped_goal_stops_the_sequence(status):
+def test_a_dropped_goal_is_sent_again_once_the_controller_holds_again(status):
+    # A stall of the joint states makes the controller drop its goal and hold: the same goal
+    # is sent again, with its timeouts anew, where the sender used to give up.
+    seq = sequence(accept_timeout=2.0)
+    seq.on_status('holding', 0.0)
+    first, _ = seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    seq.on_status(status, 1.0)
+    goal, messages = seq.tick(1.1)
+    assert goal is None and not seq.done and messages[0][0] == 'warning'
+    assert seq.tick(5.0)[0] is None          # no accept timeout while dropped
+    seq.on_status('holding', 5.5)
+    goal, messages = seq.tick(5.6)
+    assert goal is not None and (goal.position == first.position).all() and goal.stamp == 5.6
+    assert seq.outcomes[0].resent == 1 and len(seq.outcomes) == 1
+    assert seq.tick(7.0)[0] is None and not seq.done     # 1.4 s: within the accept timeout
+    seq.on_status('tracking', 7.1)
+    seq.on_status('reached', 8.0)
+    goal, _ = seq.tick(8.5)
+    assert seq.outcomes[0].reached and goal is not None          # the next waypoint
+
+
+@pytest.mark.parametrize('status', ['stopping', 'error'])
+def test_a_goal_dropped_again_and_again_stops_the_sequence(status):
     seq = sequence()
     seq.on_status('holding', 0.0)
     seq.tick(0.0)
-    seq.on_status('tracking', 0.5)
-    seq.on_status(status, 1.0)
-    seq.tick(1.1)
+    t = 0.0
+    for _ in range(RESENDS):
+        seq.on_status('tracking', t + 0.1)
+        seq.on_status(status, t + 0.2)
+        seq.tick(t + 0.3)
+        seq.on_status('holding', t + 0.4)
+        assert seq.tick(t + 0.5)[0] is not None
+        t += 1.0
+    seq.on_status('tracking', t + 0.1)
+    seq.on_status(status, t + 0.2)
+    seq.tick(t + 0.3)
     assert seq.done and 'dropped by the controller' in seq.outcomes[0].failure
 
 

@@ -166,6 +166,11 @@ def test_jerk_continuation_keeps_every_limit_and_the_jerk(dt, seed):
         reference_dq.append(dq_next)
         a_prev = a
     reference = np.array(reference_q)
+    # At the knots (whole steps) the closed form is the stepped policy, to rounding.
+    knots = np.rint(plan.times[:-1] / dt).astype(int)
+    knots = knots[knots < reference.shape[0]]
+    np.testing.assert_allclose(plan.positions[:knots.shape[0]], reference[knots], rtol=0,
+                               atol=1e-10)
     positions, _, _ = hermite(plan, dt * np.arange(reference.shape[0]))
     ramp = np.ceil(2.0 * limits.ddq_max[0] / step) + 1.0
     assert np.abs(positions - reference).max() <= ramp * step * dt * dt / 24.0 + 1e-12

@@ -306,7 +306,8 @@ class Simulator:
 
         :meth:`run_sequence` with a :class:`GoalSequence` of these goals: a goal not reached
         within ``timeout`` s is given up and the next is sent; one not accepted within
-        ``accept_timeout`` s, or dropped by the loop (``stopping``, ``error``), ends the run.
+        ``accept_timeout`` s ends the run; one dropped by the loop (``stopping``, ``error``) is
+        sent again once it holds (:data:`~joint_limits_qp.goal_sequence.RESENDS` times).
 
         Args:
             goals: :class:`~joint_limits_qp.state.PoseGoal` s, all in one frame (their

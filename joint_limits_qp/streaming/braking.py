@@ -38,8 +38,8 @@ acceleration held over each period ``dt``, eqs. (1)-(2)), each joint on its own:
   :math:`\dddot q_M dt` a step towards the braking acceleration, holds at the limit, and ramps
   back to zero at rest. Its stop is the one the jerk-limited viable set is defined by, so from a
   viable state it keeps every limit, the jerk included, also across the join with the
-  committed step. A knot every step while some joint ramps; the holds are jumped over in
-  closed form.
+  committed step. Its three phases in closed form, the states summed over the steps
+  (~0.2 ms a plan here; stepping the policy took ~3 ms).
 
 The knots lie wherever some joint's acceleration changes, with positions and velocities, so the
 cubic Hermite segments of joint_trajectory_controller reproduce it exactly
@@ -47,18 +47,16 @@ cubic Hermite segments of joint_trajectory_controller reproduce it exactly
 rest, repeats the rest position: a plan always ends in the future, at rest.
 """
 
-import math
-
 import numpy as np
 
 from .plan import JointPlan
-from ..limits.viability_jerk import g_of, target_acceleration
+from ..limits.viability_jerk import g_inverse, g_of, target_acceleration
 
 #: Knots of the stop without a jerk limit closer than this (s) are merged.
 KNOT_GAP = 1e-7
-#: Steps of the jerk-limited stop after which the continuation gives up refining (a stop from
-#: the velocity limit takes ``dq_max / (ddq_max dt)`` steps plus two ramps: hundreds).
-MAX_JERK_ITERATIONS = 4000
+#: Steps of the jerk-limited stop at most (a stop from the velocity limit takes
+#: ``dq_max / (ddq_max dt)`` steps plus two ramps: hundreds).
+MAX_JERK_ITERATIONS = 100000
 
 
 def braking_plan(t0: float, q, dq, limits, dt: float, ddq=None, jerk: bool = False,
@@ -145,71 +143,71 @@ def _merged(times):
     return np.array(kept[::-1])
 
 
-def _jerk_knots(q, dq, ddq, limits, dt):
-    """The jerk-limited policy's stop, stepped, holds jumped over: knots (in steps), states.
+def _jerk_phases(u0, a0, beta):
+    """``(n_r, n_h, u_m)`` of the policy's stop from ``(u0, a0)`` when it ramps down (units).
 
-    A knot where some joint's change of acceleration per step changes: within a ramp the
-    acceleration changes by the same amount every step, and the Hermite segment through the
-    ramp's ends (exact discrete states) is within ``n d dt^2 / 24`` of the steps' parabolas for
-    a ramp of ``n`` steps (``d = dddq_max dt``; 2e-7 rad for the UR5e's 12-step ramps, tested);
-    at the knots it is exact.
+    The numbers of steps of the ramp and of the hold, and the velocity the ramp back starts
+    from, as :func:`~joint_limits_qp.limits.viability_jerk.stop_summary` derives them.
+    """
+    g_beta = g_of(beta)
+    j_n = np.maximum(np.ceil(a0), 1.0)
+    s_n = j_n - a0
+    f = s_n - (np.ceil(s_n) - 1.0)
+    c = a0 + f
+    k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
+    root = np.ceil(a0 + np.sqrt(np.maximum(a0 * a0 + k0, 0.0)))
+    ramp = 1.0 - a0
+    d1 = u0 - np.sign(ramp) * g_of(np.abs(ramp))
+    j_star = np.where(d1 <= 0.0, 1.0, np.maximum(j_n, root))
+    j_h = np.maximum(np.ceil(a0 + beta), 1.0)
+    n_r = np.minimum(j_star, j_h) - 1.0
+    u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
+    n_h = np.maximum(np.ceil((u_h - g_beta) / beta), 0.0)
+    return n_r, n_h, u_h - n_h * beta
+
+
+def _jerk_knots(q, dq, ddq, limits, dt):
+    """The jerk-limited policy's stop in closed form: knots (in steps) and their states.
+
+    Per joint the policy's accelerations are three phases (the module of ``viability_jerk``):
+    the ramp ``a_0 - j`` for ``n_r`` steps, the hold at the limit for ``n_h``, the ramp back
+    ``-s, -s + 1, ...`` for ``ceil(s)`` steps to rest (in units of ``d = dddq_max dt``; its
+    mirror image where the velocity left for it is negative, and all of it mirrored where the
+    stop begins by ramping up), equal to the policy stepped to 1e-12 d (tested); the states
+    follow by summing (1)-(2) over the steps. A knot where some joint's
+    change of acceleration per step changes: within a ramp the acceleration changes by the same
+    amount every step, and the Hermite segment through the ramp's ends (exact discrete states)
+    is within ``n d dt^2 / 24`` of the steps' parabolas for a ramp of ``n`` steps (2e-7 rad for
+    the UR5e's 12-step ramps, tested); at the knots it is exact.
     """
     step = limits.dddq_max * dt                  # d: the largest change of acceleration a step
-    low, high = limits.ddq_min, limits.ddq_max
-    unit_v = dt * step
-    beta_down = -low / step                      # the hold levels, in units of d
-    beta_up = high / step
-    g_down, g_up = g_of(beta_down), g_of(beta_up)
-    # Rounding leaves the ramp back a hair from rest: below these a joint is at rest (a
-    # position error below dq_tiny dt, 1e-11 rad at 2 ms).
-    dq_tiny = 1e-9 * np.maximum(limits.dq_max, -limits.dq_min)
-    a_tiny = 1e-9 * step
-    steps = [0]
-    positions = [q.copy()]
-    velocities = [dq.copy()]
-    k = 0
-    a_prev = np.where(np.abs(ddq) <= a_tiny, 0.0, ddq)
-    change_prev = None
-    for _ in range(MAX_JERK_ITERATIONS):
-        resting = (np.abs(dq) <= dq_tiny) & (a_prev == 0.0)
-        if np.count_nonzero(resting) == resting.shape[0]:
-            break
-        target = step * target_acceleration(dq / unit_v)
-        a = np.minimum(np.maximum(np.minimum(np.maximum(target, low), high), a_prev - step),
-                       a_prev + step)
-        a = np.where((np.abs(a) <= a_tiny) | ((np.abs(dq) <= dq_tiny) & (np.abs(a) <= step)),
-                     0.0, a)
-        # How many steps every joint keeps this acceleration: a joint holding at its limit
-        # until its velocity comes down to G(beta), a joint at rest for ever, others one.
-        u = np.abs(dq) / unit_v
-        holding_down = (a == low) & (a_prev == low) & (dq > 0.0)
-        holding_up = (a == high) & (a_prev == high) & (dq < 0.0)
-        hold = np.where(holding_down, np.floor((u - g_down) / beta_down),
-                        np.where(holding_up, np.floor((u - g_up) / beta_up), 1.0))
-        hold = np.where(resting, math.inf, np.maximum(hold, 1.0))
-        m = int(min(float(hold.min()), MAX_JERK_ITERATIONS))
-        span = m * dt
-        q = q + dq * span + 0.5 * a * span * span
-        dq = dq + a * span
-        dq = np.where(np.abs(dq) <= dq_tiny, 0.0, dq)
-        k += m
-        change = (a - a_prev) if m == 1 else np.zeros_like(a)
-        if (change_prev is not None and m == 1 and len(steps) > 1
-                and np.count_nonzero(np.abs(change - change_prev) > a_tiny) == 0):
-            steps[-1], positions[-1], velocities[-1] = k, q, dq     # the same ramp goes on
-        else:
-            steps.append(k)
-            positions.append(q)
-            velocities.append(dq)
-        change_prev = change if m == 1 else None
-        a_prev = a
-    if len(steps) == 1:
-        steps.append(1)
-        positions.append(q.copy())
-        velocities.append(np.zeros_like(q))
-    velocities = np.array(velocities)
-    velocities[-1] = 0.0          # at rest (or MAX_JERK_ITERATIONS steps on, which no stop takes)
-    return np.array(steps, dtype=float), np.array(positions), velocities
+    u = dq / (dt * step)
+    a = np.asarray(ddq, dtype=float) / step
+    down = target_acceleration(u) <= a
+    sign = np.where(down, 1.0, -1.0)
+    beta = np.where(down, -limits.ddq_min, limits.ddq_max) / step
+    n_r, n_h, u_m = _jerk_phases(sign * u, sign * a, beta)
+    s = g_inverse(np.abs(u_m))                   # the ramp back removes u_m, of either sign
+    back = np.where(u_m < 0.0, 1.0, -1.0)
+    total = n_r + n_h + np.ceil(s)
+    steps = int(min(float(total.max()), MAX_JERK_ITERATIONS)) if total.size else 0
+    if steps == 0:
+        return (np.array([0.0, 1.0]), np.vstack((q, q)), np.vstack((dq, np.zeros_like(dq))))
+    k = np.arange(1.0, steps + 1.0)[:, None]
+    alpha = sign * np.where(k <= n_r, sign * a - k, np.where(
+        k <= n_r + n_h, -beta, np.where(k <= total, back * (s - (k - n_r - n_h - 1.0)), 0.0)))
+    acceleration = alpha * step                  # (steps, n), SI
+    velocity = dq + dt * np.cumsum(acceleration, axis=0)
+    before = np.vstack((dq, velocity[:-1]))
+    position = q + dt * np.cumsum(before + (0.5 * dt) * acceleration, axis=0)
+    velocity[-1] = 0.0                           # at rest (the ramp back removes u exactly)
+    # Knots: the start, the steps after which some joint's change of acceleration changes, the end.
+    change = np.diff(np.vstack((a * step, acceleration)), axis=0)
+    bends = np.flatnonzero(np.abs(np.diff(change, axis=0)).max(axis=1) > 1e-9 * step.max()) + 1
+    knots = np.unique(np.concatenate(([0], bends, [steps])))
+    positions = np.vstack((q, position))[knots]
+    velocities = np.vstack((dq, velocity))[knots]
+    return knots.astype(float), positions, velocities
 
 
 __all__ = ['MAX_JERK_ITERATIONS', 'braking_plan']
