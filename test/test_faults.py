@@ -370,3 +370,17 @@ def test_warning_kinds_drop_the_numbers_only():
         'no valid joint state for # s (> #): stopping')
     assert parse_method('invariance:p=1') == ('invariance', {'p': 1.0})
     assert parse_method('viability') == ('viability', {})
+
+
+def test_with_the_trajectory_interface_the_wire_faults_are_played_on_not_held(tmp_path):
+    # The same dropped and late commands as plans: the fake joint_trajectory_controller plays
+    # the last plan on, so the hardware neither holds nor jumps (the position interface above:
+    # steps over dq_max dt in both cases).
+    from joint_limits_qp.sim.faults import run_faults
+    report = run_faults(methods=(('viability', {}),), cases=('commands_dropped', 'late_ticks'),
+                        out=tmp_path, command_interface='trajectory')
+    assert report['command_interface'] == 'trajectory'
+    for r in report['results']:
+        view = r['driver_view']
+        assert view['steps_over'] == 0 and view['worst_step_ratio'] <= 1.0, r['case']
+        assert r['max_violation_rad'] <= 1e-6 and r['recovered'] and r['passed']

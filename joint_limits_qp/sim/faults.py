@@ -49,6 +49,10 @@ start never leaves the position limits by more than 1e-6 rad, or when a start ou
 comes back inside without exceeding the velocity and acceleration limits (and, moving towards
 the limit, without going further than braking at the acceleration limit must).
 
+``--command-interface trajectory`` runs the cases with the loop streaming plans
+(:mod:`joint_limits_qp.streaming`) to the fake joint_trajectory_controller: a dropped or late
+plan is played on along the last one instead of held.
+
 Outputs in ``--out DIR``: ``faults.json`` (every case and method) and a table on stdout.
 """
 
@@ -121,6 +125,10 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--case', dest='cases', action='append', default=[],
                         metavar='NAME', help='run only this case (repeatable); one of '
                         + ', '.join(CASES))
+    parser.add_argument('--command-interface', choices=('position', 'trajectory'),
+                        default='position',
+                        help='position (the default) or trajectory: the loop streams plans to '
+                             'the fake joint_trajectory_controller, the same faults on the way')
 
 
 def parse_method(text: str) -> Tuple[str, Dict[str, float]]:
@@ -159,7 +167,8 @@ class FaultyLink:
     replaces the joint state of tick ``k`` (``None``: nothing arrived; ``history`` holds the
     true samples, newest last), ``drop(k)`` says whether the command of tick ``k`` is lost,
     ``late(k)`` whether it reaches the hardware only after the hardware's update of tick ``k``
-    (applied at the next update, unless a newer command arrives before it: newest wins).
+    (applied at the next update, unless a newer command arrives before it: newest wins). The
+    plans of the trajectory interface (:meth:`plan`) take the same faults.
     """
 
     def __init__(self, hardware, history: int = 256):
@@ -174,6 +183,10 @@ class FaultyLink:
         self.dropped = 0
         self.delayed = 0
         self._late_command = None
+
+    @property
+    def command_interface(self) -> str:
+        return self.hardware.command_interface
 
     @property
     def position(self):
@@ -191,20 +204,27 @@ class FaultyLink:
         return self.measurement(self.k, sample, self.history)
 
     def command(self, positions) -> bool:
+        return self._send(positions, self.hardware.command)
+
+    def plan(self, plan) -> bool:
+        return self._send(plan, self.hardware.plan)
+
+    def _send(self, message, deliver) -> bool:
         if self.drop is not None and self.drop(self.k):
             self.dropped += 1
             return False
         if self.late is not None and self.late(self.k):
             self.delayed += 1
-            self._late_command = positions
+            self._late_command = (message, deliver)
             return True
-        return self.hardware.command(positions)
+        return deliver(message)
 
     def step(self) -> bool:
         self.k += 1
         applied = self.hardware.step()
         if self._late_command is not None:   # arrives after the update: pending for the next
-            self.hardware.command(self._late_command)
+            message, deliver = self._late_command
+            deliver(message)
             self._late_command = None
         return applied
 
@@ -311,7 +331,8 @@ class _Run:
         self.loop = ControlLoop.from_config(config, model=scenario.model)
         dq_max, ddq_max = symmetric_limits(config.limits)
         hardware = FakeHardware(config.joint_names, q0, config.dt, initial_velocities=dq0,
-                                dq_max=dq_max, ddq_max=ddq_max)
+                                dq_max=dq_max, ddq_max=ddq_max,
+                                command_interface=scenario.command_interface)
         self.link = FaultyLink(hardware)
         self.simulator = Simulator(self.loop, self.link)
         self.dt = config.dt
@@ -384,12 +405,16 @@ class FaultScenario:
     Args:
         config_path: the parameter file (default ``config/ur5e.yaml``).
         overrides: ``KEY=VALUE`` overrides, applied after :data:`DRIVE_OVERRIDES`.
+        command_interface: ``position`` or ``trajectory``: what the loop sends the fake
+            hardware (:class:`~joint_limits_qp.fake_hardware.FakeHardware`).
 
     Raises:
         ConfigError: a bad configuration or override.
     """
 
-    def __init__(self, config_path=None, overrides: Sequence = ()):
+    def __init__(self, config_path=None, overrides: Sequence = (),
+                 command_interface: str = 'position'):
+        self.command_interface = command_interface
         self.config_path = config_path
         self.overrides = list(DRIVE_OVERRIDES) + list(overrides)
         self.config = load_config(config_path, self.overrides)
@@ -790,8 +815,12 @@ CASES = {
 
 
 def run_faults(config_path=None, overrides: Sequence = (), methods: Sequence = DEFAULT_METHODS,
-               cases: Optional[Sequence[str]] = None, out=None) -> Dict:
+               cases: Optional[Sequence[str]] = None, out=None,
+               command_interface: str = 'position') -> Dict:
     """Run ``cases`` (default all) with each of ``methods``; write ``faults.json`` into ``out``.
+
+    ``command_interface``: the loop's commands as positions (the default) or as plans to the
+    fake joint_trajectory_controller (the same faults on the way).
 
     Returns:
         The report: ``{'cases': {name: description}, 'methods': [...], 'results': [...]}``,
@@ -809,7 +838,10 @@ def run_faults(config_path=None, overrides: Sequence = (), methods: Sequence = D
         if name not in CASES:
             raise InvalidParameterError(
                 f'unknown fault case {name!r}; the cases are {", ".join(CASES)}')
-    scenario = FaultScenario(config_path, overrides)
+    if command_interface not in ('position', 'trajectory'):
+        raise InvalidParameterError(
+            f'command_interface {command_interface!r}: position or trajectory')
+    scenario = FaultScenario(config_path, overrides, command_interface)
     for method in methods:
         scenario.config_for(method)   # a bad parameter fails before any run, named
     results = [scenario.run_case(name, method) for name in names for method in methods]
@@ -818,6 +850,7 @@ def run_faults(config_path=None, overrides: Sequence = (), methods: Sequence = D
         'methods': [method_label(*m) for m in methods],
         'drive': {'joint': DRIVEN_JOINT, 'goal_beyond_limit_rad': BEYOND,
                   'overrides': scenario.overrides},
+        'command_interface': command_interface,
         'position_tolerance_rad': POSITION_TOLERANCE,
         'results': [asdict(r) for r in results],
     }
@@ -935,7 +968,8 @@ def constraint_lines(report: Dict) -> List[str]:
 
 def run(args) -> int:
     methods = [parse_method(m) for m in args.methods] or list(DEFAULT_METHODS)
-    report = run_faults(args.config, args.overrides, methods, args.cases or None, args.out)
+    report = run_faults(args.config, args.overrides, methods, args.cases or None, args.out,
+                        args.command_interface)
     print(format_table(report))
     print()
     for line in constraint_lines(report):
