@@ -146,3 +146,30 @@ def test_commands_that_go_nowhere_are_named_and_the_arm_held():
         assert math.isfinite(float(np.asarray(controller.loop.commanded_state[0]).sum()))
     finally:
         stop()
+
+
+def test_an_arm_that_does_not_follow_is_named_and_held():
+    # The plans have a subscriber, but the fake controller is switched off (as a JTC that is
+    # loaded but not driving the arm): the measurement stays where it was while the commands
+    # move, the loop re-synchronises to it again and again, and the node says so and holds.
+    controller, hardware, helper, stop = start('trajectory')
+    try:
+        goals = helper.create_publisher(PoseStamped, '/controller/goal_pose', 10)
+        assert wait_for(lambda: controller.status == 'holding', 30.0), controller.status
+        hardware.hardware.deactivate('switched off by the test')
+        goal = PoseStamped()
+        goal.header.frame_id = 'base_link'
+        waypoint = TASK['pick']
+        (goal.pose.position.x, goal.pose.position.y,
+         goal.pose.position.z) = (float(v) for v in waypoint.position)
+        (goal.pose.orientation.x, goal.pose.orientation.y, goal.pose.orientation.z,
+         goal.pose.orientation.w) = (float(v) for v in waypoint.quaternion_xyzw)
+        assert wait_for(lambda: controller.not_following or (
+            goals.publish(goal) or False), 60.0), controller.diagnostics_values()
+        assert wait_for(lambda: controller.status == 'error', 5.0)
+        assert 'does not follow' in controller._last_exception
+        steps = controller.timing.steps
+        time.sleep(0.5)
+        assert controller.timing.steps == steps           # held
+    finally:
+        stop()

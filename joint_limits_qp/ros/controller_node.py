@@ -107,6 +107,7 @@ a new wall's keys are set first (``wall.NAME.normal``, ``wall.NAME.offset``: tak
 undeclared parameters of that form only), then ``walls``.
 """
 
+import collections
 import functools
 import gc
 import math
@@ -241,6 +242,11 @@ WARN_PERIOD = 1.0
 #: Seconds without a subscriber on the command topic before the node says so and holds.
 NO_RECEIVER_AFTER = 1.0
 
+#: This many re-synchronisations to the measurement within FOLLOW_WINDOW s: the arm does not
+#: follow the commands (a controller that takes them but is not the one driving the arm).
+FOLLOW_RESYNCS = 3
+FOLLOW_WINDOW = 10.0
+
 #: The controller that takes each command interface's topic.
 RECEIVERS = {'position': 'forward_position_controller',
              'trajectory': 'joint_trajectory_controller (scaled_joint_trajectory_controller '
@@ -324,6 +330,9 @@ class ControllerNode(LifecycleNode):
         self._switch: Optional[ControllerSwitch] = None
         self._streaming = False
         self.receiver_missing = False
+        self.not_following = False
+        self._resync_times = collections.deque()
+        self._resyncs_seen = 0
         self._receiver_missing_since = None
         self._stream: Optional[PlanStream] = None    # the trajectory interface's plans
         self._trajectory: Optional[TrajectoryLayout] = None
@@ -527,6 +536,9 @@ class ControllerNode(LifecycleNode):
         self._goal = None
         self._receiver_missing_since = None
         self.receiver_missing = False
+        self.not_following = False
+        self._resync_times = collections.deque()
+        self._resyncs_seen = 0
         if self._stream is not None:
             self._stream.reset()
         self._command.filled = False   # no "last command" from before: the arm may have moved
@@ -586,7 +598,7 @@ class ControllerNode(LifecycleNode):
             return 0
         plan, rest = stopped
         self._command_pub.publish(self._trajectory.encode_plan(plan, self._origin_ns))
-        wait = min(max(rest - (now_ns - self._origin_ns) * 1e-9, 0.0), 10.0)
+        wait = min(max(rest - (now_ns - self._origin_ns) * 1e-9, 0.0), 5.0)
         time.sleep(wait + 2.0 * self.loop.dt)
         return 1
 
@@ -884,9 +896,11 @@ class ControllerNode(LifecycleNode):
         are not followed would re-synchronise to the measurement over and over); once a
         subscriber is there, the loop starts afresh from the measured state, as at activation.
         """
-        if not self._streaming:
+        if not self._streaming or self.not_following:
             return
         if self._command_pub.get_subscription_count() > 0:
+            if not self.receiver_missing and self._check_following(now):
+                return
             if self.receiver_missing:
                 self.get_logger().info(
                     f'{self.command_topic} has a subscriber again: starting from the measured '
@@ -915,6 +929,30 @@ class ControllerNode(LifecycleNode):
         self._set_status(ERROR)
         self.receiver_missing = True    # last: the step checks it
 
+    def _check_following(self, now: float) -> bool:
+        """Whether the arm was found not to follow (re-synchronised again and again); holds."""
+        count = self.loop.resync_count
+        if count > self._resyncs_seen:
+            self._resync_times.extend([now] * (count - self._resyncs_seen))
+        self._resyncs_seen = count
+        while self._resync_times and now - self._resync_times[0] > FOLLOW_WINDOW:
+            self._resync_times.popleft()
+        if len(self._resync_times) < FOLLOW_RESYNCS:
+            return False
+        self._last_exception = (
+            f'the arm does not follow the commands on {self.command_topic}: '
+            f'{len(self._resync_times)} re-synchronisations to the measurement within '
+            f'{FOLLOW_WINDOW:g} s')
+        self.get_logger().error(
+            f'{self._last_exception}. Is {RECEIVERS[self.command_interface]} the controller '
+            'that drives the arm, and the robot in remote control? Check `ros2 control '
+            'list_controllers`. Holding; deactivate and activate the controller to start '
+            'again.')
+        self._set_status(ERROR)
+        self.not_following = True
+        self.receiver_missing = True    # last: the step checks it
+        return True
+
     def _publish_diagnostics(self):
         if self.loop is None:
             return
@@ -924,6 +962,8 @@ class ControllerNode(LifecycleNode):
         level = _LEVELS.get(self.status, 1)
         if self.status == WAITING:
             message = f'waiting for {self.resolve_topic_name(JOINT_STATES_TOPIC)}'
+        elif self.not_following:
+            message = f'error: {self._last_exception}; holding'
         elif self.receiver_missing:
             message = f'error: {self._last_exception}: not running or not active; holding'
         elif self.status == ERROR and self._last_exception:
