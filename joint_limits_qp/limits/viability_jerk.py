@@ -218,11 +218,12 @@ def stop_summary(u0, a0, beta):
     return _stop(u0, a0, beta, g_of(beta), True)
 
 
-def _stop(u0, a0, beta, g_beta, with_lowest):
-    """:func:`stop_summary` with ``G(beta)`` given, and without the lowest point unless asked.
+def stop_phases(u0, a0, beta, g_beta):
+    r"""The phases of the policy's stop from ``(u0, a0)`` when it ramps down (units).
 
-    Returns ``(rest, peak, lowest)``, ``lowest`` None unless ``with_lowest`` (it is only needed
-    for the mirror image of a stop that ramps up, and costs a third of the calls).
+    Returns ``(n_r, u_h, n_h, u_m)``: the steps of the ramp ``alpha_j = a_0 - j``, the velocity
+    after it, the steps of the hold at ``-beta``, and the velocity the ramp back starts from
+    (see :func:`stop_summary`; ``g_beta`` is ``G(beta)``).
     """
     # The first step (j >= 1) at which the ramped acceleration a0 - j is <= 0.
     j_n = np.maximum(np.ceil(a0), 1.0)
@@ -239,9 +240,18 @@ def _stop(u0, a0, beta, g_beta, with_lowest):
     j_h = np.maximum(np.ceil(a0 + beta), 1.0)
     n_r = np.minimum(j_star, j_h) - 1.0
     u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
-    x_h = _ramp_position(n_r, u0, a0)
     n_h = np.maximum(np.ceil((u_h - g_beta) / beta), 0.0)
-    u_m = u_h - n_h * beta
+    return n_r, u_h, n_h, u_h - n_h * beta
+
+
+def _stop(u0, a0, beta, g_beta, with_lowest):
+    """:func:`stop_summary` with ``G(beta)`` given, and without the lowest point unless asked.
+
+    Returns ``(rest, peak, lowest)``, ``lowest`` None unless ``with_lowest`` (it is only needed
+    for the mirror image of a stop that ramps up, and costs a third of the calls).
+    """
+    n_r, u_h, n_h, u_m = stop_phases(u0, a0, beta, g_beta)
+    x_h = _ramp_position(n_r, u0, a0)
     x_m = x_h + n_h * u_h - 0.5 * beta * n_h * n_h
     rest = x_m + np.sign(u_m) * _back_position(np.abs(u_m))
     n_p = np.minimum(n_r, np.maximum(np.ceil(a0) - 1.0, 0.0))
@@ -865,5 +875,6 @@ def stop_extremes(limits, dt, q, dq, ddq):
             'slowest': slowest}
 
 
-__all__ = ['JerkViabilityBounds', 'g_inverse', 'g_of', 'stop_extremes', 'stop_summary',
+__all__ = ['JerkViabilityBounds', 'g_inverse', 'g_of', 'stop_extremes', 'stop_phases',
+           'stop_summary',
            'target_acceleration', 'viable']

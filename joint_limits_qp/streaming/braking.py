@@ -50,7 +50,7 @@ rest, repeats the rest position: a plan always ends in the future, at rest.
 import numpy as np
 
 from .plan import JointPlan
-from ..limits.viability_jerk import g_inverse, g_of, target_acceleration
+from ..limits.viability_jerk import g_inverse, g_of, stop_phases, target_acceleration
 
 #: Knots of the stop without a jerk limit closer than this (s) are merged.
 KNOT_GAP = 1e-7
@@ -143,29 +143,6 @@ def _merged(times):
     return np.array(kept[::-1])
 
 
-def _jerk_phases(u0, a0, beta):
-    """``(n_r, n_h, u_m)`` of the policy's stop from ``(u0, a0)`` when it ramps down (units).
-
-    The numbers of steps of the ramp and of the hold, and the velocity the ramp back starts
-    from, as :func:`~joint_limits_qp.limits.viability_jerk.stop_summary` derives them.
-    """
-    g_beta = g_of(beta)
-    j_n = np.maximum(np.ceil(a0), 1.0)
-    s_n = j_n - a0
-    f = s_n - (np.ceil(s_n) - 1.0)
-    c = a0 + f
-    k0 = u0 - a0 - 0.5 * (c * c - c * (1.0 + 2.0 * f) + 2.0 * f)
-    root = np.ceil(a0 + np.sqrt(np.maximum(a0 * a0 + k0, 0.0)))
-    ramp = 1.0 - a0
-    d1 = u0 - np.sign(ramp) * g_of(np.abs(ramp))
-    j_star = np.where(d1 <= 0.0, 1.0, np.maximum(j_n, root))
-    j_h = np.maximum(np.ceil(a0 + beta), 1.0)
-    n_r = np.minimum(j_star, j_h) - 1.0
-    u_h = u0 + n_r * a0 - 0.5 * n_r * (n_r + 1.0)
-    n_h = np.maximum(np.ceil((u_h - g_beta) / beta), 0.0)
-    return n_r, n_h, u_h - n_h * beta
-
-
 def _jerk_knots(q, dq, ddq, limits, dt):
     """The jerk-limited policy's stop in closed form: knots (in steps) and their states.
 
@@ -186,7 +163,7 @@ def _jerk_knots(q, dq, ddq, limits, dt):
     down = target_acceleration(u) <= a
     sign = np.where(down, 1.0, -1.0)
     beta = np.where(down, -limits.ddq_min, limits.ddq_max) / step
-    n_r, n_h, u_m = _jerk_phases(sign * u, sign * a, beta)
+    n_r, _, n_h, u_m = stop_phases(sign * u, sign * a, beta, g_of(beta))
     s = g_inverse(np.abs(u_m))                   # the ramp back removes u_m, of either sign
     back = np.where(u_m < 0.0, 1.0, -1.0)
     total = n_r + n_h + np.ceil(s)
