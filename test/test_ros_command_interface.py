@@ -58,6 +58,18 @@ def wait_for(condition, timeout):
     return bool(condition())
 
 
+def goal_msg(name):
+    """The pick-and-place waypoint ``name`` as a goal in base_link."""
+    goal = PoseStamped()
+    goal.header.frame_id = 'base_link'
+    waypoint = TASK[name]
+    (goal.pose.position.x, goal.pose.position.y,
+     goal.pose.position.z) = (float(v) for v in waypoint.position)
+    (goal.pose.orientation.x, goal.pose.orientation.y, goal.pose.orientation.z,
+     goal.pose.orientation.w) = (float(v) for v in waypoint.quaternion_xyzw)
+    return goal
+
+
 def start(hardware_interface):
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
@@ -94,13 +106,7 @@ def test_a_goal_is_reached_through_the_plans_within_the_limits():
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         goals = helper.create_publisher(PoseStamped, '/controller/goal_pose', 10)
         assert wait_for(lambda: controller.status == 'holding', 30.0), controller.status
-        goal = PoseStamped()
-        goal.header.frame_id = 'base_link'
-        waypoint = TASK['place']
-        (goal.pose.position.x, goal.pose.position.y,
-         goal.pose.position.z) = (float(v) for v in waypoint.position)
-        (goal.pose.orientation.x, goal.pose.orientation.y, goal.pose.orientation.z,
-         goal.pose.orientation.w) = (float(v) for v in waypoint.quaternion_xyzw)
+        goal = goal_msg('place')
         assert wait_for(lambda: (goals.publish(goal) or True) and controller.status in (
             'tracking', 'reached'), 10.0)
         assert wait_for(lambda: controller.status == 'reached', 60.0), controller.status
@@ -157,13 +163,7 @@ def test_an_arm_that_does_not_follow_is_named_and_held():
         goals = helper.create_publisher(PoseStamped, '/controller/goal_pose', 10)
         assert wait_for(lambda: controller.status == 'holding', 30.0), controller.status
         hardware.hardware.deactivate('switched off by the test')
-        goal = PoseStamped()
-        goal.header.frame_id = 'base_link'
-        waypoint = TASK['pick']
-        (goal.pose.position.x, goal.pose.position.y,
-         goal.pose.position.z) = (float(v) for v in waypoint.position)
-        (goal.pose.orientation.x, goal.pose.orientation.y, goal.pose.orientation.z,
-         goal.pose.orientation.w) = (float(v) for v in waypoint.quaternion_xyzw)
+        goal = goal_msg('pick')
         assert wait_for(lambda: controller.not_following or (
             goals.publish(goal) or False), 60.0), controller.diagnostics_values()
         assert wait_for(lambda: controller.status == 'error', 5.0)

@@ -339,6 +339,7 @@ class ControllerNode(LifecycleNode):
         self._origin_ns = 0
         self.command_interface = str(CONTROLLER_PARAMETERS['command_interface'].default)
         self.command_topic = ''
+        self.command_subscribers = 0     # counted by the 10 Hz receiver check
         self._autostart = bool(extra('autostart'))
         self.braking_commands = 0     # sent by the last deactivation
         self._description: Optional[str] = None    # the newest robot_description text
@@ -858,7 +859,7 @@ class ControllerNode(LifecycleNode):
                    for key, value in timing.as_dict().items() if key != 'deadline_misses']
         values += [('command_interface', self.command_interface),
                    ('command_topic', self.command_topic),
-                   ('command_subscribers', self._command_pub.get_subscription_count())]
+                   ('command_subscribers', self.command_subscribers)]
         if self._stream is not None:
             values += [('latency_margin_ms', self._stream.margin * 1e3),
                        ('late_takeovers', self._stream.late_takeovers),
@@ -896,9 +897,10 @@ class ControllerNode(LifecycleNode):
         are not followed would re-synchronise to the measurement over and over); once a
         subscriber is there, the loop starts afresh from the measured state, as at activation.
         """
+        self.command_subscribers = self._command_pub.get_subscription_count()
         if not self._streaming or self.not_following:
             return
-        if self._command_pub.get_subscription_count() > 0:
+        if self.command_subscribers > 0:
             if not self.receiver_missing and self._check_following(now):
                 return
             if self.receiver_missing:
