@@ -540,9 +540,8 @@ def max_rate(limits: JointLimits) -> float:
     r"""The highest control rate at which the bounds still resolve the limits, Hz.
 
     The position bounds (26) and (36), ``2 / dt^2 (q_M - q - dt dq)``, carry the rounding of
-    the position, ``eps |q|``, amplified by ``2 / dt^2``; the fake hardware's eq. (2) solved for
-    the acceleration does the same. Once that rounding reaches the smallest acceleration limit
-    the bounds are noise: ``2 eps max|q| / dt^2 <= min |ddq|``, i.e.
+    the position, ``eps |q|``, amplified by ``2 / dt^2``. Once that rounding reaches the
+    smallest acceleration limit the bounds are noise: ``2 eps max|q| / dt^2 <= min |ddq|``, i.e.
     ``rate <= sqrt(min |ddq| / (2 eps max|q|))`` (4.2e7 Hz for the UR5e's limits).
     """
     largest_q = float(max(np.max(np.abs(limits.q_min)), np.max(np.abs(limits.q_max)), 1.0))
@@ -1137,9 +1136,9 @@ def _check_fake_hardware_against_urdf(node, names, v):
     Against the package's URDF (skipped for joints it does not have): the initial positions
     within its position limits; the noise below the narrowest position range (noise as wide
     as a joint's range is no measurement of it, and 1e154 rad of it overflows the bounds);
-    the rate below ``min dq_max / (2 eps max|q|)``: eq. (2) solved for the acceleration
-    recovers the velocity from one step's position change, ``2 (q_cmd - q) / dt``, whose
-    rounding ``2 eps |q| / dt`` would reach the velocity limit (1.1e15 Hz for the UR5e).
+    the rate below ``min dq_max / (eps max|q|)``: the reported velocity is one step's position
+    change, ``(q_cmd - q) / dt``, whose rounding ``eps |q| / dt`` would reach the velocity limit
+    (2.2e15 Hz for the UR5e).
     """
     model = _urdf_model(joint_names=names)
     if model is None:
@@ -1160,9 +1159,9 @@ def _check_fake_hardware_against_urdf(node, names, v):
         speed = speed[np.isfinite(speed) & (speed > 0.0)]
         largest_q = float(max(np.max(np.abs(low[limited])), np.max(np.abs(high[limited]))))
         if speed.size:
-            highest = float(np.min(speed)) / (2.0 * EPS * largest_q)
+            highest = float(np.min(speed)) / (EPS * largest_q)
             _above(node, 'rate', v['rate'], highest,
-                   'beyond it the velocity eq. (2) recovers from one step, 2 (q_cmd - q) / dt, '
+                   'beyond it the velocity reported from one step, (q_cmd - q) / dt, '
                    'is rounding as large as the velocity limit')
 
 

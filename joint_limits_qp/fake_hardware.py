@@ -15,17 +15,20 @@
 r"""A position-commanded robot without ROS: the UR driver's forward_position_controller, faked.
 
 The controller sends a position command once per step, the position that eqs. (1)-(2) give
-for its acceleration. :class:`FakeHardware` recovers that acceleration from the command with
-eq. (2) solved for :math:`\ddot q_k`,
+for its acceleration. :class:`FakeHardware` applies it as the mock hardware the UR driver
+starts (ros2_control's ``mock_components/GenericSystem`` with ``calculate_dynamics``, as
+ur_description configures it) does: the position becomes the command, and the reported velocity
+is the step's backward difference, what an encoder's position difference gives,
 
 .. math::
 
-    \ddot q_k = \frac{2\,(q^{cmd}_k - q_{k-1} - dt\,\dot q_{k-1})}{dt^2},
+    q_k = q^{cmd}_k, \qquad \dot q_k = \frac{q_k - q_{k-1}}{dt}.
 
-and integrates (1)-(2) with it (:func:`joint_limits_qp.integration.integrate`). Its position
-then equals the command (to a few ulp, the rounding of the recovery) and its velocity the
-controller's integrated velocity: with no noise and no latency, the fake hardware's state is
-the controller's integrated command, as in the experiment of the paper's Section 4.
+By eq. (1) that difference is :math:`\dot q^{cmd}_{k-1} + \ddot q_k\,dt/2`, the mean velocity
+over the step: it lags the controller's integrated velocity (eq. (2)) by half a step of its
+acceleration, and it never oscillates. (An earlier model integrated (1)-(2) with the
+acceleration recovered from eq. (2); after a hold that recovery reported up to 4x the commanded
+velocity and then alternated in sign, which no encoder does.)
 
 Steps without a new command. When no command arrives during a step (dropped, late), a real
 position-controlled joint keeps servoing to its last setpoint: the ros2_control command
@@ -34,8 +37,10 @@ rest. Eqs. (1)-(2) applied to the repeated setpoint would instead give :math:`\d
 q_{k-1}` (the double integrator reverses to stay on the point) and oscillate, which no joint does.
 The fake hardware therefore holds the last commanded position with zero velocity: the idealised
 limit of a stiff servo, which stops within the step (a real drive spreads the stop over a few
-milliseconds of its own dynamics, not modelled here). A command equal to the previous one is a
-new command, integrated like any other. The model assumes the controller commands once per
+milliseconds of its own dynamics, not modelled here). The command after a hold moves the joint
+two steps' worth in one: its difference reports that (twice the commanded velocity, the joint's
+true mean velocity over the step), no more. A command equal to the previous one is a new
+command, applied like any other. The model assumes the controller commands once per
 ``dt`` (the 500 Hz of the UR e-series, as the controller runs).
 
 Rejected commands, as the Jazzy forward_position_controller (forward_command_controller
@@ -96,7 +101,6 @@ import numpy as np
 
 from .driver_view import DriverView, DriverViewMonitor
 from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
-from .integration import integrate
 from .state import JointStateSample
 from .streaming import COMMAND_INTERFACES, hermite, JointPlan, POSITION, TRAJECTORY
 
@@ -119,7 +123,7 @@ class FakeHardwareStats(NamedTuple):
 
     Attributes:
         steps: steps taken.
-        commands_applied: steps that integrated a new command.
+        commands_applied: steps that applied a new command.
         steps_without_command: steps that held the position (no command, or inactive).
         commands_rejected: commands refused (wrong length, empty, non-finite, inactive).
         commands_overwritten: accepted commands replaced by a later one in the same step.
@@ -135,7 +139,7 @@ class FakeHardwareStats(NamedTuple):
 
 
 class FakeHardware:
-    """The double-integrator robot behind a forward position controller (see the module).
+    """The UR behind forward_position_controller or joint_trajectory_controller (see the module).
 
     Args:
         joint_names: joint names in the command order (the driver's: shoulder_pan,
@@ -380,8 +384,9 @@ class FakeHardware:
     def step(self, at: Optional[float] = None) -> bool:
         """One update of the driver, ``dt`` after the previous; ``True`` when it applied a command.
 
-        With a command, eq. (2) solved for the acceleration and (1)-(2) integrated; without one
-        (or inactive), the position is held and the velocity is zero (see the module). The
+        With a command, the position becomes it and the velocity is the step's backward
+        difference; without one (or inactive), the position is held and the velocity is zero
+        (see the module). The
         applied position goes to the driver's view.
 
         Args:
@@ -394,9 +399,8 @@ class FakeHardware:
         cmd = self._pending
         self._pending = None
         if cmd is not None:
-            dt = self._dt
-            ddq = (2.0 / (dt * dt)) * (cmd - self._q - dt * self._dq)  # eq. (2) solved for ddq
-            q, dq = integrate(self._q, self._dq, ddq, dt)  # eqs. (1)-(2)
+            q = cmd.copy()
+            dq = (q - self._q) / self._dt   # the mock's backward difference, an encoder's
             self._applied += 1
         else:
             q, dq = self._q, self._zero

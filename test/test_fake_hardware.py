@@ -41,19 +41,43 @@ def controller_commands(q0, accelerations, dt=DT):
 
 @settings(max_examples=20, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.1, 50.0))
-def test_state_is_the_controllers_integrated_command(seed, scale):
+def test_position_is_the_command_and_velocity_the_mean_over_the_step(seed, scale):
     rng = np.random.default_rng(seed)
     accelerations = rng.normal(0.0, scale, (1500, 6))
     hw = FakeHardware(UR, HOME, DT)
     position_error = velocity_error = 0.0
+    previous = np.zeros(6)
     for q_cmd, dq_cmd in controller_commands(HOME, accelerations):
         assert hw.command(q_cmd)
         assert hw.step()
         position_error = max(position_error, np.abs(hw.position - q_cmd).max())
-        velocity_error = max(velocity_error, np.abs(hw.velocity - dq_cmd).max())
-    # Rounding of the recovery only, no drift over the run.
-    assert position_error <= 1e-12 and velocity_error <= 1e-8
+        # The backward difference of eq. (1): the mean of the step's two velocities.
+        velocity_error = max(velocity_error,
+                             np.abs(hw.velocity - 0.5 * (previous + dq_cmd)).max())
+        previous = dq_cmd
+    assert position_error == 0.0 and velocity_error <= 1e-9
     assert hw.stats.commands_applied == 1500 and hw.stats.steps_without_command == 0
+
+
+def test_after_a_hold_the_velocity_is_the_steps_difference_and_settles():
+    # Cruising at 1 rad/s, one update without a command, then the commands go on: the update
+    # after the hold moves two steps' worth (2 rad/s over it), the next ones 1 rad/s again.
+    # The old eq. (2) recovery reported 4 rad/s there, then -2, 4, -2, ... for ever.
+    hw = FakeHardware(UR, HOME, DT)
+    commands = [HOME + 1.0 * DT * k for k in range(1, 8)]
+    for q in commands[:3]:
+        hw.command(q)
+        hw.step()
+    np.testing.assert_allclose(hw.velocity, np.ones(6), atol=1e-9)
+    assert not hw.step()                       # commands[3] comes late: a hold
+    assert hw.velocity.tolist() == [0.0] * 6
+    velocities = []
+    for q in commands[4:]:
+        hw.command(q)
+        hw.step()
+        velocities.append(hw.velocity.copy())
+    np.testing.assert_allclose(velocities, [np.full(6, 2.0), np.ones(6), np.ones(6)],
+                               atol=1e-9)
 
 
 def test_joint_states_come_in_alphabetical_order_by_name():
@@ -114,7 +138,7 @@ def test_steps_without_command_hold_the_last_command_at_rest():
     hw.step()
     hw.command(q2)
     hw.step()
-    np.testing.assert_allclose(hw.velocity, dq2, atol=1e-9)
+    np.testing.assert_allclose(hw.velocity, (q2 - q1) / DT, atol=1e-9)
     for _ in range(4):
         assert not hw.step()
         np.testing.assert_allclose(hw.position, q2, atol=1e-12)
@@ -122,15 +146,16 @@ def test_steps_without_command_hold_the_last_command_at_rest():
     assert hw.stats.steps_without_command == 4
 
 
-def test_a_repeated_command_is_a_command_integrated_by_eqs_1_2():
+def test_a_repeated_command_is_a_command_that_stops_the_joint():
     hw = FakeHardware(UR, HOME, DT)
-    ((q1, dq1),) = controller_commands(HOME, [np.full(6, 30.0)])
+    ((q1, _),) = controller_commands(HOME, [np.full(6, 30.0)])
     hw.command(q1)
     hw.step()
-    hw.command(q1)  # stay on the point: (2) needs ddq = -2 dq / dt, so (1) gives -dq
-    hw.step()
-    np.testing.assert_allclose(hw.position, q1, atol=1e-12)
-    np.testing.assert_allclose(hw.velocity, -dq1, atol=1e-9)
+    hw.command(q1)  # stay on the point: applied, and the difference is zero
+    assert hw.step()
+    np.testing.assert_array_equal(hw.position, q1)
+    assert hw.velocity.tolist() == [0.0] * 6
+    assert hw.stats.commands_applied == 2
 
 
 def test_latest_command_of_a_step_wins_and_is_copied():

@@ -21,11 +21,16 @@ broadcaster's ``/joint_states`` (what the hardware applied at each update) and t
 the controller published, and asserts, whatever the load:
 
 - the four goals reached, every position inside the limits;
-- no update stepping more than ``dq_max dt`` (a UR's protective stop), at most 0.1 % of the
-  updates while moving without a new position (a hold);
+- no update stepping more than ``dq_max dt`` (a UR's protective stop) in what was played, at
+  most 0.1 % of the updates while moving without a new position (a hold);
 - what JTC wrote equals the published plans: each applied position is one of the last plans
-  sampled at a time within a millisecond of the update's stamp (fitted per update: JTC samples
-  by the controller manager's clock, whose wake-ups jitter), to 1e-6 rad.
+  sampled at a time within a millisecond of the previous update's stamp plus a period (fitted
+  per update: JTC samples by the controller manager's clock, whose wake-ups jitter), to 1e-6 rad.
+
+A step over ``dq_max dt`` right after a late update of the controller manager itself (its
+thread stalled: JTC samples by clock time, so the hardware gets the stall's motion in one
+update; the fitted sample times show it) is no fault of the plans: counted and printed apart
+(``streaming.played``).
 
 It prints the driver's view by update index too (second differences over ``ddq_max dt^2``,
 which the update-time jitter makes of a smooth plan). Skipped where rclpy, launch_testing,
@@ -49,7 +54,7 @@ launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is
 from joint_limits_qp.config import load_config  # noqa: E402
 from joint_limits_qp.messages import plan_from_trajectory_msg  # noqa: E402
 from joint_limits_qp.ros.timing import applied_motion  # noqa: E402
-from joint_limits_qp.streaming import hermite  # noqa: E402
+from joint_limits_qp.streaming.played import fit_states, played_view  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
@@ -72,8 +77,9 @@ MAX_HELD = 0.1
 MATCH = 1e-6
 #: How far inside a step the default method may pass a position limit, rad.
 IN_STEP = 1e-6
-#: s around a joint state's stamp where the sample time JTC used is looked for.
-WINDOW = 2e-3
+#: s around the time JTC sampled a joint state at (the previous stamp plus a period, up to its
+#: own stamp after a stall) where it is looked for: the update's wake-up jitter.
+WINDOW = 1e-3
 
 
 @pytest.mark.launch_test
@@ -111,35 +117,6 @@ class Plans:
     def _on_plan(self, msg):
         with self.lock:
             self.plans.append(msg)
-
-
-def fitted_residual(plans, stamp, q):
-    """The smallest max-joint distance of ``q`` from one of ``plans`` near ``stamp``.
-
-    Per plan, the sample time within WINDOW of the stamp that fits the fastest joint (the plan
-    is monotone there over so short a time), then every joint's distance.
-    """
-    best = np.inf
-    for plan in plans:
-        times = stamp + np.linspace(-WINDOW, WINDOW, 41)
-        positions, velocities, _ = hermite(plan, times)
-        joint = int(np.argmax(np.abs(velocities).max(axis=0)))
-        if np.abs(velocities[:, joint]).max() < 1e-9:          # at rest: any time fits
-            best = min(best, float(np.abs(positions[20] - q).max()))
-            continue
-        error = positions[:, joint] - q[joint]
-        crossing = np.flatnonzero(np.sign(error[:-1]) != np.sign(error[1:]))
-        for i in crossing:
-            low, high = times[i], times[i + 1]
-            for _ in range(40):                                # bisection to < 1 ns
-                middle = 0.5 * (low + high)
-                value = hermite(plan, middle)[0][joint] - q[joint]
-                if np.sign(value) == np.sign(error[i]):
-                    low = middle
-                else:
-                    high = middle
-            best = min(best, float(np.abs(hermite(plan, 0.5 * (low + high))[0] - q).max()))
-    return best
 
 
 class TestPickAndPlaceThroughJTC(unittest.TestCase):
@@ -192,27 +169,29 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
                                            & (spacing[:-1] < 1.5 * CONFIG.dt)]
 
         # What JTC wrote against what was published: the plans as seconds after a whole
-        # second (exact), each state against the last plans stamped before it.
+        # second (exact), each state fitted to the recent plans at the time JTC sampled it.
         origin_ns = int(stamps[0]) * 1_000_000_000
         decoded = [plan_from_trajectory_msg(msg, CONFIG.joint_names, origin_ns)
                    for msg in messages]
-        starts = np.array([plan.times[0] for plan in decoded])
-        residuals = []
-        for stamp, q in moving[::7]:              # a seventh of the updates: enough to judge
-            at = stamp - origin_ns * 1e-9
-            last = int(np.searchsorted(starts, at)) - 1
-            if last < 0:
-                continue
-            residuals.append(fitted_residual(decoded[max(0, last - 30):last + 1], at, q))
-        residuals = np.array(residuals)
-        # A state no recent plan fits within its window (the listener's copy of the plans
-        # lost one on a loaded machine, or the update came more than WINDOW off its stamp):
-        # counted and printed, not judged.
+        local = stamps - origin_ns * 1e-9
+        positions = np.array([q for _, q in moving])
+        # A seventh of the updates: enough to judge the match.
+        residuals = fit_states(decoded, local, positions, CONFIG.dt, every=7, window=WINDOW)
+        # The steps over dq_max dt, told apart: the controller manager's own late updates
+        # (JTC samples by clock time: after a stall of its thread the hardware gets the
+        # stall's motion in one update, whatever was published) and jumps of what was played.
+        played = played_view(decoded, local, positions, LIMITS.dq_max, CONFIG.dt,
+                             window=WINDOW)
+        # A state no recent plan fits (the listener's copy of the plans lost one on a loaded
+        # machine): counted and printed, not judged.
         unmatched = int(np.count_nonzero(~np.isfinite(residuals)))
         residuals = residuals[np.isfinite(residuals)]
         held_share = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
         print(f"\ndriver view (trajectory interface), {view['samples']} updates while moving: "
-              f"{view['steps_over']} over dq_max dt (worst {view['worst_step_ratio']:.3g}), "
+              f"{view['steps_over']} over dq_max dt (worst {view['worst_step_ratio']:.3g}; "
+              f"{played['steps_over_late_update']} after a late update of the controller "
+              f"manager, worst {played['worst_late_update'] * 1e3:.1f} ms between two samples, "
+              f"{played['steps_over_in_plans']} in what was played), "
               f"{view['held_while_moving']} without a new position ({held_share:.3f} %), "
               f"{view['share_second_differences_over']:.2f} % over ddq_max dt^2 by update "
               f"index (worst {view['worst_second_difference_ratio']:.3g} x; update-time "
@@ -224,9 +203,10 @@ class TestPickAndPlaceThroughJTC(unittest.TestCase):
         if report:
             with open(report, 'a') as out:
                 out.write(json.dumps(dict(view, trigger='trajectory', realtime=False,
-                                          plan_residual=float(residuals.max()))) + '\n')
+                                          plan_residual=float(residuals.max()),
+                                          **played)) + '\n')
         self.assertGreater(view['samples'], 1000)
-        self.assertEqual(view['steps_over'], 0, view)
+        self.assertEqual(played['steps_over_in_plans'], 0, (view, played))
         self.assertLessEqual(held_share, MAX_HELD, view)
         self.assertGreater(residuals.size, 100)
         self.assertLess(unmatched, 0.01 * (residuals.size + unmatched))
