@@ -32,8 +32,11 @@ import numpy as np
 DURATION = 2.6
 
 
-def record_bag(path, method='invariance', overrides=(), duration=DURATION, waypoints=('pick',)):
+def record_bag(path, method='invariance', overrides=(), duration=DURATION, waypoints=('pick',),
+               command_interface='position'):
     """Record the simulator going to ``waypoints`` for ``duration`` s; returns the commands.
+
+    ``command_interface='trajectory'``: the plans to a fake joint_trajectory_controller.
 
     Returns:
         ``(count, 6)`` array of the commands the loop sent, in order.
@@ -43,12 +46,12 @@ def record_bag(path, method='invariance', overrides=(), duration=DURATION, waypo
     task = {w.name: w for w in load_task_config().waypoints}
     loop = ControlLoop.from_config(config)
     hardware = FakeHardware(hardware_config.joint_names, hardware_config.initial_positions,
-                            hardware_config.dt)
+                            hardware_config.dt, command_interface=command_interface)
     goals = [PoseGoal(0.0, 'base_link', task[name].position, task[name].quaternion_xyzw)
              for name in waypoints]
     commands = []
     with McapRecorder(path, metadata={'joint_limits_qp': {'method': method}}) as recorder:
-        simulator = Simulator(loop, hardware, recorder)
+        simulator = Simulator(loop, hardware, recorder, margin=config.latency_margin)
         steps = round(duration / simulator.dt)
         pending = list(goals)
         for _ in range(steps):

@@ -331,3 +331,42 @@ def test_jerk_ratio_over_a_configured_limit_and_the_table_unit():
     assert 'rad/s3' in format_table([row]) and '1.23e+03' in format_table([row])
     table = format_table([{**row, 'jerk_limit_ratio': 0.25}])
     assert 'x lim' in table and ' 0.25 ' in table
+
+
+@pytest.mark.parametrize('mode', ['open-loop', 'closed-loop'])
+def test_a_trajectory_bag_replays_its_plans(tmp_path, mode):
+    # The simulator streaming plans to the fake JTC: replay runs the same stream and gets the
+    # same plans (knots bit for bit, times within the bag's nanosecond), and judges the plans
+    # as JTC plays them.
+    path = tmp_path / 'plans.mcap'
+    record_bag(path, 'invariance', duration=1.2, command_interface='trajectory')
+    report = replay_bag(path, 'invariance', mode=mode).report
+    assert report['command_interface'] == 'trajectory'
+    assert report['recorded_commands'] is None
+    plans = report['recorded_plans']
+    assert plans['recorded'] > 500 and plans['compared'] == plans['recorded']
+    assert plans['identical'] and plans['max_abs_difference_rad'] < 1e-8
+    for key in ('replayed_plans', 'recorded_plans'):
+        view = report['driver_view'][key]
+        assert view['samples'] > 500 and view['steps_over'] == 0
+        assert view['worst_step_ratio'] > 0.01          # it moved
+
+
+def test_replayed_plans_that_differ_are_reported(tmp_path):
+    # Another latency margin on the same bag: each plan's new knot lies later, so the plans
+    # differ although the loop's commands do not: compared, not identical, the difference named.
+    path = tmp_path / 'plans.mcap'
+    record_bag(path, 'invariance', duration=1.2, command_interface='trajectory')
+    report = replay_bag(path, 'invariance',
+                        overrides=['command.latency_margin=0.008']).report
+    plans = report['recorded_plans']
+    assert plans['compared'] > 500 and not plans['identical']
+    assert plans['max_abs_difference_rad'] > 1e-6
+
+
+def test_a_position_bag_has_no_plans(tmp_path):
+    path = tmp_path / 'commands.mcap'
+    record_bag(path, 'invariance', duration=0.4)
+    report = replay_bag(path, 'invariance').report
+    assert report['command_interface'] == 'position' and report['recorded_plans'] is None
+    assert report['driver_view']['replayed_plans'] is None

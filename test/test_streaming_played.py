@@ -20,7 +20,7 @@ plans as JTC on the mock does).
 
 from joint_limits_qp.fake_hardware import FakeHardware
 from joint_limits_qp.streaming import hermite, JointPlan
-from joint_limits_qp.streaming.played import fit_sample_time, fit_states, played_view
+from joint_limits_qp.streaming.played import fit_sample_time, fit_states, play_plans, played_view
 import numpy as np
 import pytest
 
@@ -118,3 +118,25 @@ def test_states_after_a_stall_fit_the_write_from_before_it():
     assert stamps[k] - stamps[k - 1] > 0.009
     assert fit_sample_time([plan], starts, positions[k], stamps[k] - 1e-3,
                            stamps[k] + 1e-3).residual > 1e-3
+
+
+def test_play_plans_writes_what_the_fake_jtc_writes():
+    # Two plans, the second arriving between updates 50 and 51: play_plans's write at each
+    # update is what the fake hardware reports one update later.
+    first = cruise(0.0, HOME, 2.4)
+    second = cruise(0.1, hermite(first, 0.1)[0], -1.0)
+    period_ns = 2_000_000
+    arrivals = np.array([0, 101_000_000], dtype=np.int64)     # 0 s and 0.101 s
+    written = play_plans(arrivals, [first, second], period_ns)
+    hw = FakeHardware(NAMES, HOME, DT, command_interface='trajectory')
+    reported = []
+    for k in range(written.shape[0] + 1):
+        at = k * DT
+        if k == 0:
+            hw.plan(first)
+        if k == 51:                                            # first update after 0.101 s
+            hw.plan(second)
+        hw.step(at=at)
+        reported.append(hw.joint_state().position)
+    np.testing.assert_allclose(written, np.array(reported[1:]), atol=1e-12)
+    assert written.shape[0] == int(round(second.times[-1] / DT)) + 1

@@ -48,6 +48,11 @@ acceleration, as the loop passes it; left out, with the reason in ``skipped``, w
 configuration sets no jerk limit) and prints a table (``drv step``,
 ``drv ddq>1``: the replayed commands' driver's view) and a line on the recorded commands'.
 
+A bag of the trajectory interface (plans on the trajectory topic) is replayed with it: each
+step through :class:`~joint_limits_qp.streaming.PlanStream`, the recorded plans compared with
+the replayed ones at their knots (``recorded_plans``), and the driver's view of both as
+joint_trajectory_controller plays them (``driver_view.recorded_plans`` / ``replayed_plans``).
+
 The package: :mod:`~joint_limits_qp.replay.loading` (the bag's messages, checked),
 :mod:`~joint_limits_qp.replay.engine` (the loop on them, :func:`replay_bag`),
 :mod:`~joint_limits_qp.replay.report` (``replay.json``), :mod:`~joint_limits_qp.replay.table`,

@@ -25,13 +25,14 @@ from .loading import DEFAULT_TOPICS, load_session, Session, Topics
 from .report import read_report, summarise
 from .table import table_rows
 from ..config import load_config
-from ..control_loop import ControlLoop
+from ..control_loop import ControlLoop, StepResult
 from ..errors import BagError, InvalidParameterError, InvalidStateError
 from ..fake_hardware import FakeHardware
 from ..limits import METHODS
 from ..messages import JointOrder
 from ..model import RobotModel
 from ..sim.closed_loop import Simulator
+from ..streaming import PlanStream, POSITION, TRAJECTORY
 
 
 @dataclass
@@ -42,7 +43,9 @@ class ReplayRun:
     (what the bag's log times are compared with). ``command``, ``velocity`` and
     ``acceleration`` are the loop's (NaN while it waits for a
     joint state); ``q`` and ``dq`` the replayed trajectory that the report measures: the
-    command in open loop, the fake hardware's state in closed loop.
+    command in open loop, the fake hardware's state in closed loop. With the trajectory
+    interface (a bag that holds plans) ``plans`` holds each step's plan (``None`` where the
+    step published none), on the loop's time base.
     """
 
     method: str
@@ -66,6 +69,8 @@ class ReplayRun:
     resync_count: int
     states_refused: int = 0
     fallbacks: int = 0
+    command_interface: str = POSITION
+    plans: Optional[List[Any]] = None
 
     @property
     def steps(self) -> int:
@@ -99,6 +104,11 @@ def _delivery(times: np.ndarray, grid: np.ndarray) -> np.ndarray:
 def replay(session: Session, config, mode: str = 'open-loop', model=None,
            timing: str = 'rate') -> ReplayRun:
     """Run the control loop of ``config`` on ``session``.
+
+    A bag that holds plans (recorded with the trajectory interface) is replayed with it too:
+    each step through :class:`~joint_limits_qp.streaming.PlanStream` with the configured
+    latency margin (in closed loop the fake hardware plays the plans as
+    joint_trajectory_controller does), so that the report can compare the plans.
 
     Args:
         session: from :func:`load_session`.
@@ -143,31 +153,53 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None,
     goals_sent = goals_accepted = goals_reached = 0
     last_state = last_goal = -1
     simulator = None
+    interface = TRAJECTORY if session.plans else POSITION
+    stream = plans = None
+    if interface == TRAJECTORY:
+        plans = [None] * count
+        if mode == 'open-loop':
+            stream = PlanStream(loop.limits, dt, config.latency_margin, jerk=loop.jerk_limited)
     if mode == 'closed-loop':
         q0, dq0 = _first_state(session, JointOrder(loop.joint_names))
-        hardware = FakeHardware(loop.joint_names, q0, dt, initial_velocities=dq0)
-        simulator = Simulator(loop, hardware, None, capacity=count)
+        hardware = FakeHardware(loop.joint_names, q0, dt, initial_velocities=dq0,
+                                command_interface=interface)
+        simulator = Simulator(loop, hardware, None, capacity=count,
+                              margin=config.latency_margin)
     reached = False
+    last = held_goal = None
     for k in range(count):
-        goal = None
+        goal, held_goal = held_goal, None
         if goal_at[k] > last_goal:
             last_goal = goal_at[k]
             goal = session.goals[last_goal]
             goals_sent += 1
+        skipped = False
         if simulator is not None:
             result = simulator.tick(goal)
+            if plans is not None:
+                plans[k] = simulator.last_plan
         else:
             measured = None
             if state_at[k] > last_state:
                 last_state = state_at[k]
                 measured = session.states[last_state]
-            result = loop.step(times[k], measured, goal)
+            if stream is not None:
+                planned = stream.step(loop, times[k], measured, goal)
+                plans[k] = planned.plan
+                result = planned.result
+                if result is None:      # ahead of its plan: no step, the goal waits for the next
+                    held_goal, goal, skipped = goal, None, True
+                    result = last if last is not None else StepResult(t=times[k],
+                                                                      status='waiting')
+            else:
+                result = loop.step(times[k], measured, goal)
+        last = result
         if goal is not None and result.goal_active:
             goals_accepted += 1
         if result.goal_reached and not reached:
             goals_reached += 1
         reached = result.goal_reached
-        if result.command is not None:
+        if result.command is not None and not skipped:
             command[k] = result.command
             velocity[k] = result.velocity
             acceleration[k] = result.acceleration
@@ -188,7 +220,7 @@ def replay(session: Session, config, mode: str = 'open-loop', model=None,
         step_time_us=step_time, solve_time_us=solve_time, status=status,
         goals_sent=goals_sent, goals_accepted=goals_accepted, goals_reached=goals_reached,
         warnings=warnings, resync_count=loop.resync_count, states_refused=loop.states_refused,
-        fallbacks=loop.fallback_count)
+        fallbacks=loop.fallback_count, command_interface=interface, plans=plans)
 
 
 def _first_state(session: Session, order) -> Tuple[np.ndarray, Optional[np.ndarray]]:

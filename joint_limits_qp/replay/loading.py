@@ -21,7 +21,13 @@ import numpy as np
 
 from ..bag import BagReader
 from ..errors import BagError, InvalidStateError, JointLimitsQPError
-from ..messages import command_from_msg, joint_state_from_msg, JointOrder, pose_goal_from_msg
+from ..messages import (
+    command_from_msg,
+    joint_state_from_msg,
+    JointOrder,
+    plan_from_trajectory_msg,
+    pose_goal_from_msg,
+)
 from ..topics import (
     COMMAND_TOPIC,
     COMMAND_TYPE,
@@ -29,6 +35,8 @@ from ..topics import (
     GOAL_TYPE,
     JOINT_STATE_TYPE,
     JOINT_STATES_TOPIC,
+    TRAJECTORY_TOPIC,
+    TRAJECTORY_TYPE,
 )
 
 
@@ -39,6 +47,7 @@ class Topics:
     joint_states: str = JOINT_STATES_TOPIC
     goal: str = GOAL_TOPIC
     commands: str = COMMAND_TOPIC
+    trajectory: str = TRAJECTORY_TOPIC
 
 
 #: The session's topics (:mod:`joint_limits_qp.topics`).
@@ -60,6 +69,9 @@ class Session:
         goals: the goals.
         command_times: log times of the recorded commands, relative, ns.
         commands: the recorded commands, ``(count, n)``, controller order (``None`` if none).
+        plan_times: log times of the recorded plans (the trajectory interface), relative, ns.
+        plans: the recorded plans (:class:`~joint_limits_qp.streaming.JointPlan`, controller
+            order, times in s relative to the first joint state's log time).
         report: the :class:`~joint_limits_qp.recording.BagReadReport` of the read.
         bad_messages: messages refused (when ``allow_bad``), one line each.
         notes: remarks for the report.
@@ -75,6 +87,8 @@ class Session:
     command_times: np.ndarray
     commands: Optional[np.ndarray]
     report: Any
+    plan_times: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    plans: List[Any] = field(default_factory=list)
     bad_messages: List[str] = field(default_factory=list)
     notes: List[str] = field(default_factory=list)
 
@@ -92,7 +106,7 @@ def _bad(topic: str, index: int, total: int, log_ns: int, t0_ns: int, problem: s
 
 def load_session(bag, joint_names: Sequence[str], topics: Topics = DEFAULT_TOPICS,
                  allow_bad: bool = False) -> Session:
-    """Read and check the joint states, goals and commands of ``bag``.
+    """Read and check the joint states, goals, commands and plans of ``bag``.
 
     Args:
         bag: a ``.mcap`` file or a rosbag2 folder.
@@ -106,10 +120,10 @@ def load_session(bag, joint_names: Sequence[str], topics: Topics = DEFAULT_TOPIC
     Raises:
         BagError: the bag cannot be read, lacks the topics, or holds unusable messages (named).
     """
-    wanted = (topics.joint_states, topics.goal, topics.commands)
+    wanted = (topics.joint_states, topics.goal, topics.commands, topics.trajectory)
     reader = BagReader(bag, wanted)
     expected_types = {topics.joint_states: JOINT_STATE_TYPE, topics.goal: GOAL_TYPE,
-                      topics.commands: COMMAND_TYPE}
+                      topics.commands: COMMAND_TYPE, topics.trajectory: TRAJECTORY_TYPE}
     raw: Dict[str, List[Tuple[int, Any]]] = {topic: [] for topic in wanted}
     for topic, msgtype, log_ns, message in reader:
         expected = expected_types[topic]
@@ -186,14 +200,30 @@ def load_session(bag, joint_names: Sequence[str], topics: Topics = DEFAULT_TOPIC
     if skipped:
         notes.append(f'{skipped} recorded commands on {topics.commands} not compared (not '
                      f'{len(order)} finite values)')
-    if not raw[topics.commands]:
-        notes.append(f'no recorded commands on {topics.commands}: nothing to compare')
+    plan_times: List[int] = []
+    plans: List[Any] = []
+    refused = 0
+    for log_ns, message in sort(raw[topics.trajectory]):
+        try:
+            plan = plan_from_trajectory_msg(message, order.names, t0_ns).check()
+        except InvalidStateError:
+            refused += 1
+            continue
+        plan_times.append(log_ns - t0_ns)
+        plans.append(plan)
+    if refused:
+        notes.append(f'{refused} recorded plans on {topics.trajectory} not compared (not a '
+                     f"plan joint_trajectory_controller would play for the controller's joints)")
+    if not raw[topics.commands] and not raw[topics.trajectory]:
+        notes.append(f'no recorded commands on {topics.commands} or plans on '
+                     f'{topics.trajectory}: nothing to compare')
     return Session(
         bag=str(bag), topics=topics, t0_ns=t0_ns,
         state_times=np.array(state_times, dtype=np.int64), states=states,
         goal_times=np.array(goal_times, dtype=np.int64), goals=goals,
         command_times=np.array(command_times, dtype=np.int64),
         commands=np.array(commands) if commands else None, report=report,
+        plan_times=np.array(plan_times, dtype=np.int64), plans=plans,
         bad_messages=bad_messages, notes=notes)
 
 

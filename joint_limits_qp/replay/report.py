@@ -23,6 +23,8 @@ from ..driver_view import driver_view, resample_newest
 from ..errors import BagError
 from ..fake_hardware import symmetric_limits
 from ..metrics import joint_summary, limits_report, max_abs_jerk, peak_ratio, percentiles
+from ..streaming import hermite
+from ..streaming.played import play_plans
 
 if TYPE_CHECKING:  # the engine imports this module
     from .engine import ReplayRun
@@ -60,6 +62,57 @@ def command_difference(session: Session, run: 'ReplayRun',
         'identical': bool(np.array_equal(replayed, recorded)),
         'steps_differing': int(np.count_nonzero((difference > 0.0).any(axis=1))),
     }
+
+
+def plan_difference(session: Session, run: 'ReplayRun') -> Optional[Dict[str, Any]]:
+    """Recorded against replayed plans; ``None`` without recorded plans.
+
+    A recorded plan logged at ``L`` is compared with the replayed plan of the last step at or
+    before ``L`` that published one: the replayed plan sampled at the recorded plan's knots,
+    against the recorded positions there. ``identical``: every compared pair has the same knots
+    (positions and velocities bit for bit, times within the bag's nanosecond).
+    """
+    if not session.plans:
+        return None
+    replayed_plans = run.plans or []
+    published = np.array([k for k, plan in enumerate(replayed_plans) if plan is not None],
+                         dtype=np.int64)
+    worst = 0.0
+    compared = 0
+    identical = True
+    for log_ns, recorded in zip(session.plan_times.tolist(), session.plans, strict=True):
+        at = int(np.searchsorted(run.t_ns[published], log_ns, side='right')) - 1 if len(
+            published) else -1
+        if at < 0:
+            continue
+        replayed = replayed_plans[int(published[at])]
+        compared += 1
+        worst = max(worst, float(np.abs(hermite(replayed, recorded.times)[0]
+                                        - recorded.positions).max()))
+        identical = identical and (
+            replayed.times.shape == recorded.times.shape
+            and np.array_equal(replayed.positions, recorded.positions)
+            and np.array_equal(replayed.velocities, recorded.velocities)
+            and float(np.abs(replayed.times - recorded.times).max()) <= 2e-9)
+    return {'recorded': len(session.plans), 'compared': compared,
+            'max_abs_difference_rad': worst if compared else None,
+            'identical': bool(identical and compared)}
+
+
+def plans_driver_view(times_ns: np.ndarray, plans, config) -> Optional[Dict[str, Any]]:
+    """The driver's view of timed plans as joint_trajectory_controller plays them.
+
+    :func:`~joint_limits_qp.streaming.played.play_plans` at the controller's rate from the
+    first plan's arrival, judged as :func:`commands_driver_view` judges positions. ``None``
+    without plans.
+    """
+    if not plans:
+        return None
+    period_ns = round(config.dt * 1e9)
+    applied = play_plans(times_ns, plans, period_ns)
+    dq_max, ddq_max = symmetric_limits(config.limits)
+    view = driver_view(applied, dq_max, ddq_max, period_ns * 1e-9)
+    return {**view.as_dict(), 'plans': len(plans)}
 
 
 def commands_driver_view(times_ns: np.ndarray, commands: Optional[np.ndarray], config,
@@ -199,11 +252,17 @@ def summarise(session: Session, run: 'ReplayRun', config) -> Dict[str, Any]:
         'braking_fallbacks': run.fallbacks,
         'warnings': {'total': sum(run.warnings.values()),
                      'first': sorted(run.warnings, key=run.warnings.get, reverse=True)[:5]},
+        'command_interface': run.command_interface,
         'recorded_commands': commands,
+        'recorded_plans': plan_difference(session, run),
         'driver_view': {
             'replayed_commands': commands_driver_view(run.t_ns, run.command, config),
             'recorded_commands': commands_driver_view(session.command_times,
                                                       session.commands, config),
+            'replayed_plans': plans_driver_view(
+                run.t_ns[[k for k, p in enumerate(run.plans) if p is not None]],
+                [p for p in run.plans if p is not None], config) if run.plans else None,
+            'recorded_plans': plans_driver_view(session.plan_times, session.plans, config),
         },
         'bag_read': read_report(session),
     }

@@ -12,13 +12,21 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``--method all`` table: one row per method, and the recorded commands' line."""
+"""The ``--method all`` table: one row per method, and the recorded commands' line.
+
+For a bag of the trajectory interface the rows' command difference and driver's view are the
+plans' (what joint_trajectory_controller plays), and the line is on the recorded plans.
+"""
 
 from typing import Any, Dict, List, Optional
 
 
+def _plans(report: Dict[str, Any]) -> bool:
+    return report.get('command_interface') == 'trajectory'
+
+
 def _view_figure(report: Dict[str, Any], key: str) -> Optional[float]:
-    view = report['driver_view']['replayed_commands']
+    view = report['driver_view']['replayed_plans' if _plans(report) else 'replayed_commands']
     return None if view is None else view[key]
 
 
@@ -26,11 +34,13 @@ def recorded_driver_view_line(report: Dict[str, Any]) -> Optional[str]:
     """One line on the bag's own commands as the driver applied them, or ``None``."""
     if 'driver_view' not in report:   # --method all: the first method's (the same bag)
         report = next(iter(report['methods'].values()))
-    view = report['driver_view']['recorded_commands']
+    plans = _plans(report)
+    view = report['driver_view']['recorded_plans' if plans else 'recorded_commands']
     if view is None:
         return None
-    return (f"recorded commands, driver's view ({view['samples']} updates at "
-            f"{report['rate_hz']:g} Hz, newest by log time): worst step "
+    how = ('as joint_trajectory_controller plays them' if plans else 'newest by log time')
+    return (f"recorded {'plans' if plans else 'commands'}, driver's view ({view['samples']} "
+            f"updates at {report['rate_hz']:g} Hz, {how}): worst step "
             f"{view['worst_step_ratio']:.3g} x dq_max dt, {view['steps_over']} over; worst "
             f"second difference {view['worst_second_difference_ratio']:.3g} x ddq_max dt^2, "
             f"{view['share_second_differences_over']:.2%} over")
@@ -40,7 +50,7 @@ def table_rows(reports: Dict[str, Dict[str, Any]]) -> List[Dict[str, Any]]:
     """One row per method: the numbers of the ``--method all`` table."""
     rows = []
     for name, rep in reports.items():
-        commands = rep['recorded_commands']
+        commands = rep['recorded_plans'] if _plans(rep) else rep['recorded_commands']
         rows.append({
             'method': name,
             'max_violation_rad': rep['max_violation_rad'],
@@ -69,7 +79,8 @@ def format_table(rows: List[Dict[str, Any]]) -> str:
 
     ``max|dq|`` and ``max|ddq|`` are the peaks over the joints, with in brackets the largest
     share of its own limit that any joint used (the joints' limits differ). ``drv step`` and
-    ``drv ddq>1`` are the driver's view of the replayed commands (resampled at the rate): the
+    ``drv ddq>1`` are the driver's view of the replayed commands (resampled at the rate; a
+    trajectory bag's: the replayed plans as joint_trajectory_controller plays them): the
     largest step over ``dq_max dt`` and the share of updates whose second difference exceeds
     ``ddq_max dt^2``. ``jerk`` is the peak ``|ddq_k - ddq_{k-1}| / dt`` of the commanded
     accelerations: over the configured jerk limit (``x lim``) when every row has one, else in

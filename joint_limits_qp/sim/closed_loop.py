@@ -48,7 +48,7 @@ from ..errors import InvalidParameterError, InvalidStateError
 from ..fake_hardware import FakeHardware
 from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
 from ..state import PoseGoal
-from ..streaming import PlanStream, POSITION, TRAJECTORY
+from ..streaming import JointPlan, PlanStream, POSITION, TRAJECTORY
 
 
 @dataclass
@@ -117,6 +117,8 @@ class Simulator:
         self._stalled_goal: Optional[PoseGoal] = None
         #: Ticks whose step the controller did not run (a stall, or ahead of its plan).
         self.steps_missed = 0
+        #: The plan the last tick published (the trajectory interface), or ``None``.
+        self.last_plan: Optional[JointPlan] = None
         self._diagnostics_every = max(1, round(diagnostics_period / self.dt))
         self._last_status = None
         n = loop.n
@@ -155,6 +157,7 @@ class Simulator:
         if self._stalled_goal is not None and goal is None:
             goal, self._stalled_goal = self._stalled_goal, None
         result = plan = None
+        self.last_plan = None
         if self.wire.latency.stalled(t):
             self._stalled_goal = goal
         elif self.stream is not None:
@@ -162,6 +165,7 @@ class Simulator:
             result, plan = planned.result, planned.plan
             if plan is not None:
                 self.wire.send(t, plan)
+                self.last_plan = plan
         else:
             result = self.loop.step(t, measured, goal)
             if result.command is not None:

@@ -135,6 +135,37 @@ def fit_states(plans: Sequence[JointPlan], stamps, positions, dt: float, every: 
         for k in range(0, len(stamps), every)])
 
 
+def play_plans(times_ns, plans: Sequence[JointPlan], period_ns: int,
+               origin_ns: int = 0) -> np.ndarray:
+    """The positions joint_trajectory_controller writes at updates every ``period_ns``.
+
+    Updates at ``t_k = times_ns[0] + k period_ns`` up to the last plan's end: at each the running
+    plan is the newest whose arrival time is at or before ``t_k`` (a message replaces the
+    running plan at the next update), sampled at ``t_k`` plus one period (JTC's command for the
+    next cycle); what the hardware applies at each update.
+
+    Args:
+        times_ns: ``(m,)`` arrival times of the plans, ns (sorted).
+        plans: the plans, times in s after ``origin_ns``.
+        period_ns: the update period, ns.
+        origin_ns: the plans' time origin on the arrival times' clock, ns.
+
+    Returns:
+        ``(k, n)`` positions, one per update.
+    """
+    times_ns = np.asarray(times_ns, dtype=np.int64)
+    if not len(plans):
+        return np.zeros((0, 0))
+    end_ns = max(int(times_ns[-1]), origin_ns + int(round(plans[-1].times[-1] * 1e9)))
+    updates = np.arange(int(times_ns[0]), end_ns + 1, int(period_ns), dtype=np.int64)
+    running = np.searchsorted(times_ns, updates, side='right') - 1
+    out = np.empty((updates.shape[0], plans[0].positions.shape[1]))
+    sample = (updates - origin_ns + int(period_ns)) * 1e-9
+    for k in range(updates.shape[0]):
+        out[k] = hermite(plans[int(running[k])], float(sample[k]))[0]
+    return out
+
+
 def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float,
                 window: float = 1e-3, tolerance: float = 1e-6,
                 candidates: int = 30) -> Dict[str, float]:
@@ -192,4 +223,4 @@ def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float
             'worst_fit_residual': float(max(residuals)) if residuals else 0.0}
 
 
-__all__ = ['fit_sample_time', 'fit_states', 'FittedSample', 'played_view']
+__all__ = ['fit_sample_time', 'fit_states', 'FittedSample', 'play_plans', 'played_view']
