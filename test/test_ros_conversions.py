@@ -24,8 +24,13 @@ import pytest
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100 (after the importorskip)
+from joint_limits_qp.bag.layouts import JointStateDecoder, TrajectoryLayout  # noqa: E402
 from joint_limits_qp.errors import InvalidStateError  # noqa: E402
-from joint_limits_qp.messages import diagnostics_to_dict  # noqa: E402
+from joint_limits_qp.messages import (  # noqa: E402
+    diagnostics_to_dict,
+    joint_state_from_msg,
+    trajectory_to_dict,
+)
 from joint_limits_qp.ros.conversions import (  # noqa: E402
     bounds_message,
     bounds_msg,
@@ -34,6 +39,7 @@ from joint_limits_qp.ros.conversions import (  # noqa: E402
     msg_from_dict,
     msg_to_dict,
 )
+from joint_limits_qp.streaming import JointPlan  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -129,3 +135,39 @@ def test_the_diagnostics_message_is_the_generic_conversion():
     fast = diagnostics_msg(data)
     assert fast == msg_from_dict(DiagnosticArray, data)
     assert msg_to_dict(fast) == msg_to_dict(msg_from_dict(DiagnosticArray, data))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 8), st.booleans(), st.sampled_from(['', 'base_link']),
+       st.integers(0, 2**31 - 1), st.integers(0, 999_999_999), st.integers(0, 2**31 - 1))
+def test_the_joint_state_decoder_reads_what_rclpy_serialises(n, with_velocity, frame_id, sec,
+                                                              nanosec, seed):
+    from sensor_msgs.msg import JointState
+
+    rng = np.random.default_rng(seed)
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    msg.header.frame_id = frame_id
+    msg.name = [f'joint_{i}_{"x" * (i % 3)}' for i in range(n)]
+    msg.position = rng.normal(0.0, 3.0, n).tolist()
+    msg.velocity = rng.normal(0.0, 1.0, n).tolist() if with_velocity else []
+    msg.effort = rng.normal(0.0, 1.0, n).tolist()
+    sample = JointStateDecoder().decode(serialize_message(msg))
+    expected = joint_state_from_msg(deserialize_message(serialize_message(msg), JointState))
+    assert sample.stamp == expected.stamp and sample.names == expected.names
+    assert sample.position.tobytes() == expected.position.tobytes()
+    assert (sample.velocity is None if expected.velocity is None
+            else sample.velocity.tobytes() == expected.velocity.tobytes())
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 7), st.integers(2, 12), st.integers(0, 2**40), st.integers(0, 2**31 - 1))
+def test_the_trajectory_layout_is_what_rclpy_serialises(n, m, origin_ns, seed):
+    from trajectory_msgs.msg import JointTrajectory
+
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(1e-4, 0.5, m)) + rng.uniform(0.0, 100.0)
+    plan = JointPlan(times, rng.normal(0.0, 2.0, (m, n)), rng.normal(0.0, 1.0, (m, n)))
+    names = [f'joint_{i}' for i in range(n)]
+    msg = msg_from_dict(JointTrajectory, trajectory_to_dict(plan, names, origin_ns))
+    assert TrajectoryLayout(names).encode_plan(plan, origin_ns) == serialize_message(msg)

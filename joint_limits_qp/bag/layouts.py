@@ -39,6 +39,10 @@ encoder byte for byte.
 
 Reading: :func:`joint_state_sizes` walks a JointState's CDR to its array lengths without
 decoding it, so the reader refuses a message with millions of joints before building it.
+:class:`JointStateDecoder` turns a JointState's CDR straight into a
+:class:`~joint_limits_qp.state.JointStateSample` (what
+:func:`~joint_limits_qp.messages.joint_state_from_msg` makes of the message object), for the
+controller's raw subscription: no message object, the names decoded once while they repeat.
 """
 
 import math
@@ -370,6 +374,101 @@ class TrajectoryLayout:
                 f'a plan of {plan.positions.shape[1]} joints for {self.n} joint names')
         stamp_ns, offsets = plan_times_ns(plan, origin_ns)
         return self.encode(stamp_ns, offsets.tolist(), plan.positions, plan.velocities)
+
+
+class JointStateDecoder:
+    """``sensor_msgs/msg/JointState`` CDR bytes to a ``JointStateSample`` (see the module).
+
+    The same sample, and the same refusals, as
+    :func:`~joint_limits_qp.messages.joint_state_from_msg` on the deserialised message: the
+    stamp in seconds, positions and velocities as float64 arrays (an empty velocity: ``None``),
+    effort ignored. The names' bytes are compared with the previous message's and decoded only
+    when they change (a driver sends the same names every time). Every length is checked against
+    the bytes that remain before anything is built, so a crafted message (a count of 2^32, a
+    string running past the end) is refused with its reason, never allocated.
+
+    Args:
+        max_joints: the most joints (names, and values per array) a message may carry.
+    """
+
+    def __init__(self, max_joints: int = 1024):
+        self.max_joints = int(max_joints)
+        self._names_bytes: Optional[bytes] = None
+        self._names: Tuple[str, ...] = ()
+
+    def decode(self, data) -> Any:
+        """The sample of one message's CDR bytes.
+
+        Raises:
+            InvalidStateError: not the CDR of a JointState (too short, a length past the end,
+                a string without its NUL or not UTF-8, big-endian), more than ``max_joints``,
+                no names, or a position or velocity array of another length than the names.
+        """
+        from ..state import JointStateSample
+
+        data = bytes(data)
+        size = len(data)
+        if size < 16 or data[:2] != b'\x00\x01':
+            raise InvalidStateError('JointState CDR: not little-endian CDR or too short '
+                                    f'({size} bytes)')
+        sec, nanosec = STAMP.unpack_from(data, 4)
+        at = 12
+        frame = _UINT32.unpack_from(data, at)[0]
+        at += 4 + frame
+        at = _aligned(at, 4)
+        if at + 4 > size:
+            raise InvalidStateError('JointState CDR: ends in header.frame_id')
+        count = _UINT32.unpack_from(data, at)[0]
+        if count > self.max_joints:
+            raise InvalidStateError(f'JointState CDR: {count} names, more than '
+                                    f'{self.max_joints}')
+        if count == 0:
+            raise InvalidStateError('JointState without joint names')
+        names_start = at
+        at += 4
+        for _ in range(count):
+            at = _aligned(at, 4)
+            if at + 4 > size:
+                raise InvalidStateError('JointState CDR: ends in the names')
+            length = _UINT32.unpack_from(data, at)[0]
+            at += 4 + length
+            if length == 0 or at > size or data[at - 1] != 0:
+                raise InvalidStateError('JointState CDR: a name past the end or without its '
+                                        'NUL')
+        names_bytes = data[names_start:at]
+        if names_bytes != self._names_bytes:
+            names = []
+            inner = names_start + 4
+            try:
+                for _ in range(count):
+                    inner = _aligned(inner, 4)
+                    length = _UINT32.unpack_from(data, inner)[0]
+                    names.append(data[inner + 4:inner + 3 + length].decode('utf-8'))
+                    inner += 4 + length
+            except UnicodeDecodeError:
+                raise InvalidStateError('JointState CDR: a name that is not UTF-8') from None
+            self._names, self._names_bytes = tuple(names), names_bytes
+        arrays = []
+        for field in ('position', 'velocity'):
+            at = _aligned(at, 4)
+            if at + 4 > size:
+                raise InvalidStateError(f'JointState CDR: ends before {field}')
+            length = _UINT32.unpack_from(data, at)[0]
+            at = _aligned(at + 4, 8)
+            if length > self.max_joints or at + 8 * length > size:
+                raise InvalidStateError(f'JointState CDR: {field} of {length} values past the '
+                                        'end')
+            arrays.append(np.frombuffer(data, F64, length, at).copy() if length else None)
+            at += 8 * length
+        position, velocity = arrays
+        if position is None or position.shape[0] != count:
+            raise InvalidStateError(f'JointState has {0 if position is None else len(position)} '
+                                    f'positions for {count} names')
+        if velocity is not None and velocity.shape[0] != count:
+            raise InvalidStateError(
+                f'JointState has {velocity.shape[0]} velocities for {count} names')
+        return JointStateSample(stamp=sec + nanosec * 1e-9, names=self._names,
+                                position=position, velocity=velocity)
 
 
 def _aligned(at: int, size: int) -> int:

@@ -32,7 +32,12 @@ is accepted to the last goal reached:
   applies the newest command at each update), matched by name, judged by
   :func:`~joint_limits_qp.ros.timing.applied_motion`: updates stepping more than ``dq_max dt``
   (a UR protective stop), the share of updates whose second difference exceeds
-  ``ddq_max dt^2`` and the worst ratio, updates that got no new command.
+  ``ddq_max dt^2`` and the worst ratio, updates that got no new command, the update-time
+  jitter (the stamps' second differences, p99: what JTC's sampling by clock time makes of it);
+- with the trajectory interface, what JTC played against the plans it got
+  (:mod:`~joint_limits_qp.streaming.played`): the steps over ``dq_max dt`` right after a late
+  update of the controller manager itself told apart from the others, and the largest distance
+  of a seventh of the joint states from the plans at their fitted sample times.
 
 And once per load an empty-callback node: a 500 Hz timer whose callback does nothing, in this
 process: the floor of rclpy's timer.
@@ -210,7 +215,8 @@ BREAKDOWN_PARTS = (
     ('callback', 'the whole /joint_states or timer callback that stepped'),
     ('step', 'ControllerNode._step (loop step, publishing, bookkeeping)'),
     ('loop.step', 'ControlLoop.step'),
-    ('joint_state_from_msg', 'the JointState message to a sample'),
+    ('joint_state_from_msg', 'the JointState message to a sample (raw_joint_states false)'),
+    ('decode joint state', 'the JointState CDR bytes to a sample (raw_joint_states, default)'),
     ('stamp check', 'StampAge.check'),
     ('clock', "ControllerNode._seconds: the node's clock"),
     ('publish', 'ControllerNode._publish: fills, publishes, counters, status'),
@@ -229,6 +235,9 @@ def _probe_parts(node, probe: Probe):
     probe.wrap(node, '_step', 'step')
     probe.wrap(node.loop, 'step', 'loop.step')
     probe.wrap(controller_node, 'joint_state_from_msg', 'joint_state_from_msg')
+    decoder = getattr(node, '_joint_state_decoder', None)
+    if decoder is not None:
+        probe.wrap(decoder, 'decode', 'decode joint state')
     probe.wrap(node._stamp_age, 'check', 'stamp check')
     probe.wrap(node, '_seconds', 'clock')
     probe.wrap(node, '_publish', 'publish')
@@ -274,6 +283,9 @@ def run_controller(seconds: float, domain_id: int, config: Path, breakdown: bool
 
         def _on_joint_state(self, msg):
             self._timed('callback', super()._on_joint_state, msg)
+
+        def _on_joint_state_bytes(self, data):
+            self._timed('callback', super()._on_joint_state_bytes, data)
 
         def _on_timer(self):
             self._timed('callback', super()._on_timer)
@@ -461,13 +473,14 @@ def process_cpu_s(pid) -> float:
 class MockObserver(Node):
     """Records the broadcaster's joint states, the controller's status and diagnostics."""
 
-    def __init__(self, joint_names, **kwargs):
+    def __init__(self, joint_names, plans_topic: Optional[str] = None, **kwargs):
         super().__init__('bench_observer', **kwargs)
         self.joint_names = list(joint_names)
         self.lock = threading.Lock()
         self.states = []          # (arrival, stamp, positions in joint_names order)
         self.statuses = []        # (arrival, status)
         self.diagnostics = []     # (arrival, {key: value})
+        self.plans = []           # the JointTrajectory messages on plans_topic, in order
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String
@@ -480,6 +493,14 @@ class MockObserver(Node):
         self.create_subscription(JointState, '/joint_states', self._on_state, deep)
         self.create_subscription(String, '/controller/status', self._on_status, latched)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        if plans_topic is not None:
+            from trajectory_msgs.msg import JointTrajectory
+
+            self.create_subscription(JointTrajectory, plans_topic, self._on_plan, deep)
+
+    def _on_plan(self, msg):
+        with self.lock:
+            self.plans.append(msg)
 
     def _on_state(self, msg):
         names = list(msg.name)
@@ -551,32 +572,38 @@ FAULTS = Latency(late_every=20, late_delay=0.005, drop_rate=0.01, stalls=((10.0,
                  seed=7)
 
 
-def sample_time_view(positions, stamps, ddq_max, tolerance: float = 1e-6) -> dict:
-    """Second differences at the joint states' stamps, against ``ddq_max``; the stamps' jitter.
+def update_jitter_p99_us(stamps) -> float:
+    """The joint states' update-time second differences, p99, us.
 
-    ``2 ((q2 - q1) / h2 - (q1 - q0) / h1) / (h1 + h2)`` for the spacings ``h`` of the stamps,
-    where the differences by update index (``applied_motion``) take every spacing as one
-    period. The broadcaster stamps a state some microseconds after the time JTC sampled, with a
-    jitter of its own, so this is no measure of the plans (the launch test fits each update's
-    sample time instead); kept in the JSON. Spacings above 1.5 periods (a lost joint state) are
-    left out. ``update_jitter_p99_us``: the stamps' own second differences, p99.
+    Spacings over 1.5 periods (a lost joint state) are left out. The controller manager's
+    wake-up jitter, which JTC's sampling by clock time turns into position noise of about
+    velocity x jitter.
     """
-    q = np.asarray(positions, dtype=float)
     t = np.asarray(stamps, dtype=float)
-    if len(q) < 3:
-        return {'share_over': 0.0, 'worst_ratio': 0.0, 'update_jitter_p99_us': 0.0}
+    if len(t) < 3:
+        return 0.0
     h = np.diff(t)
-    ok = (h[1:] < 1.5 * PERIOD) & (h[:-1] < 1.5 * PERIOD) & (h[1:] > 0) & (h[:-1] > 0)
-    h1, h2 = h[:-1][ok], h[1:][ok]
-    step1 = np.diff(q, axis=0)[:-1][ok]
-    step2 = np.diff(q, axis=0)[1:][ok]
-    acceleration = 2.0 * (step2 / h2[:, None] - step1 / h1[:, None]) / (h1 + h2)[:, None]
-    ratio = (np.abs(acceleration) / np.asarray(ddq_max, dtype=float)).max(axis=1)
+    ok = (h[1:] < 1.5 * PERIOD) & (h[:-1] < 1.5 * PERIOD)
     jitter = np.abs(np.diff(t, 2))[ok]
-    return {'share_over': float(100.0 * np.mean(ratio > 1.0 + tolerance)) if len(ratio) else 0.0,
-            'worst_ratio': float(ratio.max()) if len(ratio) else 0.0,
-            'update_jitter_p99_us': float(np.percentile(jitter, 99) * 1e6) if len(jitter)
-            else 0.0}
+    return float(np.percentile(jitter, 99) * 1e6) if len(jitter) else 0.0
+
+
+def played_figures(messages, stamps, positions, joint_names, dq_max) -> dict:
+    """What JTC played against the plans it got (:mod:`~joint_limits_qp.streaming.played`)."""
+    from ..messages import plan_from_trajectory_msg
+    from ..streaming.played import fit_states, played_view
+
+    if not messages or len(stamps) < 2:
+        return {}
+    origin_ns = int(stamps[0]) * 1_000_000_000
+    plans = [plan_from_trajectory_msg(msg, joint_names, origin_ns) for msg in messages]
+    local = np.asarray(stamps, dtype=float) - origin_ns * 1e-9
+    view = played_view(plans, local, positions, dq_max, PERIOD)
+    residuals = fit_states(plans, local, positions, PERIOD, every=7)
+    finite = residuals[np.isfinite(residuals)]
+    return {**view, 'worst_late_update_ms': view['worst_late_update'] * 1e3,
+            'fit_residual_rad': float(finite.max()) if finite.size else float('nan'),
+            'unmatched': int(residuals.size - finite.size), 'plans': len(plans)}
 
 
 def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
@@ -590,7 +617,10 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
-    observer = MockObserver(config.joint_names, context=context)
+    from .conversions import TRAJECTORY_TOPIC
+
+    observer = MockObserver(config.joint_names, context=context,
+                            plans_topic=TRAJECTORY_TOPIC if interface == 'trajectory' else None)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(observer)
     relay = None
@@ -599,7 +629,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
         if interface == 'trajectory':
             from trajectory_msgs.msg import JointTrajectory
 
-            from .conversions import TRAJECTORY_QOS, TRAJECTORY_TOPIC
+            from .conversions import TRAJECTORY_QOS
             relay = FaultyRelay(JointTrajectory, '/bench/joint_trajectory', TRAJECTORY_TOPIC,
                                 faults, TRAJECTORY_QOS, context=context)
             arguments.append('trajectory_topic:=/bench/joint_trajectory')
@@ -648,11 +678,12 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     with observer.lock:
         states = [(stamp, q) for t, stamp, q in observer.states if start <= t <= end]
         diagnostics = observer.diagnostics[-1][1] if observer.diagnostics else {}
+        messages = list(observer.plans)
     stamps = np.array([stamp for stamp, _ in states])
     positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
     view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
     view['held_share_percent'] = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
-    at_stamps = sample_time_view(positions, stamps, limits.ddq_max)
+    played = played_figures(messages, stamps, positions, config.joint_names, limits.dq_max)
     excess = (np.maximum(limits.q_min - positions, positions - limits.q_max).max()
               if len(positions) else float('nan'))
     keys = ('steps', 'deadline_misses', 'late_ticks', 'timer_period_p50_us',
@@ -665,7 +696,8 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     return {
         'interface': interface, 'faults': faults is not None,
         'relay': relay.counts() if relay is not None else None,
-        'command_delay_ms': delay_ms, 'at_sample_times': at_stamps,
+        'command_delay_ms': delay_ms, 'update_jitter_p99_us': update_jitter_p99_us(stamps),
+        'played': played,
         'trigger': trigger, 'goals_reached': observer.reached(), 'all_goals': done,
         'moving_s': end - start, 'cpu_share_percent': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
         'position_limit_excess_rad': float(excess),
@@ -720,7 +752,7 @@ def run_echo(domain_id: int, seconds: float) -> dict:
     view['held_share_percent'] = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
     return {'interface': 'echo', 'trigger': 'joint_state', 'driver_view': view,
             'moving_s': end - start, 'command_delay_ms': PERIOD * 1e3,
-            'at_sample_times': sample_time_view(positions, stamps, limits.ddq_max)}
+            'update_jitter_p99_us': update_jitter_p99_us(stamps)}
 
 
 MOCK_ROWS = (
@@ -746,7 +778,10 @@ MOCK_ROWS = (
     ('driver_view.worst_second_difference_ratio', 'worst / ddq_max'),
     ('driver_view.held_while_moving', 'updates w/o new command'),
     ('driver_view.held_share_percent', '% updates held'),
-    ('at_sample_times.update_jitter_p99_us', 'update jitter p99, us'),
+    ('update_jitter_p99_us', 'update jitter p99, us'),
+    ('played.steps_over_in_plans', 'JTC: > dq_max dt in plans'),
+    ('played.steps_over_late_update', '  after a late CM update'),
+    ('played.fit_residual_rad', 'JTC vs plans, rad'),
     ('controller.late_takeovers', 'late takeovers'),
     ('controller.plans_seen_late', 'states on an older plan'),
     ('controller.taken_over_from_played_plan', 'taken over from it'),

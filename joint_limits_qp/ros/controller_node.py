@@ -158,7 +158,7 @@ from .parameters import (
 )
 from .runner import run_node
 from .switching import ControllerSwitch
-from ..bag.layouts import TrajectoryLayout
+from ..bag.layouts import JointStateDecoder, TrajectoryLayout
 from ..config import (
     CONTROLLER_PARAMETERS,
     ControllerConfig,
@@ -219,6 +219,9 @@ NODE_PARAMETERS = {
         'its automatic collections off, so none lands inside a step (0: automatic)'),
     'timing_window': Parameter(
         'integer', 5000, 'steps kept for the timing percentiles in /diagnostics'),
+    'raw_joint_states': Parameter(
+        'bool', True, '/joint_states taken as CDR bytes and decoded straight into the sample '
+        "(an rclpy raw subscription; false: rclpy's message objects, converted by field)"),
 }
 
 #: The values of ``step_trigger`` and ``robot_description_source``.
@@ -470,8 +473,7 @@ class ControllerNode(LifecycleNode):
             DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._entities = [
             self._command_pub, self._bounds_pub, self._diagnostics_pub,
-            self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                                     JOINT_STATE_SUBSCRIPTION_QOS),
+            self._joint_state_subscription(),
             self.create_subscription(PoseStamped, GOAL_TOPIC, self._on_goal, GOAL_QOS),
             self.create_timer(self.period, self._on_timer),
             self.create_timer(1.0 / self._diagnostics_rate, self._publish_diagnostics)]
@@ -665,17 +667,41 @@ class ControllerNode(LifecycleNode):
 
     # -- input -------------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg: JointState):
+    def _joint_state_subscription(self):
+        if self._declared.extra_value('raw_joint_states'):
+            self._joint_state_decoder = JointStateDecoder()
+            return self.create_subscription(JointState, JOINT_STATES_TOPIC,
+                                            self._on_joint_state_bytes,
+                                            JOINT_STATE_SUBSCRIPTION_QOS, raw=True)
+        return self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                                        JOINT_STATE_SUBSCRIPTION_QOS)
+
+    def _on_joint_state_bytes(self, data: bytes):
         if not self._streaming:
             return
         now_ns = self._now_ns()
-        now = now_ns * 1e-9
         try:
-            measured = joint_state_from_msg(msg)
+            measured = self._joint_state_decoder.decode(data)
         except InvalidStateError as exc:
             # Not passed on: without a valid state the loop stops after state.timeout.
             self._refuse_joint_state(str(exc))
             return
+        self._on_sample(measured, now_ns)
+
+    def _on_joint_state(self, msg: JointState):
+        if not self._streaming:
+            return
+        now_ns = self._now_ns()
+        try:
+            measured = joint_state_from_msg(msg)
+        except InvalidStateError as exc:
+            self._refuse_joint_state(str(exc))
+            return
+        self._on_sample(measured, now_ns)
+
+    def _on_sample(self, measured, now_ns: int):
+        """A converted joint state, arrived at ``now_ns``: its age judged, then a step or kept."""
+        now = now_ns * 1e-9
         stale = self._stamp_age.check(measured.stamp, now)
         if stale is not None:
             self._refuse_joint_state(stale)
