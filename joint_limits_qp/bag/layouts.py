@@ -54,6 +54,7 @@ import numpy as np
 from ..errors import BagError, InvalidStateError
 from ..messages import plan_times_ns
 from ..msg_definitions import Field, fields, MSG_DEFINITIONS, normalize_type
+from ..state import JointStateSample
 
 #: CDR little-endian encapsulation header.
 CDR_HEADER = b'\x00\x01\x00\x00'
@@ -404,8 +405,6 @@ class JointStateDecoder:
                 a string without its NUL or not UTF-8, big-endian), more than ``max_joints``,
                 no names, or a position or velocity array of another length than the names.
         """
-        from ..state import JointStateSample
-
         data = bytes(data)
         size = len(data)
         if size < 16 or data[:2] != b'\x00\x01':
@@ -425,6 +424,10 @@ class JointStateDecoder:
         if count == 0:
             raise InvalidStateError('JointState without joint names')
         names_start = at
+        known = self._names_bytes
+        if known is not None and data.startswith(known, names_start):
+            # The names of the previous message, byte for byte (their count included).
+            return self._arrays(data, names_start + len(known), size, count, sec, nanosec)
         at += 4
         for _ in range(count):
             at = _aligned(at, 4)
@@ -448,6 +451,10 @@ class JointStateDecoder:
             except UnicodeDecodeError:
                 raise InvalidStateError('JointState CDR: a name that is not UTF-8') from None
             self._names, self._names_bytes = tuple(names), names_bytes
+        return self._arrays(data, at, size, count, sec, nanosec)
+
+    def _arrays(self, data: bytes, at: int, size: int, count: int, sec: int, nanosec: int):
+        """Position and velocity from ``at`` (after the names), and the sample."""
         arrays = []
         for field in ('position', 'velocity'):
             at = _aligned(at, 4)
