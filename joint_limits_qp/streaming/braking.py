@@ -78,19 +78,28 @@ def braking_plan(t0: float, q, dq, limits, dt: float, ddq=None, jerk: bool = Fal
     Returns:
         A :class:`~joint_limits_qp.streaming.plan.JointPlan` from ``t0``.
     """
+    times, positions, velocities = braking_knots(q, dq, limits, dt, ddq, jerk, coast)
+    times = np.append(times, times[-1] + rest_hold) + t0
+    positions = np.vstack((positions, positions[-1:]))
+    velocities = np.vstack((velocities, np.zeros((1, positions.shape[1]))))
+    return JointPlan(times, positions, velocities)
+
+
+def braking_knots(q, dq, limits, dt: float, ddq=None, jerk: bool = False, coast: float = 0.0):
+    """:func:`braking_plan`'s knots before its rest knot: times from the state (s), states.
+
+    ``(times, positions, velocities)``, ``times[0] == 0``; the arguments as
+    :func:`braking_plan`'s. The plan is these knots shifted by ``t0`` and the rest knot
+    ``rest_hold`` after the last (the stream assembles its plans from them in one allocation).
+    """
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
     if jerk and limits.dddq_max is not None:
         steps, positions, velocities = _jerk_knots(
             q, dq, np.zeros_like(q) if ddq is None else np.asarray(ddq, dtype=float),
             limits, dt)
-        times = steps * dt
-    else:
-        times, positions, velocities = _knots(q, dq, limits, dt, coast)
-    times = np.append(times, times[-1] + rest_hold) + t0
-    positions = np.vstack((positions, positions[-1:]))
-    velocities = np.vstack((velocities, np.zeros((1, q.shape[0]))))
-    return JointPlan(times, positions, velocities)
+        return steps * dt, positions, velocities
+    return _knots(q, dq, limits, dt, coast)
 
 
 def _knots(q, dq, limits, dt, coast=0.0):
@@ -187,4 +196,4 @@ def _jerk_knots(q, dq, ddq, limits, dt):
     return knots.astype(float), positions, velocities
 
 
-__all__ = ['MAX_JERK_ITERATIONS', 'braking_plan']
+__all__ = ['braking_knots', 'braking_plan', 'MAX_JERK_ITERATIONS']

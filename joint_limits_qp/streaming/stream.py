@@ -94,7 +94,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .braking import braking_plan
+from .braking import braking_knots
 from .plan import hermite, JointPlan
 from ..errors import InvalidParameterError
 
@@ -263,34 +263,50 @@ class PlanStream:
             The new plan (also kept as :attr:`plan`).
         """
         time = takeover.time
-        q0, dq0 = state
         q1, dq1, ddq1 = next_state
-        n = q1.shape[0]
-        times, positions, velocities = self._prefix(t, time)
-        continuation = braking_plan(time + self.dt, q1, dq1, self.limits, self.dt, ddq=ddq1,
-                                    jerk=self.jerk, rest_hold=self.rest_hold, coast=self.coast)
-        times.append(np.array([time]))
-        positions.append(np.asarray(q0, dtype=float).reshape(1, n))
-        velocities.append(np.asarray(dq0, dtype=float).reshape(1, n))
-        times.append(continuation.times)
-        positions.append(continuation.positions)
-        velocities.append(continuation.velocities)
-        plan = JointPlan(np.concatenate(times), np.vstack(positions), np.vstack(velocities))
+        knots = braking_knots(q1, dq1, self.limits, self.dt, ddq=ddq1, jerk=self.jerk,
+                              coast=self.coast)
+        plan = self._assemble(t, time, (time, *state), time + self.dt, knots)
         self.plan = plan
         self.time = time + self.dt
         self._history.append((plan, self.time))
         return plan
 
-    def _prefix(self, t: float, time: float):
-        """The previous plan from ``t`` to before ``time``: lists of knot arrays to extend."""
-        if self.plan is None or not t < time - _KNOT_GAP:
-            return [], [], []
-        old = self.plan.times
-        inside = (old > t + _KNOT_GAP) & (old < time - _KNOT_GAP)
-        q_t, dq_t, _ = hermite(self.plan, t)
-        return ([np.concatenate(([t], old[inside]))],
-                [np.vstack((q_t, self.plan.positions[inside]))],
-                [np.vstack((dq_t, self.plan.velocities[inside]))])
+    def _assemble(self, t: float, time: float, anchor, t0: float, knots) -> JointPlan:
+        """A plan in one allocation, knot arrays filled in place.
+
+        The previous plan from ``t`` to before ``time``, the ``anchor`` knot ``(time, q, dq)``
+        (or ``None``), the continuation's ``knots`` (:func:`~.braking.braking_knots`) from
+        ``t0``, and its rest knot.
+        """
+        rel, cont_q, cont_dq = knots
+        old = self.plan
+        inside = None
+        if old is not None and t < time - _KNOT_GAP:
+            inside = np.flatnonzero((old.times > t + _KNOT_GAP) & (old.times < time - _KNOT_GAP))
+        p = 0 if inside is None else 1 + inside.shape[0]
+        a = p + (anchor is not None)
+        k = rel.shape[0]
+        n = cont_q.shape[1]
+        times = np.empty(a + k + 1)
+        positions = np.empty((a + k + 1, n))
+        velocities = np.empty((a + k + 1, n))
+        if inside is not None:
+            times[0] = t
+            positions[0], velocities[0], _ = hermite(old, t)
+            times[1:p] = old.times[inside]
+            positions[1:p] = old.positions[inside]
+            velocities[1:p] = old.velocities[inside]
+        if anchor is not None:
+            times[p], positions[p], velocities[p] = anchor
+        # The same arithmetic as braking_plan's (its times + t0, the rest after the last).
+        times[a:a + k] = rel + t0
+        times[-1] = (rel[-1] + self.rest_hold) + t0
+        positions[a:a + k] = cont_q
+        positions[-1] = cont_q[-1]
+        velocities[a:a + k] = cont_dq
+        velocities[-1] = 0.0
+        return JointPlan(times, positions, velocities)
 
     def stop(self, t: float):
         """A last plan for a step at ``t``: the committed past, then braking from there.
@@ -308,15 +324,10 @@ class PlanStream:
             return None
         time = max(self.time, t + self.delay)
         q, dq, ddq = hermite(self.plan, time)
-        times, positions, velocities = self._prefix(t, time)
-        continuation = braking_plan(time, q, dq, self.limits, self.dt, ddq=ddq, jerk=self.jerk,
-                                    rest_hold=self.rest_hold)
-        times.append(continuation.times)
-        positions.append(continuation.positions)
-        velocities.append(continuation.velocities)
-        plan = JointPlan(np.concatenate(times), np.vstack(positions), np.vstack(velocities))
+        knots = braking_knots(q, dq, self.limits, self.dt, ddq=ddq, jerk=self.jerk)
+        plan = self._assemble(t, time, None, time, knots)
         self.reset()
-        return plan, float(continuation.times[-2])
+        return plan, float(plan.times[-2])
 
     def step(self, loop, t: float, measured=None, goal=None,
              plan_time: Optional[float] = None) -> 'PlanStep':
