@@ -55,6 +55,22 @@ COMMANDS = (
 )
 
 
+def add_config_arguments(parser: argparse.ArgumentParser, overrides_help: Optional[str] = None,
+                         metavar: str = '[SECTION:]KEY=VALUE'):
+    """Add ``--config`` and, with ``overrides_help``, ``--set`` to a command's parser.
+
+    ``--config``: the parameter file; ``--set``: repeatable, into ``args.overrides``. The
+    options every command that loads the configuration takes.
+    """
+    from pathlib import Path
+
+    parser.add_argument('--config', type=Path, default=None,
+                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    if overrides_help is not None:
+        parser.add_argument('--set', dest='overrides', action='append', default=[],
+                            metavar=metavar, help=overrides_help)
+
+
 def selected_command(argv: Sequence[str]) -> Optional[str]:
     """The command words of :data:`COMMANDS` that ``argv`` names, or ``None`` (none, or unknown).
 

@@ -559,7 +559,7 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
     import inspect
 
     from .qp import BoxQP
-    from .ros.reach import ReachCheck
+    from .reach import ReachCheck
 
     dt = 1.0 / rate
     where = f'at {rate:g} Hz'
@@ -1207,11 +1207,11 @@ def _fake_hardware(raw) -> FakeHardwareConfig:
 def _check_task_reach(node, frame_id, waypoints):
     """Every goal position within the reach of the package's arm (in ``frame_id``).
 
-    The sphere of :class:`~joint_limits_qp.ros.reach.ReachCheck` (1.04 m around the UR5e's
+    The sphere of :class:`~joint_limits_qp.reach.ReachCheck` (1.04 m around the UR5e's
     shoulder): a goal beyond it can never be reached, and one at 1e300 m makes the spline's
     duration, and the command, overflow.
     """
-    from .ros.reach import ReachCheck
+    from .reach import ReachCheck
     model = _urdf_model(base_frame=frame_id)
     if model is None:
         return

@@ -111,6 +111,18 @@ STOPPING = 'stopping'    # joint states timed out: coming to rest
 ERROR = 'error'          # the joint state this step was unusable: coming to rest
 RESYNCHRONISING = 'resynchronising'  # the command converges to a disagreeing measurement
 
+
+def diagnostic_level(status: str) -> int:
+    """The ``diagnostic_msgs/DiagnosticStatus`` level of a status.
+
+    OK (0) while holding, tracking or reached, ERROR (2) for ``error``, WARN (1) otherwise
+    (waiting, stopping, re-synchronising, and the node's own states).
+    """
+    return _LEVELS.get(status, 1)
+
+
+_LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
+
 #: Gain (1/s) of the convergence to the measurement after a real disagreement, near it.
 CONVERGENCE_GAIN = 10.0
 #: Share of the acceleration limit that convergence plans its braking with.

@@ -330,17 +330,4 @@ def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
     }
 
 
-def names_to_order(names, order) -> Optional[np.ndarray]:
-    """Indices that put a message's joints (``names``) in ``order``; ``None`` if one is missing.
-
-    Joint states are matched by name: joint_state_broadcaster's order is not fixed.
-    """
-    index = {name: i for i, name in enumerate(names)}
-    try:
-        return np.array([index[name] for name in order])
-    except KeyError:
-        return None
-
-
-__all__ = ['TimingStats', 'TimingSummary', 'WindowHistogram', 'applied_motion',
-           'names_to_order']
+__all__ = ['TimingStats', 'TimingSummary', 'WindowHistogram', 'applied_motion']

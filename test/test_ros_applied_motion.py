@@ -14,7 +14,7 @@
 
 """The driver's-view helper of joint_limits_qp/timing.py (no rclpy: runs everywhere)."""
 
-from joint_limits_qp.ros.timing import applied_motion, names_to_order
+from joint_limits_qp.timing import applied_motion
 import numpy as np
 
 DT = 0.002
@@ -53,9 +53,3 @@ def test_gaps_in_the_stamps_are_left_out():
     view = applied_motion(q, DQ, DDQ, DT, stamps=stamps)
     assert view['gaps'] == 1 and view['steps'] == 8 and view['steps_over'] == 0
     assert view['second_differences'] == 6
-
-
-def test_names_are_matched_in_any_order():
-    order = ['a', 'b', 'c']
-    np.testing.assert_array_equal(names_to_order(['c', 'a', 'x', 'b'], order), [1, 3, 0])
-    assert names_to_order(['a', 'b'], order) is None

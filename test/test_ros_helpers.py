@@ -22,7 +22,7 @@ import math
 from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
 from joint_limits_qp.model import RobotModel, serial_chain
 from joint_limits_qp.reach import ReachCheck
-from joint_limits_qp.ros.timing import TimingStats
+from joint_limits_qp.timing import TimingStats
 import numpy as np
 import pytest
 

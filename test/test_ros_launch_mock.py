@@ -57,7 +57,9 @@ from ament_index_python.packages import (  # noqa: E402, I100 (after the importo
     PackageNotFoundError,
 )
 from joint_limits_qp.config import load_config  # noqa: E402
-from joint_limits_qp.ros.timing import applied_motion, names_to_order  # noqa: E402
+from joint_limits_qp.errors import InvalidStateError  # noqa: E402
+from joint_limits_qp.state import JointOrder  # noqa: E402
+from joint_limits_qp.timing import applied_motion  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
@@ -150,7 +152,11 @@ class Listener:
     def _on_state(self, msg):
         names = list(msg.name)
         if names != self._names:
-            self._names, self._order = names, names_to_order(names, CONFIG.joint_names)
+            try:
+                self._order = JointOrder(CONFIG.joint_names).permutation(names)
+            except InvalidStateError:
+                self._order = None
+            self._names = names
         if self._order is None:
             self.incomplete += 1
             return

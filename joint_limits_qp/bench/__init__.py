@@ -26,6 +26,8 @@ from pathlib import Path
 import shlex
 import sys
 
+from ..cli import add_config_arguments
+
 
 def _sizes(text):
     try:
@@ -68,8 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='leave a section out (repeatable)')
     parser.add_argument('--only', action='append', default=[], choices=from_sections,
                         help='run only this section (repeatable; the others are skipped)')
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    add_config_arguments(parser)
     parser.add_argument('--tsid-python', default=None,
                         help='interpreter of the TSID environment (default: $JLQP_TSID_PYTHON)')
 

@@ -20,7 +20,9 @@ from pathlib import Path
 import sys
 
 from . import FIGURE_NAME, MODES, REPORT_NAME, TIMINGS
+from ..cli import add_config_arguments
 from ..errors import BagError
+from ..limits import METHODS
 from ..topics import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
 
 
@@ -28,14 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('bag', type=Path, help='a ROS 2 MCAP bag: a .mcap file or a rosbag2 '
                         'folder with metadata.yaml')
     parser.add_argument('--method', default=None,
-                        help="bound method (naive, psap, cbf, invariance, viability) or 'all'; "
-                             "default: the configuration's")
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
-    parser.add_argument('--set', dest='overrides', action='append', default=[],
-                        metavar='KEY=VALUE',
-                        help='override a controller parameter, e.g. gains.stiffness='
-                             '[20.0,20.0,20.0,10.0,10.0,10.0] (repeatable)')
+                        help=f"bound method ({', '.join(METHODS)}) or 'all'; default: the "
+                             "configuration's")
+    add_config_arguments(parser, 'override a controller parameter, e.g. gains.stiffness='
+                                 '[20.0,20.0,20.0,10.0,10.0,10.0] (repeatable)',
+                         metavar='KEY=VALUE')
     parser.add_argument('--mode', choices=MODES, default='open-loop',
                         help='open-loop: the recorded joint states; closed-loop: the recorded '
                              'goals drive the fake hardware (default: open-loop)')

@@ -30,7 +30,7 @@ is accepted to the last goal reached:
 - the controller process's CPU share (``/proc``: 100 % is one core);
 - the driver's view: every ``/joint_states`` of the broadcaster (one per update; the mock
   applies the newest command at each update), matched by name, judged by
-  :func:`~joint_limits_qp.ros.timing.applied_motion`: updates stepping more than ``dq_max dt``
+  :func:`~joint_limits_qp.timing.applied_motion`: updates stepping more than ``dq_max dt``
   (a UR protective stop), the share of updates whose second difference exceeds
   ``ddq_max dt^2`` and the worst ratio, updates that got no new command, the update-time
   jitter (the stamps' second differences, p99: what JTC's sampling by clock time makes of it);
@@ -72,8 +72,10 @@ from rclpy.parameter import Parameter as RosParameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .bench_relay import FaultyRelay
+from ..errors import InvalidStateError
 from ..sim.latency import Latency
-from ..timing import applied_motion, names_to_order, TimingStats
+from ..state import JointOrder
+from ..timing import applied_motion, TimingStats
 
 ROOT = Path(__file__).resolve().parents[2]
 PERIOD = 0.002
@@ -470,12 +472,21 @@ def process_cpu_s(pid) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def _permutation(order: JointOrder, names):
+    """``order.permutation(names)``, or ``None`` for a message lacking one of the joints."""
+    try:
+        return order.permutation(names)
+    except InvalidStateError:
+        return None
+
+
 class MockObserver(Node):
     """Records the broadcaster's joint states, the controller's status and diagnostics."""
 
     def __init__(self, joint_names, plans_topic: Optional[str] = None, **kwargs):
         super().__init__('bench_observer', **kwargs)
         self.joint_names = list(joint_names)
+        self._joint_order = JointOrder(joint_names)
         self.lock = threading.Lock()
         self.states = []          # (arrival, stamp, positions in joint_names order)
         self.statuses = []        # (arrival, status)
@@ -505,7 +516,7 @@ class MockObserver(Node):
     def _on_state(self, msg):
         names = list(msg.name)
         if names != self._names:
-            self._names, self._order = names, names_to_order(names, self.joint_names)
+            self._names, self._order = names, _permutation(self._joint_order, names)
         if self._order is None:
             return
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec

@@ -167,7 +167,7 @@ from ..config import (
     update_config,
     wall_parameters,
 )
-from ..control_loop import ControlLoop, ERROR, HOLDING, REACHED, StepResult, TRACKING, WAITING
+from ..control_loop import ControlLoop, diagnostic_level, ERROR, StepResult, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..loop_parameters import apply_to_loop, check_walls_at_state
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
@@ -235,9 +235,6 @@ SWITCHING = 'switching'
 
 #: Periods without a joint-state-triggered step before the watchdog steps.
 WATCHDOG_PERIODS = 1.5
-
-#: ``DiagnosticStatus.level`` per loop status (as the simulator records it).
-_LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
@@ -987,7 +984,7 @@ class ControllerNode(LifecycleNode):
         now = self._seconds()
         self._check_receiver(now)
         message = self.status
-        level = _LEVELS.get(self.status, 1)
+        level = diagnostic_level(self.status)
         if self.status == WAITING:
             message = f'waiting for {self.resolve_topic_name(JOINT_STATES_TOPIC)}'
         elif self.not_following:

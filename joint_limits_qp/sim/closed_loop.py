@@ -43,7 +43,7 @@ import numpy as np
 
 from .latency import Latency, Wire
 from ..config import Waypoint
-from ..control_loop import ControlLoop, StepResult
+from ..control_loop import ControlLoop, diagnostic_level, StepResult
 from ..errors import InvalidParameterError, InvalidStateError
 from ..fake_hardware import FakeHardware
 from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
@@ -210,8 +210,7 @@ class Simulator:
     def _write_diagnostics(self, t, result: StepResult):
         if result.lower is None:     # waiting: no bounds to report yet
             return
-        level = 0 if result.status in ('holding', 'tracking', 'reached') else 2 if (
-            result.status == 'error') else 1
+        level = diagnostic_level(result.status)
         extra = {'goal_active': result.goal_active, 'goal_reached': result.goal_reached,
                  'step_time_us': result.step_time_us}
         if result.warnings:

@@ -69,6 +69,7 @@ import numpy as np
 import pinocchio as pin
 
 from .closed_loop import Simulator
+from ..cli import add_config_arguments
 from ..config import load_config, load_fake_hardware_config
 from ..control_loop import ControlLoop
 from ..errors import InvalidParameterError
@@ -112,12 +113,8 @@ OBSTACLE_LINKS = ('forearm_link', 'wrist_1_link', 'wrist_2_link', 'wrist_3_link'
 def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--out', type=Path, default=Path('out/faults'),
                         help='output folder for faults.json (default: out/faults)')
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
-    parser.add_argument('--set', dest='overrides', action='append', default=[],
-                        metavar='[SECTION:]KEY=VALUE',
-                        help="override a parameter (repeatable), applied after the drive's "
-                             f'own: {" ".join(DRIVE_OVERRIDES)}')
+    add_config_arguments(parser, "override a parameter (repeatable), applied after the drive's "
+                                 f'own: {" ".join(DRIVE_OVERRIDES)}')
     parser.add_argument('--method', dest='methods', action='append', default=[],
                         metavar='NAME[:KEY=VALUE,...]',
                         help='a method to run, e.g. invariance:p=1 (repeatable); default: '

@@ -60,6 +60,8 @@ summary still measures against the task limits: how far the same task would go p
 import argparse
 from pathlib import Path
 
+from ..cli import add_config_arguments
+
 #: The paper's joints 2 and 3 (1-based), shown in the figure.
 FIGURE_JOINTS = ('shoulder_lift_joint', 'elbow_joint')
 BAG_NAME = 'pick_and_place.mcap'
@@ -76,14 +78,10 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='bound method (naive, psap, cbf, invariance, viability, '
                              'viability_jerk); '
                              "default: the configuration's (invariance, p = 2)")
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    add_config_arguments(parser, 'override a parameter, e.g. invariance.p=1.0 or '
+                                 'fake_hardware:noise_std=0.0001 (repeatable)')
     parser.add_argument('--out', type=Path, default=Path('out/pick_and_place'),
                         help='output folder (default: out/pick_and_place)')
-    parser.add_argument('--set', dest='overrides', action='append', default=[],
-                        metavar='[SECTION:]KEY=VALUE',
-                        help='override a parameter, e.g. invariance.p=1.0 or '
-                             'fake_hardware:noise_std=0.0001 (repeatable)')
     parser.add_argument('--ignore-task-limits', action='store_true',
                         help="enforce only the robot's own position limits and measure the "
                              'excursion past the task limits')

@@ -33,6 +33,8 @@ distances over time).
 import argparse
 from pathlib import Path
 
+from ..cli import add_config_arguments
+
 #: The scenario's wall, as configuration overrides (``(section, key, value)``).
 WALL_OVERRIDES = (
     ('controller', 'walls', ['side']),
@@ -51,13 +53,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, name: str):
     """The arguments of a constraint scenario (``sim walls``, ``sim collision``), out/NAME."""
     parser.add_argument('--method', default=None,
                         help="bound method (default: the configuration's)")
-    parser.add_argument('--config', type=Path, default=None,
-                        help='ROS 2 parameter file (default: config/ur5e.yaml)')
+    add_config_arguments(parser, 'override a parameter over the scenario (repeatable)')
     parser.add_argument('--out', type=Path, default=Path('out') / name,
                         help=f'output folder (default: out/{name})')
-    parser.add_argument('--set', dest='overrides', action='append', default=[],
-                        metavar='[SECTION:]KEY=VALUE',
-                        help='override a parameter over the scenario (repeatable)')
     parser.add_argument('--no-figure', action='store_true', help='skip the PNG')
 
 
