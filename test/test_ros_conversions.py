@@ -171,3 +171,34 @@ def test_the_trajectory_layout_is_what_rclpy_serialises(n, m, origin_ns, seed):
     names = [f'joint_{i}' for i in range(n)]
     msg = msg_from_dict(JointTrajectory, trajectory_to_dict(plan, names, origin_ns))
     assert TrajectoryLayout(names).encode_plan(plan, origin_ns) == serialize_message(msg)
+
+
+def test_every_publisher_offers_what_the_recorder_writes():
+    # One table (topics.OFFERED_QOS) for both: the nodes' rclpy profiles and a bag's metadata.
+    from joint_limits_qp.ros import conversions
+    from joint_limits_qp.topics import (
+        BOUNDS_TOPIC,
+        COMMAND_TOPIC,
+        DIAGNOSTICS_TOPIC,
+        GOAL_TOPIC,
+        JOINT_STATES_TOPIC,
+        OFFERED_QOS,
+        STATUS_TOPIC,
+        TRAJECTORY_TOPIC,
+    )
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    used = {JOINT_STATES_TOPIC: conversions.JOINT_STATE_PUBLISHER_QOS,
+            COMMAND_TOPIC: conversions.COMMAND_QOS,
+            TRAJECTORY_TOPIC: conversions.TRAJECTORY_QOS, GOAL_TOPIC: conversions.GOAL_QOS,
+            DIAGNOSTICS_TOPIC: conversions.DIAGNOSTICS_QOS,
+            BOUNDS_TOPIC: conversions.BOUNDS_QOS, STATUS_TOPIC: conversions.STATUS_QOS}
+    assert set(used) == set(OFFERED_QOS)
+    for topic, profile in used.items():
+        offered = OFFERED_QOS[topic]
+        assert profile.depth == offered.depth, topic
+        assert profile.reliability == ReliabilityPolicy.RELIABLE, topic
+        assert (profile.durability == DurabilityPolicy.TRANSIENT_LOCAL) == (
+            offered.durability == 'transient_local'), topic
+    assert conversions.TRAJECTORY_QOS.depth == 1 and conversions.STATUS_QOS.depth == 1
+    assert conversions.JOINT_STATE_SUBSCRIPTION_QOS.reliability == ReliabilityPolicy.BEST_EFFORT

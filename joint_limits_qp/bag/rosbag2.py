@@ -42,15 +42,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import yaml
 
-from ..topics import (
-    BOUNDS_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    GOAL_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_TOPIC,
-    TRAJECTORY_TOPIC,
-)
+# The publishers' QoS is the topics' (kept importable here, where the bag writes it).
+from ..topics import INFINITE, LATCHED, OFFERED_QOS, QosProfile, RELIABLE  # noqa: F401
 
 #: The version of rosbag2's BagMetadata that rosbag2 0.26.5 writes.
 METADATA_VERSION = 9
@@ -62,86 +55,8 @@ SERIALIZED_METADATA = 'serialized_metadata'
 #: Channel metadata keys.
 QOS_KEY = 'offered_qos_profiles'
 TYPE_HASH_KEY = 'topic_type_hash'
-#: RMW_DURATION_INFINITE as rosbag2 writes it: ``{sec: 9223372036, nsec: 854775807}``.
-INFINITE = (9223372036, 854775807)
 #: A start time no message has (rosbag2's ``nanoseconds::max()`` before the first message).
 NO_START = 2 ** 63 - 1
-
-_HISTORIES = ('unknown', 'keep_last', 'keep_all', 'system_default')
-_RELIABILITIES = ('reliable', 'best_effort', 'system_default', 'best_available', 'unknown')
-_DURABILITIES = ('volatile', 'transient_local', 'system_default', 'best_available', 'unknown')
-_LIVELINESSES = ('automatic', 'manual_by_topic', 'system_default', 'best_available', 'unknown')
-
-
-@dataclass(frozen=True)
-class QosProfile:
-    """One publisher's QoS as rosbag2 records it (policy names as rmw spells them).
-
-    Durations are ``(sec, nsec)``; :data:`INFINITE` for none.
-    """
-
-    reliability: str = 'reliable'
-    durability: str = 'volatile'
-    history: str = 'keep_last'
-    depth: int = 10
-    deadline: tuple = INFINITE
-    lifespan: tuple = INFINITE
-    liveliness: str = 'automatic'
-    liveliness_lease_duration: tuple = INFINITE
-    avoid_ros_namespace_conventions: bool = False
-
-    def __post_init__(self):
-        for name, allowed in (('history', _HISTORIES), ('reliability', _RELIABILITIES),
-                              ('durability', _DURABILITIES), ('liveliness', _LIVELINESSES)):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f'QoS {name} {getattr(self, name)!r}: expected one of '
-                                 f'{", ".join(allowed)}')
-
-    def as_dict(self) -> Dict[str, Any]:
-        """The profile as rosbag2 serialises it (its keys in its order)."""
-        def duration(value):
-            return {'sec': int(value[0]), 'nsec': int(value[1])}
-
-        return {'history': self.history, 'depth': int(self.depth),
-                'reliability': self.reliability, 'durability': self.durability,
-                'deadline': duration(self.deadline), 'lifespan': duration(self.lifespan),
-                'liveliness': self.liveliness,
-                'liveliness_lease_duration': duration(self.liveliness_lease_duration),
-                'avoid_ros_namespace_conventions': bool(self.avoid_ros_namespace_conventions)}
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> 'QosProfile':
-        """A profile from rosbag2's serialisation (of version 9: policies by name)."""
-        def duration(value):
-            return (int(value['sec']), int(value['nsec']))
-
-        return cls(reliability=str(data['reliability']), durability=str(data['durability']),
-                   history=str(data['history']), depth=int(data['depth']),
-                   deadline=duration(data['deadline']), lifespan=duration(data['lifespan']),
-                   liveliness=str(data['liveliness']),
-                   liveliness_lease_duration=duration(data['liveliness_lease_duration']),
-                   avoid_ros_namespace_conventions=bool(
-                       data['avoid_ros_namespace_conventions']))
-
-
-#: Reliable, volatile, depth 10: every publisher of the package's nodes but the status.
-RELIABLE = QosProfile()
-#: Reliable, transient local ("latched"), depth 1: the controller's ``~/status``.
-LATCHED = QosProfile(durability='transient_local', depth=1)
-
-#: What the package's publishers offer on the session's topics (the fake hardware's and the
-#: driver's ``/joint_states``, the controller's commands, bounds, diagnostics and latched
-#: status, the goal sender's goals); the recorder writes these unless told otherwise.
-OFFERED_QOS: Dict[str, QosProfile] = {
-    JOINT_STATES_TOPIC: RELIABLE,
-    COMMAND_TOPIC: RELIABLE,
-    TRAJECTORY_TOPIC: RELIABLE,
-    GOAL_TOPIC: RELIABLE,
-    DIAGNOSTICS_TOPIC: RELIABLE,
-    BOUNDS_TOPIC: RELIABLE,
-    STATUS_TOPIC: LATCHED,
-}
-
 
 # -- yaml-cpp's emitter, for the values rosbag2 writes ------------------------------------------
 

@@ -22,7 +22,8 @@ lists (``tolist()``), which rclpy takes with ``ROS_PYTHON_CHECK_FIELDS=1`` too. 
 messages (the command, the bounds, the joint state) are filled directly, reusing one message
 and a precomputed layout.
 
-QoS:
+QoS (the publishers' from :data:`joint_limits_qp.topics.OFFERED_QOS`, the table the recorder
+writes into a bag too; the subscriptions' here):
 
 - ``/joint_states`` is subscribed best effort, keep last 1: it matches the reliable publisher of
   the UR driver's joint_state_broadcaster (SystemDefaults) and any sensor-data publisher, and
@@ -57,6 +58,7 @@ from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiAr
 
 from ..errors import InvalidStateError
 from ..messages import bounds_to_dict
+from ..topics import BOUNDS_TOPIC as RESOLVED_BOUNDS_TOPIC
 
 # The controller's own topics are relative to its node name (``/controller/goal_pose``, ...).
 from ..topics import (
@@ -64,36 +66,48 @@ from ..topics import (
     DESCRIPTION_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
+    OFFERED_QOS,
     TRAJECTORY_TOPIC,
 )
+from ..topics import GOAL_TOPIC as RESOLVED_GOAL_TOPIC
 from ..topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
 from ..topics import NODE_GOAL_TOPIC as GOAL_TOPIC
 from ..topics import NODE_STATUS_TOPIC as STATUS_TOPIC
+from ..topics import QosProfile as PlainQos
+from ..topics import STATUS_TOPIC as RESOLVED_STATUS_TOPIC
 
 
-def _qos(depth, reliable=True, latched=False):
+def rclpy_qos(profile: PlainQos) -> QoSProfile:
+    """The rclpy profile of a :class:`~joint_limits_qp.topics.QosProfile`.
+
+    Keep last, its depth, reliability and durability; the other policies at rclpy's defaults,
+    as the package's publishers offer them.
+    """
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        history=HistoryPolicy.KEEP_LAST, depth=profile.depth,
+        reliability=(ReliabilityPolicy.BEST_EFFORT if profile.reliability == 'best_effort'
+                     else ReliabilityPolicy.RELIABLE),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if profile.durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
 
 
+#: What the package's publishers offer (``topics.OFFERED_QOS``).
+JOINT_STATE_PUBLISHER_QOS = rclpy_qos(OFFERED_QOS[JOINT_STATES_TOPIC])
+COMMAND_QOS = rclpy_qos(OFFERED_QOS[COMMAND_TOPIC])
+TRAJECTORY_QOS = rclpy_qos(OFFERED_QOS[TRAJECTORY_TOPIC])
+GOAL_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_GOAL_TOPIC])
+STATUS_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_STATUS_TOPIC])
+DIAGNOSTICS_QOS = rclpy_qos(OFFERED_QOS[DIAGNOSTICS_TOPIC])
+BOUNDS_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_BOUNDS_TOPIC])
 #: Best effort, depth 1: matches joint_state_broadcaster's reliable publisher and sensor-data ones.
-JOINT_STATE_SUBSCRIPTION_QOS = _qos(1, reliable=False)
-JOINT_STATE_PUBLISHER_QOS = _qos(10)
-COMMAND_QOS = _qos(10)
+JOINT_STATE_SUBSCRIPTION_QOS = rclpy_qos(PlainQos(reliability='best_effort', depth=1))
 #: The fake hardware's command subscription, as ros2_control's (reliable, keep last 1,
 #: volatile): the newest command only, compatible with the controller's reliable publisher.
-COMMAND_SUBSCRIPTION_QOS = _qos(1)
-GOAL_QOS = _qos(10)
+COMMAND_SUBSCRIPTION_QOS = rclpy_qos(PlainQos(depth=1))
 #: The fake hardware's (and its recorder's) subscriptions to the 500 Hz topics: 0.2 s of backlog.
-BACKLOG_QOS = _qos(100)
-STATUS_QOS = _qos(1, latched=True)
+BACKLOG_QOS = rclpy_qos(PlainQos(depth=100))
 #: robot_state_publisher's profile for ``robot_description``: reliable, transient local, 1.
-DESCRIPTION_QOS = _qos(1, latched=True)
-DIAGNOSTICS_QOS = _qos(10)
-BOUNDS_QOS = DIAGNOSTICS_QOS
-TRAJECTORY_QOS = _qos(1)
+DESCRIPTION_QOS = rclpy_qos(PlainQos(durability='transient_local', depth=1))
 
 
 def _message_class(namespaced: NamespacedType):
