@@ -364,6 +364,26 @@ class DriverViewMonitor:
             non_finite=self._non_finite)
 
 
+def ratios(q: np.ndarray, dq_max, ddq_max, dt: float):
+    """Per update and joint, the step and second-difference ratios of the module.
+
+    ``|q_k - q_(k-1)| / (dq_max dt)``, ``(k - 1, n)``, and ``|q_k - 2 q_(k-1) + q_(k-2)| /
+    (ddq_max dt^2)``, ``(k - 2, n)``, for ``(k, n)`` positions; a difference with a non-finite
+    position in it is 0 (counted apart by :func:`driver_view`). The one place these ratios are
+    computed (:func:`joint_limits_qp.timing.applied_motion` judges with them too).
+    """
+    n = q.shape[1]
+    step_scale = np.broadcast_to(_limit(dq_max, 'dq_max', n) * dt, (n,))
+    second_scale = np.broadcast_to(_limit(ddq_max, 'ddq_max', n) * (dt * dt), (n,))
+    finite = np.isfinite(q)
+    with np.errstate(over='ignore', invalid='ignore', under='ignore'):
+        step = np.abs(q[1:] - q[:-1]) / step_scale
+        second = np.abs(q[2:] - 2.0 * q[1:-1] + q[:-2]) / second_scale
+    step = np.where(finite[1:] & finite[:-1], step, 0.0)
+    second = np.where(finite[2:] & finite[1:-1] & finite[:-2], second, 0.0)
+    return step, second
+
+
 def driver_view(positions, dq_max, ddq_max, dt: float, tolerance: float = 1e-6) -> DriverView:
     """The figures of a run's applied positions (see the module for the ratios).
 
@@ -393,15 +413,9 @@ def driver_view(positions, dq_max, ddq_max, dt: float, tolerance: float = 1e-6) 
     if not (math.isfinite(tolerance) and tolerance >= 0.0):
         raise InvalidParameterError(f'tolerance={tolerance!r} must be >= 0 and finite')
     k, n = q.shape
-    step_scale = np.broadcast_to(_limit(dq_max, 'dq_max', n) * dt, (n,))
-    second_scale = np.broadcast_to(_limit(ddq_max, 'ddq_max', n) * (dt * dt), (n,))
     threshold = 1.0 + float(tolerance)
     finite = np.isfinite(q)
-    with np.errstate(over='ignore', invalid='ignore', under='ignore'):
-        step = np.abs(q[1:] - q[:-1]) / step_scale
-        second = np.abs(q[2:] - 2.0 * q[1:-1] + q[:-2]) / second_scale
-    step = np.where(finite[1:] & finite[:-1], step, 0.0)
-    second = np.where(finite[2:] & finite[1:-1] & finite[:-2], second, 0.0)
+    step, second = ratios(q, dq_max, ddq_max, dt)
     return DriverView(
         samples=k,
         max_step_ratio=np.max(step, axis=0, initial=0.0),
@@ -411,4 +425,4 @@ def driver_view(positions, dq_max, ddq_max, dt: float, tolerance: float = 1e-6) 
         non_finite=int((~finite).any(axis=1).sum()))
 
 
-__all__ = ['DriverView', 'DriverViewMonitor', 'driver_view', 'resample_newest']
+__all__ = ['DriverView', 'DriverViewMonitor', 'driver_view', 'ratios', 'resample_newest']

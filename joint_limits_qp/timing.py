@@ -25,6 +25,7 @@ from typing import Dict, NamedTuple, Optional
 
 import numpy as np
 
+from .driver_view import ratios
 from .errors import InvalidParameterError
 
 
@@ -273,13 +274,15 @@ def _max_us(values: array.array) -> float:
 
 def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
                    tolerance: float = 1e-6) -> Dict[str, float]:
-    r"""The driver's view of applied positions, one per hardware update.
+    r"""The driver's view of applied positions, one per hardware update, with lost ones.
 
     For each update ``k`` the step ratio ``max_j |q_k - q_(k-1)| / (dq_max dt)`` and the
-    second-difference ratio ``max_j |q_k - 2 q_(k-1) + q_(k-2)| / (ddq_max dt^2)`` (the nominal
-    ``dt``: the hardware applies a position per update whatever the jitter). A step ratio above
-    1 is a velocity the UR's controller refuses (a protective stop); a second-difference ratio
-    above 1 an acceleration beyond the limit.
+    second-difference ratio ``max_j |q_k - 2 q_(k-1) + q_(k-2)| / (ddq_max dt^2)``
+    (:func:`joint_limits_qp.driver_view.ratios`; the nominal ``dt``: the hardware applies a
+    position per update whatever the jitter). A step ratio above 1 is a velocity the UR's
+    controller refuses (a protective stop); a second-difference ratio above 1 an acceleration
+    beyond the limit. Where :func:`~joint_limits_qp.driver_view.driver_view` judges a complete
+    run, this leaves out the differences across lost updates (``stamps``) and counts holds.
 
     Args:
         positions: ``(k, n)`` applied positions, rad, in the limits' joint order.
@@ -298,8 +301,6 @@ def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
         reached that update).
     """
     q = np.asarray(positions, dtype=float).reshape(len(positions), -1)
-    dq_max = np.asarray(dq_max, dtype=float)
-    ddq_max = np.asarray(ddq_max, dtype=float)
     step = np.diff(q, axis=0)
     step_ok = np.ones(len(step), dtype=bool)
     gaps = 0
@@ -307,11 +308,11 @@ def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
         spacing = np.diff(np.asarray(stamps, dtype=float))
         step_ok = spacing <= 1.5 * dt
         gaps = int((~step_ok).sum())
-    step_ratio = (np.abs(step) / (dq_max * dt)).max(axis=1) if len(step) else np.zeros(0)
-    second = np.diff(q, 2, axis=0)
+    step_ratio, second_ratio = ratios(q, np.asarray(dq_max, dtype=float),
+                                      np.asarray(ddq_max, dtype=float), dt)
+    step_ratio = step_ratio.max(axis=1) if len(step) else np.zeros(0)
+    second_ratio = second_ratio.max(axis=1) if len(second_ratio) else np.zeros(0)
     second_ok = step_ok[1:] & step_ok[:-1]
-    second_ratio = ((np.abs(second) / (ddq_max * dt * dt)).max(axis=1) if len(second)
-                    else np.zeros(0))
     step_ratio, second_ratio = step_ratio[step_ok], second_ratio[second_ok]
     moved = np.abs(step).max(axis=1) > 0.0 if len(step) else np.zeros(0, dtype=bool)
     held = int((~moved[1:-1] & moved[:-2] & moved[2:]).sum()) if len(moved) > 2 else 0
