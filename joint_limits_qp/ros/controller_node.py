@@ -107,7 +107,6 @@ a new wall's keys are set first (``wall.NAME.normal``, ``wall.NAME.offset``: tak
 undeclared parameters of that form only), then ``walls``.
 """
 
-import collections
 import functools
 import gc
 import math
@@ -172,6 +171,7 @@ from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..loop_parameters import apply_to_loop, check_walls_at_state
 from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
 from ..model import parse_urdf_string
+from ..receiver_watch import BACK, ReceiverWatch
 from ..stamp_age import StampAge
 from ..streaming import PlanStream, TRAJECTORY
 from ..throttle import MessageThrottle
@@ -238,19 +238,6 @@ WATCHDOG_PERIODS = 1.5
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
-
-#: Seconds without a subscriber on the command topic before the node says so and holds.
-NO_RECEIVER_AFTER = 1.0
-
-#: This many re-synchronisations to the measurement within FOLLOW_WINDOW s: the arm does not
-#: follow the commands (a controller that takes them but is not the one driving the arm).
-FOLLOW_RESYNCS = 3
-FOLLOW_WINDOW = 10.0
-
-#: The controller that takes each command interface's topic.
-RECEIVERS = {'position': 'forward_position_controller',
-             'trajectory': 'joint_trajectory_controller (scaled_joint_trajectory_controller '
-                           'on the UR driver)'}
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -329,11 +316,7 @@ class ControllerNode(LifecycleNode):
         self._entities = []          # what configure creates and cleanup destroys
         self._switch: Optional[ControllerSwitch] = None
         self._streaming = False
-        self.receiver_missing = False
-        self.not_following = False
-        self._resync_times = collections.deque()
-        self._resyncs_seen = 0
-        self._receiver_missing_since = None
+        self._receiver: Optional[ReceiverWatch] = None   # made with the command publisher
         self._stream: Optional[PlanStream] = None    # the trajectory interface's plans
         self._trajectory: Optional[TrajectoryLayout] = None
         self._origin_ns = 0
@@ -465,6 +448,7 @@ class ControllerNode(LifecycleNode):
             self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                                       COMMAND_QOS)
         self.command_topic = self._command_pub.topic_name
+        self._receiver = ReceiverWatch(self.command_topic, self.command_interface)
         self._bounds_pub = self.create_publisher(Float64MultiArray, BOUNDS_TOPIC, BOUNDS_QOS)
         self._diagnostics_pub = self.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -534,11 +518,7 @@ class ControllerNode(LifecycleNode):
     def _start_streaming(self):
         self._measured = None
         self._goal = None
-        self._receiver_missing_since = None
-        self.receiver_missing = False
-        self.not_following = False
-        self._resync_times = collections.deque()
-        self._resyncs_seen = 0
+        self._receiver.reset()
         if self._stream is not None:
             self._stream.reset()
         self._command.filled = False   # no "last command" from before: the arm may have moved
@@ -747,7 +727,7 @@ class ControllerNode(LifecycleNode):
 
     def _step(self, measured, t: float, t_ns: Optional[int] = None):
         """One step at ``t`` (the node's clock, read once by the callback; ``t_ns`` in ns)."""
-        if self.receiver_missing:
+        if self._receiver.holding:
             return               # held: see _check_receiver
         start = time.perf_counter()
         cpu_start = time.thread_time()
@@ -913,70 +893,39 @@ class ControllerNode(LifecycleNode):
             values.append(('last_joint_state_refusal', self._last_refusal))
         return values
 
+    @property
+    def receiver_missing(self) -> bool:
+        """No subscriber on the command topic (or an arm that does not follow): held."""
+        return self._receiver is not None and self._receiver.holding
+
+    @property
+    def not_following(self) -> bool:
+        """The arm did not follow the commands: held until the next activation."""
+        return self._receiver is not None and self._receiver.not_following
+
     def _check_receiver(self, now: float):
-        """Commands that go nowhere are named: no subscriber on the command topic for a second.
+        """Commands that go nowhere are named (:mod:`~joint_limits_qp.receiver_watch`).
 
         The arm is held meanwhile (no step: nothing could move it, and a loop whose commands
         are not followed would re-synchronise to the measurement over and over); once a
         subscriber is there, the loop starts afresh from the measured state, as at activation.
         """
         self.command_subscribers = self._command_pub.get_subscription_count()
-        if not self._streaming or self.not_following:
+        if not self._streaming:
             return
-        if self.command_subscribers > 0:
-            if not self.receiver_missing and self._check_following(now):
-                return
-            if self.receiver_missing:
-                self.get_logger().info(
-                    f'{self.command_topic} has a subscriber again: starting from the measured '
-                    'state')
-                self.loop = ControlLoop.from_config(self.config, model=self.config.model)
-                if self._stream is not None:
-                    self._stream.reset()
-                self.receiver_missing = False
-                self._set_status(WAITING)
-            self._receiver_missing_since = None
-            return
-        if self._receiver_missing_since is None:
-            self._receiver_missing_since = now
-        if self.receiver_missing or now - self._receiver_missing_since < NO_RECEIVER_AFTER:
-            return
-        other = 'position' if self.command_interface == TRAJECTORY else 'trajectory'
-        self._last_exception = (
-            f'no subscriber on {self.command_topic}: the {self.command_interface} '
-            'interface sends its commands to ' + RECEIVERS[self.command_interface])
-        self.get_logger().error(
-            f'{self._last_exception}, which is not running or not active, so the commands go '
-            'nowhere and the arm does not move. Holding. Check `ros2 control list_controllers`; '
-            'activate it with `ros2 control switch_controllers --activate <controller> '
-            '--deactivate <the active one>` (or the switch_controller parameter), or run this '
-            f"node with command_interface:={other} if that is the active controller's.")
-        self._set_status(ERROR)
-        self.receiver_missing = True    # last: the step checks it
-
-    def _check_following(self, now: float) -> bool:
-        """Whether the arm was found not to follow (re-synchronised again and again); holds."""
-        count = self.loop.resync_count
-        if count > self._resyncs_seen:
-            self._resync_times.extend([now] * (count - self._resyncs_seen))
-        self._resyncs_seen = count
-        while self._resync_times and now - self._resync_times[0] > FOLLOW_WINDOW:
-            self._resync_times.popleft()
-        if len(self._resync_times) < FOLLOW_RESYNCS:
-            return False
-        self._last_exception = (
-            f'the arm does not follow the commands on {self.command_topic}: '
-            f'{len(self._resync_times)} re-synchronisations to the measurement within '
-            f'{FOLLOW_WINDOW:g} s')
-        self.get_logger().error(
-            f'{self._last_exception}. Is {RECEIVERS[self.command_interface]} the controller '
-            'that drives the arm, and the robot in remote control? Check `ros2 control '
-            'list_controllers`. Holding; deactivate and activate the controller to start '
-            'again.')
-        self._set_status(ERROR)
-        self.not_following = True
-        self.receiver_missing = True    # last: the step checks it
-        return True
+        event = self._receiver.check(now, self.command_subscribers, self.loop.resync_count)
+        if event == BACK:
+            self.get_logger().info(
+                f'{self.command_topic} has a subscriber again: starting from the measured state')
+            self.loop = ControlLoop.from_config(self.config, model=self.config.model)
+            self._receiver.restart(self.loop.resync_count)
+            if self._stream is not None:
+                self._stream.reset()
+            self._set_status(WAITING)
+        elif event is not None:         # MISSING or NOT_FOLLOWING: said once, held
+            self._last_exception = self._receiver.reason
+            self.get_logger().error(self._receiver.advice)
+            self._set_status(ERROR)
 
     def _publish_diagnostics(self):
         if self.loop is None:
