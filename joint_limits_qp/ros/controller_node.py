@@ -58,7 +58,8 @@ adds the refusal of joint states whose ``header.stamp`` is older than ``state.ti
 stamp_tolerance`` or ahead of the clock by more than ``stamp_tolerance``
 (:class:`~joint_limits_qp.stamp_age.StampAge`).
 
-When a step runs (``step_trigger``):
+When a step runs (``step_trigger``; the decision is :class:`~joint_limits_qp.step_scheduler.
+StepScheduler`'s, ROS-free):
 
 - ``joint_state`` (default): in the ``/joint_states`` callback. joint_state_broadcaster publishes
   once per controller-manager update, so each update gets exactly one command, computed from
@@ -173,6 +174,7 @@ from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from
 from ..model import parse_urdf_string
 from ..receiver_watch import BACK, ReceiverWatch
 from ..stamp_age import StampAge
+from ..step_scheduler import STEP_TRIGGERS, StepScheduler
 from ..streaming import PlanStream, TRAJECTORY
 from ..throttle import MessageThrottle
 from ..timing import TimingStats
@@ -224,17 +226,13 @@ NODE_PARAMETERS = {
         "(an rclpy raw subscription; false: rclpy's message objects, converted by field)"),
 }
 
-#: The values of ``step_trigger`` and ``robot_description_source``.
-STEP_TRIGGERS = ('joint_state', 'timer')
+#: The values of ``robot_description_source`` (``step_trigger``'s: ``step_scheduler``).
 DESCRIPTION_SOURCES = ('topic', 'file')
 
 #: Node states in ``~/status`` outside ``active`` (the loop's statuses inside).
 UNCONFIGURED = 'unconfigured'
 INACTIVE = 'inactive'
 SWITCHING = 'switching'
-
-#: Periods without a joint-state-triggered step before the watchdog steps.
-WATCHDOG_PERIODS = 1.5
 
 #: Seconds between repeated warnings of the same kind (a stale state warns every step).
 WARN_PERIOD = 1.0
@@ -317,6 +315,7 @@ class ControllerNode(LifecycleNode):
         self._switch: Optional[ControllerSwitch] = None
         self._streaming = False
         self._receiver: Optional[ReceiverWatch] = None   # made with the command publisher
+        self._scheduler: Optional[StepScheduler] = None  # made with the period (configure)
         self._stream: Optional[PlanStream] = None    # the trajectory interface's plans
         self._trajectory: Optional[TrajectoryLayout] = None
         self._origin_ns = 0
@@ -356,10 +355,8 @@ class ControllerNode(LifecycleNode):
             self._autostart_timer = self.create_timer(0.0, self._on_autostart)
 
     def _reset_counters(self):
-        self._last_triggered = -math.inf   # node-clock time of the last valid joint state
-        self._last_step = -math.inf        # node-clock time of the last step
-        self.watchdog_steps = 0
-        self.joint_states_deferred = 0
+        if self._scheduler is not None:
+            self._scheduler.reset()
         self.step_exceptions = 0
         self._last_exception = ''
         self._measured = None
@@ -431,9 +428,9 @@ class ControllerNode(LifecycleNode):
         self.timing = TimingStats(self.period, self._timing_window)
         self._bounds_every = (1 if self._bounds_rate == 0.0 else
                               max(1, round(config.rate / self._bounds_rate)))
-        self._watchdog_after = WATCHDOG_PERIODS * self.period
-        self._min_interval = (float(self._declared.extra_value('min_step_interval'))
-                              * self.period)
+        self._scheduler = StepScheduler(
+            self.step_trigger, self.period,
+            float(self._declared.extra_value('min_step_interval')))
         self._reset_counters()
         # Preallocated, refilled in place each step (no list, no setter; see Float64Message).
         self._command = Float64Message(loop.n)
@@ -683,14 +680,11 @@ class ControllerNode(LifecycleNode):
         if stale is not None:
             self._refuse_joint_state(stale)
             return
-        if self.step_trigger == 'joint_state':
-            self._last_triggered = now
-            if now - self._last_step >= self._min_interval:
-                self._measured = None
-                self._step(measured, now, now_ns)   # one clock read per step
-                return
-            self.joint_states_deferred += 1
-        self._measured = measured
+        if self._scheduler.on_joint_state(now):
+            self._measured = None
+            self._step(measured, now, now_ns)   # one clock read per step
+            return
+        self._measured = measured          # for the next step
 
     def _refuse_joint_state(self, reason: str):
         self.joint_states_refused += 1
@@ -702,9 +696,7 @@ class ControllerNode(LifecycleNode):
             return
         now_ns = self._now_ns()
         now = now_ns * 1e-9
-        if self.step_trigger == 'timer' or now - self._last_triggered > self._watchdog_after:
-            if self.step_trigger != 'timer':
-                self.watchdog_steps += 1
+        if self._scheduler.on_timer(now):
             measured, self._measured = self._measured, None
             self._step(measured, now, now_ns)
 
@@ -732,7 +724,7 @@ class ControllerNode(LifecycleNode):
         start = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
-        self._last_step = t
+        self._scheduler.stepped(t)
         try:
             taken = self.loop.goals_accepted
             if self._stream is not None:
@@ -892,6 +884,16 @@ class ControllerNode(LifecycleNode):
         if self._last_refusal:
             values.append(('last_joint_state_refusal', self._last_refusal))
         return values
+
+    @property
+    def watchdog_steps(self) -> int:
+        """Steps the watchdog ran (no joint state for 1.5 periods; :mod:`.step_scheduler`)."""
+        return 0 if self._scheduler is None else self._scheduler.watchdog_steps
+
+    @property
+    def joint_states_deferred(self) -> int:
+        """Joint states kept for the next step (too soon after the previous one)."""
+        return 0 if self._scheduler is None else self._scheduler.deferred
 
     @property
     def receiver_missing(self) -> bool:
