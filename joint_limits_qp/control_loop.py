@@ -82,7 +82,7 @@ timeout; it must be on the clock of the joint states' stamps.
 
 import math
 import time
-from typing import NamedTuple, Optional, Sequence, Tuple
+from typing import Iterator, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
@@ -756,6 +756,32 @@ class ControlLoop:
             self.fallback_count += 1
             return self._result(t, ERROR, start, warnings + [f'braking failed: {exc}'],
                                 command=self._q, velocity=self._dq, fallback=reason)
+
+    def brake_to_rest(self, t: float, reason: str) -> Iterator[StepResult]:
+        """Braking steps from the commanded state until it is at rest, one a period after ``t``.
+
+        :meth:`brake` at ``t + dt``, ``t + 2 dt``, ... (MoveIt Servo's ``smoothHalt`` habit: the
+        caller sends each result's command, one per period, and is done when the iterator
+        ends): it ends after the first command at rest, before a step without a command (no
+        joint state yet), or after a budget of ``ceil(max|dq| / (A dt)) + 10`` steps with ``A``
+        the smallest deceleration limit (each joint sheds at least ``A dt`` a step; more where
+        the position bounds plan their stop within the limits: a few periods more), capped at
+        10 s of steps, so that a caller's transition is bounded whatever happens.
+        """
+        if self._q is None:
+            return
+        limits = self.limits
+        slowest = float(min(limits.ddq_max.min(), (-limits.ddq_min).min()))
+        steps = min(int(math.ceil(float(abs(self._dq).max()) / (slowest * self.dt))) + 10,
+                    int(10.0 / self.dt))
+        for _ in range(steps):
+            t += self.dt
+            result = self.brake(t, reason)
+            if result.command is None:
+                return
+            yield result
+            if not float(abs(result.velocity).max()) > 0.0:
+                return
 
     def _goal_error(self, pose: pin.SE3):
         goal = self._reference.goal

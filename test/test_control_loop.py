@@ -418,3 +418,38 @@ def test_commands_stay_within_the_limits_near_them(model):
     assert commands[:, 1].max() > CONFIG.limits.q_max[1] - 1e-3      # it got there
     assert commands[:, 1].max() <= CONFIG.limits.q_max[1] + 2.5e-6   # see docs/ur5e.md
     assert np.all(np.abs(np.array([r.velocity for r in run.results])) <= math.pi + 1e-9)
+
+
+@pytest.mark.parametrize('method', ['invariance', 'viability', 'cbf'])
+def test_brake_to_rest_from_mid_motion_ends_at_rest_inside_the_limits(model, method):
+    # A deactivation mid-motion (the node's smoothHalt): one command a period, each joint
+    # decelerating within the bounds, the iterator ending at the first command at rest.
+    loop = make_loop(model)
+    loop.set_method(method)
+    run = Run(loop)
+    run.step(offset_goal(model, [0.15, 0.1, -0.15]))
+    for _ in range(400):
+        run.step()
+    assert float(np.abs(run.dq).max()) > 0.1                  # moving
+    commands = [r.command for r in run.results[-2:]]
+    velocities = []
+    for result in loop.brake_to_rest(run.t, 'deactivating'):
+        commands.append(result.command)
+        velocities.append(result.velocity)
+        assert result.status == 'error' and 'braking: deactivating' in result.warnings
+    limits = loop.limits
+    assert np.abs(velocities[-1]).max() == 0.0                # ends at rest ...
+    assert np.abs(velocities[-2]).max() > 0.0                 # ... at the first command there
+    speeds = np.abs(np.array(velocities)).max(axis=1)
+    assert np.all(np.diff(speeds) <= 1e-12)                   # slows down, never speeds up
+    ok, worst = second_difference_ok(np.array(commands), np.maximum(limits.ddq_max,
+                                                                    -limits.ddq_min))
+    assert ok, worst
+    q = np.array(commands)
+    assert np.all(q >= limits.q_min - 1e-12) and np.all(q <= limits.q_max + 1e-12)
+    slowest = min(limits.ddq_max.min(), (-limits.ddq_min).min())
+    assert len(velocities) <= math.ceil(float(np.abs(run.dq).max()) / (slowest * DT)) + 10
+
+
+def test_brake_to_rest_before_any_joint_state_sends_nothing(model):
+    assert list(make_loop(model).brake_to_rest(0.0, 'deactivating')) == []

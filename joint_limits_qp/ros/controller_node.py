@@ -537,30 +537,16 @@ class ControllerNode(LifecycleNode):
         self._streaming = False
         if self._stream is not None:
             return self._stop_plan()
-        _, dq = loop.commanded_state
-        limits = loop.limits
-        # Each joint sheds at least ddq_min = min(|ddq_min|, ddq_max) dt a step (more where
-        # the position bounds allow less braking: those plan a stop within the limits, so a
-        # few periods more); a hard cap keeps the transition bounded whatever happens.
-        slowest = float(min(limits.ddq_max.min(), (-limits.ddq_min).min()))
-        steps = min(int(math.ceil(float(abs(dq).max()) / (slowest * loop.dt))) + 10,
-                    int(10.0 / loop.dt))
-        t = self._seconds()
         deadline = time.perf_counter()
         sent = 0
-        for _ in range(steps):
-            t += loop.dt
-            result = loop.brake(t, reason)
-            if result.command is None:
-                break
+        for result in loop.brake_to_rest(self._seconds(), reason):   # bounded by the loop
+            if sent:
+                deadline += loop.dt
+                pause = deadline - time.perf_counter()
+                if pause > 0.0:
+                    time.sleep(pause)
             self._command_pub.publish(self._command.fill(result.command))
             sent += 1
-            if not float(abs(result.velocity).max()) > 0.0:
-                break
-            deadline += loop.dt
-            pause = deadline - time.perf_counter()
-            if pause > 0.0:
-                time.sleep(pause)
         return sent
 
     def _stop_plan(self) -> int:
