@@ -71,11 +71,12 @@ import pinocchio as pin
 
 from .base import Constraint, ConstraintRows
 from .wall import (
+    _barrier_parameters,
+    _named,
     _number,
     point_viable,
     VirtualWall,
     wall_acceleration_bound,
-    WALL_METHODS,
     wall_viable,
 )
 from ..errors import InvalidParameterError
@@ -317,25 +318,16 @@ class CollisionDistance(Constraint):
     def __init__(self, model, dt, geometry: Optional[CollisionGeometry] = None,
                  obstacles: Optional[Sequence[str]] = None, min_distance=0.02, detection=0.25,
                  braking=1.0, method='viability', p=1.0, margin=0.0, name='collision'):
-        if not isinstance(name, str) or not name:
-            raise InvalidParameterError(
-                f'a collision constraint name must be a non-empty string, got {name!r}')
+        where = _named('collision constraint', 'collision', name)
         self.name = name
-        where = f'collision {name!r}'
         self.dt = _number(f'{where}: dt', dt, 0.0)
         self.min_distance = _number(f'{where}: min_distance', min_distance, 0.0, strictly=False)
-        self.margin = _number(f'{where}: margin', margin, 0.0, strictly=False)
+        _barrier_parameters(self, where, braking, method, p, margin)
         self.detection = _number(f'{where}: detection', detection, 0.0)
         if self.detection <= self.min_distance + self.margin:
             raise InvalidParameterError(
                 f'{where}: detection {self.detection:g} m must exceed min_distance + margin '
                 f'{self.min_distance + self.margin:g} m')
-        self.braking = _number(f'{where}: braking', braking, 0.0)
-        if method not in WALL_METHODS:
-            raise InvalidParameterError(
-                f'{where}: method must be one of {", ".join(WALL_METHODS)}, got {method!r}')
-        self.method = method
-        self.p = _number(f'{where}: p', p, 1.0, strictly=False)
         geometry = load_collision_model() if geometry is None else geometry
         if obstacles is None:
             obstacles = tuple(geometry.obstacles)

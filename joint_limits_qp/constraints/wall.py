@@ -96,6 +96,28 @@ def _number(name, value, minimum=None, strictly=True):
     return number
 
 
+def _named(noun: str, kind: str, name) -> str:
+    """A constraint's name checked; the ``where`` its other messages start with."""
+    if not isinstance(name, str) or not name:
+        raise InvalidParameterError(f'a {noun} name must be a non-empty string, got {name!r}')
+    return f'{kind} {name!r}'
+
+
+def _barrier_parameters(constraint, where: str, braking, method, p, margin):
+    """The parameters every barrier row shares, checked and set on ``constraint``.
+
+    ``braking`` (> 0, the share of the acceleration that stops the point), ``method`` (one of
+    :data:`WALL_METHODS`), ``p`` (>= 1, invariance's) and ``margin`` (>= 0, m).
+    """
+    constraint.braking = _number(f'{where}: braking', braking, 0.0)
+    if method not in WALL_METHODS:
+        raise InvalidParameterError(
+            f'{where}: method must be one of {", ".join(WALL_METHODS)}, got {method!r}')
+    constraint.method = method
+    constraint.p = _number(f'{where}: p', p, 1.0, strictly=False)
+    constraint.margin = _number(f'{where}: margin', margin, 0.0, strictly=False)
+
+
 def _point(name, value) -> WallPoint:
     if isinstance(value, str):
         return WallPoint(value, None)
@@ -181,10 +203,8 @@ class VirtualWall(Constraint):
 
     def __init__(self, model, dt, normal, offset, points: Sequence = None, braking=1.0,
                  method='viability', p=1.0, margin=0.0, name='wall'):
-        if not isinstance(name, str) or not name:
-            raise InvalidParameterError(f'a wall name must be a non-empty string, got {name!r}')
+        where = _named('wall', 'wall', name)
         self.name = name
-        where = f'wall {name!r}'
         self.dt = _number(f'{where}: dt', dt, 0.0)
         try:
             n = np.array(normal, dtype=float)
@@ -198,13 +218,7 @@ class VirtualWall(Constraint):
         self.normal = n / norm
         self.normal.setflags(write=False)
         self.offset = _number(f'{where}: offset', offset)
-        self.braking = _number(f'{where}: braking', braking, 0.0)
-        if method not in WALL_METHODS:
-            raise InvalidParameterError(
-                f'{where}: method must be one of {", ".join(WALL_METHODS)}, got {method!r}')
-        self.method = method
-        self.p = _number(f'{where}: p', p, 1.0, strictly=False)
-        self.margin = _number(f'{where}: margin', margin, 0.0, strictly=False)
+        _barrier_parameters(self, where, braking, method, p, margin)
         if points is None:
             points = (model.tool_frame,)
         if isinstance(points, str):
