@@ -277,6 +277,7 @@ def test_it_waits_for_robot_description_and_configure_fails_without_it(make_syst
     assert driver.commands_since(0.0).size == 0          # configured, not active: silent
     assert driver.transition(Transition.TRANSITION_ACTIVATE)
     driver.wait_status(('holding',))
+    driver.wait(lambda: len(driver.commands_since(0.0)) > 0, 10.0, 'a command')
     np.testing.assert_array_equal(driver.commands_since(0.0)[0], HOME)
 
 
@@ -486,7 +487,9 @@ def test_activation_switches_the_controller_manager_first(make_system, works):
         assert manager.requests == [(['forward_position_controller'],
                                      ['scaled_joint_trajectory_controller'], 1)]
         assert manager.states['forward_position_controller'] == 'active'
-        assert len(driver.commands_since(0.0)) > 0
+        # The status and the commands come on two topics: the first command may follow the
+        # status that it moved the loop to.
+        driver.wait(lambda: len(driver.commands_since(0.0)) > 0, 10.0, 'a command')
     else:
         driver.wait_status(('error',))
         assert system.controller.lifecycle_state == 'active'
