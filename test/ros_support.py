@@ -25,3 +25,60 @@ def domain_id() -> int:
     """
     given = os.environ.get('ROS_DOMAIN_ID', '')
     return int(given) if given.isdigit() else random.randint(0, 101)
+
+
+def loaded_machine_parameters(share, folder):
+    """The package's ``config/ur5e.yaml`` with a joint-state timeout of 0.5 s, in ``folder``.
+
+    For the launch tests: with a one-core CPU hog beside them the nodes stall for longer than
+    the 0.1 s default now and then, the loop brakes and drops the goal (as it must), and the goal
+    sender gives up. The launch tests check the wiring, the limits and the driver's view; the
+    timeout's braking is tested in the core and in test_ros_controller.py.
+
+    Returns:
+        The written file's path.
+    """
+    from pathlib import Path
+
+    path = Path(folder) / 'ur5e.yaml'
+    text = (Path(share) / 'config' / 'ur5e.yaml').read_text()
+    assert 'state.timeout: 0.1' in text
+    path.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
+    return path
+
+
+def goal_sender(share):
+    """The ``pick_and_place`` node action of the launch tests, with the package's parameters."""
+    from pathlib import Path
+
+    import launch_ros.actions
+
+    return launch_ros.actions.Node(
+        package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
+        parameters=[str(Path(share) / 'config' / 'ur5e.yaml')], output='screen')
+
+
+def spin_in_background(context, nodes):
+    """``nodes`` in a SingleThreadedExecutor on a daemon thread; returns ``stop()``.
+
+    ``stop()`` shuts the executor down, destroys the nodes and the context's rclpy, and joins
+    the thread (the node tests' teardown).
+    """
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+
+    def stop():
+        executor.shutdown(timeout_sec=2.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+        thread.join(timeout=2.0)
+    return stop

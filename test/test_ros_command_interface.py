@@ -23,12 +23,11 @@ again from the measured state once a subscriber is there.
 """
 
 import math
-import threading
 import time
 
 import numpy as np
 import pytest
-from ros_support import domain_id
+from ros_support import domain_id, spin_in_background
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -38,7 +37,6 @@ from joint_limits_qp.config import default_config_path, load_task_config  # noqa
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
 from joint_limits_qp.ros.description_node import DescriptionNode  # noqa: E402
 from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -81,19 +79,7 @@ def start(hardware_interface):
     hardware = FakeHardwareNode(context=context, cli_args=params + [
         '-p', f'command_interface:={hardware_interface}'])
     helper = rclpy.create_node('test_helper', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    nodes = (description, controller, hardware, helper)
-    for node in nodes:
-        executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-
-    def stop():
-        executor.shutdown(timeout_sec=2.0)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=context)
-        thread.join(timeout=2.0)
+    stop = spin_in_background(context, (description, controller, hardware, helper))
     return controller, hardware, helper, stop
 
 

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_support import domain_id
+from ros_support import domain_id, spin_in_background
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
@@ -44,7 +44,6 @@ from joint_limits_qp.ros.description_node import DescriptionNode  # noqa: E402
 from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -203,22 +202,14 @@ def system():
     relay = Relay(helper)
     relay.mode = 'block'
     observer = Observer(helper)
-    executor = SingleThreadedExecutor(context=context)
-    for node in (description, controller, hardware, helper):
-        executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    stop = spin_in_background(context, (description, controller, hardware, helper))
     end = time.monotonic() + 30.0
     while controller.lifecycle_state != 'active' and time.monotonic() < end:
         time.sleep(0.01)
     try:
         yield controller, hardware, relay, observer
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        for node in (description, controller, hardware, helper):
-            node.destroy_node()
-        rclpy.shutdown(context=context)
-        thread.join(timeout=2.0)
+        stop()
 
 
 @pytest.fixture

@@ -31,7 +31,7 @@ import unittest
 
 import numpy as np
 import pytest
-from ros_support import domain_id
+from ros_support import domain_id, goal_sender, loaded_machine_parameters
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
@@ -44,7 +44,6 @@ from joint_limits_qp.config import load_config  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
-import launch_ros.actions  # noqa: E402
 import launch_testing.actions  # noqa: E402, F811
 import launch_testing.asserts  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
@@ -73,17 +72,8 @@ LIMITS = CONFIG.limits
 def generate_test_description():
     folder = Path(tempfile.mkdtemp(prefix='joint_limits_qp_launch_'))
     bag = folder / 'session.mcap'
-    # The controller with a joint-state timeout of 0.5 s instead of 0.1 s: with a one-core CPU
-    # hog beside it the nodes stall for longer than 0.1 s now and then, the loop brakes and
-    # drops the goal (as it must), and the goal sender gives up. This test checks the wiring
-    # and the limits; the timeout's braking is tested in the core and in test_ros_controller.
-    params = folder / 'ur5e.yaml'
-    text = (SHARE / 'config' / 'ur5e.yaml').read_text()
-    assert 'state.timeout: 0.1' in text
-    params.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
-    pick_and_place = launch_ros.actions.Node(
-        package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
-        parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
+    params = loaded_machine_parameters(SHARE, folder)
+    pick_and_place = goal_sender(SHARE)
     return LaunchDescription([
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
         IncludeLaunchDescription(

@@ -39,14 +39,13 @@ controller_manager, ur_description or xacro is missing, or the package is not in
 
 import json
 import os
-from pathlib import Path
 import tempfile
 import threading
 import unittest
 
 import numpy as np
 import pytest
-from ros_support import domain_id
+from ros_support import domain_id, goal_sender, loaded_machine_parameters
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
@@ -58,7 +57,6 @@ from joint_limits_qp.timing import applied_motion  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402
-import launch_ros.actions  # noqa: E402
 import launch_testing.actions  # noqa: E402, F811
 import launch_testing.asserts  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -84,15 +82,8 @@ WINDOW = 1e-3
 
 @pytest.mark.launch_test
 def generate_test_description():
-    # As the position test: a joint-state timeout of 0.5 s, so that a stall of a loaded machine
-    # does not drop a goal (the timeout's braking is tested in the core).
-    params = Path(tempfile.mkdtemp(prefix='joint_limits_qp_jtc_')) / 'ur5e.yaml'
-    text = (SHARE / 'config' / 'ur5e.yaml').read_text()
-    assert 'state.timeout: 0.1' in text
-    params.write_text(text.replace('state.timeout: 0.1', 'state.timeout: 0.5', 1))
-    pick_and_place = launch_ros.actions.Node(
-        package='joint_limits_qp', executable='pick_and_place', name='pick_and_place',
-        parameters=[str(SHARE / 'config' / 'ur5e.yaml')], output='screen')
+    params = loaded_machine_parameters(SHARE, tempfile.mkdtemp(prefix='joint_limits_qp_jtc_'))
+    pick_and_place = goal_sender(SHARE)
     return LaunchDescription([
         SetEnvironmentVariable('ROS_DOMAIN_ID', str(DOMAIN_ID)),
         IncludeLaunchDescription(
