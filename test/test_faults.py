@@ -22,9 +22,9 @@ from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.fake_hardware import FakeHardware
 from joint_limits_qp.model import RobotModel
-from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.sim.faults import drive_goal as scenario_drive_goal
+from joint_limits_qp.state import JointStateSample
 import numpy as np
-import pinocchio as pin
 import pytest
 
 CONFIG = load_config(overrides=['trajectory.linear_speed=1.0', 'trajectory.angular_speed=2.0',
@@ -40,12 +40,7 @@ def model():
 
 def drive_goal(model):
     """A pose whose joint solution is 0.3 rad beyond shoulder_lift's upper limit."""
-    q = HOME.copy()
-    q[LIFT] = CONFIG.limits.q_max[LIFT] + 0.3
-    q[2] = 1.0
-    pose = model.pose(q)
-    return PoseGoal(0.0, 'base_link', pose.translation.copy(),
-                    np.array(pin.Quaternion(pose.rotation).coeffs()))
+    return scenario_drive_goal(model, CONFIG, HOME)
 
 
 def closed_loop(model, steps, corrupt=None):

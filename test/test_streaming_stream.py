@@ -28,12 +28,11 @@ from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.fake_hardware import FakeHardware, symmetric_limits
 from joint_limits_qp.model import RobotModel
 from joint_limits_qp.sim.closed_loop import Simulator
+from joint_limits_qp.sim.faults import drive_goal as scenario_drive_goal
 from joint_limits_qp.sim.latency import Latency
-from joint_limits_qp.state import PoseGoal
 from joint_limits_qp.streaming import hermite, PlanStream
 from joint_limits_qp.streaming.stream import AHEAD, LATE, ON_TIME
 import numpy as np
-import pinocchio as pin
 import pytest
 
 OVERRIDES = ['trajectory.linear_speed=1.0', 'trajectory.angular_speed=2.0',
@@ -48,12 +47,8 @@ def model():
 
 
 def drive_goal(model, config):
-    q = HOME.copy()
-    q[LIFT] = config.limits.q_max[LIFT] + 0.3
-    q[2] = 1.0
-    pose = model.pose(q)
-    return PoseGoal(0.0, 'base_link', pose.translation.copy(),
-                    np.array(pin.Quaternion(pose.rotation).coeffs()))
+    """The fault cases' drive: a pose 0.3 rad beyond shoulder_lift's upper limit."""
+    return scenario_drive_goal(model, config, HOME)
 
 
 class Recorded(FakeHardware):

@@ -396,6 +396,26 @@ class _Run:
         return None
 
 
+def pose_goal(model, q, frame: str) -> PoseGoal:
+    """The tool's pose at ``q`` as a goal in ``frame`` (stamped 0)."""
+    pose = model.pose(q)
+    return PoseGoal(0.0, frame, pose.translation.copy(),
+                    np.array(pin.Quaternion(pose.rotation).coeffs()))
+
+
+def drive_goal(model, config, home) -> PoseGoal:
+    """The cases' drive: a pose beyond a position limit.
+
+    Its joint solution is :data:`BEYOND` rad past :data:`DRIVEN_JOINT`'s upper limit (the elbow
+    at 1 rad), the other joints at ``home``.
+    """
+    beyond = np.array(home, dtype=float)
+    joint = config.joint_names.index(DRIVEN_JOINT)
+    beyond[joint] = config.limits.q_max[joint] + BEYOND
+    beyond[config.joint_names.index('elbow_joint')] = 1.0
+    return pose_goal(model, beyond, config.base_frame)
+
+
 class FaultScenario:
     """The configuration, the robot and the drive shared by the cases.
 
@@ -422,18 +442,12 @@ class FaultScenario:
                                           tool_frame=config.tool_frame)
         self.home = np.array(hardware.initial_positions, dtype=float)
         self.joint = config.joint_names.index(DRIVEN_JOINT)
-        limits = config.limits
 
         def goal_for(q, frame=config.base_frame):
-            pose = self.model.pose(q)
-            return PoseGoal(0.0, frame, pose.translation.copy(),
-                            np.array(pin.Quaternion(pose.rotation).coeffs()))
+            return pose_goal(self.model, q, frame)
 
         self.goal_for = goal_for
-        beyond = self.home.copy()
-        beyond[self.joint] = limits.q_max[self.joint] + BEYOND
-        beyond[config.joint_names.index('elbow_joint')] = 1.0
-        self.drive_goal = goal_for(beyond)
+        self.drive_goal = drive_goal(self.model, config, self.home)
         self.home_goal = goal_for(self.home)
         self._worst: Dict[Tuple, int] = {}
 
