@@ -14,7 +14,7 @@
 
 """The report of a replay (``replay.json``): limits, peaks, timing, commands, the bag read."""
 
-from typing import Any, Dict, Optional, Sequence, Tuple, TYPE_CHECKING
+from typing import Any, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 
@@ -74,18 +74,16 @@ def plan_difference(session: Session, run: 'ReplayRun') -> Optional[Dict[str, An
     """
     if not session.plans:
         return None
-    replayed_plans = run.plans or []
-    published = np.array([k for k, plan in enumerate(replayed_plans) if plan is not None],
-                         dtype=np.int64)
+    published_ns, replayed_plans = published_plans(run)
+    # The replayed plan in force at each recorded plan's log time (-1: none yet).
+    in_force = np.searchsorted(published_ns, session.plan_times, side='right') - 1
     worst = 0.0
     compared = 0
     identical = True
-    for log_ns, recorded in zip(session.plan_times.tolist(), session.plans, strict=True):
-        at = int(np.searchsorted(run.t_ns[published], log_ns, side='right')) - 1 if len(
-            published) else -1
+    for at, recorded in zip(in_force.tolist(), session.plans, strict=True):
         if at < 0:
             continue
-        replayed = replayed_plans[int(published[at])]
+        replayed = replayed_plans[at]
         compared += 1
         worst = max(worst, float(np.abs(hermite(replayed, recorded.times)[0]
                                         - recorded.positions).max()))
@@ -97,6 +95,16 @@ def plan_difference(session: Session, run: 'ReplayRun') -> Optional[Dict[str, An
     return {'recorded': len(session.plans), 'compared': compared,
             'max_abs_difference_rad': worst if compared else None,
             'identical': bool(identical and compared)}
+
+
+def published_plans(run: 'ReplayRun') -> Tuple[np.ndarray, List[Any]]:
+    """The replayed steps' plans, where one was published, and their steps' times (ns).
+
+    A step ahead of its plan publishes none.
+    """
+    steps = [k for k, plan in enumerate(run.plans or []) if plan is not None]
+    return run.t_ns[steps] if steps else np.zeros(0, dtype=np.int64), [
+        run.plans[k] for k in steps]
 
 
 def plans_driver_view(times_ns: np.ndarray, plans, config) -> Optional[Dict[str, Any]]:
@@ -259,9 +267,7 @@ def summarise(session: Session, run: 'ReplayRun', config) -> Dict[str, Any]:
             'replayed_commands': commands_driver_view(run.t_ns, run.command, config),
             'recorded_commands': commands_driver_view(session.command_times,
                                                       session.commands, config),
-            'replayed_plans': plans_driver_view(
-                run.t_ns[[k for k, p in enumerate(run.plans) if p is not None]],
-                [p for p in run.plans if p is not None], config) if run.plans else None,
+            'replayed_plans': plans_driver_view(*published_plans(run), config),
             'recorded_plans': plans_driver_view(session.plan_times, session.plans, config),
         },
         'bag_read': read_report(session),
