@@ -143,12 +143,32 @@ def run_empty(seconds: float, domain_id: int) -> dict:
         rclpy.try_shutdown(context=context)
 
 
-def _child(module: str, env: dict, config: Path) -> subprocess.Popen:
+def log_file(log_dir: Optional[Path], name: str):
+    """Where a child's output goes: ``log_dir/name.log`` (kept), or nowhere without a folder.
+
+    Never a pipe nobody reads: a child that logs more than the pipe holds (64 KiB) would
+    block in its next write, the controller in its 2 ms path.
+    """
+    if log_dir is None:
+        return subprocess.DEVNULL
+    log_dir.mkdir(parents=True, exist_ok=True)
+    return open(log_dir / f'{name}.log', 'w')   # noqa: SIM115 (closed by the caller)
+
+
+def _close(output):
+    if output is not subprocess.DEVNULL:
+        output.close()
+
+
+def _child(module: str, env: dict, config: Path, log_dir: Optional[Path] = None):
     code = f'from joint_limits_qp.ros.{module} import main; main()'
-    return subprocess.Popen([sys.executable, '-c', code, '--ros-args', '--params-file',
-                             str(config), '--log-level', 'warn'],
-                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    output = log_file(log_dir, module)
+    try:
+        return subprocess.Popen([sys.executable, '-c', code, '--ros-args', '--params-file',
+                                 str(config), '--log-level', 'warn'],
+                                cwd=ROOT, env=env, stdout=output, stderr=output, text=True)
+    finally:
+        _close(output)     # the child holds its own descriptor
 
 
 class Probe:
@@ -250,7 +270,7 @@ def _probe_parts(node, probe: Probe):
 
 
 def run_controller(seconds: float, domain_id: int, config: Path, breakdown: bool = False,
-                   parameters=()) -> dict:
+                   parameters=(), log_dir: Optional[Path] = None) -> dict:
     """The controller in this process against fake_hardware and pick_and_place (children).
 
     With ``breakdown``, each part of the step path is timed (:class:`Probe`) and the result
@@ -313,8 +333,8 @@ def run_controller(seconds: float, domain_id: int, config: Path, breakdown: bool
         if breakdown:
             _probe_parts(node, probe)
             node.probing = True
-        hardware = _child('fake_hardware_node', env, config)
-        sender = _child('pick_and_place_node', env, config)
+        hardware = _child('fake_hardware_node', env, config, log_dir)
+        sender = _child('pick_and_place_node', env, config, log_dir)
         try:
             summary = _spin(node, context, seconds, done=lambda: sender.poll() is not None)
         finally:
@@ -547,6 +567,15 @@ class MockObserver(Node):
             return next((t for t, s in self.statuses if s == status), None)
 
 
+def status_timeline(statuses, start: float) -> list:
+    """The status changes as ``[s after start, status]``, repeats collapsed."""
+    timeline = []
+    for arrival, status in statuses:
+        if not timeline or timeline[-1][1] != status:
+            timeline.append([round(arrival - start, 3), status])
+    return timeline
+
+
 def _wait(condition, timeout: float, poll: float = 0.05) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -619,7 +648,7 @@ def played_figures(messages, stamps, positions, joint_names, dq_max) -> dict:
 
 def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
              manager_priority: int = 0, interface: str = 'position',
-             faults: Optional[Latency] = None) -> dict:
+             faults: Optional[Latency] = None, log: Optional[Path] = None) -> dict:
     """One pick-and-place against the mock hardware (see the module); the figures."""
     from ..config import load_config
 
@@ -654,12 +683,15 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
         executor.add_node(relay)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
-    launch = subprocess.Popen(
-        ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', f'step_trigger:={trigger}',
-         'pick_and_place:=true', 'log_level:=warn', 'timing_window:=100000',
-         *arguments, *launch_arguments],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        start_new_session=True)
+    output = log_file(log.parent, log.stem) if log is not None else subprocess.DEVNULL
+    try:
+        launch = subprocess.Popen(
+            ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py',
+             f'step_trigger:={trigger}', 'pick_and_place:=true', 'log_level:=warn',
+             'timing_window:=100000', *arguments, *launch_arguments],
+            env=env, stdout=output, stderr=output, text=True, start_new_session=True)
+    finally:
+        _close(output)
     try:
         if not _wait(lambda: observer.first('tracking') is not None, 120.0):
             raise RuntimeError(f'no goal accepted within 120 s (trigger {trigger}, interface '
@@ -690,6 +722,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
         states = [(stamp, q) for t, stamp, q in observer.states if start <= t <= end]
         diagnostics = observer.diagnostics[-1][1] if observer.diagnostics else {}
         messages = list(observer.plans)
+        timeline = status_timeline(observer.statuses, start)
     stamps = np.array([stamp for stamp, _ in states])
     positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
     view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
@@ -710,6 +743,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
         'command_delay_ms': delay_ms, 'update_jitter_p99_us': update_jitter_p99_us(stamps),
         'played': played,
         'trigger': trigger, 'goals_reached': observer.reached(), 'all_goals': done,
+        'status_timeline': timeline,
         'moving_s': end - start, 'cpu_share_percent': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
         'position_limit_excess_rad': float(excess),
         'driver_view': view,
@@ -717,7 +751,7 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     }
 
 
-def run_echo(domain_id: int, seconds: float) -> dict:
+def run_echo(domain_id: int, seconds: float, log_dir: Optional[Path] = None) -> dict:
     """The echo node against the mock (no controller): the floor of the position chain."""
     from ..config import load_config
 
@@ -731,18 +765,25 @@ def run_echo(domain_id: int, seconds: float) -> dict:
     executor.add_node(observer)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
-    launch = subprocess.Popen(
-        ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', 'controller:=false',
-         'log_level:=warn'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        text=True, start_new_session=True)
+    output = log_file(log_dir, 'echo_mock')
+    try:
+        launch = subprocess.Popen(
+            ['ros2', 'launch', 'joint_limits_qp', 'ur5e_mock.launch.py', 'controller:=false',
+             'log_level:=warn'], env=env, stdout=output, stderr=output, text=True,
+            start_new_session=True)
+    finally:
+        _close(output)
     echo = None
     try:
         if not _wait(lambda: len(observer.states) > 100, 120.0):
             raise RuntimeError('no joint states from the mock within 120 s')
-        echo = subprocess.Popen(
-            [sys.executable, '-c', 'from joint_limits_qp.ros.bench_relay import echo_main; '
-             'echo_main()'], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            text=True)
+        output = log_file(log_dir, 'echo')
+        try:
+            echo = subprocess.Popen(
+                [sys.executable, '-c', 'from joint_limits_qp.ros.bench_relay import echo_main; '
+                 'echo_main()'], env=env, stdout=output, stderr=output, text=True)
+        finally:
+            _close(output)
         time.sleep(3.0)
         start = time.monotonic()
         time.sleep(seconds)
@@ -835,7 +876,7 @@ def main_mock(args, machine, result) -> int:
             if args.echo:
                 print(f'echo{" +hog" if hog else ""}: the position chain without a step',
                       file=sys.stderr, flush=True)
-                run = run_echo(args.domain_id, args.echo_duration)
+                run = run_echo(args.domain_id, args.echo_duration, args.out / 'logs')
                 run.update(label=f'echo{" +hog" if hog else ""}', hog=bool(hog))
                 result['runs'].append(run)
             for repeat in range(args.repeat):
@@ -846,9 +887,11 @@ def main_mock(args, machine, result) -> int:
                                      f'{" +faults" if faults else ""}')
                             print(f'{label}: pick-and-place on the mock hardware',
                                   file=sys.stderr, flush=True)
+                            log = args.out / 'logs' / (
+                                label.replace(' +', '-').replace(' ', '-') + f'-{repeat}.log')
                             run = run_mock(trigger, args.domain_id, args.duration,
                                            args.launch_argument, args.manager_priority,
-                                           interface, FAULTS if faults else None)
+                                           interface, FAULTS if faults else None, log)
                             run.update(label=label, hog=bool(hog), repeat=repeat,
                                        empty_cpu_share_percent=empty['cpu_share_percent'],
                                        empty=empty)
@@ -1017,7 +1060,7 @@ def run(args) -> int:
           flush=True)
     result['controller'] = run_controller(
         args.duration, args.domain_id, args.config, breakdown=args.breakdown,
-        parameters=[_parameter(text) for text in args.parameter])
+        parameters=[_parameter(text) for text in args.parameter], log_dir=args.out / 'logs')
     if args.breakdown:
         result['fills'] = fill_alternatives()
     machine['load_average_end'] = _load()
