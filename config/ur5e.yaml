@@ -70,7 +70,7 @@ controller:
     gains.damping: [6.324555320336759, 6.324555320336759, 6.324555320336759,
                     6.324555320336759, 6.324555320336759, 6.324555320336759]
 
-    # Regularisation of eq. (31) (joint_limits_qp/cartesian.py, docs/ur5e.md for its cost):
+    # Regularisation of eq. (31) (joint_limits_qp/motion/cartesian.py, docs/ur5e.md for its cost):
     # lambda^2 ||ddq||^2 plus w ||ddq + D_p dq||^2, both at their *_min floors while the
     # manipulability sqrt(det(J J^T)) is above the threshold (0.046 or more along the task),
     # rising to the maxima at a singularity (stretched arm, wrist_2 = 0).

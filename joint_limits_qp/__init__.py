@@ -18,8 +18,8 @@ The ROS-free core (everything but :mod:`joint_limits_qp.ros`) imports without RO
 
 - :mod:`joint_limits_qp.limits`: the bound methods of Testa et al. (HFR 2023) and Del Prete
   (RA-L 2018), one module each, behind :func:`joint_limits_qp.limits.make`;
-- :mod:`joint_limits_qp.qp`: the proxsuite box QP of eqs. (28) and (31);
-- :mod:`joint_limits_qp.integration`: eqs. (1)-(2).
+- :mod:`joint_limits_qp.motion.qp`: the proxsuite box QP of eqs. (28) and (31);
+- :mod:`joint_limits_qp.motion.integration`: eqs. (1)-(2).
 """
 
 __version__ = '0.1.0'

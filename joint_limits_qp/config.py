@@ -52,14 +52,14 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
-from .cartesian import CartesianGains, Regularisation
+from .checks.validation import positive_number
 from .errors import ConfigError, InvalidStateError, JointLimitsQPError, PreconditionError
+from .interfaces.state import goal_values
 from .limits import accepted_parameters, JointLimits, make, METHODS
-from .model import package_file
-from .state import goal_values
+from .motion.cartesian import CartesianGains, Regularisation
+from .motion.model import package_file
+from .motion.trajectory import QUINTIC_PEAK, SplineParameters
 from .streaming import COMMAND_INTERFACES
-from .trajectory import QUINTIC_PEAK, SplineParameters
-from .validation import positive_number
 
 #: Machine epsilon of the doubles every computation uses.
 EPS = float(np.finfo(float).eps)
@@ -215,12 +215,12 @@ class ControllerConfig:
     resync_threshold: float
     joint_state_timeout: float
     parameters: Dict[str, Any] = field(repr=False)
-    #: The :class:`~joint_limits_qp.model.RobotModel` the configuration was validated against
-    #: (its joint names and frames with ``tf_prefix``); reused by a change of parameters.
+    #: The :class:`~joint_limits_qp.motion.model.RobotModel` the configuration was validated
+    #: against (its joint names and frames with ``tf_prefix``); reused by a change of parameters.
     model: Any = field(default=None, repr=False, compare=False)
     #: Virtual walls (:class:`~joint_limits_qp.constraints.WallSpec`), from ``walls``.
     walls: Tuple = ()
-    #: The payload (:class:`~joint_limits_qp.model.Payload`), ``None`` without one.
+    #: The payload (:class:`~joint_limits_qp.motion.model.Payload`), ``None`` without one.
     payload: Any = None
     #: The share of the effort limits the torque rows keep, ``None`` when they are off.
     torque_limits: Optional[float] = None
@@ -451,7 +451,7 @@ def _robot_model(node, v, names, model=None):
 
     Either way its joints and frames (``tf_prefix`` applied) must exist.
     """
-    from .model import RobotModel
+    from .motion.model import RobotModel
     try:
         if model is not None:   # a RobotModel, or the pin.Model of a parsed description
             return RobotModel(getattr(model, 'model', model), joint_names=names,
@@ -558,8 +558,8 @@ def _check_numerics(node, rate, limits: JointLimits, model, gains: CartesianGain
     """
     import inspect
 
-    from .qp import BoxQP
-    from .reach import ReachCheck
+    from .checks.reach import ReachCheck
+    from .motion.qp import BoxQP
 
     dt = 1.0 / rate
     where = f'at {rate:g} Hz'
@@ -689,7 +689,7 @@ def _task_parts(node, v):
 
 
 def _controller(document, overrides, model=None) -> ControllerConfig:
-    from .model import prefixed
+    from .motion.model import prefixed
 
     node = 'controller'
     raw = _section(document, node, CONTROLLER_PARAMETERS, overrides, _wall_parameters)
@@ -826,7 +826,7 @@ def _collision(node, v, model, dt):
 
 def _payload(node, v, model):
     """The configured payload (``None`` for 0 kg) and the model carrying it."""
-    from .model import Payload, RobotModel
+    from .motion.model import Payload, RobotModel
     inertia = v['payload.inertia'] if any(v['payload.inertia']) else None   # zeros: a point
     if v['payload.mass'] == 0.0 and inertia is None:
         return None, model
@@ -919,7 +919,7 @@ def _walls(node, v, model, limits: JointLimits, dt, tf_prefix='', checked=None) 
     """
     from .constraints import check_braking, WallSpec
     from .errors import InvalidParameterError
-    from .model import prefixed
+    from .motion.model import prefixed
     if len(set(v['walls'])) != len(v['walls']):
         raise ConfigError(f'{node}: walls must be distinct names, got {v["walls"]}')
     walls = []
@@ -955,7 +955,7 @@ def config_from_parameters(parameters: Dict[str, Any], model=None) -> Controller
 
     Args:
         parameters: the section's keys and values.
-        model: a :class:`~joint_limits_qp.model.RobotModel` or ``pin.Model`` of the robot's
+        model: a :class:`~joint_limits_qp.motion.model.RobotModel` or ``pin.Model`` of the robot's
             description (the ``robot_description`` topic's, or a previous configuration's
             ``model``): used
             instead of parsing ``urdf`` (its joints and frames are looked up again, with
@@ -1123,7 +1123,7 @@ def load_config(path=None, overrides: Optional[Sequence] = None) -> ControllerCo
 
 def _urdf_model(**frames):
     """The package's robot model (the one the fake hardware simulates), or ``None``."""
-    from .model import RobotModel
+    from .motion.model import RobotModel
     try:
         return RobotModel.from_urdf(None, **frames)
     except JointLimitsQPError:
@@ -1207,11 +1207,11 @@ def _fake_hardware(raw) -> FakeHardwareConfig:
 def _check_task_reach(node, frame_id, waypoints):
     """Every goal position within the reach of the package's arm (in ``frame_id``).
 
-    The sphere of :class:`~joint_limits_qp.reach.ReachCheck` (1.04 m around the UR5e's
+    The sphere of :class:`~joint_limits_qp.checks.reach.ReachCheck` (1.04 m around the UR5e's
     shoulder): a goal beyond it can never be reached, and one at 1e300 m makes the spline's
     duration, and the command, overflow.
     """
-    from .reach import ReachCheck
+    from .checks.reach import ReachCheck
     model = _urdf_model(base_frame=frame_id)
     if model is None:
         return

@@ -21,10 +21,10 @@ velocity and acceleration, the active acceleration bounds and diagnostics:
 
 1. the measurement is put into the controller's joint order by name (extra joints ignored);
 2. a new goal (a pose of ``tool0`` in the base frame) starts a spline from the current
-   reference (:mod:`joint_limits_qp.trajectory`); a goal in another frame, or non-finite, is
+   reference (:mod:`joint_limits_qp.motion.trajectory`); a goal in another frame, or non-finite, is
    refused with a warning in the result and not used;
 3. the bounds of the selected method are computed at the *commanded* state;
-4. the Cartesian QP (31)-(32) (:mod:`joint_limits_qp.cartesian`) gives ``ddq`` within them;
+4. the Cartesian QP (31)-(32) (:mod:`joint_limits_qp.motion.cartesian`) gives ``ddq`` within them;
 5. eqs. (1)-(2) integrate it into the next commanded velocity and position, the command.
 
 Which state the bounds use. As in the paper's experiment, the QP's accelerations are
@@ -36,8 +36,8 @@ follows it. The integrated command starts from the first valid measurement (with
 clipped into the velocity limits, or at rest when none is measured).
 
 Lag is not drift. A measurement is compared with the commands *at its stamp* (the commands of
-``[stamp - resync_lag, stamp]``, :mod:`joint_limits_qp.command_history`), not with the newest
-command: a moving arm's joint state is behind the newest command by its speed times the
+``[stamp - resync_lag, stamp]``, :mod:`joint_limits_qp.checks.command_history`), not with the
+newest command: a moving arm's joint state is behind the newest command by its speed times the
 latency, which used to be taken for a disagreement. A real disagreement - more than
 ``resync_threshold`` (rad) in any joint, in ``resync_samples`` consecutive joint states (the
 robot did not follow: a protective stop, a controller switch, a push) - makes the command
@@ -52,17 +52,18 @@ Safety. Every input is judged before it is used, and every command before it lea
 - joint states: a joint missing, a non-finite value, or arrays of another length than the names
   are errors (status ``error``: the goal is dropped and the arm brakes); a state outside the
   robot's URDF limits by more than a margin, or implying a velocity no joint can reach
-  (:mod:`joint_limits_qp.plausibility`), is refused, counted (:attr:`ControlLoop.states_refused`)
-  and not used; no valid joint state for ``joint_state_timeout`` s stops the arm (``stopping``);
-- goals: in another frame, non-finite, out of reach (:mod:`joint_limits_qp.reach`) or with a
+  (:mod:`joint_limits_qp.checks.plausibility`), is refused, counted
+  (:attr:`ControlLoop.states_refused`) and not used; no valid joint state for
+  ``joint_state_timeout`` s stops the arm (``stopping``);
+- goals: in another frame, non-finite, out of reach (:mod:`joint_limits_qp.checks.reach`) or with a
   spline that cannot be timed are refused with a warning;
-- the step is bounded: the QP's iterations are capped (:class:`~joint_limits_qp.qp.BoxQP`), and a
-  QP that fails, is capped or returns a non-finite value, bounds that fail, or any exception,
+- the step is bounded: the QP's iterations are capped (:class:`~joint_limits_qp.motion.qp.BoxQP`),
+  and a QP that fails, is capped or returns a non-finite value, bounds that fail, or any exception,
   give the braking command (each joint decelerates within the bounds, ``ddq = clip(-dq/dt, b_l,
   b_u)``: the stop the bounds plan for), counted (:attr:`ControlLoop.fallback_count`) and
   reported in :attr:`StepResult.fallback`;
-- every command passes :class:`~joint_limits_qp.command_gate.CommandGate` (finite, within the
-  acceleration and velocity limits, inside the robot's position limits); one that does not is
+- every command passes :class:`~joint_limits_qp.checks.command_gate.CommandGate` (finite, within
+  the acceleration and velocity limits, inside the robot's position limits); one that does not is
   replaced by braking within the acceleration limits.
 
 Until the first goal the loop holds the pose it started at; after an error it holds where the arm
@@ -87,20 +88,20 @@ from typing import Iterator, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 import pinocchio as pin
 
-from .cartesian import CartesianController, CartesianGains, Regularisation
-from .command_gate import CommandGate
-from .command_history import CommandHistory
+from .checks.command_gate import CommandGate
+from .checks.command_history import CommandHistory
+from .checks.plausibility import StatePlausibility
+from .checks.reach import ReachCheck
+from .checks.validation import positive_number
 from .constraints import TorqueLimits
 from .errors import InvalidParameterError, InvalidStateError
-from .integration import integrate
+from .interfaces.state import goal_values, JointOrder, JointStateSample, PoseGoal
 from .limits import JointLimits, make
-from .model import RobotModel
-from .plausibility import StatePlausibility
-from .qp import QPSolution
-from .reach import ReachCheck
-from .state import goal_values, JointOrder, JointStateSample, PoseGoal
-from .trajectory import CartesianReference, SplineParameters
-from .validation import positive_number
+from .motion.cartesian import CartesianController, CartesianGains, Regularisation
+from .motion.integration import integrate
+from .motion.model import RobotModel
+from .motion.qp import QPSolution
+from .motion.trajectory import CartesianReference, SplineParameters
 
 #: Status values of :class:`StepResult`.
 WAITING = 'waiting'      # no valid joint state yet: no command
@@ -190,7 +191,7 @@ def goal_pose(goal: PoseGoal) -> pin.SE3:
     """The ``pin.SE3`` of a goal, its quaternion normalised.
 
     Raises:
-        InvalidStateError: as :func:`~joint_limits_qp.state.goal_values`.
+        InvalidStateError: as :func:`~joint_limits_qp.interfaces.state.goal_values`.
     """
     position, quaternion = goal_values(goal.position, goal.quaternion_xyzw)
     return pin.SE3(pin.Quaternion(quaternion).toRotationMatrix(), position)
@@ -214,9 +215,9 @@ class ControlLoop:
         resync_samples: ... when it is seen in this many consecutive valid joint states.
         joint_state_timeout: s without a valid joint state before the arm is stopped.
         resync_lag: s of commands before a joint state's stamp that it may lag (see
-            :mod:`joint_limits_qp.command_history`).
+            :mod:`joint_limits_qp.checks.command_history`).
         plausibility: the physics checks of joint states (default: the model's URDF limits,
-            see :mod:`joint_limits_qp.plausibility`).
+            see :mod:`joint_limits_qp.checks.plausibility`).
         constraints: constraints whose rows join the Cartesian QP
             (:mod:`joint_limits_qp.constraints`, e.g. virtual walls), built for this ``model``
             and ``dt``.

@@ -29,7 +29,7 @@ import argparse
 import time
 
 from joint_limits_qp.bag.layouts import JointStateDecoder
-from joint_limits_qp.messages import joint_state_from_msg
+from joint_limits_qp.interfaces.messages import joint_state_from_msg
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState

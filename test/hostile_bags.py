@@ -24,7 +24,7 @@ from pathlib import Path
 import struct
 
 from joint_limits_qp.bag import McapRecorder
-from joint_limits_qp.msg_definitions import full_text
+from joint_limits_qp.bag.msg_definitions import full_text
 from mcap.data_stream import RecordBuilder
 from mcap.records import Chunk, Header
 import numpy as np

@@ -19,8 +19,8 @@ replicated with :meth:`JointLimits.subset` and every method is vectorised over t
 """
 
 from hypothesis import strategies as st
-from joint_limits_qp.integration import extreme_in_step, integrate
 from joint_limits_qp.limits import JointLimits, make
+from joint_limits_qp.motion.integration import extreme_in_step, integrate
 import numpy as np
 
 #: The joint of Section 3 of the paper.

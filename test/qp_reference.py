@@ -14,7 +14,7 @@
 
 """The row QP's reference for the tests: the soft QP with every row in it, a fresh solver.
 
-The formulation :class:`~joint_limits_qp.qp.RowQP` had before it left rows out: ``n + m``
+The formulation :class:`~joint_limits_qp.motion.qp.RowQP` had before it left rows out: ``n + m``
 variables ``z = [x; sigma]``, rows ``[C, -I] z <= u`` and ``[C, I] z >= l``, the slacks'
 linear weight ``rho`` and quadratic ``eps``, tight tolerances; an inactive row is dropped
 (its coefficients zeroed, both sides open).

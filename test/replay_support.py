@@ -23,9 +23,9 @@ import textwrap
 from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.config import load_config, load_fake_hardware_config, load_task_config
 from joint_limits_qp.control_loop import ControlLoop
-from joint_limits_qp.fake_hardware import FakeHardware
+from joint_limits_qp.harness.fake_hardware import FakeHardware
+from joint_limits_qp.interfaces.state import PoseGoal
 from joint_limits_qp.sim.closed_loop import Simulator
-from joint_limits_qp.state import PoseGoal
 import numpy as np
 
 #: Simulated seconds of a test bag: past the naive method's first violation (2.41 s).
@@ -99,8 +99,8 @@ def write_bag(path, steps=200, dt=0.002, goal_topic='/controller/goal_pose', sta
     ``state(k, sample)`` may change the joint states: it returns a sample, a message dict for
     ``McapRecorder.write`` or ``None`` to leave the step's joint state out.
     """
-    from joint_limits_qp.messages import joint_state_to_dict
-    from joint_limits_qp.state import JointStateSample
+    from joint_limits_qp.interfaces.messages import joint_state_to_dict
+    from joint_limits_qp.interfaces.state import JointStateSample
 
     with McapRecorder(path, goal_topic=goal_topic) as bag:
         for k in range(steps):

@@ -29,9 +29,9 @@ import sys
 from config_support import config_file, parameters
 from joint_limits_qp.bag import McapRecorder
 from joint_limits_qp.cli import main
-from joint_limits_qp.messages import joint_state_to_dict
+from joint_limits_qp.interfaces.messages import joint_state_to_dict
+from joint_limits_qp.interfaces.state import JointStateSample
 from joint_limits_qp.replay import replay_bag
-from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
 from replay_support import JOINTS, pick_goal, record_bag, write_bag

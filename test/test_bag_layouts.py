@@ -27,7 +27,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.bag.layouts import encoder, JointStateDecoder, TrajectoryLayout
 from joint_limits_qp.errors import InvalidStateError
-from joint_limits_qp.messages import joint_state_from_msg, trajectory_to_dict
+from joint_limits_qp.interfaces.messages import joint_state_from_msg, trajectory_to_dict
 from joint_limits_qp.streaming import JointPlan
 import numpy as np
 import pytest

@@ -49,7 +49,7 @@ RECORDER = textwrap.dedent("""
     import sys, time
     import numpy as np
     from joint_limits_qp.bag import McapRecorder
-    from joint_limits_qp.state import JointStateSample
+    from joint_limits_qp.interfaces.state import JointStateSample
     NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
              'wrist_2_joint', 'wrist_3_joint')
     with McapRecorder(sys.argv[1], metadata={'recording': {'run': 'killed'}}) as bag:

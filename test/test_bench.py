@@ -33,10 +33,10 @@ from joint_limits_qp.bench import peers, stats
 from joint_limits_qp.bench.machine import one_line
 from joint_limits_qp.bench.runner import evaluate_targets, SCHEMA, TARGETS
 from joint_limits_qp.bench.workload import joint_state_message
+from joint_limits_qp.interfaces.messages import joint_state_from_msg
+from joint_limits_qp.interfaces.state import JointStateSample
 from joint_limits_qp.limits import JointLimits, make, prioritized_bounds
 from joint_limits_qp.limits.base import fit_margins, mirrored, prioritized_mirrored
-from joint_limits_qp.messages import joint_state_from_msg
-from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
 
@@ -327,7 +327,7 @@ def test_the_hostile_section_replays_every_scenario(tmp_path, capsys):
     result = json.loads((tmp_path / 'bench.json').read_text())
     assert 'ur5e' not in result and 'growth' not in result
     section = result['hostile']
-    from joint_limits_qp.model import RobotModel
+    from joint_limits_qp.motion.model import RobotModel
     names = set(scenarios(RobotModel.from_urdf(), [], 300))
     assert names < set(section)
     for name in names:

@@ -16,17 +16,17 @@
 
 import math
 
-from joint_limits_qp.cartesian import (
+from joint_limits_qp.errors import InvalidParameterError
+from joint_limits_qp.limits import JointLimits, make
+from joint_limits_qp.motion.cartesian import (
     CartesianController,
     CartesianGains,
     pose_error,
     Regularisation,
 )
-from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.integration import integrate
-from joint_limits_qp.limits import JointLimits, make
-from joint_limits_qp.model import RobotModel
-from joint_limits_qp.trajectory import CartesianReference, SplineParameters, TrajectoryPoint
+from joint_limits_qp.motion.integration import integrate
+from joint_limits_qp.motion.model import RobotModel
+from joint_limits_qp.motion.trajectory import CartesianReference, SplineParameters, TrajectoryPoint
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -260,7 +260,7 @@ def test_null_space_motion_is_damped(model):
 
 
 def test_manipulability_determinant_is_numpys_bit_for_bit(model):
-    from joint_limits_qp.cartesian import _det
+    from joint_limits_qp.motion.cartesian import _det
     rng = np.random.default_rng(7)
     matrices = [rng.normal(size=(6, 6)) * 10.0 ** rng.integers(-6, 6) for _ in range(300)]
     matrices += [np.asfortranarray(m) for m in matrices[:50]]

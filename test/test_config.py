@@ -30,7 +30,7 @@ from joint_limits_qp.config import (
 )
 from joint_limits_qp.errors import ConfigError
 from joint_limits_qp.limits import METHODS
-from joint_limits_qp.model import default_urdf_path, RobotModel, UR5E_JOINTS
+from joint_limits_qp.motion.model import default_urdf_path, RobotModel, UR5E_JOINTS
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -38,10 +38,10 @@ from joint_limits_qp.config import (
 )
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError, InvalidParameterError
-from joint_limits_qp.fake_hardware import FakeHardware
+from joint_limits_qp.harness.fake_hardware import FakeHardware
+from joint_limits_qp.interfaces.state import PoseGoal
 from joint_limits_qp.limits import make
-from joint_limits_qp.model import RobotModel
-from joint_limits_qp.state import PoseGoal
+from joint_limits_qp.motion.model import RobotModel
 import numpy as np
 import pytest
 import yaml

@@ -20,9 +20,9 @@ from joint_limits_qp.config import (
     load_config,
     update_config,
 )
+from joint_limits_qp.config_updates import apply_to_loop
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError
-from joint_limits_qp.loop_parameters import apply_to_loop
 import numpy as np
 import pinocchio as pin
 import pytest

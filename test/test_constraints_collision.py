@@ -18,7 +18,6 @@ import math
 
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.cartesian import CartesianController
 from joint_limits_qp.config import load_config
 from joint_limits_qp.constraints import (
     CollisionDistance,
@@ -30,8 +29,9 @@ from joint_limits_qp.constraints import (
 from joint_limits_qp.constraints.collision import default_collision_model_path
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.limits import make
-from joint_limits_qp.model import RobotModel
-from joint_limits_qp.trajectory import TrajectoryPoint
+from joint_limits_qp.motion.cartesian import CartesianController
+from joint_limits_qp.motion.model import RobotModel
+from joint_limits_qp.motion.trajectory import TrajectoryPoint
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -16,7 +16,6 @@
 
 import math
 
-from joint_limits_qp.cartesian import CartesianController
 from joint_limits_qp.config import load_config
 from joint_limits_qp.constraints import (
     acceleration_torques,
@@ -26,10 +25,11 @@ from joint_limits_qp.constraints import (
 )
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError, InvalidParameterError
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
 from joint_limits_qp.limits import make
-from joint_limits_qp.model import Payload, RobotModel, UR5E_JOINTS
-from joint_limits_qp.state import JointStateSample, PoseGoal
-from joint_limits_qp.trajectory import TrajectoryPoint
+from joint_limits_qp.motion.cartesian import CartesianController
+from joint_limits_qp.motion.model import Payload, RobotModel, UR5E_JOINTS
+from joint_limits_qp.motion.trajectory import TrajectoryPoint
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -21,8 +21,8 @@ from command_support import assert_continuous
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.model import RobotModel
-from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
+from joint_limits_qp.motion.model import RobotModel
 import numpy as np
 import pinocchio as pin
 import pytest

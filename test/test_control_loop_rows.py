@@ -20,7 +20,7 @@ from joint_limits_qp.config import load_config
 from joint_limits_qp.constraints import VirtualWall
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError, InvalidParameterError
-from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
 import numpy as np
 import pytest
 

@@ -19,13 +19,13 @@ import json
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-from joint_limits_qp.driver_view import (
+from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
+from joint_limits_qp.harness.driver_view import (
     driver_view,
     DriverView,
     DriverViewMonitor,
     resample_newest,
 )
-from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
 import numpy as np
 import pytest
 

@@ -16,10 +16,10 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.driver_view import driver_view
 from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
-from joint_limits_qp.fake_hardware import FakeHardware, symmetric_limits
-from joint_limits_qp.integration import integrate
+from joint_limits_qp.harness.driver_view import driver_view
+from joint_limits_qp.harness.fake_hardware import FakeHardware, symmetric_limits
+from joint_limits_qp.motion.integration import integrate
 import numpy as np
 import pytest
 

@@ -20,10 +20,10 @@ from command_support import assert_continuous
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.fake_hardware import FakeHardware
-from joint_limits_qp.model import RobotModel
+from joint_limits_qp.harness.fake_hardware import FakeHardware
+from joint_limits_qp.interfaces.state import JointStateSample
+from joint_limits_qp.motion.model import RobotModel
 from joint_limits_qp.sim.faults import drive_goal as scenario_drive_goal
-from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
 

@@ -18,7 +18,7 @@ import math
 
 from joint_limits_qp.config import load_task_config
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.goal_sequence import GoalSequence, RESENDS
+from joint_limits_qp.harness.goal_sequence import GoalSequence, RESENDS
 import pytest
 
 TASK = load_task_config()

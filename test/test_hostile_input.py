@@ -25,13 +25,13 @@ import math
 from command_support import assert_continuous
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
-from joint_limits_qp.cartesian import CartesianController
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
-from joint_limits_qp.model import RobotModel
-from joint_limits_qp.qp import BoxQP
-from joint_limits_qp.state import JointStateSample, PoseGoal
-from joint_limits_qp.trajectory import CartesianReference, GoalSpline, TrajectoryPoint
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
+from joint_limits_qp.motion.cartesian import CartesianController
+from joint_limits_qp.motion.model import RobotModel
+from joint_limits_qp.motion.qp import BoxQP
+from joint_limits_qp.motion.trajectory import CartesianReference, GoalSpline, TrajectoryPoint
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -16,7 +16,7 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.integration import extreme_in_step, integrate, position_in_step
+from joint_limits_qp.motion.integration import extreme_in_step, integrate, position_in_step
 import numpy as np
 import pytest
 

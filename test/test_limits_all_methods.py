@@ -17,8 +17,8 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidLimitsError, InvalidParameterError
-from joint_limits_qp.integration import integrate
 from joint_limits_qp.limits import AccelerationBounds, JointLimits, make, METHODS
+from joint_limits_qp.motion.integration import integrate
 from limits_support import (
     ASYMMETRIC_LIMITS,
     config_id,

@@ -18,8 +18,8 @@ from bound_oracle import invariance_position_bounds, stopping_bounds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.integration import extreme_in_step, integrate
 from joint_limits_qp.limits import InvarianceBounds, JointLimits, make
+from joint_limits_qp.motion.integration import extreme_in_step, integrate
 from limits_support import (
     ASYMMETRIC_LIMITS,
     DT_STEPS,

@@ -18,9 +18,9 @@ from bound_oracle import position_bounds_within_step, viability_bounds
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.integration import extreme_in_step
 from joint_limits_qp.limits import JointLimits, make, ViabilityBounds
 from joint_limits_qp.limits.base import fit_margins
+from joint_limits_qp.motion.integration import extreme_in_step
 from limits_support import (
     ASYMMETRIC_LIMITS,
     DT_STEPS,

@@ -19,9 +19,9 @@ import warnings
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.integration import extreme_in_step, integrate
 from joint_limits_qp.limits import JerkViabilityBounds, JointLimits, make
 from joint_limits_qp.limits.viability_jerk import g_inverse, g_of, stop_extremes, viable
+from joint_limits_qp.motion.integration import extreme_in_step, integrate
 from limits_support import DT_STEPS, FRACTIONS, PAPER, replicate, TOL, unit
 import numpy as np
 import pytest

@@ -26,8 +26,8 @@ import tracemalloc
 
 from joint_limits_qp.config import load_config, load_fake_hardware_config, load_task_config
 from joint_limits_qp.control_loop import ControlLoop
-from joint_limits_qp.fake_hardware import FakeHardware
-from joint_limits_qp.state import PoseGoal
+from joint_limits_qp.harness.fake_hardware import FakeHardware
+from joint_limits_qp.interfaces.state import PoseGoal
 from joint_limits_qp.streaming import PlanStream
 import pytest
 

@@ -25,7 +25,7 @@ from types import SimpleNamespace
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
-from joint_limits_qp.messages import (
+from joint_limits_qp.interfaces.messages import (
     bounds_from_msg,
     bounds_to_dict,
     command_from_msg,
@@ -38,7 +38,7 @@ from joint_limits_qp.messages import (
     pose_goal_to_dict,
     stamp_to_dict,
 )
-from joint_limits_qp.state import JointOrder, JointStateSample, PoseGoal
+from joint_limits_qp.interfaces.state import JointOrder, JointStateSample, PoseGoal
 import numpy as np
 import pytest
 
@@ -193,7 +193,7 @@ def test_unrepresentable_stamps_refused(t):
 def decoded(tmp_path):
     """Write dicts with mcap_ros2 and the Jazzy definitions; return them decoded by mcap_ros2."""
     pytest.importorskip('mcap_ros2')
-    from joint_limits_qp.msg_definitions import full_text
+    from joint_limits_qp.bag.msg_definitions import full_text
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from mcap_ros2.writer import Writer

@@ -14,8 +14,8 @@
 
 """The shared run metrics: percentiles, limit ratios, the jerk, with hand-computed values."""
 
-from joint_limits_qp import metrics
-from joint_limits_qp.metrics import (
+from joint_limits_qp.harness import metrics
+from joint_limits_qp.harness.metrics import (
     max_abs_jerk,
     peak_abs_ratio,
     peak_ratio,

@@ -17,7 +17,7 @@
 import math
 
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.model import RobotModel, serial_chain, UR5E_JOINTS
+from joint_limits_qp.motion.model import RobotModel, serial_chain, UR5E_JOINTS
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -15,7 +15,7 @@
 """The robot model from a URDF string (robot_description) and the driver's tf_prefix."""
 
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.model import (
+from joint_limits_qp.motion.model import (
     default_urdf_path,
     parse_urdf_string,
     prefixed,

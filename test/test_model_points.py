@@ -16,7 +16,7 @@
 
 import math
 
-from joint_limits_qp.model import RobotModel, UR5E_JOINTS
+from joint_limits_qp.motion.model import RobotModel, UR5E_JOINTS
 import numpy as np
 import pinocchio as pin
 import pytest

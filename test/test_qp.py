@@ -17,7 +17,7 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.qp import (
+from joint_limits_qp.motion.qp import (
     BoxQP,
     clip_solution,
     joint_space_reference,

@@ -17,7 +17,7 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.qp import BoxQP, RowQP, SLACK_TOLERANCE
+from joint_limits_qp.motion.qp import BoxQP, RowQP, SLACK_TOLERANCE
 import numpy as np
 import proxsuite
 import pytest

@@ -21,7 +21,7 @@ solvers reused across row sets of one size are the cases aimed at.
 
 from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.qp import RowQP, SLACK_TOLERANCE
+from joint_limits_qp.motion.qp import RowQP, SLACK_TOLERANCE
 import numpy as np
 import pytest
 from qp_reference import soft_qp_with_every_row

@@ -17,7 +17,7 @@
 The node's wiring of it is tested against real rclpy in test_ros_command_interface.py.
 """
 
-from joint_limits_qp.receiver_watch import (
+from joint_limits_qp.supervision.receiver_watch import (
     BACK,
     FOLLOW_RESYNCS,
     FOLLOW_WINDOW,

@@ -30,19 +30,19 @@ import sys
 import textwrap
 
 from joint_limits_qp.bag import BagReader, BagReadReport, McapRecorder, read_messages
+from joint_limits_qp.bag.msg_definitions import full_text, MSG_DEFINITIONS
 from joint_limits_qp.bag.writer import _sigint_held_back
 from joint_limits_qp.errors import BagError, InvalidStateError
-from joint_limits_qp.fake_hardware import FakeHardware
-from joint_limits_qp.messages import (
+from joint_limits_qp.harness.fake_hardware import FakeHardware
+from joint_limits_qp.interfaces.messages import (
     bounds_from_msg,
     command_from_msg,
     diagnostics_from_msg,
     joint_state_from_msg,
     pose_goal_from_msg,
 )
-from joint_limits_qp.msg_definitions import full_text, MSG_DEFINITIONS
-from joint_limits_qp.state import PoseGoal
-from joint_limits_qp.topics import (
+from joint_limits_qp.interfaces.state import PoseGoal
+from joint_limits_qp.interfaces.topics import (
     BOUNDS_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,

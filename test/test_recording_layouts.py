@@ -28,8 +28,8 @@ import copy
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 from joint_limits_qp.bag import McapRecorder
-from joint_limits_qp.msg_definitions import full_text
-from joint_limits_qp.state import JointStateSample, PoseGoal
+from joint_limits_qp.bag.msg_definitions import full_text
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as Ros2Writer
 import numpy as np

@@ -40,17 +40,16 @@ from joint_limits_qp.bag import (
     recover,
     RELIABLE,
 )
-from joint_limits_qp.bag.rosbag2 import dump, parse_qos_profiles, qos_profiles_yaml
-from joint_limits_qp.errors import BagError
-from joint_limits_qp.msg_definitions import (
+from joint_limits_qp.bag.msg_definitions import (
     definitions_from_text,
     full_text,
     MSG_DEFINITIONS,
     type_hash,
 )
-from joint_limits_qp.state import JointStateSample, PoseGoal
-from joint_limits_qp.streaming import JointPlan
-from joint_limits_qp.topics import (
+from joint_limits_qp.bag.rosbag2 import dump, parse_qos_profiles, qos_profiles_yaml
+from joint_limits_qp.errors import BagError
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal
+from joint_limits_qp.interfaces.topics import (
     BOUNDS_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -59,6 +58,7 @@ from joint_limits_qp.topics import (
     STATUS_TOPIC,
     TOPIC_TYPES,
 )
+from joint_limits_qp.streaming import JointPlan
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -256,7 +256,7 @@ KILLED = textwrap.dedent("""
     import sys, time
     import numpy as np
     from joint_limits_qp.bag import McapRecorder
-    from joint_limits_qp.state import JointStateSample
+    from joint_limits_qp.interfaces.state import JointStateSample
     with McapRecorder(sys.argv[1]) as bag:
         start = time.monotonic()
         k = 0

@@ -21,11 +21,11 @@ from command_support import assert_continuous
 from joint_limits_qp.cli import main
 from joint_limits_qp.config import load_config
 from joint_limits_qp.errors import BagError
+from joint_limits_qp.interfaces.state import JointStateSample
 from joint_limits_qp.limits import METHODS
 from joint_limits_qp.replay import load_session, replay, replay_bag, Topics
 from joint_limits_qp.replay.report import jerk_figures
 from joint_limits_qp.replay.table import format_table
-from joint_limits_qp.state import JointStateSample
 import numpy as np
 import pytest
 from replay_support import as_rosbag2_folder, HOME, record_bag, write_bag

@@ -12,9 +12,9 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The driver's-view helper of joint_limits_qp/timing.py (no rclpy: runs everywhere)."""
+"""The driver's-view helper of joint_limits_qp/harness/timing.py (no rclpy: runs everywhere)."""
 
-from joint_limits_qp.timing import applied_motion
+from joint_limits_qp.harness.timing import applied_motion
 import numpy as np
 
 DT = 0.002

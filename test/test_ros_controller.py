@@ -38,7 +38,7 @@ from joint_limits_qp.config import (  # noqa: E402
     load_config,
     load_task_config,
 )
-from joint_limits_qp.model import RobotModel  # noqa: E402
+from joint_limits_qp.motion.model import RobotModel  # noqa: E402
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
 from joint_limits_qp.ros.description_node import DescriptionNode  # noqa: E402
 from joint_limits_qp.ros.fake_hardware_node import FakeHardwareNode  # noqa: E402

@@ -26,7 +26,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100 (after the importorskip)
 from joint_limits_qp.bag.layouts import JointStateDecoder, TrajectoryLayout  # noqa: E402
 from joint_limits_qp.errors import InvalidStateError  # noqa: E402
-from joint_limits_qp.messages import (  # noqa: E402
+from joint_limits_qp.interfaces.messages import (  # noqa: E402
     diagnostics_to_dict,
     joint_state_from_msg,
     trajectory_to_dict,
@@ -175,8 +175,7 @@ def test_the_trajectory_layout_is_what_rclpy_serialises(n, m, origin_ns, seed):
 
 def test_every_publisher_offers_what_the_recorder_writes():
     # One table (topics.OFFERED_QOS) for both: the nodes' rclpy profiles and a bag's metadata.
-    from joint_limits_qp.ros import conversions
-    from joint_limits_qp.topics import (
+    from joint_limits_qp.interfaces.topics import (
         BOUNDS_TOPIC,
         COMMAND_TOPIC,
         DIAGNOSTICS_TOPIC,
@@ -186,6 +185,7 @@ def test_every_publisher_offers_what_the_recorder_writes():
         STATUS_TOPIC,
         TRAJECTORY_TOPIC,
     )
+    from joint_limits_qp.ros import conversions
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     used = {JOINT_STATES_TOPIC: conversions.JOINT_STATE_PUBLISHER_QOS,

@@ -37,7 +37,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100 (after the importorskip)
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from joint_limits_qp.config import load_fake_hardware_config  # noqa: E402
-from joint_limits_qp.messages import diagnostics_from_msg, diagnostics_to_dict  # noqa: E402
+from joint_limits_qp.interfaces.messages import diagnostics_from_msg, diagnostics_to_dict  # noqa: E402
 from joint_limits_qp.ros.conversions import (  # noqa: E402
     bounds_msg,
     msg_from_dict,

@@ -19,10 +19,10 @@ They import no rclpy, so these tests run everywhere, unlike the other test_ros_*
 
 import math
 
+from joint_limits_qp.checks.reach import ReachCheck
 from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
-from joint_limits_qp.model import RobotModel, serial_chain
-from joint_limits_qp.reach import ReachCheck
-from joint_limits_qp.timing import TimingStats
+from joint_limits_qp.harness.timing import TimingStats
+from joint_limits_qp.motion.model import RobotModel, serial_chain
 import numpy as np
 import pytest
 

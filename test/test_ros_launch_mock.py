@@ -58,8 +58,8 @@ from ament_index_python.packages import (  # noqa: E402, I100 (after the importo
 )
 from joint_limits_qp.config import load_config  # noqa: E402
 from joint_limits_qp.errors import InvalidStateError  # noqa: E402
-from joint_limits_qp.state import JointOrder  # noqa: E402
-from joint_limits_qp.timing import applied_motion  # noqa: E402
+from joint_limits_qp.harness.timing import applied_motion  # noqa: E402
+from joint_limits_qp.interfaces.state import JointOrder  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402

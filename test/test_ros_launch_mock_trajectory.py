@@ -51,9 +51,9 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing is not available')
 
 from joint_limits_qp.config import load_config  # noqa: E402
-from joint_limits_qp.messages import plan_from_trajectory_msg  # noqa: E402
+from joint_limits_qp.harness.timing import applied_motion  # noqa: E402
+from joint_limits_qp.interfaces.messages import plan_from_trajectory_msg  # noqa: E402
 from joint_limits_qp.streaming.played import fit_states, played_view  # noqa: E402
-from joint_limits_qp.timing import applied_motion  # noqa: E402
 from launch import LaunchDescription  # noqa: E402
 from launch.actions import IncludeLaunchDescription, SetEnvironmentVariable  # noqa: E402
 from launch.launch_description_sources import PythonLaunchDescriptionSource  # noqa: E402

@@ -43,7 +43,7 @@ from joint_limits_qp.config import (  # noqa: E402
     load_config,
     load_task_config,
 )
-from joint_limits_qp.model import default_urdf_path, RobotModel, UR5E_JOINTS  # noqa: E402
+from joint_limits_qp.motion.model import default_urdf_path, RobotModel, UR5E_JOINTS  # noqa: E402
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
 from joint_limits_qp.ros.conversions import DESCRIPTION_QOS  # noqa: E402
 from lifecycle_msgs.msg import Transition  # noqa: E402

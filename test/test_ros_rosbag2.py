@@ -47,6 +47,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100 (after the importorskip)
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from joint_limits_qp.bag import LATCHED, McapRecorder, OFFERED_QOS, RELIABLE  # noqa: E402
+from joint_limits_qp.bag.msg_definitions import full_text, type_hash  # noqa: E402
 from joint_limits_qp.bag.rosbag2 import (  # noqa: E402
     bag_metadata,
     dump,
@@ -54,9 +55,8 @@ from joint_limits_qp.bag.rosbag2 import (  # noqa: E402
     qos_profiles_yaml,
     TopicRecord,
 )
-from joint_limits_qp.msg_definitions import full_text, type_hash  # noqa: E402
-from joint_limits_qp.state import JointStateSample, PoseGoal  # noqa: E402
-from joint_limits_qp.topics import (  # noqa: E402
+from joint_limits_qp.interfaces.state import JointStateSample, PoseGoal  # noqa: E402
+from joint_limits_qp.interfaces.topics import (  # noqa: E402
     BOUNDS_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,

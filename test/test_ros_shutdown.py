@@ -43,7 +43,7 @@ from joint_limits_qp.config import (  # noqa: E402
     load_config,
     load_task_config,
 )
-from joint_limits_qp.model import UR5E_JOINTS  # noqa: E402
+from joint_limits_qp.motion.model import UR5E_JOINTS  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402

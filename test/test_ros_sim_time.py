@@ -48,10 +48,10 @@ from builtin_interfaces.msg import Time  # noqa: E402, I100 (after the importors
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from joint_limits_qp.bag import McapRecorder  # noqa: E402
 from joint_limits_qp.config import default_config_path  # noqa: E402
-from joint_limits_qp.model import default_urdf_path, UR5E_JOINTS  # noqa: E402
+from joint_limits_qp.interfaces.state import JointStateSample  # noqa: E402
+from joint_limits_qp.motion.model import default_urdf_path, UR5E_JOINTS  # noqa: E402
 from joint_limits_qp.ros.controller_node import ControllerNode  # noqa: E402
 from joint_limits_qp.ros.conversions import DESCRIPTION_QOS  # noqa: E402
-from joint_limits_qp.state import JointStateSample  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402

@@ -27,7 +27,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
 from joint_limits_qp.constraints import CollisionDistance  # noqa: E402, I100
-from joint_limits_qp.model import default_urdf_path, RobotModel, UR5E_JOINTS  # noqa: E402
+from joint_limits_qp.motion.model import default_urdf_path, RobotModel, UR5E_JOINTS  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from test_ros_lifecycle import check_commands, prefixed_urdf, System  # noqa: E402

@@ -190,7 +190,7 @@ def test_measurement_noise_does_not_reach_the_command(runs):
 def test_simulator_refuses_mismatched_hardware():
     from joint_limits_qp.control_loop import ControlLoop
     from joint_limits_qp.errors import InvalidParameterError
-    from joint_limits_qp.fake_hardware import FakeHardware
+    from joint_limits_qp.harness.fake_hardware import FakeHardware
     from joint_limits_qp.sim.closed_loop import Simulator
     loop = ControlLoop.from_config(CONFIG)
     names = CONFIG.joint_names
@@ -219,7 +219,7 @@ def test_the_driver_sees_no_step_or_acceleration_over_the_limits(default_run, ru
 def _simulator():
     from joint_limits_qp.config import load_fake_hardware_config
     from joint_limits_qp.control_loop import ControlLoop
-    from joint_limits_qp.fake_hardware import FakeHardware
+    from joint_limits_qp.harness.fake_hardware import FakeHardware
     from joint_limits_qp.sim.closed_loop import Simulator
     return Simulator(ControlLoop.from_config(CONFIG),
                      FakeHardware.from_config(load_fake_hardware_config(), limits=CONFIG.limits))
@@ -238,7 +238,7 @@ def test_the_simulator_sequences_goals_as_the_node_does(default_run):
 
 
 def test_a_goal_the_loop_refuses_ends_the_simulated_sequence_as_the_node_does():
-    from joint_limits_qp.state import PoseGoal
+    from joint_limits_qp.interfaces.state import PoseGoal
     simulator = _simulator()
     far = PoseGoal(0.0, 'base_link', [3.0, 0.0, 0.3], [0.0, 1.0, 0.0, 0.0])   # out of reach
     near = PoseGoal(0.0, 'base_link', [0.4919, 0.1333, 0.4879],
@@ -255,7 +255,7 @@ def test_a_goal_not_reached_in_time_is_given_up_for_the_next_in_the_simulator():
     # The next goal is sent while the loop still tracks the one given up: the loop takes it
     # (a new ``tracking``), so it counts as accepted at its send time.
     from joint_limits_qp.config import load_task_config
-    from joint_limits_qp.state import PoseGoal
+    from joint_limits_qp.interfaces.state import PoseGoal
     task = load_task_config()
     goals = [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw)
              for w in task.waypoints[:2]]
@@ -272,7 +272,7 @@ def test_a_goal_refused_while_tracking_another_is_not_reported_reached():
     # while the loop still tracks pick: the loop refuses it and tracks on, so the status
     # stays ``tracking``; it must not count as accepted, nor as reached when pick is.
     from joint_limits_qp.config import load_task_config
-    from joint_limits_qp.state import PoseGoal
+    from joint_limits_qp.interfaces.state import PoseGoal
     task = load_task_config()
     pick = PoseGoal(0.0, task.frame_id, task.waypoints[0].position,
                     task.waypoints[0].quaternion_xyzw)
@@ -290,7 +290,7 @@ def test_a_goal_refused_while_tracking_another_is_not_reported_reached():
 def test_run_sequence_refuses_a_sequence_that_waits_for_a_ready_status():
     from joint_limits_qp.config import load_task_config
     from joint_limits_qp.errors import InvalidParameterError
-    from joint_limits_qp.goal_sequence import GoalSequence
+    from joint_limits_qp.harness.goal_sequence import GoalSequence
     task = load_task_config()
     with pytest.raises(InvalidParameterError, match='wait_for_ready=False'):
         _simulator().run_sequence(GoalSequence(task.waypoints, task.frame_id, 2.0, 30.0, 0.2))

@@ -17,7 +17,7 @@
 import math
 
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.stamp_age import StampAge
+from joint_limits_qp.supervision.stamp_age import CLOCK_NOT_STARTED, StampAge
 import pytest
 
 pytestmark = pytest.mark.numpy_only
@@ -42,6 +42,15 @@ def test_old_or_future_stamps_are_refused_saying_why(age, needle):
 @pytest.mark.parametrize('stamp', [0.0, -1.0, math.nan, math.inf])
 def test_unstamped_states_are_refused(stamp):
     assert 'unstamped' in StampAge(0.1, 0.0).check(stamp, 1000.0)
+
+
+def test_a_clock_that_has_not_started_is_named_not_blamed_on_the_state():
+    # Sim time before the first /clock reads zero: the state cannot be judged, and the reason
+    # says so (the node counts it apart from refused states).
+    check = StampAge(0.1, 0.25)
+    assert check.check(1000.0, 0.0) is CLOCK_NOT_STARTED
+    assert check.check(1000.0, 1000.0) is None
+    assert 'unstamped' in check.check(0.0, 0.0)
 
 
 @pytest.mark.parametrize('timeout, tolerance', [

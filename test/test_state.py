@@ -16,9 +16,9 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp import messages
 from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
-from joint_limits_qp.state import goal_values, JointOrder, JointStateSample
+from joint_limits_qp.interfaces import messages
+from joint_limits_qp.interfaces.state import goal_values, JointOrder, JointStateSample
 import numpy as np
 import pytest
 

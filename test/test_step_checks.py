@@ -18,10 +18,10 @@ import math
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.command_gate import CommandGate
-from joint_limits_qp.command_history import CommandHistory
+from joint_limits_qp.checks.command_gate import CommandGate
+from joint_limits_qp.checks.command_history import CommandHistory
+from joint_limits_qp.checks.plausibility import StatePlausibility
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.plausibility import StatePlausibility
 import numpy as np
 import pytest
 

@@ -20,7 +20,7 @@ No ROS needed; the node's wiring is tested in test_ros_controller.py.
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.step_scheduler import StepScheduler, WATCHDOG_PERIODS
+from joint_limits_qp.supervision.step_scheduler import StepScheduler, WATCHDOG_PERIODS
 import pytest
 
 pytestmark = pytest.mark.numpy_only

@@ -16,9 +16,9 @@
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.integration import integrate
 from joint_limits_qp.limits import JointLimits, make
 from joint_limits_qp.limits.viability_jerk import target_acceleration, viable
+from joint_limits_qp.motion.integration import integrate
 from joint_limits_qp.streaming import braking_plan, hermite
 from limits_support import (
     ASYMMETRIC_LIMITS,

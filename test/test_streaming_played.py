@@ -18,7 +18,7 @@ A late controller-manager update is told apart from a jump of the plans (the fak
 plans as JTC on the mock does).
 """
 
-from joint_limits_qp.fake_hardware import FakeHardware
+from joint_limits_qp.harness.fake_hardware import FakeHardware
 from joint_limits_qp.streaming import hermite, JointPlan
 from joint_limits_qp.streaming.played import fit_sample_time, fit_states, play_plans, played_view
 import numpy as np

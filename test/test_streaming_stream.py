@@ -23,10 +23,10 @@ import math
 
 from joint_limits_qp.config import load_config
 from joint_limits_qp.control_loop import ControlLoop
-from joint_limits_qp.driver_view import driver_view
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.fake_hardware import FakeHardware, symmetric_limits
-from joint_limits_qp.model import RobotModel
+from joint_limits_qp.harness.driver_view import driver_view
+from joint_limits_qp.harness.fake_hardware import FakeHardware, symmetric_limits
+from joint_limits_qp.motion.model import RobotModel
 from joint_limits_qp.sim.closed_loop import Simulator
 from joint_limits_qp.sim.faults import drive_goal as scenario_drive_goal
 from joint_limits_qp.sim.latency import Latency

@@ -21,7 +21,7 @@ import sys
 
 from bound_oracle import stopping_bounds
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.integration import extreme_in_step
+from joint_limits_qp.motion.integration import extreme_in_step
 from joint_limits_qp.studies import appendix
 import numpy as np
 import pytest

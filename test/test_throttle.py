@@ -15,7 +15,7 @@
 """MessageThrottle: one message of each kind per period."""
 
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.throttle import message_kind, MessageThrottle
+from joint_limits_qp.supervision.throttle import message_kind, MessageThrottle
 import pytest
 
 pytestmark = pytest.mark.numpy_only

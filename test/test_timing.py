@@ -18,7 +18,7 @@ import math
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from joint_limits_qp.timing import TimingStats, WindowHistogram
+from joint_limits_qp.harness.timing import TimingStats, WindowHistogram
 import numpy as np
 import pytest
 

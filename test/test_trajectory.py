@@ -19,7 +19,7 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError
-from joint_limits_qp.trajectory import (
+from joint_limits_qp.motion.trajectory import (
     CartesianReference,
     GoalSpline,
     left_jacobian_rate,

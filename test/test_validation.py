@@ -14,12 +14,12 @@
 
 """validation.positive_number: the package's one check of a positive scalar parameter."""
 
-from joint_limits_qp.command_history import CommandHistory
+from joint_limits_qp.checks.command_history import CommandHistory
+from joint_limits_qp.checks.validation import positive_number
 from joint_limits_qp.config import ConfigError, load_config
 from joint_limits_qp.errors import InvalidParameterError
 from joint_limits_qp.limits import JointLimits, make
-from joint_limits_qp.trajectory import SplineParameters
-from joint_limits_qp.validation import positive_number
+from joint_limits_qp.motion.trajectory import SplineParameters
 import numpy as np
 import pytest
 

@@ -40,9 +40,9 @@ encoder byte for byte.
 Reading: :func:`joint_state_sizes` walks a JointState's CDR to its array lengths without
 decoding it, so the reader refuses a message with millions of joints before building it.
 :class:`JointStateDecoder` turns a JointState's CDR straight into a
-:class:`~joint_limits_qp.state.JointStateSample` (what
-:func:`~joint_limits_qp.messages.joint_state_from_msg` makes of the message object), for the
-controller's raw subscription: no message object, the names decoded once while they repeat.
+:class:`~joint_limits_qp.interfaces.state.JointStateSample` (what
+:func:`~joint_limits_qp.interfaces.messages.joint_state_from_msg` makes of the message object), for
+the controller's raw subscription: no message object, the names decoded once while they repeat.
 """
 
 import math
@@ -51,10 +51,10 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .msg_definitions import Field, fields, MSG_DEFINITIONS, normalize_type
 from ..errors import BagError, InvalidStateError
-from ..messages import plan_times_ns
-from ..msg_definitions import Field, fields, MSG_DEFINITIONS, normalize_type
-from ..state import JointStateSample
+from ..interfaces.messages import plan_times_ns
+from ..interfaces.state import JointStateSample
 
 #: CDR little-endian encapsulation header.
 CDR_HEADER = b'\x00\x01\x00\x00'
@@ -364,10 +364,11 @@ class TrajectoryLayout:
         """The message of a :class:`~joint_limits_qp.streaming.plan.JointPlan`, encoded.
 
         The plan's times count from ``origin_ns``; the bytes are those of
-        :func:`~joint_limits_qp.messages.trajectory_to_dict`'s message.
+        :func:`~joint_limits_qp.interfaces.messages.trajectory_to_dict`'s message.
 
         Raises:
-            InvalidStateError: as :func:`~joint_limits_qp.messages.plan_times_ns`, or a plan of
+            InvalidStateError: as :func:`~joint_limits_qp.interfaces.messages.plan_times_ns`, or a
+            plan of
                 another number of joints.
         """
         if plan.positions.shape[1] != self.n:
@@ -381,8 +382,8 @@ class JointStateDecoder:
     """``sensor_msgs/msg/JointState`` CDR bytes to a ``JointStateSample`` (see the module).
 
     The same sample, and the same refusals, as
-    :func:`~joint_limits_qp.messages.joint_state_from_msg` on the deserialised message: the
-    stamp in seconds, positions and velocities as float64 arrays (an empty velocity: ``None``),
+    :func:`~joint_limits_qp.interfaces.messages.joint_state_from_msg` on the deserialised message:
+    the stamp in seconds, positions and velocities as float64 arrays (an empty velocity: ``None``),
     effort ignored. The names' bytes are compared with the previous message's and decoded only
     when they change (a driver sends the same names every time). Every length is checked against
     the bytes that remain before anything is built, so a crafted message (a count of 2^32, a

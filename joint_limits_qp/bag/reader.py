@@ -57,9 +57,9 @@ import yaml
 import zstandard
 
 from .layouts import joint_state_sizes
+from .msg_definitions import normalize_type
 from ..errors import BagError
-from ..msg_definitions import normalize_type
-from ..topics import COMMAND_TYPE, DIAGNOSTICS_TYPE, GOAL_TYPE, JOINT_STATE_TYPE
+from ..interfaces.topics import COMMAND_TYPE, DIAGNOSTICS_TYPE, GOAL_TYPE, JOINT_STATE_TYPE
 
 _MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, summary_crc

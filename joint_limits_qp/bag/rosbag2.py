@@ -17,7 +17,7 @@
 - Each channel's metadata: ``offered_qos_profiles``, the QoS of the topic's publishers as
   rosbag2_storage serialises them (``serialize_rclcpp_qos_vector``: a YAML sequence of
   profiles, policies by name), and ``topic_type_hash``, the type's ``RIHS01_`` hash
-  (:func:`~joint_limits_qp.msg_definitions.type_hash`). ``ros2 bag play`` offers the recorded
+  (:func:`~joint_limits_qp.bag.msg_definitions.type_hash`). ``ros2 bag play`` offers the recorded
   QoS (a latched topic is replayed latched); without it, its default (reliable, volatile).
 - A metadata record named ``rosbag2`` whose ``serialized_metadata`` is the bag's metadata (the
   ``BagMetadata`` YAML of version 9: counts, times, files, topics with their QoS, ``ros_distro``)
@@ -43,7 +43,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 import yaml
 
 # The publishers' QoS is the topics' (kept importable here, where the bag writes it).
-from ..topics import INFINITE, LATCHED, OFFERED_QOS, QosProfile, RELIABLE  # noqa: F401
+from ..interfaces.topics import INFINITE, LATCHED, OFFERED_QOS, QosProfile, RELIABLE  # noqa: F401
 
 #: The version of rosbag2's BagMetadata that rosbag2 0.26.5 writes.
 METADATA_VERSION = 9

@@ -16,7 +16,7 @@
 
 :class:`McapRecorder` writes with the ``mcap`` library's writer: profile ``ros2``, schemas named
 ``pkg/msg/Type`` of encoding ``ros2msg`` whose data are the Jazzy ``.msg`` texts with their
-dependencies (:mod:`joint_limits_qp.msg_definitions`), channels of encoding ``cdr`` with
+dependencies (:mod:`joint_limits_qp.bag.msg_definitions`), channels of encoding ``cdr`` with
 rosbag2's channel metadata (the publishers' ``offered_qos_profiles`` and the ``topic_type_hash``),
 messages in CDR (:mod:`~joint_limits_qp.bag.layouts`), rosbag2's ``rosbag2`` metadata record at
 the start and at the end (:mod:`~joint_limits_qp.bag.rosbag2`), a Statistics record and the
@@ -58,6 +58,13 @@ from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
 import numpy as np
 
 from .layouts import Encoder, encoder, F64, Template
+from .msg_definitions import (
+    definitions_from_text,
+    full_text,
+    MSG_DEFINITIONS,
+    normalize_type,
+    type_hash,
+)
 from .rosbag2 import (
     bag_metadata,
     dump,
@@ -73,7 +80,7 @@ from .rosbag2 import (
 )
 from .. import __version__
 from ..errors import BagError, InvalidStateError
-from ..messages import (
+from ..interfaces.messages import (
     bounds_to_dict,
     command_to_dict,
     DIAGNOSTIC_LEVELS,
@@ -83,15 +90,8 @@ from ..messages import (
     stamp_to_dict,
     trajectory_to_dict,
 )
-from ..msg_definitions import (
-    definitions_from_text,
-    full_text,
-    MSG_DEFINITIONS,
-    normalize_type,
-    type_hash,
-)
-from ..state import JointStateSample, PoseGoal
-from ..topics import (
+from ..interfaces.state import JointStateSample, PoseGoal
+from ..interfaces.topics import (
     BOUNDS_TOPIC,
     BOUNDS_TYPE,
     COMMAND_TOPIC,
@@ -370,12 +370,13 @@ class McapRecorder:
     # -- generic writing ------------------------------------------------------------------------
 
     def register_type(self, msgtype: str, definition: str):
-        """Make a type outside :mod:`~joint_limits_qp.msg_definitions` writable.
+        """Make a type outside :mod:`~joint_limits_qp.bag.msg_definitions` writable.
 
         Args:
             msgtype: ``pkg/msg/Type``.
             definition: its full ``ros2msg`` text, dependencies included (the types it uses
-                that the text leaves out are taken from :mod:`~joint_limits_qp.msg_definitions`).
+                that the text leaves out are taken from
+                :mod:`~joint_limits_qp.bag.msg_definitions`).
 
         Raises:
             BagError: a definition that does not parse.
@@ -429,7 +430,7 @@ class McapRecorder:
         Args:
             topic: the topic, e.g. ``/joint_states``; one type per topic.
             msgtype: ``pkg/msg/Type`` (``pkg/Type`` is accepted).
-            message: the fields, as :mod:`joint_limits_qp.messages` builds them.
+            message: the fields, as :mod:`joint_limits_qp.interfaces.messages` builds them.
             t: log time, seconds.
             publish_time: publish time, seconds (default ``t``).
 

@@ -19,10 +19,10 @@ plain dicts of :class:`~joint_limits_qp.bench.stats.Distribution` values, so tha
 can write them to JSON as they are.
 
 The library calls are made exactly as the package makes them: the five pinocchio calls of
-:meth:`~joint_limits_qp.model.RobotModel.kinematics`, and proxsuite's ``update`` + ``solve`` on
-the solver that :class:`~joint_limits_qp.qp.BoxQP` configures (same settings, same warm start,
-same ``mu_in``). Their sum is the floor of a Cartesian step: what the step would cost if all of
-our Python around them were free.
+:meth:`~joint_limits_qp.motion.model.RobotModel.kinematics`, and proxsuite's ``update`` + ``solve``
+on the solver that :class:`~joint_limits_qp.motion.qp.BoxQP` configures (same settings, same warm
+start, same ``mu_in``). Their sum is the floor of a Cartesian step: what the step would cost if all
+of our Python around them were free.
 """
 
 import dataclasses
@@ -32,10 +32,10 @@ import numpy as np
 
 from .stats import Distribution, Exponent, fit_exponent, time_calls
 from .workload import cartesian_inputs, LoopRun, run_joint_space
-from ..integration import integrate
+from ..interfaces.messages import joint_state_from_msg
 from ..limits import make, METHODS
-from ..messages import joint_state_from_msg
-from ..qp import BoxQP, clip_solution, JointSpaceQP
+from ..motion.integration import integrate
+from ..motion.qp import BoxQP, clip_solution, JointSpaceQP
 
 
 def _dist(samples) -> dict:

@@ -37,10 +37,10 @@ import numpy as np
 import pinocchio as pin
 
 from .stats import Distribution
-from ..cartesian import CartesianController
 from ..control_loop import ControlLoop
-from ..state import JointStateSample, PoseGoal
-from ..trajectory import TrajectoryPoint
+from ..interfaces.state import JointStateSample, PoseGoal
+from ..motion.cartesian import CartesianController
+from ..motion.trajectory import TrajectoryPoint
 
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 

@@ -44,7 +44,7 @@ from typing import Optional
 import numpy as np
 
 from .stats import Distribution
-from ..metrics import limits_report
+from ..harness.metrics import limits_report
 
 
 def pink_version() -> Optional[str]:
@@ -92,8 +92,8 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True,
 
     from ..config import load_fake_hardware_config
     from ..control_loop import goal_pose
-    from ..model import RobotModel
-    from ..trajectory import CartesianReference
+    from ..motion.model import RobotModel
+    from ..motion.trajectory import CartesianReference
 
     robot = RobotModel.from_urdf(config.urdf or None, joint_names=config.joint_names,
                                  base_frame=config.base_frame, tool_frame=config.tool_frame)
@@ -200,7 +200,7 @@ def run_pink(config, task, max_steps: int, acceleration_limit: bool = True,
 
 
 def _goals(task):
-    from ..state import PoseGoal
+    from ..interfaces.state import PoseGoal
     return [PoseGoal(0.0, task.frame_id, w.position, w.quaternion_xyzw) for w in task.waypoints]
 
 

@@ -26,8 +26,8 @@ from typing import Dict, Sequence, Tuple
 
 from .stats import Distribution
 from .workload import joint_state_message
-from ..messages import joint_state_from_msg
-from ..state import PoseGoal
+from ..interfaces.messages import joint_state_from_msg
+from ..interfaces.state import PoseGoal
 
 #: The torque-limit variant: a 3 kg payload 5 cm along tool0 and the URDF's effort limits.
 TORQUE_OVERRIDES = (('controller', 'payload.mass', 3.0),
@@ -53,7 +53,7 @@ class _Lane:
 
         from ..config import load_config, load_fake_hardware_config, load_task_config
         from ..control_loop import ControlLoop
-        from ..fake_hardware import FakeHardware
+        from ..harness.fake_hardware import FakeHardware
 
         config = load_config(config_path, list(overrides))
         task = load_task_config(config_path)

@@ -77,8 +77,8 @@ def _loop_summary(run: workload.LoopRun) -> dict:
 
 def _cartesian_setup(loop):
     """A factory of CartesianControllers configured as ``loop``'s, and its bound method."""
-    from ..cartesian import CartesianController
     from ..limits import make
+    from ..motion.cartesian import CartesianController
 
     gains = loop.gains
     regularisation = loop._controller.regularisation
@@ -210,8 +210,8 @@ def run_benchmarks(out: Path, quick: bool = False, steps: Optional[int] = None,
         result['rows'] = bench_rows(min(steps, 30_000), config_path, log)
     if 'hostile' not in skip:
         from ..config import load_config, load_task_config
-        from ..model import RobotModel
-        from ..state import PoseGoal
+        from ..interfaces.state import PoseGoal
+        from ..motion.model import RobotModel
         config_h = load_config(config_path)
         task_h = load_task_config(config_path)
         goals_h = [PoseGoal(0.0, task_h.frame_id, w.position, w.quaternion_xyzw)
@@ -298,7 +298,7 @@ def _first_goal_only(task):
 
 def _tsid(config, tsid_python, quick) -> dict:
     from ..limits import make
-    from ..model import default_urdf_path
+    from ..motion.model import default_urdf_path
 
     _, loop, hardware, goals, task = workload.ur5e_setup()
     count = 2000 if quick else 20_000

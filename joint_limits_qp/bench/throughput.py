@@ -22,8 +22,8 @@ reported too, because on a shared machine the wall time includes other processes
 Replay: the pick-and-place bag fed back to the controller. With
 :mod:`joint_limits_qp.replay` present, its API is used; otherwise the replay is done here with
 the same parts (:func:`~joint_limits_qp.bag.read_messages`, the message conversion,
-:class:`~joint_limits_qp.state.JointOrder` inside ``ControlLoop.step``), and the result says
-so.
+:class:`~joint_limits_qp.interfaces.state.JointOrder` inside ``ControlLoop.step``), and the result
+says so.
 """
 
 import importlib
@@ -31,7 +31,7 @@ from pathlib import Path
 import time
 from typing import Optional
 
-from ..topics import GOAL_TOPIC, JOINT_STATES_TOPIC
+from ..interfaces.topics import GOAL_TOPIC, JOINT_STATES_TOPIC
 
 
 def simulator(out, quick: bool, config_path=None) -> dict:
@@ -151,7 +151,7 @@ def _replay_here(bag, config_path) -> dict:
     from ..bag import BagReadReport, read_messages
     from ..config import load_config
     from ..control_loop import ControlLoop
-    from ..messages import joint_state_from_msg, pose_goal_from_msg
+    from ..interfaces.messages import joint_state_from_msg, pose_goal_from_msg
 
     config = load_config(config_path)
     loop = ControlLoop.from_config(config)

@@ -16,7 +16,7 @@
 
 The UR5e runs the pick-and-place of Section 4 (``config/ur5e.yaml``: home, pick,
 intermediate, place, home, over and over) against the fake hardware at 500 Hz; the longer
-serial chains (:func:`~joint_limits_qp.model.serial_chain`) go back and forth between two
+serial chains (:func:`~joint_limits_qp.motion.model.serial_chain`) go back and forth between two
 poses; the joint-space problems of ``n`` joints track targets that switch every second, some
 beyond the limits, so that the bounds are active for part of the run. Each run times the whole
 step as the ROS node calls it and records, per step, what the parts of the step received (the
@@ -26,7 +26,7 @@ timed alone on exactly the same inputs, in the same order (warm starts included)
 The joint states reach the loop as the ROS node gets them: a ``sensor_msgs/msg/JointState``
 object with the message's fields (``header.stamp.sec``, ``name``, ``position``...), float64
 sequences as ``array.array('d')`` as rclpy delivers them, converted with
-:func:`~joint_limits_qp.messages.joint_state_from_msg` inside the timed step.
+:func:`~joint_limits_qp.interfaces.messages.joint_state_from_msg` inside the timed step.
 """
 
 from array import array
@@ -39,12 +39,12 @@ from typing import List, NamedTuple, Optional, Sequence
 import numpy as np
 
 from ..control_loop import ControlLoop
-from ..fake_hardware import FakeHardware
-from ..integration import integrate
+from ..harness.fake_hardware import FakeHardware
+from ..interfaces.messages import joint_state_from_msg
+from ..interfaces.state import JointStateSample, PoseGoal
 from ..limits import JointLimits, make
-from ..messages import joint_state_from_msg
-from ..qp import clip_solution, joint_space_reference
-from ..state import JointStateSample, PoseGoal
+from ..motion.integration import integrate
+from ..motion.qp import clip_solution, joint_space_reference
 
 
 def joint_state_message(sample: JointStateSample, frame_id: str = '') -> SimpleNamespace:
@@ -59,7 +59,7 @@ def joint_state_message(sample: JointStateSample, frame_id: str = '') -> SimpleN
 
 
 class _RecordingQP:
-    """Forwards to a :class:`~joint_limits_qp.qp.BoxQP` and keeps a copy of each problem."""
+    """Forwards to a :class:`~joint_limits_qp.motion.qp.BoxQP` and keeps a copy of each problem."""
 
     def __init__(self, qp, limit):
         self._qp = qp
@@ -220,13 +220,13 @@ def ur5e_setup(config_path=None, method=None):
 
 
 def chain_setup(n: int, dt: float = 0.002, ddq_max: float = 10.0):
-    """An ``n``-DoF :func:`~joint_limits_qp.model.serial_chain` loop, hardware and two goals.
+    """An ``n``-DoF :func:`~.motion.model.serial_chain` loop, hardware and two goals.
 
     The chain starts bent (every joint at 0.5 rad, away from the stretched singularity) and is
     sent to the pose of a second bent configuration and back. Its position limits are +-2 rad,
     so that the bounds are computed against limits the arm can reach.
     """
-    from ..model import serial_chain
+    from ..motion.model import serial_chain
 
     model = serial_chain(n, q_limit=2.0)
     names = model.joint_names
@@ -258,7 +258,7 @@ def record_qp_problems(model, gains, regularisation, run: LoopRun, dt: float, me
     The Cartesian step is replayed (bounds, (31)-(32), integration) on the recorded states
     with a controller whose QP keeps a copy of each ``(H, g, lower, upper)``.
     """
-    from ..cartesian import CartesianController
+    from ..motion.cartesian import CartesianController
 
     controller = CartesianController(model, gains, regularisation)
     recorder = _RecordingQP(controller._qp, count)

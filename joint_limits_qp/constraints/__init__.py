@@ -15,7 +15,7 @@
 """Constraints of the Cartesian QP beyond the joint bounds: one small class each.
 
 Each :class:`~joint_limits_qp.constraints.base.Constraint` gives rows ``l <= C ddq <= u`` of the
-QP (:class:`~joint_limits_qp.qp.RowQP`) at each step, with a typed result
+QP (:class:`~joint_limits_qp.motion.qp.RowQP`) at each step, with a typed result
 (:class:`~joint_limits_qp.constraints.base.ConstraintRows`); constructors validate and raise
 :class:`~joint_limits_qp.errors.InvalidParameterError`.
 

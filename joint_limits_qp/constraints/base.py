@@ -15,8 +15,8 @@
 r"""What every constraint of the Cartesian QP shares: the interface and the typed result.
 
 A constraint turns the state of one step into rows ``l <= C \ddot q <= u`` of the QP (31)
-(:class:`~joint_limits_qp.qp.RowQP`): each row gets its own slack, so the QP stays feasible and
-the joint bounds (the box) always win; a row whose slack is used is reported by the step. A
+(:class:`~joint_limits_qp.motion.qp.RowQP`): each row gets its own slack, so the QP stays feasible
+and the joint bounds (the box) always win; a row whose slack is used is reported by the step. A
 constraint may mark rows inactive for the step (:attr:`ConstraintRows.active`): they are left
 out of the QP.
 """

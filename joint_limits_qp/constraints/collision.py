@@ -80,7 +80,7 @@ from .wall import (
     wall_viable,
 )
 from ..errors import InvalidParameterError
-from ..model import package_file
+from ..motion.model import package_file
 
 #: coal's GJK tolerance (m) for the distances of pairs without a closed form.
 GJK_TOLERANCE = 1e-9
@@ -297,7 +297,7 @@ class CollisionDistance(Constraint):
     """Distances ``d >= d_min`` of preselected pairs of capsules and obstacles (the module).
 
     Args:
-        model: the :class:`~joint_limits_qp.model.RobotModel`.
+        model: the :class:`~joint_limits_qp.motion.model.RobotModel`.
         dt: the control period (s).
         geometry: a :class:`CollisionGeometry` (default :func:`load_collision_model`).
         obstacles: the obstacles in use (names; default all of the geometry's): pairs with

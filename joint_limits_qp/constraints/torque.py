@@ -22,13 +22,13 @@ The joint torques of an acceleration ``\ddot q`` at the state ``(q, \dot q)`` ar
 
 (pinocchio's ``crba`` for the joint-space inertia ``M`` and ``nonLinearEffects`` for the
 Coriolis, centrifugal and gravity terms ``h``, of the model with its payload,
-:class:`~joint_limits_qp.model.Payload`). :class:`TorqueLimits` keeps
+:class:`~joint_limits_qp.motion.model.Payload`). :class:`TorqueLimits` keeps
 ``\tau_{min} \le \tau \le \tau_{max}`` as ``n`` two-sided rows
 ``\tau_{min} - h \le M \ddot q \le \tau_{max} - h``, with ``\tau_{max} = -\tau_{min}`` the URDF's
 effort limits times ``scale`` (<= 1 tightens them). The rows are soft like every row
-(:class:`~joint_limits_qp.qp.RowQP`): where the torques the joint bounds need (braking before a
-position limit) exceed the limits, the joint bounds win and the overrun is the row's slack,
-reported in N m.
+(:class:`~joint_limits_qp.motion.qp.RowQP`): where the torques the joint bounds need (braking
+before a position limit) exceed the limits, the joint bounds win and the overrun is the row's
+slack, reported in N m.
 
 :func:`acceleration_torques` is the configuration's check of the acceleration limits: at rest,
 every joint at its acceleration limit at once with every sign combination, over sampled
@@ -75,7 +75,7 @@ class TorqueLimits(Constraint):
     r"""``\tau_{min} \le M(q) \ddot q + h(q, \dot q) \le \tau_{max}``, one row per joint.
 
     Args:
-        model: the :class:`~joint_limits_qp.model.RobotModel` (with its payload).
+        model: the :class:`~joint_limits_qp.motion.model.RobotModel` (with its payload).
         scale: the share of the URDF's effort limits enforced, in (0, 1].
         name: the constraint's name in reports.
 

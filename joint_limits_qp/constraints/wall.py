@@ -184,7 +184,7 @@ class VirtualWall(Constraint):
     """One half-space ``n . p <= d`` in the base frame, kept by each of ``points``.
 
     Args:
-        model: the :class:`~joint_limits_qp.model.RobotModel`.
+        model: the :class:`~joint_limits_qp.motion.model.RobotModel`.
         dt: the control period (s).
         normal: ``n`` (3), pointing out of the allowed side; normalised here.
         offset: ``d`` (m): the plane is ``n . p = d`` with ``n`` normalised.

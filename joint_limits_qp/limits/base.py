@@ -28,12 +28,12 @@ from typing import ClassVar, NamedTuple, Optional, Sequence
 
 import numpy as np
 
+from ..checks.validation import positive_number
 from ..errors import (
     InvalidLimitsError,
     InvalidStateError,
     PreconditionError,
 )
-from ..validation import positive_number
 
 
 class AccelerationBounds(NamedTuple):

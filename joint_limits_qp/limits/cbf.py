@@ -40,7 +40,7 @@ guarantee the limits (Section 3 tunes ``\alpha = 15`` to keep them within 1e-4 r
 import numpy as np
 
 from .base import AccelerationBounds, BoundMethod, check_flipping_bounds
-from ..validation import positive_number
+from ..checks.validation import positive_number
 
 
 class CBFBounds(BoundMethod):

@@ -82,7 +82,7 @@ from .base import (
     mirrored,
     prioritized_mirrored,
 )
-from ..validation import positive_number
+from ..checks.validation import positive_number
 
 
 class InvarianceBounds(BoundMethod):

@@ -36,7 +36,7 @@ position limit by about 0.02 rad.
 import numpy as np
 
 from .base import AccelerationBounds, BoundMethod, check_flipping_bounds
-from ..validation import positive_number
+from ..checks.validation import positive_number
 
 
 class PSAPBounds(BoundMethod):

@@ -28,7 +28,7 @@ modes:
   steps instead at each recorded command's log time, as the recording controller stepped
   (its timer's jitter and missed ticks included): the closer reproduction of a live bag.
 - ``closed-loop``: the recorded goals, at their recorded times, drive
-  :class:`~joint_limits_qp.fake_hardware.FakeHardware` started at the first recorded joint
+  :class:`~joint_limits_qp.harness.fake_hardware.FakeHardware` started at the first recorded joint
   state, through :class:`~joint_limits_qp.sim.closed_loop.Simulator`, as the simulator does.
 
 Both modes run for the recording's duration (first to last joint state). The report

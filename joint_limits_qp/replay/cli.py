@@ -22,8 +22,8 @@ import sys
 from . import FIGURE_NAME, MODES, REPORT_NAME, TIMINGS
 from ..cli import add_config_arguments
 from ..errors import BagError
+from ..interfaces.topics import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
 from ..limits import METHODS
-from ..topics import COMMAND_TOPIC, GOAL_TOPIC, JOINT_STATES_TOPIC
 
 
 def add_arguments(parser: argparse.ArgumentParser):

@@ -27,10 +27,10 @@ from .table import table_rows
 from ..config import load_config
 from ..control_loop import ControlLoop, StepResult
 from ..errors import BagError, InvalidParameterError, InvalidStateError
-from ..fake_hardware import FakeHardware
+from ..harness.fake_hardware import FakeHardware
+from ..interfaces.messages import JointOrder
 from ..limits import METHODS
-from ..messages import JointOrder
-from ..model import RobotModel
+from ..motion.model import RobotModel
 from ..sim.closed_loop import Simulator
 from ..streaming import PlanStream, POSITION, TRAJECTORY
 

@@ -24,7 +24,7 @@ import numpy as np
 from .engine import ReplayResult
 from .loading import Session
 from ..errors import InvalidStateError
-from ..messages import JointOrder
+from ..interfaces.messages import JointOrder
 
 matplotlib.use('Agg')
 

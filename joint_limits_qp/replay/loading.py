@@ -21,14 +21,14 @@ import numpy as np
 
 from ..bag import BagReader
 from ..errors import BagError, InvalidStateError, JointLimitsQPError
-from ..messages import (
+from ..interfaces.messages import (
     command_from_msg,
     joint_state_from_msg,
     JointOrder,
     plan_from_trajectory_msg,
     pose_goal_from_msg,
 )
-from ..topics import (
+from ..interfaces.topics import (
     COMMAND_TOPIC,
     COMMAND_TYPE,
     GOAL_TOPIC,
@@ -50,7 +50,7 @@ class Topics:
     trajectory: str = TRAJECTORY_TOPIC
 
 
-#: The session's topics (:mod:`joint_limits_qp.topics`).
+#: The session's topics (:mod:`joint_limits_qp.interfaces.topics`).
 DEFAULT_TOPICS = Topics()
 
 

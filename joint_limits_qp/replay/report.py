@@ -19,10 +19,10 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, TYPE_CHECKING
 import numpy as np
 
 from .loading import Session
-from ..driver_view import driver_view, resample_newest
 from ..errors import BagError
-from ..fake_hardware import symmetric_limits
-from ..metrics import joint_summary, limits_report, max_abs_jerk, peak_ratio, percentiles
+from ..harness.driver_view import driver_view, resample_newest
+from ..harness.fake_hardware import symmetric_limits
+from ..harness.metrics import joint_summary, limits_report, max_abs_jerk, peak_ratio, percentiles
 from ..streaming import hermite
 from ..streaming.played import play_plans
 
@@ -127,11 +127,11 @@ def commands_driver_view(times_ns: np.ndarray, commands: Optional[np.ndarray], c
                          ) -> Optional[Dict[str, Any]]:
     """The driver's view of timed commands: resampled at the controller's rate, then judged.
 
-    The commands are resampled with :func:`~joint_limits_qp.driver_view.resample_newest` at
+    The commands are resampled with :func:`~joint_limits_qp.harness.driver_view.resample_newest` at
     updates every ``dt`` from the first command (in integer nanoseconds, so that commands
     logged on the grid land on it exactly), as a 500 Hz controller manager applies them; rows
     with a non-finite value are dropped first (the driver drops them). The figures are
-    :func:`~joint_limits_qp.driver_view.driver_view` against the configured velocity and
+    :func:`~joint_limits_qp.harness.driver_view.driver_view` against the configured velocity and
     acceleration limits (made symmetric). ``None`` without commands.
     """
     if commands is None or commands.shape[0] == 0:
@@ -186,8 +186,8 @@ def jerk_figures(acceleration: np.ndarray, config) -> Tuple[float, Optional[floa
     r"""The peak jerk of the commanded accelerations, and its ratio to the jerk limit.
 
     :math:`\max_{k,j} |\ddot q_{k,j} - \ddot q_{k-1,j}| / dt` over consecutive steps that both
-    have a command (:func:`~joint_limits_qp.metrics.max_abs_jerk`), rad/s^3; the ratio is the
-    largest over the joints of each joint's peak over its limit ``limits.dddq_max`` (a scalar
+    have a command (:func:`~joint_limits_qp.harness.metrics.max_abs_jerk`), rad/s^3; the ratio is
+    the largest over the joints of each joint's peak over its limit ``limits.dddq_max`` (a scalar
     or one value per joint), ``None`` when the configuration has no (positive, finite) limit.
     """
     per_joint = max_abs_jerk(acceleration, config.dt)

@@ -16,8 +16,8 @@
 
 - :mod:`.controller_node`: :class:`~joint_limits_qp.control_loop.ControlLoop` on a timer, from
   ``/joint_states`` and a pose goal to ``/forward_position_controller/commands``;
-- :mod:`.fake_hardware_node`: :class:`~joint_limits_qp.fake_hardware.FakeHardware` behind the
-  command topic, publishing ``/joint_states``, optionally recording an MCAP bag;
+- :mod:`.fake_hardware_node`: :class:`~joint_limits_qp.harness.fake_hardware.FakeHardware` behind
+  the command topic, publishing ``/joint_states``, optionally recording an MCAP bag;
 - :mod:`.pick_and_place_node`: plays the goals of the ``pick_and_place`` section;
 - :mod:`.parameters`, :mod:`.conversions`: ROS parameters with descriptors from the core's
   tables, QoS profiles and rclpy message construction.

@@ -30,7 +30,7 @@ is accepted to the last goal reached:
 - the controller process's CPU share (``/proc``: 100 % is one core);
 - the driver's view: every ``/joint_states`` of the broadcaster (one per update; the mock
   applies the newest command at each update), matched by name, judged by
-  :func:`~joint_limits_qp.timing.applied_motion`: updates stepping more than ``dq_max dt``
+  :func:`~joint_limits_qp.harness.timing.applied_motion`: updates stepping more than ``dq_max dt``
   (a UR protective stop), the share of updates whose second difference exceeds
   ``ddq_max dt^2`` and the worst ratio, updates that got no new command, the update-time
   jitter (the stamps' second differences, p99: what JTC's sampling by clock time makes of it);
@@ -73,9 +73,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .bench_relay import FaultyRelay
 from ..errors import InvalidStateError
+from ..harness.timing import applied_motion, TimingStats
+from ..interfaces.state import JointOrder
 from ..sim.latency import Latency
-from ..state import JointOrder
-from ..timing import applied_motion, TimingStats
 
 ROOT = Path(__file__).resolve().parents[2]
 PERIOD = 0.002
@@ -630,7 +630,7 @@ def update_jitter_p99_us(stamps) -> float:
 
 def played_figures(messages, stamps, positions, joint_names, dq_max) -> dict:
     """What JTC played against the plans it got (:mod:`~joint_limits_qp.streaming.played`)."""
-    from ..messages import plan_from_trajectory_msg
+    from ..interfaces.messages import plan_from_trajectory_msg
     from ..streaming.played import fit_states, played_view
 
     if not messages or len(stamps) < 2:

@@ -53,13 +53,13 @@ the position command on ``/forward_position_controller/commands`` (six values in
 before a complete, finite joint state, then holds; it brakes within the acceleration limits and
 holds when the joint states are incomplete, non-finite or older than ``state.timeout``, and
 resumes on fresh data; it refuses non-finite goals, goals in another frame and goals out of
-reach (:class:`~joint_limits_qp.reach.ReachCheck`), as in the simulator and the replay. This node
-adds the refusal of joint states whose ``header.stamp`` is older than ``state.timeout +
+reach (:class:`~joint_limits_qp.checks.reach.ReachCheck`), as in the simulator and the replay. This
+node adds the refusal of joint states whose ``header.stamp`` is older than ``state.timeout +
 stamp_tolerance`` or ahead of the clock by more than ``stamp_tolerance``
-(:class:`~joint_limits_qp.stamp_age.StampAge`).
+(:class:`~joint_limits_qp.supervision.stamp_age.StampAge`).
 
-When a step runs (``step_trigger``; the decision is :class:`~joint_limits_qp.step_scheduler.
-StepScheduler`'s, ROS-free):
+When a step runs (``step_trigger``; the decision is
+:class:`~joint_limits_qp.supervision.step_scheduler.StepScheduler`'s, ROS-free):
 
 - ``joint_state`` (default): in the ``/joint_states`` callback. joint_state_broadcaster publishes
   once per controller-manager update, so each update gets exactly one command, computed from
@@ -167,17 +167,17 @@ from ..config import (
     update_config,
     wall_parameters,
 )
+from ..config_updates import apply_to_loop, check_walls_at_state
 from ..control_loop import ControlLoop, diagnostic_level, ERROR, StepResult, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
-from ..loop_parameters import apply_to_loop, check_walls_at_state
-from ..messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
-from ..model import parse_urdf_string
-from ..receiver_watch import BACK, ReceiverWatch
-from ..stamp_age import StampAge
-from ..step_scheduler import STEP_TRIGGERS, StepScheduler
+from ..harness.timing import TimingStats
+from ..interfaces.messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
+from ..motion.model import parse_urdf_string
 from ..streaming import PlanStream, TRAJECTORY
-from ..throttle import MessageThrottle
-from ..timing import TimingStats
+from ..supervision.receiver_watch import BACK, ReceiverWatch
+from ..supervision.stamp_age import CLOCK_NOT_STARTED, StampAge
+from ..supervision.step_scheduler import STEP_TRIGGERS, StepScheduler
+from ..supervision.throttle import MessageThrottle
 
 #: ``~/bounds`` messages per second by default. The bounds are for people and plots: they are
 #: a function of the commanded state, which the commands carry every step, and the replay
@@ -365,6 +365,7 @@ class ControllerNode(LifecycleNode):
         self.goals_accepted = 0
         self.goals_refused = 0
         self.joint_states_refused = 0
+        self.joint_states_before_clock = 0     # sim time before the first /clock
         self._last_warning = ''
         self._last_refusal = ''
 
@@ -664,6 +665,10 @@ class ControllerNode(LifecycleNode):
         now = now_ns * 1e-9
         stale = self._stamp_age.check(measured.stamp, now)
         if stale is not None:
+            if stale is CLOCK_NOT_STARTED:
+                self.joint_states_before_clock += 1
+                self._warn(f'joint state not used: {stale}', throttle=True)
+                return
             self._refuse_joint_state(stale)
             return
         if self._scheduler.on_joint_state(now):
@@ -862,6 +867,7 @@ class ControllerNode(LifecycleNode):
                    ('goals_accepted', self.goals_accepted),
                    ('goals_refused', self.goals_refused),
                    ('joint_states_refused', self.joint_states_refused),
+                   ('joint_states_before_clock', self.joint_states_before_clock),
                    ('resync_count', self.loop.resync_count),
                    ('goal_active', self.loop.goal_active),
                    ('goal_reached', self.loop.goal_reached)]
@@ -892,7 +898,7 @@ class ControllerNode(LifecycleNode):
         return self._receiver is not None and self._receiver.not_following
 
     def _check_receiver(self, now: float):
-        """Commands that go nowhere are named (:mod:`~joint_limits_qp.receiver_watch`).
+        """Commands that go nowhere are named (:mod:`~joint_limits_qp.supervision.receiver_watch`).
 
         The arm is held meanwhile (no step: nothing could move it, and a loop whose commands
         are not followed would re-synchronise to the measurement over and over); once a

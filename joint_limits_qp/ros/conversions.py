@@ -14,16 +14,16 @@
 
 """rclpy messages from the core's message dicts and back, QoS profiles, topic names.
 
-The contents of every message come from :mod:`joint_limits_qp.messages` (``*_to_dict``), the
-code the simulator's recorder uses: :func:`msg_from_dict` only copies such a dict into an rclpy
+The contents of every message come from :mod:`joint_limits_qp.interfaces.messages` (``*_to_dict``),
+the code the simulator's recorder uses: :func:`msg_from_dict` only copies such a dict into an rclpy
 message, field by field, and :func:`msg_to_dict` turns a received message into the plain dict
 that :class:`~joint_limits_qp.bag.McapRecorder` writes. Sequence fields are assigned as
 lists (``tolist()``), which rclpy takes with ``ROS_PYTHON_CHECK_FIELDS=1`` too. The 500 Hz
 messages (the command, the bounds, the joint state) are filled directly, reusing one message
 and a precomputed layout.
 
-QoS (the publishers' from :data:`joint_limits_qp.topics.OFFERED_QOS`, the table the recorder
-writes into a bag too; the subscriptions' here):
+QoS (the publishers' from :data:`joint_limits_qp.interfaces.topics.OFFERED_QOS`, the table the
+recorder writes into a bag too; the subscriptions' here):
 
 - ``/joint_states`` is subscribed best effort, keep last 1: it matches the reliable publisher of
   the UR driver's joint_state_broadcaster (SystemDefaults) and any sensor-data publisher, and
@@ -57,11 +57,11 @@ from rosidl_parser.definition import AbstractNestedType, NamespacedType
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
 
 from ..errors import InvalidStateError
-from ..messages import bounds_to_dict
-from ..topics import BOUNDS_TOPIC as RESOLVED_BOUNDS_TOPIC
+from ..interfaces.messages import bounds_to_dict
+from ..interfaces.topics import BOUNDS_TOPIC as RESOLVED_BOUNDS_TOPIC
 
 # The controller's own topics are relative to its node name (``/controller/goal_pose``, ...).
-from ..topics import (
+from ..interfaces.topics import (
     COMMAND_TOPIC,
     DESCRIPTION_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -69,16 +69,16 @@ from ..topics import (
     OFFERED_QOS,
     TRAJECTORY_TOPIC,
 )
-from ..topics import GOAL_TOPIC as RESOLVED_GOAL_TOPIC
-from ..topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
-from ..topics import NODE_GOAL_TOPIC as GOAL_TOPIC
-from ..topics import NODE_STATUS_TOPIC as STATUS_TOPIC
-from ..topics import QosProfile as PlainQos
-from ..topics import STATUS_TOPIC as RESOLVED_STATUS_TOPIC
+from ..interfaces.topics import GOAL_TOPIC as RESOLVED_GOAL_TOPIC
+from ..interfaces.topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
+from ..interfaces.topics import NODE_GOAL_TOPIC as GOAL_TOPIC
+from ..interfaces.topics import NODE_STATUS_TOPIC as STATUS_TOPIC
+from ..interfaces.topics import QosProfile as PlainQos
+from ..interfaces.topics import STATUS_TOPIC as RESOLVED_STATUS_TOPIC
 
 
 def rclpy_qos(profile: PlainQos) -> QoSProfile:
-    """The rclpy profile of a :class:`~joint_limits_qp.topics.QosProfile`.
+    """The rclpy profile of a :class:`~joint_limits_qp.interfaces.topics.QosProfile`.
 
     Keep last, its depth, reliability and durability; the other policies at rclpy's defaults,
     as the package's publishers offer them.
@@ -121,7 +121,7 @@ def _fields(msg_class):
 
 
 def fill_msg(msg, data: Dict[str, Any]):
-    """Copy a dict of fields (as :mod:`joint_limits_qp.messages` builds them) into ``msg``.
+    """Copy a dict of fields (as the core's message conversions build them) into ``msg``.
 
     Nested messages and sequences of messages recurse; ``byte`` fields take an integer (the
     dicts' convention, mcap_ros2's too) and become the ``bytes`` rclpy wants. Fields missing
@@ -195,7 +195,7 @@ def msg_to_dict(msg) -> Dict[str, Any]:
 
 
 def bounds_layout(count: int) -> MultiArrayLayout:
-    """The ``bound`` x ``joint`` layout of :func:`~joint_limits_qp.messages.bounds_to_dict`."""
+    """The ``bound`` x ``joint`` layout of the core's ``bounds_to_dict``."""
     layout = bounds_to_dict([0.0] * count, [0.0] * count)['layout']
     return MultiArrayLayout(
         dim=[MultiArrayDimension(label=d['label'], size=d['size'], stride=d['stride'])

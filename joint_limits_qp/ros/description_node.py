@@ -34,7 +34,7 @@ from std_msgs.msg import String
 from .conversions import DESCRIPTION_QOS, DESCRIPTION_TOPIC
 from .runner import run_node
 from ..errors import ConfigError
-from ..model import default_urdf_path
+from ..motion.model import default_urdf_path
 
 
 class DescriptionNode(Node):

@@ -16,8 +16,8 @@
 
 ``ros2 run joint_limits_qp fake_hardware --ros-args --params-file config/ur5e.yaml``
 
-It wraps :class:`~joint_limits_qp.fake_hardware.FakeHardware` (section ``fake_hardware`` of the
-parameter file: joint names, initial positions, rate, noise, latency) and behaves like the UR
+It wraps :class:`~joint_limits_qp.harness.fake_hardware.FakeHardware` (section ``fake_hardware`` of
+the parameter file: joint names, initial positions, rate, noise, latency) and behaves like the UR
 driver's controller manager:
 
 - the command subscription on ``/forward_position_controller/commands`` keeps the newest
@@ -33,9 +33,9 @@ driver's controller manager:
 - with ``command_interface:=trajectory`` it is joint_trajectory_controller instead: plans on
   ``/joint_trajectory_controller/joint_trajectory`` (trajectory_msgs/JointTrajectory, joints by
   name), the newest taken at the next update and sampled at each update's time plus one
-  period (:class:`~joint_limits_qp.fake_hardware.FakeHardware`'s trajectory interface); a plan
-  JTC would reject is refused and logged;
-- the driver's view (:class:`~joint_limits_qp.driver_view.DriverViewMonitor`) of every
+  period (:class:`~joint_limits_qp.harness.fake_hardware.FakeHardware`'s trajectory interface); a
+  plan JTC would reject is refused and logged;
+- the driver's view (:class:`~joint_limits_qp.harness.driver_view.DriverViewMonitor`) of every
   position applied, against ``dq_max`` and ``ddq_max`` (parameters; unset: the velocity and
   acceleration limits of the package's ``config/ur5e.yaml`` controller section): published
   every ``diagnostics_period`` s on ``/diagnostics`` (status ``joint_limits_qp: fake_hardware
@@ -92,10 +92,9 @@ from .runner import run_node
 from ..bag import LATCHED, McapRecorder
 from ..config import FAKE_HARDWARE_PARAMETERS, load_config, Parameter
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
-from ..fake_hardware import FakeHardware, symmetric_limits
-from ..messages import diagnostics_to_dict, plan_from_trajectory_msg
-from ..streaming import COMMAND_INTERFACES, POSITION, TRAJECTORY
-from ..topics import (
+from ..harness.fake_hardware import FakeHardware, symmetric_limits
+from ..interfaces.messages import diagnostics_to_dict, plan_from_trajectory_msg
+from ..interfaces.topics import (
     BOUNDS_TYPE,
     COMMAND_TYPE,
     DIAGNOSTICS_TYPE,
@@ -104,6 +103,7 @@ from ..topics import (
     STATUS_TYPE,
     TRAJECTORY_TYPE,
 )
+from ..streaming import COMMAND_INTERFACES, POSITION, TRAJECTORY
 
 #: The name of the node's own status on ``/diagnostics``.
 DRIVER_VIEW_STATUS = 'joint_limits_qp: fake_hardware driver view'

@@ -22,8 +22,8 @@ The goals are the ``pick_and_place`` section of the parameter file (``waypoints`
 subscribes to the goal topic and reports ``holding`` or ``reached`` (it is active and has joint
 states), then for each waypoint publishes a ``geometry_msgs/msg/PoseStamped`` on
 ``/controller/goal_pose`` and follows the controller's latched ``/controller/status``, as
-:class:`~joint_limits_qp.goal_sequence.GoalSequence` (the ROS-free logic, tested without ROS)
-decides: the next goal once one is ``reached`` for ``settle_time`` s; stop when a goal is not
+:class:`~joint_limits_qp.harness.goal_sequence.GoalSequence` (the ROS-free logic, tested without
+ROS) decides: the next goal once one is ``reached`` for ``settle_time`` s; stop when a goal is not
 accepted (``tracking``) within ``accept_timeout`` s or the controller drops it (``stopping``,
 ``error``); give up a goal not reached within ``goal_timeout`` s (as the simulator does).
 
@@ -50,9 +50,9 @@ from .parameters import (
 )
 from .runner import run_node
 from ..config import Parameter, TASK_PARAMETERS
-from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
-from ..messages import pose_goal_to_dict
-from ..topics import GOAL_TOPIC, STATUS_TOPIC
+from ..harness.goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
+from ..interfaces.messages import pose_goal_to_dict
+from ..interfaces.topics import GOAL_TOPIC, STATUS_TOPIC
 
 NODE_PARAMETERS = {
     'accept_timeout': Parameter('double', ACCEPT_TIMEOUT,
@@ -69,7 +69,7 @@ class PickAndPlaceNode(Node):
 
     Attributes:
         done: a future that gets the list of :class:`GoalOutcome` when the sequence ends.
-        sequence: the :class:`~joint_limits_qp.goal_sequence.GoalSequence`.
+        sequence: the :class:`~joint_limits_qp.harness.goal_sequence.GoalSequence`.
 
     Raises:
         ConfigError: invalid goals (named).

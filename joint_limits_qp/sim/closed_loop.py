@@ -45,9 +45,9 @@ from .latency import Latency, Wire
 from ..config import Waypoint
 from ..control_loop import ControlLoop, diagnostic_level, StepResult
 from ..errors import InvalidParameterError, InvalidStateError
-from ..fake_hardware import FakeHardware
-from ..goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
-from ..state import PoseGoal
+from ..harness.fake_hardware import FakeHardware
+from ..harness.goal_sequence import ACCEPT_TIMEOUT, GoalOutcome, GoalSequence
+from ..interfaces.state import PoseGoal
 from ..streaming import JointPlan, PlanStream, POSITION, TRAJECTORY
 
 
@@ -310,10 +310,10 @@ class Simulator:
         :meth:`run_sequence` with a :class:`GoalSequence` of these goals: a goal not reached
         within ``timeout`` s is given up and the next is sent; one not accepted within
         ``accept_timeout`` s ends the run; one dropped by the loop (``stopping``, ``error``) is
-        sent again once it holds (:data:`~joint_limits_qp.goal_sequence.RESENDS` times).
+        sent again once it holds (:data:`~joint_limits_qp.harness.goal_sequence.RESENDS` times).
 
         Args:
-            goals: :class:`~joint_limits_qp.state.PoseGoal` s, all in one frame (their
+            goals: :class:`~joint_limits_qp.interfaces.state.PoseGoal` s, all in one frame (their
                 ``stamp`` is replaced by the send time).
             timeout: longest wait for one goal, s.
             settle_time: how long the loop must report the goal reached before the next.

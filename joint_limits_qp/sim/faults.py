@@ -73,11 +73,11 @@ from ..cli import add_config_arguments
 from ..config import load_config, load_fake_hardware_config
 from ..control_loop import ControlLoop
 from ..errors import InvalidParameterError
-from ..fake_hardware import FakeHardware, symmetric_limits
+from ..harness.fake_hardware import FakeHardware, symmetric_limits
+from ..harness.metrics import peak_abs_ratio
+from ..interfaces.state import JointStateSample, PoseGoal
 from ..limits import make, METHODS
-from ..metrics import peak_abs_ratio
-from ..model import RobotModel
-from ..state import JointStateSample, PoseGoal
+from ..motion.model import RobotModel
 
 FAULTS_NAME = 'faults.json'
 
@@ -156,7 +156,7 @@ def method_label(name: str, params: Dict[str, float]) -> str:
 
 
 class FaultyLink:
-    """The wires between :class:`~joint_limits_qp.fake_hardware.FakeHardware` and the loop.
+    """The wires between :class:`~joint_limits_qp.harness.fake_hardware.FakeHardware` and the loop.
 
     It stands in for the hardware in the :class:`~joint_limits_qp.sim.closed_loop.Simulator`
     (same ``joint_names``, ``dt``, ``joint_state``, ``command``, ``step``, ``position``,
@@ -258,7 +258,7 @@ class CaseResult:
         passed: the guarantee held (``None`` for methods that do not guarantee it).
         duration_s: simulated time.
         driver_view: the driver's view of the positions the fake hardware applied at its
-            updates (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict`; against the
+            updates (:meth:`~joint_limits_qp.harness.driver_view.DriverView.as_dict`; against the
             velocity and acceleration limits, relative tolerance 1e-6).
         slack_steps: steps whose QP used the slack of a constraint row (``wall_live``,
             ``obstacle_appearing``).
@@ -423,7 +423,7 @@ class FaultScenario:
         config_path: the parameter file (default ``config/ur5e.yaml``).
         overrides: ``KEY=VALUE`` overrides, applied after :data:`DRIVE_OVERRIDES`.
         command_interface: ``position`` or ``trajectory``: what the loop sends the fake
-            hardware (:class:`~joint_limits_qp.fake_hardware.FakeHardware`).
+            hardware (:class:`~joint_limits_qp.harness.fake_hardware.FakeHardware`).
 
     Raises:
         ConfigError: a bad configuration or override.

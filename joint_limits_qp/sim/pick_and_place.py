@@ -30,12 +30,12 @@ Outputs in ``--out DIR``:
   ``q_min``, ``q_max``, ``max_violation_rad``, ``closest_to_upper_rad``,
   ``closest_to_lower_rad``, ``max_abs_velocity``, ``max_abs_acceleration``, ``max_abs_jerk``
   and ``max_jerk_over_limit``, the largest ``|ddq_k - ddq_{k-1}| / dt`` over
-  ``limits.dddq_max``: :func:`~joint_limits_qp.metrics.jerk_summary`), ``goals`` (the
+  ``limits.dddq_max``: :func:`~joint_limits_qp.harness.metrics.jerk_summary`), ``goals`` (the
   tracking error at each goal), ``step_time_us`` and ``qp_solve_time_us`` (``p50``, ``p99``,
   ``max``), and the run's ``path_error`` (largest distance between the reference and the
   commanded tool pose: the tracking cost of the limits and of the regularisation),
-  ``driver_view`` (:meth:`~joint_limits_qp.driver_view.DriverView.as_dict` of the positions the
-  fake hardware applied at its 500 Hz updates, against the task's velocity and acceleration
+  ``driver_view`` (:meth:`~joint_limits_qp.harness.driver_view.DriverView.as_dict` of the positions
+  the fake hardware applied at its 500 Hz updates, against the task's velocity and acceleration
   limits: ``steps_over`` counts updates whose step exceeds ``dq_max dt``, a UR's protective
   stop, ``second_differences_over`` those whose second difference exceeds ``ddq_max dt^2``;
   tolerance ``driver_view.tolerance``), ``limits_enforced``, ``constraints`` (the names of the
@@ -69,7 +69,7 @@ FIGURE_NAME = 'pick_and_place.png'
 SUMMARY_NAME = 'summary.json'
 
 #: Relative tolerance of the driver's view (a ratio counts as over above 1 + it): the default
-#: of :class:`~joint_limits_qp.driver_view.DriverViewMonitor`, far above the rounding.
+#: of :class:`~joint_limits_qp.harness.driver_view.DriverViewMonitor`, far above the rounding.
 DRIVER_VIEW_TOLERANCE = 1e-6
 
 
@@ -123,10 +123,10 @@ def run_pick_and_place(config_path=None, method=None, overrides=(), out=None,
     from ..bag import McapRecorder
     from ..config import load_config, load_fake_hardware_config, load_task_config
     from ..control_loop import ControlLoop
-    from ..fake_hardware import FakeHardware
-    from ..goal_sequence import ACCEPT_TIMEOUT, GoalSequence
+    from ..harness.fake_hardware import FakeHardware
+    from ..harness.goal_sequence import ACCEPT_TIMEOUT, GoalSequence
+    from ..harness.metrics import jerk_summary, joint_summary, percentiles
     from ..limits import make
-    from ..metrics import jerk_summary, joint_summary, percentiles
 
     overrides = list(overrides)
     if method is not None:

@@ -172,7 +172,7 @@ def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float
     """The steps over ``dq_max dt`` between updates, told apart by their fitted sample times.
 
     Every step between two states whose stamps are at most 1.5 periods apart (as
-    :func:`~joint_limits_qp.timing.applied_motion` judges them) with a ratio
+    :func:`~joint_limits_qp.harness.timing.applied_motion` judges them) with a ratio
     ``max_j |q_k - q_(k-1)| / (dq_max dt)`` above ``1 + tolerance`` is fitted
     (:func:`fit_sample_time`, state ``k`` in ``[s_(k-1) + dt - window, max(s_(k-1) + dt, s_k)
     + window]``: the previous state's stamp plus a period, widened up to its own stamp after a

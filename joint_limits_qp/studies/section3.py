@@ -25,8 +25,8 @@ integrated state :math:`(q_{k-1}, \dot q_{k-1})`, the QP (28)
 
 with the reference (29), :math:`\ddot q_r = K (q_d - q_{k-1}) - D \dot q_{k-1}`,
 :math:`K = 5000`, :math:`D = 2 \sqrt{K}` and :math:`q_d = 3 \sin(k\,dt)` (30), is solved with
-proxsuite (:class:`~joint_limits_qp.qp.JointSpaceQP`, one warm-started solver per case), and
-its solution is integrated with (1)-(2) (:func:`~joint_limits_qp.integration.integrate`).
+proxsuite (:class:`~joint_limits_qp.motion.qp.JointSpaceQP`, one warm-started solver per case), and
+its solution is integrated with (1)-(2) (:func:`~joint_limits_qp.motion.integration.integrate`).
 
 :func:`run_case` runs one case and returns its :class:`Trajectory` and metrics;
 :func:`run_study` runs the paper's cases (:data:`CASES`); the command writes
@@ -47,8 +47,8 @@ from typing import Dict, NamedTuple, Optional
 import numpy as np
 
 from ..errors import InvalidParameterError
-from ..integration import extreme_in_step, integrate
 from ..limits import JointLimits, make
+from ..motion.integration import extreme_in_step, integrate
 
 #: The joint of Section 3.
 JOINT = {'q_min': -0.31, 'q_max': 2.09, 'dq_max': 3.14, 'ddq_max': 20.0}
@@ -182,7 +182,7 @@ def run_case(method, params=None, *, duration=DURATION, dt=DT, limits=None,
     columns['q_ref'][1:] = q_ref[1:]
     qp = None
     if solver == 'proxsuite':
-        from ..qp import JointSpaceQP
+        from ..motion.qp import JointSpaceQP
         qp = JointSpaceQP(1)
     state_q = np.zeros(1)
     state_dq = np.zeros(1)

@@ -16,8 +16,8 @@
 
 :class:`GoalSequence` is what the ``pick_and_place`` node does, driven by the controller's
 status and a clock: it waits until the controller is ready (``holding`` or ``reached``), then for
-each waypoint hands out a :class:`~joint_limits_qp.state.PoseGoal` to send and follows the
-status:
+each waypoint hands out a :class:`~joint_limits_qp.interfaces.state.PoseGoal` to send and follows
+the status:
 
 - ``tracking`` means the goal was accepted; without it within ``accept_timeout`` s the goal was
   refused (wrong frame, out of reach, no valid joint state) and the sequence stops (a goal sent
@@ -44,9 +44,9 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional, Sequence, Tuple
 
-from .control_loop import ERROR, HOLDING, REACHED, STOPPING, TRACKING
-from .errors import InvalidParameterError
-from .state import PoseGoal
+from ..control_loop import ERROR, HOLDING, REACHED, STOPPING, TRACKING
+from ..errors import InvalidParameterError
+from ..interfaces.state import PoseGoal
 
 #: The controller's statuses in which it takes a first goal: active, with joint states.
 READY = (HOLDING, REACHED)

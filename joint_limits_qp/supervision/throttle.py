@@ -23,7 +23,7 @@ valid joint state for 0.12 s`` and ``... for 0.14 s`` are one kind). It keeps at
 import math
 import re
 
-from .validation import positive_number
+from ..checks.validation import positive_number
 
 _NUMBERS = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf')
 

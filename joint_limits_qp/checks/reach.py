@@ -39,8 +39,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .errors import InvalidStateError
-from .model import RobotModel
+from ..errors import InvalidStateError
+from ..motion.model import RobotModel
 
 
 class ReachCheck:

@@ -40,8 +40,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InvalidParameterError
 from .validation import positive_number
+from ..errors import InvalidParameterError
 
 
 class StatePlausibility:
@@ -95,7 +95,7 @@ class StatePlausibility:
 
     @classmethod
     def for_model(cls, model, **options) -> 'StatePlausibility':
-        """The checks for a :class:`~joint_limits_qp.model.RobotModel`'s URDF limits."""
+        """The checks for a :class:`~joint_limits_qp.motion.model.RobotModel`'s URDF limits."""
         return cls(model.q_min, model.q_max, model.dq_max, names=model.joint_names, **options)
 
     def reset(self):

@@ -30,7 +30,7 @@ its timer (at the control rate) whether to step now:
 
 import math
 
-from .errors import InvalidParameterError
+from ..errors import InvalidParameterError
 
 #: The values of ``step_trigger``.
 JOINT_STATE = 'joint_state'

@@ -68,8 +68,8 @@ from typing import NamedTuple, Optional
 import numpy as np
 import pinocchio as pin
 
-from .errors import InvalidParameterError
-from .validation import positive_number
+from ..checks.validation import positive_number
+from ..errors import InvalidParameterError
 
 #: Peak speed of a rest-to-rest quintic, as a multiple of the mean speed ``h / T``.
 QUINTIC_PEAK = 15.0 / 8.0

@@ -16,7 +16,7 @@
 
 import math
 
-from .errors import InvalidParameterError
+from ..errors import InvalidParameterError
 
 
 def positive_number(name, value, minimum=0.0, inclusive=False) -> float:

@@ -31,8 +31,13 @@ timeout, as missing ones do.
 import math
 from typing import Optional
 
-from .errors import InvalidParameterError
-from .validation import positive_number
+from ..checks.validation import positive_number
+from ..errors import InvalidParameterError
+
+#: Why a state is refused while the clock reads zero: ROS time before the first ``/clock``
+#: message with ``use_sim_time`` (a bag played with ``--clock`` starts both at once, and the
+#: first joint states may come first). Not the state's fault: counted apart by the node.
+CLOCK_NOT_STARTED = 'the clock has not started (use_sim_time and no /clock yet)'
 
 
 class StampAge:
@@ -63,6 +68,8 @@ class StampAge:
         """
         if not math.isfinite(stamp) or stamp <= 0.0:
             return f'unstamped (header.stamp {stamp!r})'
+        if now <= 0.0:
+            return CLOCK_NOT_STARTED
         age = now - stamp
         if age > self.timeout + self.tolerance:
             return (f'stamped {age:.3g} s ago (more than state.timeout {self.timeout:g} s + '
@@ -74,4 +81,4 @@ class StampAge:
         return None
 
 
-__all__ = ['StampAge']
+__all__ = ['CLOCK_NOT_STARTED', 'StampAge']

@@ -57,8 +57,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
-from .validation import positive_number
+from ..checks.validation import positive_number
+from ..errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
 
 
 def _limit(value, what: str, n: Optional[int]) -> np.ndarray:
@@ -370,7 +370,7 @@ def ratios(q: np.ndarray, dq_max, ddq_max, dt: float):
     ``|q_k - q_(k-1)| / (dq_max dt)``, ``(k - 1, n)``, and ``|q_k - 2 q_(k-1) + q_(k-2)| /
     (ddq_max dt^2)``, ``(k - 2, n)``, for ``(k, n)`` positions; a difference with a non-finite
     position in it is 0 (counted apart by :func:`driver_view`). The one place these ratios are
-    computed (:func:`joint_limits_qp.timing.applied_motion` judges with them too).
+    computed (:func:`joint_limits_qp.harness.timing.applied_motion` judges with them too).
     """
     n = q.shape[1]
     step_scale = np.broadcast_to(_limit(dq_max, 'dq_max', n) * dt, (n,))

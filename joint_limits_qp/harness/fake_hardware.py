@@ -87,8 +87,8 @@ stamps a state with the update that read it. The latency is the sensor's and, as
 driver, does not show in the stamp.
 
 The driver's view. With ``dq_max`` and ``ddq_max`` given (``from_config`` passes the enforced
-limits), a :class:`~joint_limits_qp.driver_view.DriverViewMonitor` watches every position the
-hardware applied, the initial one included (the position interface holds it at activation):
+limits), a :class:`~joint_limits_qp.harness.driver_view.DriverViewMonitor` watches every position
+the hardware applied, the initial one included (the position interface holds it at activation):
 :attr:`FakeHardware.driver_view` counts the updates whose step exceeds ``dq_max dt`` (a UR's
 protective stop) and whose second difference exceeds ``ddq_max dt^2``.
 """
@@ -100,9 +100,9 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from .driver_view import DriverView, DriverViewMonitor
-from .errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
-from .state import JointStateSample
-from .streaming import COMMAND_INTERFACES, hermite, JointPlan, POSITION, TRAJECTORY
+from ..errors import InvalidLimitsError, InvalidParameterError, InvalidStateError
+from ..interfaces.state import JointStateSample
+from ..streaming import COMMAND_INTERFACES, hermite, JointPlan, POSITION, TRAJECTORY
 
 NON_FINITE_POLICIES = ('drop', 'deactivate')
 

@@ -23,7 +23,7 @@ Both problems have the form
 
 - joint space, (28) with the reference (29): ``H = I``, ``g = -ddq_r``;
 - Cartesian, (31) with the reference (32): ``H = J^T J + R``, ``g = -J^T (ddx_r - dJ dq)``,
-  where ``R`` is a small regularisation (see :mod:`joint_limits_qp.cartesian`).
+  where ``R`` is a small regularisation (see :mod:`joint_limits_qp.motion.cartesian`).
 
 One :class:`BoxQP` holds one proxsuite dense solver with box constraints for the whole run, and
 warm-starts each solve from the previous solution.
@@ -47,7 +47,7 @@ from typing import Optional
 import numpy as np
 import proxsuite
 
-from .errors import InvalidParameterError
+from ..errors import InvalidParameterError
 
 
 @dataclass(frozen=True)

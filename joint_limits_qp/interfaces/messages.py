@@ -21,8 +21,8 @@ names). Writing (``*_to_dict``) builds plain dicts that mcap_ros2's CDR encoder 
 
 The types:
 
-- ``sensor_msgs/msg/JointState`` <-> :class:`~joint_limits_qp.state.JointStateSample`;
-- ``geometry_msgs/msg/PoseStamped`` <-> :class:`~joint_limits_qp.state.PoseGoal`;
+- ``sensor_msgs/msg/JointState`` <-> :class:`~joint_limits_qp.interfaces.state.JointStateSample`;
+- ``geometry_msgs/msg/PoseStamped`` <-> :class:`~joint_limits_qp.interfaces.state.PoseGoal`;
 - ``std_msgs/msg/Float64MultiArray``: the position command (empty layout, as the
   forward_position_controller expects) and the acceleration bounds (a 2 x n layout);
 - ``diagnostic_msgs/msg/DiagnosticArray``: the controller's diagnostics as key-values;
@@ -31,8 +31,8 @@ The types:
   ``time_from_start`` of each point counts from it; positions and velocities, no
   accelerations).
 
-:class:`~joint_limits_qp.state.JointOrder` (imported here too, for the callers that take it from
-here) puts a joint state, whatever its order, into the controller's joint order.
+:class:`~joint_limits_qp.interfaces.state.JointOrder` (imported here too, for the callers that take
+it from here) puts a joint state, whatever its order, into the controller's joint order.
 """
 
 import math
@@ -40,9 +40,9 @@ from typing import Dict, Iterable, Tuple
 
 import numpy as np
 
-from .errors import InvalidParameterError, InvalidStateError
 from .state import goal_values, JointOrder, JointStateSample, PoseGoal
-from .streaming.plan import JointPlan
+from ..errors import InvalidParameterError, InvalidStateError
+from ..streaming.plan import JointPlan
 
 #: Largest ``sec`` of ``builtin_interfaces/Time`` (int32; mcap_ros2 encodes it as uint32, so
 #: negative stamps are refused rather than written wrongly).
@@ -92,8 +92,8 @@ def joint_state_from_msg(msg) -> JointStateSample:
     The stamp is ``header.stamp`` in seconds; positions and velocities become float arrays (a
     copy: the sample must not change when the message object is reused); an empty velocity
     array (allowed by the message) becomes ``None``; ``effort`` is ignored. Values are not
-    checked for finiteness here: :meth:`~joint_limits_qp.state.JointOrder.order` checks the joints
-    it uses.
+    checked for finiteness here: :meth:`~joint_limits_qp.interfaces.state.JointOrder.order` checks
+    the joints it uses.
 
     Raises:
         InvalidStateError: not a JointState (a field missing), no names, or a position/velocity
@@ -368,8 +368,8 @@ def _text(value) -> str:
     return str(value)
 
 
-#: JointOrder lives in :mod:`joint_limits_qp.state`; it is exported here too for the callers
-#: that take it with the conversions.
+#: JointOrder lives in :mod:`joint_limits_qp.interfaces.state`; it is exported here too for the
+#: callers that take it with the conversions.
 __all__ = ['bounds_from_msg', 'bounds_to_dict', 'command_from_msg', 'command_to_dict',
            'DIAGNOSTIC_LEVELS', 'diagnostics_from_msg', 'diagnostics_to_dict',
            'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'plan_from_trajectory_msg',

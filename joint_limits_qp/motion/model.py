@@ -41,7 +41,7 @@ from typing import NamedTuple, Optional, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .errors import InvalidParameterError, InvalidStateError
+from ..errors import InvalidParameterError, InvalidStateError
 
 #: The UR driver's joint order (the command array's order).
 UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
@@ -52,7 +52,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 def package_file(folder: str, name: str) -> Path:
     """``FOLDER/NAME`` of the package: next to it in a source tree, else in its ament share."""
-    source = Path(__file__).resolve().parents[1] / folder / name
+    source = Path(__file__).resolve().parents[2] / folder / name
     if source.is_file():
         return source
     try:

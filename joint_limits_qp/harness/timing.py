@@ -26,7 +26,7 @@ from typing import Dict, NamedTuple, Optional
 import numpy as np
 
 from .driver_view import ratios
-from .errors import InvalidParameterError
+from ..errors import InvalidParameterError
 
 
 class TimingSummary(NamedTuple):
@@ -278,11 +278,12 @@ def applied_motion(positions, dq_max, ddq_max, dt: float, stamps=None,
 
     For each update ``k`` the step ratio ``max_j |q_k - q_(k-1)| / (dq_max dt)`` and the
     second-difference ratio ``max_j |q_k - 2 q_(k-1) + q_(k-2)| / (ddq_max dt^2)``
-    (:func:`joint_limits_qp.driver_view.ratios`; the nominal ``dt``: the hardware applies a
+    (:func:`joint_limits_qp.harness.driver_view.ratios`; the nominal ``dt``: the hardware applies a
     position per update whatever the jitter). A step ratio above 1 is a velocity the UR's
     controller refuses (a protective stop); a second-difference ratio above 1 an acceleration
-    beyond the limit. Where :func:`~joint_limits_qp.driver_view.driver_view` judges a complete
-    run, this leaves out the differences across lost updates (``stamps``) and counts holds.
+    beyond the limit. Where :func:`~joint_limits_qp.harness.driver_view.driver_view` judges a
+    complete run, this leaves out the differences across lost updates (``stamps``) and counts
+    holds.
 
     Args:
         positions: ``(k, n)`` applied positions, rad, in the limits' joint order.

@@ -14,9 +14,10 @@
 
 """The plain data that flows between the parts: measured joint states and pose goals.
 
-These are what the message conversions (:mod:`joint_limits_qp.messages`) produce from ROS 2
-messages, live or read from a bag, and what :class:`~joint_limits_qp.control_loop.ControlLoop`
-consumes; the simulator builds them directly. Times are seconds (float) on one clock.
+These are what the message conversions (:mod:`joint_limits_qp.interfaces.messages`) produce from
+ROS 2 messages, live or read from a bag, and what
+:class:`~joint_limits_qp.control_loop.ControlLoop` consumes; the simulator builds them directly.
+Times are seconds (float) on one clock.
 
 Beside them, the two checks every consumer of these types shares: :class:`JointOrder` puts a
 joint state, whatever its order, into the controller's joint order (the UR driver publishes
@@ -30,7 +31,7 @@ from typing import Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import InvalidParameterError, InvalidStateError
+from ..errors import InvalidParameterError, InvalidStateError
 
 #: A quaternion of a smaller norm has no orientation.
 MIN_QUATERNION_NORM = 1e-6

@@ -34,7 +34,7 @@ rotation error ``\log_3(R_d R^T)`` (pinocchio), the axis-angle of the quaternion
 writes (31) with ``+\dot J\dot q`` inside the norm: ``\ddot x = J\ddot q + \dot J\dot q`` is
 asked to equal ``\ddot x_r``. Default gains are the paper's, ``K = 10 I``, ``D = 2\sqrt{K}``.
 
-As a box QP (:class:`~joint_limits_qp.qp.BoxQP`, proxsuite, warm-started):
+As a box QP (:class:`~joint_limits_qp.motion.qp.BoxQP`, proxsuite, warm-started):
 
 .. math::
 
@@ -70,11 +70,11 @@ from typing import NamedTuple, Sequence, Tuple
 import numpy as np
 import pinocchio as pin
 
-from .constraints import Constraint
-from .errors import InvalidParameterError
 from .model import RobotModel, TaskKinematics
 from .qp import BoxQP, QPSolution, RowQP, SLACK_TOLERANCE
 from .trajectory import TrajectoryPoint
+from ..constraints import Constraint
+from ..errors import InvalidParameterError
 
 try:
     # np.linalg.det's own LAPACK kernel without its ~2 us of argument checks and type
@@ -234,15 +234,15 @@ def pose_error(desired: pin.SE3, actual: pin.SE3) -> np.ndarray:
 
 
 class CartesianController:
-    r"""Eq. (31) with the reference (32) for a :class:`~joint_limits_qp.model.RobotModel`.
+    r"""Eq. (31) with the reference (32) for a :class:`~joint_limits_qp.motion.model.RobotModel`.
 
     Args:
         model: the robot.
         gains: ``K`` and ``D`` of (32).
         regularisation: ``\lambda^2``, the joint damping task and the task weights.
         constraints: :class:`~joint_limits_qp.constraints.Constraint` objects whose rows join
-            the QP (:class:`~joint_limits_qp.qp.RowQP`); none: the box QP.
-        **solver_options: :class:`~joint_limits_qp.qp.BoxQP`'s options (``eps_abs``, ...).
+            the QP (:class:`~joint_limits_qp.motion.qp.RowQP`); none: the box QP.
+        **solver_options: :class:`~joint_limits_qp.motion.qp.BoxQP`'s options (``eps_abs``, ...).
             The iteration caps default to :data:`MAX_ITER` outer and :data:`MAX_ITER_IN` inner
             iterations: at most 110 per solve, ~0.5 ms at worst, where the UR5e's solves take
             1-7 (``sim pick-and-place``, every method); with rows, a first attempt with hard

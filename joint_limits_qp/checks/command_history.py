@@ -41,8 +41,8 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InvalidParameterError
 from .validation import positive_number
+from ..errors import InvalidParameterError
 
 
 class CommandHistory:
