@@ -20,7 +20,7 @@ from joint_limits_qp.config import (
     load_config,
     update_config,
 )
-from joint_limits_qp.config_updates import apply_to_loop
+from joint_limits_qp.config.apply import apply_to_loop
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError
 import numpy as np

@@ -16,8 +16,8 @@
 
 from joint_limits_qp.checks.command_history import CommandHistory
 from joint_limits_qp.checks.validation import positive_number
-from joint_limits_qp.config import ConfigError, load_config
-from joint_limits_qp.errors import InvalidParameterError
+from joint_limits_qp.config import load_config
+from joint_limits_qp.errors import ConfigError, InvalidParameterError
 from joint_limits_qp.limits import JointLimits, make
 from joint_limits_qp.motion.trajectory import SplineParameters
 import numpy as np

@@ -21,7 +21,7 @@ across a swap of the walls is checked against the joint limits and for continuit
 import math
 
 from joint_limits_qp.config import config_from_parameters, load_config, update_config
-from joint_limits_qp.config_updates import apply_to_loop, check_walls_at_state
+from joint_limits_qp.config.apply import apply_to_loop, check_walls_at_state
 from joint_limits_qp.constraints import TorqueLimits, VirtualWall
 from joint_limits_qp.control_loop import ControlLoop
 from joint_limits_qp.errors import ConfigError

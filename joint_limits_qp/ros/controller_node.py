@@ -167,7 +167,7 @@ from ..config import (
     update_config,
     wall_parameters,
 )
-from ..config_updates import apply_to_loop, check_walls_at_state
+from ..config.apply import apply_to_loop, check_walls_at_state
 from ..control_loop import ControlLoop, diagnostic_level, ERROR, StepResult, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..harness.timing import TimingStats

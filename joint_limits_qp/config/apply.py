@@ -29,9 +29,9 @@ the reason (docs/walls.md, "Walls changed at run time").
 
 from typing import FrozenSet, List
 
-from .config import ControllerConfig
-from .errors import ConfigError
-from .limits import METHODS
+from .controller import ControllerConfig
+from ..errors import ConfigError
+from ..limits import METHODS
 
 
 def changed_keys(old: ControllerConfig, new: ControllerConfig) -> FrozenSet[str]:
@@ -75,7 +75,7 @@ def constraints_with_walls(loop, walls) -> List:
     The other constraints (torque limits, collision distances) are kept as they are; the walls
     come first, as :meth:`~joint_limits_qp.control_loop.ControlLoop.from_config` orders them.
     """
-    from .constraints import VirtualWall
+    from ..constraints import VirtualWall
 
     kept = [c for c in loop.constraints if not isinstance(c, VirtualWall)]
     return [spec.build(loop.model, loop.dt) for spec in walls] + kept
