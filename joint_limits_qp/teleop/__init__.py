@@ -12,20 +12,23 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Teleoperation inputs (ROS-free): streamed twists, and the reference they drive.
+"""Teleoperation inputs (ROS-free): streamed twists and joint jogs, and the references they drive.
 
 :mod:`.twist` (:class:`TwistCommand` and :class:`TwistReference`: a Cartesian reference with
-the interface of :class:`~joint_limits_qp.trajectory.CartesianReference`), :mod:`.commands`
-(the refusals with their reasons, their counts and the stamp rules). Like MoveIt Servo's
-inputs: each command replaces the previous one, and a stream that stops ramps the reference to
-rest.
+the interface of :class:`~joint_limits_qp.trajectory.CartesianReference`), :mod:`.jog`
+(:class:`JointJogCommand` and :class:`JointJogReference`: a joint-space reference that stops
+before the position limits), :mod:`.commands` (the refusals with their reasons, their counts
+and the stamp rules both share). Like MoveIt Servo's inputs: each command replaces the
+previous one, and a stream that stops ramps the reference to rest.
 
-The twist names are imported from :mod:`.twist` (pinocchio) on first use.
+Jogging needs only numpy; the twist names are imported from :mod:`.twist` (pinocchio) on
+first use, so that ``joint_limits_qp.teleop.jog`` imports without pinocchio.
 """
 
 import importlib
 
 from .commands import CommandCounts, CommandRefused, REASONS
+from .jog import JogParameters, JointJogCommand, JointJogReference, JointReference
 
 _TWIST_NAMES = ('BASE', 'FRAMES', 'TOOL', 'TwistCommand', 'TwistParameters', 'TwistReference')
 
@@ -36,5 +39,6 @@ def __getattr__(name):
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
-__all__ = ['BASE', 'CommandCounts', 'CommandRefused', 'FRAMES', 'REASONS', 'TOOL',
+__all__ = ['BASE', 'CommandCounts', 'CommandRefused', 'FRAMES', 'JogParameters',
+           'JointJogCommand', 'JointJogReference', 'JointReference', 'REASONS', 'TOOL',
            'TwistCommand', 'TwistParameters', 'TwistReference']
