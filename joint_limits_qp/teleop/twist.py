@@ -86,6 +86,8 @@ ROTATION_TOLERANCE = 1e-6
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
+#: Twist differences up to this (m/s, rad/s) are rounding: the command counts as reached.
+_REACHED = 1e-14
 
 
 @dataclass(frozen=True)
@@ -475,6 +477,11 @@ class TwistReference:
         dw = angular - self._w
         nv = _norm3(dv)
         nw = _norm3(dw)
+        # A difference of rounding size (a tool-frame command rotated again) is no ramp.
+        if nv <= _REACHED:
+            self._v, dv, nv = linear.copy(), None, 0.0
+        if nw <= _REACHED:
+            self._w, dw, nw = angular.copy(), None, 0.0
         tv = nv / parameters.max_linear_acceleration
         tw = nw / parameters.max_angular_acceleration
         a = dv * (parameters.max_linear_acceleration / nv) if nv > 0.0 else None
