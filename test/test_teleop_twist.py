@@ -19,13 +19,13 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from joint_limits_qp.errors import InvalidParameterError, InvalidStateError
+from joint_limits_qp.motion.trajectory import GoalSpline, SplineParameters, TrajectoryPoint
 from joint_limits_qp.teleop import CommandRefused, REASONS
 from joint_limits_qp.teleop.twist import (
     TwistCommand,
     TwistParameters,
     TwistReference,
 )
-from joint_limits_qp.trajectory import GoalSpline, SplineParameters, TrajectoryPoint
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -15,7 +15,7 @@
 """Teleoperation inputs (ROS-free): streamed twists and joint jogs, and the references they drive.
 
 :mod:`.twist` (:class:`TwistCommand` and :class:`TwistReference`: a Cartesian reference with
-the interface of :class:`~joint_limits_qp.trajectory.CartesianReference`), :mod:`.jog`
+the interface of :class:`~joint_limits_qp.motion.trajectory.CartesianReference`), :mod:`.jog`
 (:class:`JointJogCommand` and :class:`JointJogReference`: a joint-space reference that stops
 before the position limits), :mod:`.commands` (the refusals with their reasons, their counts
 and the stamp rules both share). Like MoveIt Servo's inputs: each command replaces the

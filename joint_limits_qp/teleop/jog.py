@@ -70,10 +70,10 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from .commands import check_stamp, CommandCounts, CommandRefused, finite_stamp
+from ..checks.validation import positive_number
 from ..errors import InvalidParameterError, InvalidStateError
+from ..interfaces.state import JointOrder
 from ..limits.base import JointLimits
-from ..state import JointOrder
-from ..validation import positive_number
 
 VELOCITY = 'velocity'
 DISPLACEMENT = 'displacement'

@@ -17,9 +17,9 @@ r"""Twist teleoperation: streamed Cartesian velocity commands and the reference 
 A :class:`TwistCommand` is one streamed command (MoveIt Servo's ``TwistStamped``): a linear
 velocity of the tool point (m/s) and an angular velocity (rad/s), in the base frame or in the
 tool frame. A :class:`TwistReference` turns the stream into the reference the Cartesian QP
-tracks, with the interface of :class:`~joint_limits_qp.trajectory.CartesianReference`
+tracks, with the interface of :class:`~joint_limits_qp.motion.trajectory.CartesianReference`
 (:meth:`~TwistReference.sample` returns a
-:class:`~joint_limits_qp.trajectory.TrajectoryPoint`).
+:class:`~joint_limits_qp.motion.trajectory.TrajectoryPoint`).
 
 The reference twist :math:`\nu = [v; \omega]` is world-aligned, as in ``TrajectoryPoint``:
 :math:`v = \dot p` is the velocity of the tool point and :math:`\omega` the angular velocity,
@@ -72,9 +72,9 @@ import numpy as np
 import pinocchio as pin
 
 from .commands import check_stamp, CommandCounts, CommandRefused, finite_stamp
+from ..checks.validation import positive_number
 from ..errors import InvalidParameterError, InvalidStateError
-from ..trajectory import TrajectoryPoint
-from ..validation import positive_number
+from ..motion.trajectory import TrajectoryPoint
 
 #: The frames a twist command may be expressed in: the controller's base frame, or the tool's.
 BASE = 'base'
@@ -256,7 +256,7 @@ def _twist6(what, value, error=InvalidStateError) -> np.ndarray:
 class TwistReference:
     """The reference the controller tracks under twist teleoperation (see the module).
 
-    The interface of :class:`~joint_limits_qp.trajectory.CartesianReference` where it makes
+    The interface of :class:`~joint_limits_qp.motion.trajectory.CartesianReference` where it makes
     sense: :meth:`sample`, :meth:`hold`, :meth:`restart`, :meth:`finished`, :attr:`goal`
     (always ``None``) and :meth:`set_parameters`; commands arrive with :meth:`command`, and
     :meth:`take_over` continues from another reference's state.
