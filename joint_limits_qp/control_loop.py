@@ -101,7 +101,10 @@ from .motion.cartesian import CartesianController, CartesianGains, Regularisatio
 from .motion.integration import integrate
 from .motion.model import RobotModel
 from .motion.qp import QPSolution
-from .motion.trajectory import CartesianReference, SplineParameters
+from .motion.trajectory import SplineParameters
+from .teleop.commands import CommandRefused
+from .teleop.selector import ReferenceSelector, TWIST
+from .teleop.twist import TwistCommand, TwistParameters
 
 #: Status values of :class:`StepResult`.
 WAITING = 'waiting'      # no valid joint state yet: no command
@@ -111,6 +114,7 @@ REACHED = 'reached'      # the latest goal was reached; holding it
 STOPPING = 'stopping'    # joint states timed out: coming to rest
 ERROR = 'error'          # the joint state this step was unusable: coming to rest
 RESYNCHRONISING = 'resynchronising'  # the command converges to a disagreeing measurement
+TELEOP_TWIST = 'teleop_twist'  # following a twist stream (until it is at rest)
 
 
 def diagnostic_level(status: str) -> int:
@@ -122,7 +126,7 @@ def diagnostic_level(status: str) -> int:
     return _LEVELS.get(status, 1)
 
 
-_LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, ERROR: 2}
+_LEVELS = {HOLDING: 0, TRACKING: 0, REACHED: 0, TELEOP_TWIST: 0, ERROR: 2}
 
 #: Gain (1/s) of the convergence to the measurement after a real disagreement, near it.
 CONVERGENCE_GAIN = 10.0
@@ -138,8 +142,8 @@ class StepResult(NamedTuple):
 
     Attributes:
         t: the step's time, s.
-        status: one of ``waiting``, ``holding``, ``tracking``, ``reached``, ``stopping``,
-            ``error``.
+        status: one of ``waiting``, ``holding``, ``tracking``, ``reached``,
+            ``teleop_twist``, ``stopping``, ``resynchronising``, ``error``.
         command: position command ``q_cmd`` (rad), ``None`` while ``waiting``.
         velocity: commanded velocity ``dq_cmd`` after the step.
         acceleration: the step's acceleration ``ddq``.
@@ -221,6 +225,9 @@ class ControlLoop:
         constraints: constraints whose rows join the Cartesian QP
             (:mod:`joint_limits_qp.constraints`, e.g. virtual walls), built for this ``model``
             and ``dt``.
+        twist: the limits of twist streams
+            (:class:`~joint_limits_qp.teleop.twist.TwistParameters`: speeds, the reference's
+            accelerations, the command timeout).
 
     Raises:
         InvalidParameterError, InvalidLimitsError: an invalid argument (named).
@@ -234,7 +241,7 @@ class ControlLoop:
                  orientation_tolerance: float = 1e-2, resync_threshold: float = 0.05,
                  joint_state_timeout: float = 0.1, resync_samples: int = 3,
                  resync_lag: float = 0.05, plausibility: Optional[StatePlausibility] = None,
-                 constraints: Sequence = ()):
+                 constraints: Sequence = (), twist: Optional[TwistParameters] = None):
         if limits.n != model.n:
             raise InvalidParameterError(f'{limits.n} joint limits for a {model.n}-joint model')
         if limits.names is not None and tuple(limits.names) != model.joint_names:
@@ -251,6 +258,9 @@ class ControlLoop:
         self._controller = CartesianController(model, gains, regularisation, constraints)
         self._bounds = make(method, limits, self.dt, **(method_params or {}))
         self.spline = spline if spline is not None else SplineParameters()
+        if twist is not None and not isinstance(twist, TwistParameters):
+            raise InvalidParameterError(f'twist must be TwistParameters, got {twist!r}')
+        self.twist = twist if twist is not None else TwistParameters()
         self.position_tolerance = positive_number('position_tolerance', position_tolerance)
         self.orientation_tolerance = positive_number('orientation_tolerance',
                                                      orientation_tolerance)
@@ -280,7 +290,7 @@ class ControlLoop:
         self._ddq = None
         self._converging: Optional[np.ndarray] = None   # the measurement being converged to
         self._goal_values = None   # (position, quaternion) of the goal last accepted
-        self._reference: Optional[CartesianReference] = None
+        self._reference: Optional[ReferenceSelector] = None
         self._last_valid = -math.inf
         self._t_last = -math.inf
         self.goal_active = False
@@ -298,6 +308,9 @@ class ControlLoop:
         self.late_steps = 0
         #: Steps whose QP used the slack of a constraint row (the joint bounds won).
         self.slack_steps = 0
+        #: Twist commands taken and refused (too fast, stamps, no valid joint state).
+        self.twists_accepted = 0
+        self.twists_refused = 0
         #: Rows whose slack was used, summed over the steps.
         self.slack_rows = 0
 
@@ -464,7 +477,7 @@ class ControlLoop:
         self._dq = self._measured_velocity(dq)
         self._ddq = np.zeros(self.n)
         self._history.clear()
-        self._reference = CartesianReference(self.model.pose(self._q), self.spline, t)
+        self._reference = ReferenceSelector(self.model.pose(self._q), self.spline, self.twist, t)
 
     def _measurement(self, t, measured, warnings):
         """``(q, dq, error)`` of a joint state: ordered, finite and plausible, or refused."""
@@ -577,13 +590,18 @@ class ControlLoop:
         return fallback
 
     def step(self, t: float, measured: Optional[JointStateSample] = None,
-             goal: Optional[PoseGoal] = None) -> StepResult:
+             goal: Optional[PoseGoal] = None,
+             twist: Optional[TwistCommand] = None) -> StepResult:
         """One control step at time ``t`` (s): see the module's description.
 
         Args:
             t: the loop's time, s (monotonic; the clock of the joint states' stamps).
             measured: the latest joint state, or ``None`` when no new one arrived.
             goal: a new goal, or ``None``.
+            twist: a new twist command (:class:`~joint_limits_qp.teleop.twist.TwistCommand`),
+                or ``None``: the twist reference takes over from the active reference, until
+                a goal takes over from it (with both in one step the twist, taken second,
+                wins). Status ``teleop_twist`` while it moves.
 
         Returns:
             The :class:`StepResult`; ``command`` is ``None`` until a valid joint state arrived.
@@ -625,6 +643,8 @@ class ControlLoop:
 
         if goal is not None:
             self._accept_goal(t, goal, error_status, warnings)
+        if twist is not None:
+            self._accept_twist(t, twist, error_status, warnings)
 
         q, dq = self._q, self._dq
         lower, upper, fallback = self._safe_bounds(q, dq, warnings)
@@ -650,7 +670,7 @@ class ControlLoop:
                                         kinematics.jacobian.dot(self._dq))
                 warnings.append('the command has converged to the measurement')
             return self._finish(t, RESYNCHRONISING if self._converging is not None else (
-                self._status()), start, warnings, lower, upper, fallback, late=late,
+                self._status(t)), start, warnings, lower, upper, fallback, late=late,
                 resynchronised=resynchronised)
 
         solution = None
@@ -687,11 +707,18 @@ class ControlLoop:
                     values['slack_used'] = solution.slack_used
                     warnings.append('constraint rows not met, the joint bounds win: ' + ', '.join(
                         f'{label} (slack {slack:.3g})' for label, slack in solution.used_slacks()))
-        return self._finish(t, self._status(), start, warnings, lower, upper, fallback,
+        return self._finish(t, self._status(t), start, warnings, lower, upper, fallback,
                             late=late, resynchronised=resynchronised, **values)
 
-    def _status(self):
-        return TRACKING if self.goal_active else REACHED if self.goal_reached else HOLDING
+    def _status(self, t):
+        if self.goal_active:
+            return TRACKING
+        if self.goal_reached:
+            return REACHED
+        reference = self._reference
+        if reference is not None and reference.source == TWIST and not reference.finished(t):
+            return TELEOP_TWIST
+        return HOLDING
 
     def _finish(self, t, status, start, warnings, lower, upper, fallback, **values):
         if fallback:
@@ -728,6 +755,30 @@ class ControlLoop:
         self.goal_active = True
         self.goal_reached = False
         self.goals_accepted += 1
+
+    def _accept_twist(self, t, twist, error_status, warnings):
+        if error_status is not None:
+            self.twists_refused += 1
+            warnings.append('twist ignored: the joint state is not valid')
+            return
+        try:
+            self._reference.command_twist(t, twist)
+        except CommandRefused as exc:
+            self.twists_refused += 1
+            warnings.append(f'twist refused: {exc}')
+            return
+        self.goal_active = False
+        self.goal_reached = False
+        self._goal_values = None
+        self.twists_accepted += 1
+
+    def set_twist_parameters(self, twist: TwistParameters):
+        """New limits of twist streams, from the next step on."""
+        if not isinstance(twist, TwistParameters):
+            raise InvalidParameterError(f'twist must be TwistParameters, got {twist!r}')
+        self.twist = twist
+        if self._reference is not None:
+            self._reference.set_twist_parameters(twist)
 
     def brake(self, t: float, reason: str) -> StepResult:
         """A braking step from the commanded state, for a caller whose step failed.
@@ -801,5 +852,5 @@ class ControlLoop:
         return self._goal_error(self.model.pose(q))
 
 
-__all__ = ['ControlLoop', 'ERROR', 'HOLDING', 'REACHED', 'STOPPING', 'StepResult', 'TRACKING',
-           'WAITING', 'goal_pose']
+__all__ = ['ControlLoop', 'ERROR', 'HOLDING', 'REACHED', 'STOPPING', 'StepResult',
+           'TELEOP_TWIST', 'TRACKING', 'WAITING', 'goal_pose']

@@ -326,9 +326,13 @@ class CartesianReference:
         """The pose of the latest goal, or ``None`` while holding."""
         return None if self.spline is None else self.spline.goal
 
-    def set_goal(self, t, goal: pin.SE3) -> GoalSpline:
-        """Start a spline at ``t`` from the reference at ``t`` to ``goal``; replaces any other."""
-        current = self.sample(t)
+    def set_goal(self, t, goal: pin.SE3, start: Optional[TrajectoryPoint] = None) -> GoalSpline:
+        """Start a spline at ``t`` to ``goal``; replaces any other.
+
+        It starts from the reference at ``t``, or from ``start`` (another reference's state
+        at ``t``, e.g. a twist stream's: pose, twist and acceleration carry over).
+        """
+        current = self.sample(t) if start is None else start
         self.spline = GoalSpline(t, current.pose, current.twist, current.acceleration, goal,
                                  self.parameters)
         self.t_goal = float(t)
