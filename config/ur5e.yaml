@@ -90,6 +90,14 @@ controller:
     trajectory.linear_speed: 0.25
     trajectory.angular_speed: 0.5
     trajectory.min_duration: 1.0
+    # Twist streams on ~/twist_cmd (docs/teleop.md): commands faster than these are refused;
+    # the reference ramps to the command within the accelerations; a command older than the
+    # timeout (by its stamp, or since it came) ramps the reference to rest.
+    twist.max_linear_speed: 0.5
+    twist.max_angular_speed: 1.0
+    twist.max_linear_acceleration: 1.0
+    twist.max_angular_acceleration: 2.0
+    twist.timeout: 0.1
     # A goal counts as reached once its spline has ended and the tool is this close.
     goal.position_tolerance: 0.001
     goal.orientation_tolerance: 0.01

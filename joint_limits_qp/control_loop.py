@@ -343,6 +343,7 @@ class ControlLoop:
         return cls(model, config.limits, config.dt, method=config.method,
                    method_params=config.params_for(), gains=config.gains,
                    regularisation=config.regularisation, spline=config.spline,
+                   twist=getattr(config, 'twist', None),
                    position_tolerance=config.position_tolerance,
                    orientation_tolerance=config.orientation_tolerance,
                    resync_threshold=config.resync_threshold,

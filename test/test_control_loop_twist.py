@@ -192,3 +192,23 @@ def test_twist_limits_can_be_changed_and_are_validated(model):
     assert any('twist refused' in w for w in result.warnings)
     with pytest.raises(Exception, match='TwistParameters'):
         loop.set_twist_parameters({'max_linear_speed': 1.0})
+
+
+def test_the_twist_limits_come_from_the_configuration_and_change_at_run_time(model):
+    from joint_limits_qp.config import load_config, update_config
+    from joint_limits_qp.config.apply import apply_to_loop
+    from joint_limits_qp.errors import ConfigError
+
+    config = load_config(overrides=['twist.max_linear_speed=0.05', 'twist.timeout=0.2'])
+    assert config.twist.max_linear_speed == 0.05 and config.twist.timeout == 0.2
+    loop = ControlLoop.from_config(config, model=model)
+    run = Run(loop)
+    run.idle(0.02)
+    result = run.step(twist=TwistCommand(run.t, (0.08, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    assert any('0.05' in w for w in result.warnings), result.warnings
+    new = update_config(config, {'twist.max_linear_speed': 0.1})
+    assert 'twist.max_linear_speed' in apply_to_loop(loop, config, new)
+    result = run.step(twist=TwistCommand(run.t, (0.08, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    assert not result.warnings and result.status == 'teleop_twist'
+    with pytest.raises(ConfigError, match='twist.timeout'):
+        load_config(overrides=['twist.timeout=0.0'])

@@ -97,6 +97,24 @@ def test_a_dropped_goal_is_sent_again_once_the_controller_holds_again(status):
     assert seq.outcomes[0].reached and goal is not None          # the next waypoint
 
 
+def test_holding_after_the_goal_was_accepted_is_a_drop_even_when_the_stopping_was_missed():
+    # A status subscriber on a loaded machine may see tracking -> holding only (the latched
+    # status's 'stopping' in between overwritten): the goal is gone all the same, sent again.
+    seq = sequence(accept_timeout=2.0)
+    seq.on_status('holding', 0.0)
+    first, _ = seq.tick(0.0)
+    seq.on_status('tracking', 0.5)
+    assert seq.tick(0.6)[0] is None
+    seq.on_status('holding', 1.0)
+    goal, messages = seq.tick(1.1)
+    assert goal is None and messages[0][0] == 'warning' and 'dropped' in messages[0][1]
+    goal, messages = seq.tick(1.2)
+    assert goal is not None and (goal.position == first.position).all()
+    assert seq.outcomes[0].resent == 1
+    # Holding right after the re-send (before the controller took it) is no drop.
+    assert seq.tick(1.3)[0] is None and seq.outcomes[0].resent == 1
+
+
 @pytest.mark.parametrize('status', ['stopping', 'error'])
 def test_a_goal_dropped_again_and_again_stops_the_sequence(status):
     seq = sequence()

@@ -32,7 +32,7 @@ from ros_support import domain_id, spin_in_background
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not available (no ROS 2)')
 
-from geometry_msgs.msg import PoseStamped  # noqa: E402, I100 (after the importorskip)
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402, I100 (after the skip)
 from joint_limits_qp.config import (  # noqa: E402
     default_config_path,
     load_config,
@@ -97,6 +97,7 @@ class Observer:
         node.create_subscription(String, '/controller/status', self._on_status, latched)
         node.create_subscription(Log, '/rosout', self._on_log, deep)
         self.goal_pub = node.create_publisher(PoseStamped, '/controller/goal_pose', 10)
+        self.twist_pub = node.create_publisher(TwistStamped, '/controller/twist_cmd', 10)
         self.set_client = node.create_client(SetParameters, '/controller/set_parameters')
 
     def _on_command(self, msg):
@@ -160,6 +161,15 @@ class Observer:
         (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
          msg.pose.orientation.w) = (float(v) for v in quaternion)
         self.goal_pub.publish(msg)
+
+    def send_twist(self, linear, angular=(0.0, 0.0, 0.0), frame='base_link'):
+        msg = TwistStamped()
+        msg.header.frame_id = frame
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = (float(v) for v in linear)
+        msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = (
+            float(v) for v in angular)
+        self.twist_pub.publish(msg)
 
     def set_parameter(self, name, value):
         """``ros2 param set``: the SetParameters service; returns the SetParametersResult."""
@@ -416,6 +426,59 @@ def test_bad_goals_are_refused_with_a_warning(running, frame, position, needle):
     assert observer.logs_since(t0, needle), observer.logs_since(t0, '')
     q = observer.commands_since(t0)
     assert np.abs(q - q[0]).max() < 1e-4     # holding (settling by microradians), not moving
+
+
+def wait_still(observer, timeout=20.0):
+    """Until the commands of the last 0.2 s moved less than 1e-6 rad (the arm settled)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        q = observer.commands_since(time.monotonic() - 0.2)
+        if len(q) > 10 and np.abs(q - q[-1]).max() < 1e-6:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'the commands did not settle within {timeout} s')
+
+
+def test_a_twist_stream_moves_the_tool_and_stops_when_it_stops(running):
+    controller, hardware, relay, observer = running
+    model = RobotModel.from_urdf()
+    start = model.pose(hardware.hardware.position).translation.copy()
+    t0 = time.monotonic()
+    # 0.5 s of a 0.05 m/s twist along -z at 100 Hz (a joystick driver's rate).
+    while time.monotonic() < t0 + 0.5:
+        observer.send_twist((0.0, 0.0, -0.05))
+        time.sleep(0.01)
+    observer.seen_status('teleop_twist', t0, 5.0)
+    # The stream stopped: the reference ramps to rest after twist.timeout, the status says so.
+    observer.wait_status(('holding',), 10.0)
+    q = observer.commands_since(t0)
+    check_commands(q)
+    moved = model.pose(hardware.hardware.position).translation - start
+    assert -0.04 < moved[2] < -0.005 and np.abs(moved[:2]).max() < 2e-3, moved
+    values = dict(controller.diagnostics_values())
+    assert values['twists_accepted'] >= 10, values
+
+
+@pytest.mark.parametrize('frame, linear, needle', [
+    ('world', (0.0, 0.0, 0.01), "frame 'world'"),
+    ('base_link', (0.0, 0.0, 1e300), 'speed'),
+    ('base_link', (math.nan, 0.0, 0.0), 'not finite'),
+])
+def test_bad_twists_are_refused_with_a_warning(running, frame, linear, needle):
+    controller, hardware, relay, observer = running
+    wait_still(observer)
+    refused = dict(controller.diagnostics_values())['twists_refused']
+    t0 = time.monotonic()
+    observer.send_twist(linear, frame=frame)
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and not observer.logs_since(t0, needle):
+        time.sleep(0.01)
+    assert observer.logs_since(t0, needle), observer.logs_since(t0, '')
+    assert dict(controller.diagnostics_values())['twists_refused'] == refused + 1
+    time.sleep(0.3)
+    assert observer.status in ('holding', 'reached')
+    q = observer.commands_since(t0)
+    assert np.abs(q - q[0]).max() < 1e-4     # holding, not moving
 
 
 def test_stale_joint_states_brake_and_hold_then_resume(running):

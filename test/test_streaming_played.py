@@ -92,6 +92,10 @@ def test_a_plan_that_jumps_is_the_plans():
     view = played_view([plan, ahead], stamps, positions, DQ_MAX, DT)
     assert view['steps_over'] == 1
     assert view['steps_over_in_plans'] == 1 and view['steps_over_late_update'] == 0
+    # Described: where, how much, and that both states lie on the plans (no misfit).
+    (over,) = view['over']
+    assert abs(over['stamp'] - start) <= 2 * DT and not over['late_update']
+    assert over['ratio'] > 1.0 and max(over['fit_residuals']) < 1e-9
 
 
 def test_steps_across_a_lost_joint_state_are_not_judged():
@@ -101,7 +105,7 @@ def test_steps_across_a_lost_joint_state_are_not_judged():
     keep[90:94] = False                        # four joint states lost by the listener
     view = played_view([plan], stamps[keep], positions[keep], DQ_MAX, DT)
     assert view == {'steps_over': 0, 'steps_over_late_update': 0, 'steps_over_in_plans': 0,
-                    'worst_late_update': 0.0, 'worst_fit_residual': 0.0}
+                    'worst_late_update': 0.0, 'worst_fit_residual': 0.0, 'over': []}
 
 
 def test_states_after_a_stall_fit_the_write_from_before_it():

@@ -60,6 +60,8 @@ def apply_to_loop(loop, old: ControllerConfig, new: ControllerConfig) -> FrozenS
         loop.set_regularisation(new.regularisation)
     if 'trajectory' in sections:
         loop.set_spline_parameters(new.spline)
+    if 'twist' in sections:
+        loop.set_twist_parameters(new.twist)
     if tuple(new.walls) != tuple(old.walls):
         loop.set_constraints(constraints_with_walls(loop, new.walls))
     loop.position_tolerance = new.position_tolerance

@@ -38,6 +38,7 @@ from ..limits import accepted_parameters, JointLimits, make, METHODS
 from ..motion.cartesian import CartesianGains, Regularisation
 from ..motion.trajectory import QUINTIC_PEAK, SplineParameters
 from ..streaming import COMMAND_INTERFACES
+from ..teleop.twist import TwistParameters
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class ControllerConfig:
     gains: CartesianGains
     regularisation: Regularisation
     spline: SplineParameters
+    twist: TwistParameters
     position_tolerance: float
     orientation_tolerance: float
     resync_threshold: float
@@ -331,6 +333,16 @@ def _task_parts(node, v):
     return gains, regularisation, spline
 
 
+def _twist(node, v) -> TwistParameters:
+    """The twist stream's limits of the values ``v`` (``twist.*``)."""
+    try:
+        return TwistParameters(v['twist.max_linear_speed'], v['twist.max_angular_speed'],
+                               v['twist.max_linear_acceleration'],
+                               v['twist.max_angular_acceleration'], v['twist.timeout'])
+    except JointLimitsQPError as error:
+        raise ConfigError(f'{node}: {error}') from None
+
+
 def _controller(document, overrides, model=None) -> ControllerConfig:
     from ..motion.model import prefixed
 
@@ -438,6 +450,7 @@ def _controller(document, overrides, model=None) -> ControllerConfig:
         tool_frame=v['tool_frame'], rate=rate, method=v['method'],
         method_parameters=method_parameters, limits=limits, robot_q_min=robot.q_min,
         robot_q_max=robot.q_max, gains=gains, regularisation=regularisation, spline=spline,
+        twist=_twist(node, v),
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..limits import METHODS
 from ..motion.trajectory import SplineParameters
+from ..teleop.twist import TwistParameters
 
 #: Machine epsilon of the doubles every computation uses.
 EPS = float(np.finfo(float).eps)
@@ -85,6 +86,19 @@ CONTROLLER_PARAMETERS: Dict[str, Parameter] = {
                                           'peak tool angular speed, rad/s'),
     'trajectory.min_duration': Parameter('double', SplineParameters.min_duration,
                                          'shortest spline, s'),
+    'twist.max_linear_speed': Parameter('double', TwistParameters.max_linear_speed,
+                                        'fastest twist command, m/s (faster: refused)'),
+    'twist.max_angular_speed': Parameter('double', TwistParameters.max_angular_speed,
+                                         'fastest twist command, rad/s (faster: refused)'),
+    'twist.max_linear_acceleration': Parameter(
+        'double', TwistParameters.max_linear_acceleration,
+        "the twist reference's linear acceleration bound, m/s^2 (a step becomes a ramp)"),
+    'twist.max_angular_acceleration': Parameter(
+        'double', TwistParameters.max_angular_acceleration,
+        "the twist reference's angular acceleration bound, rad/s^2"),
+    'twist.timeout': Parameter('double', TwistParameters.timeout,
+                               's after which a twist command is stale: the reference ramps to '
+                               'rest'),
     'goal.position_tolerance': Parameter('double', 1e-3, 'goal reached within this, m'),
     'goal.orientation_tolerance': Parameter('double', 1e-2, 'goal reached within this, rad'),
     'state.resync_threshold': Parameter(
@@ -151,8 +165,8 @@ TASK_PARAMETERS: Dict[str, Parameter] = {
 
 #: Sections whose keys a running controller changes in place (:func:`update_config`);
 #: ``walls`` with the ``wall.NAME.*`` keys (:func:`is_wall_key`) too.
-RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'trajectory', 'goal',
-                                             'state', 'walls', 'wall'})
+RUNTIME_SECTIONS = frozenset(set(METHODS) | {'gains', 'regularisation', 'trajectory', 'twist',
+                                             'goal', 'state', 'walls', 'wall'})
 
 
 #: Keys fixed once configured: the robot, its frames, the rate and the limits (the model, the

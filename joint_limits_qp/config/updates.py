@@ -21,6 +21,7 @@ from .controller import (
     _check_numerics,
     _method_parameters,
     _task_parts,
+    _twist,
     _walls,
     config_from_parameters,
     ControllerConfig,
@@ -137,13 +138,14 @@ def update_config(config: ControllerConfig, changes: Mapping[str, Any]) -> Contr
         gains, regularisation, spline = _task_parts(node, v)
         _check_numerics(node, config.rate, config.limits, config.model, gains, regularisation,
                         spline)
+    twist = _twist(node, v) if 'twist' in sections else config.twist
     for key in ('goal.position_tolerance', 'goal.orientation_tolerance',
                 'state.resync_threshold', 'state.timeout'):
         if key in changes:
             _positive(node, key, v[key])
     return dataclasses.replace(
         config, method=v['method'], method_parameters=method_parameters, gains=gains,
-        regularisation=regularisation, spline=spline,
+        regularisation=regularisation, spline=spline, twist=twist,
         position_tolerance=v['goal.position_tolerance'],
         orientation_tolerance=v['goal.orientation_tolerance'],
         resync_threshold=v['state.resync_threshold'], joint_state_timeout=v['state.timeout'],

@@ -24,8 +24,9 @@ the status:
   while the status is ``tracking`` already, the previous one given up, counts as accepted: the
   latched status does not change);
 - ``reached`` held for ``settle_time`` s: the next goal;
-- ``stopping`` or ``error``: the controller dropped the goal (a stall of its joint states, an
-  error); once it holds again the same goal is sent again (at most :data:`RESENDS` times a
+- ``stopping`` or ``error``, or ``holding`` once the goal was accepted: the controller dropped
+  the goal (a stall of its joint states, an error; ``holding`` alone when the statuses between
+  were missed); once it holds again the same goal is sent again (at most :data:`RESENDS` times a
   goal; its ``goal_timeout`` starts anew), where it used to give up: a stall of a loaded
   machine is no reason to abandon the task. Dropped again after that, the sequence stops;
 - a goal not reached within ``goal_timeout`` s is given up and the next one sent.
@@ -178,7 +179,9 @@ class GoalSequence:
                 self._fail(outcome, f'not accepted within {self.accept_timeout:g} s (status '
                                     f"{self.status!r}; see the controller's log)", messages)
             return None, messages
-        if self.status in (STOPPING, ERROR):
+        # Holding after the goal was accepted: the controller dropped it too, whatever the
+        # statuses between (a status subscriber on a loaded machine can miss a ``stopping``).
+        if self.status in (STOPPING, ERROR) or (self.status == HOLDING and not self._dropped):
             if outcome.resent >= RESENDS:
                 self._fail(outcome, f'dropped by the controller (status {self.status!r}) after '
                                     f'{RESENDS} re-sends', messages)

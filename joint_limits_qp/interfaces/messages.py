@@ -157,6 +157,52 @@ def pose_goal_from_msg(msg) -> PoseGoal:
     return PoseGoal(stamp=stamp, frame_id=frame_id, position=position, quaternion_xyzw=quaternion)
 
 
+def twist_command_from_msg(msg, base_frame: str, tool_frame: str):
+    """A :class:`~joint_limits_qp.teleop.twist.TwistCommand` from a ``TwistStamped``.
+
+    ``header.frame_id`` names the frame of the twist: the base frame (or empty: the base
+    frame, as MoveIt Servo takes it) or the tool frame; any other frame is refused, since the
+    controller knows no transform to it. The twist is of the tool point (linear, m/s) and the
+    tool's rotation (angular, rad/s), in that frame's axes. Its stamp is ``header.stamp``; its
+    speeds are judged by the loop against the configured maxima.
+
+    Raises:
+        CommandRefused: not a TwistStamped, a frame other than these two, or a value that is
+            not finite (reason ``not_finite``).
+    """
+    from ..teleop.commands import CommandRefused
+    from ..teleop.twist import BASE, TOOL, TwistCommand
+
+    try:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        frame_id = str(msg.header.frame_id)
+        linear = msg.twist.linear
+        angular = msg.twist.angular
+        linear = (float(linear.x), float(linear.y), float(linear.z))
+        angular = (float(angular.x), float(angular.y), float(angular.z))
+    except (AttributeError, TypeError, ValueError) as err:
+        raise CommandRefused('type', f'not a geometry_msgs/msg/TwistStamped: {err}') from None
+    if frame_id in ('', base_frame):
+        frame = BASE
+    elif frame_id == tool_frame:
+        frame = TOOL
+    else:
+        raise CommandRefused('frame', f'twist in frame {frame_id!r}: expected the base frame '
+                                      f'{base_frame!r} (or empty) or the tool frame '
+                                      f'{tool_frame!r}')
+    return TwistCommand(stamp, linear, angular, frame)
+
+
+def twist_command_to_dict(command, base_frame: str, tool_frame: str) -> dict:
+    """``geometry_msgs/msg/TwistStamped`` fields of a twist command."""
+    vx, vy, vz = (float(v) for v in command.linear)
+    wx, wy, wz = (float(v) for v in command.angular)
+    frame_id = tool_frame if command.frame == 'tool' else base_frame
+    return {'header': _header(command.stamp, frame_id),
+            'twist': {'linear': {'x': vx, 'y': vy, 'z': vz},
+                      'angular': {'x': wx, 'y': wy, 'z': wz}}}
+
+
 def pose_goal_to_dict(goal: PoseGoal) -> dict:
     """``geometry_msgs/msg/PoseStamped`` fields of ``goal``."""
     x, y, z = (float(v) for v in goal.position)
@@ -374,4 +420,5 @@ __all__ = ['bounds_from_msg', 'bounds_to_dict', 'command_from_msg', 'command_to_
            'DIAGNOSTIC_LEVELS', 'diagnostics_from_msg', 'diagnostics_to_dict',
            'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'plan_from_trajectory_msg',
            'plan_times_ns', 'pose_goal_from_msg', 'pose_goal_to_dict', 'stamp_to_dict',
-           'stamp_to_seconds', 'trajectory_to_dict']
+           'stamp_to_seconds', 'trajectory_to_dict', 'twist_command_from_msg',
+           'twist_command_to_dict']

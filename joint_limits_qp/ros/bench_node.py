@@ -69,7 +69,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .bench_relay import FaultyRelay
 from ..errors import InvalidStateError
@@ -519,10 +519,13 @@ class MockObserver(Node):
         self._order = None
         self._names = None
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        from .conversions import STATUS_SUBSCRIPTION_QOS
+
         self.create_subscription(JointState, '/joint_states', self._on_state, deep)
-        self.create_subscription(String, '/controller/status', self._on_status, latched)
+        # Deep: a starved executor (this process beside the hog) must not lose a transition,
+        # or 'goals reached' undercounts (seen: 3 of 4 while the goal sender reached 4).
+        self.create_subscription(String, '/controller/status', self._on_status,
+                                 STATUS_SUBSCRIPTION_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         if plans_topic is not None:
             from trajectory_msgs.msg import JointTrajectory

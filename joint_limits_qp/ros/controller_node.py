@@ -117,7 +117,7 @@ import traceback
 from typing import List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter as RosParameter
@@ -145,6 +145,8 @@ from .conversions import (
     STATUS_TOPIC,
     TRAJECTORY_QOS,
     TRAJECTORY_TOPIC,
+    TWIST_QOS,
+    TWIST_TOPIC,
 )
 from .parameters import (
     controller_config,
@@ -171,13 +173,19 @@ from ..config.apply import apply_to_loop, check_walls_at_state
 from ..control_loop import ControlLoop, diagnostic_level, ERROR, StepResult, WAITING
 from ..errors import ConfigError, InvalidStateError, JointLimitsQPError
 from ..harness.timing import TimingStats
-from ..interfaces.messages import diagnostics_to_dict, joint_state_from_msg, pose_goal_from_msg
+from ..interfaces.messages import (
+    diagnostics_to_dict,
+    joint_state_from_msg,
+    pose_goal_from_msg,
+    twist_command_from_msg,
+)
 from ..motion.model import parse_urdf_string
 from ..streaming import PlanStream, TRAJECTORY
 from ..supervision.receiver_watch import BACK, ReceiverWatch
 from ..supervision.stamp_age import CLOCK_NOT_STARTED, StampAge
 from ..supervision.step_scheduler import STEP_TRIGGERS, StepScheduler
 from ..supervision.throttle import MessageThrottle
+from ..teleop.commands import CommandRefused
 
 #: ``~/bounds`` messages per second by default. The bounds are for people and plots: they are
 #: a function of the commanded state, which the commands carry every step, and the replay
@@ -361,9 +369,11 @@ class ControllerNode(LifecycleNode):
         self._last_exception = ''
         self._measured = None
         self._goal = None
+        self._twist = None
         self.last_result: Optional[StepResult] = None
         self.goals_accepted = 0
         self.goals_refused = 0
+        self.twists_refused = 0      # by the node: not streaming, not a twist, another frame
         self.joint_states_refused = 0
         self.joint_states_before_clock = 0     # sim time before the first /clock
         self._last_warning = ''
@@ -454,6 +464,7 @@ class ControllerNode(LifecycleNode):
             self._command_pub, self._bounds_pub, self._diagnostics_pub,
             self._joint_state_subscription(),
             self.create_subscription(PoseStamped, GOAL_TOPIC, self._on_goal, GOAL_QOS),
+            self.create_subscription(TwistStamped, TWIST_TOPIC, self._on_twist, TWIST_QOS),
             self.create_timer(self.period, self._on_timer),
             self.create_timer(1.0 / self._diagnostics_rate, self._publish_diagnostics)]
         target = str(self._declared.extra_value('switch_controller'))
@@ -516,6 +527,7 @@ class ControllerNode(LifecycleNode):
     def _start_streaming(self):
         self._measured = None
         self._goal = None
+        self._twist = None
         self._receiver.reset()
         if self._stream is not None:
             self._stream.reset()
@@ -706,6 +718,20 @@ class ControllerNode(LifecycleNode):
             return
         self._goal = goal
 
+    def _on_twist(self, msg: TwistStamped):
+        if not self._streaming:
+            self.twists_refused += 1
+            self._warn(f'twist refused: the controller is {self.status}, not streaming',
+                       throttle=True)
+            return
+        try:
+            # Speeds and stamps are the loop's to judge; only what is no twist stops here.
+            self._twist = twist_command_from_msg(msg, self.loop.base_frame,
+                                                 self.loop.model.tool_frame)
+        except CommandRefused as exc:
+            self.twists_refused += 1
+            self._warn(f'twist refused: {exc}', throttle=True)
+
     # -- the step ----------------------------------------------------------------------------
 
     def _step(self, measured, t: float, t_ns: Optional[int] = None):
@@ -715,6 +741,7 @@ class ControllerNode(LifecycleNode):
         start = time.perf_counter()
         cpu_start = time.thread_time()
         goal, self._goal = self._goal, None
+        twist, self._twist = self._twist, None
         self._scheduler.stepped(t)
         try:
             taken = self.loop.goals_accepted
@@ -722,16 +749,18 @@ class ControllerNode(LifecycleNode):
                 if t_ns is None:
                     t_ns = round(t * 1e9)
                 planned = self._stream.step(self.loop, t, measured, goal,
-                                            plan_time=(t_ns - self._origin_ns) * 1e-9)
+                                            plan_time=(t_ns - self._origin_ns) * 1e-9,
+                                            twist=twist)
                 result = planned.result
-                if result is None:        # ahead of its plan: no step, the goal waits
+                if result is None:        # ahead of its plan: no step, the inputs wait
                     self._goal = goal
+                    self._twist = twist if self._twist is None else self._twist
                     return
                 if planned.plan is not None:
                     self._command_pub.publish(self._trajectory.encode_plan(planned.plan,
                                                                            self._origin_ns))
             else:
-                result = self.loop.step(t, measured, goal)
+                result = self.loop.step(t, measured, goal, twist)
             self._publish(result, goal, self.loop.goals_accepted != taken)
         except Exception:   # noqa: BLE001 (the 2 ms path must never raise)
             self._on_step_exception(t)
@@ -866,6 +895,9 @@ class ControllerNode(LifecycleNode):
         values += [('rate_hz', self.config.rate),
                    ('goals_accepted', self.goals_accepted),
                    ('goals_refused', self.goals_refused),
+                   ('twists_accepted', self.loop.twists_accepted),
+                   ('twists_refused', self.twists_refused
+                    + self.loop.twists_refused),
                    ('joint_states_refused', self.joint_states_refused),
                    ('joint_states_before_clock', self.joint_states_before_clock),
                    ('resync_count', self.loop.resync_count),

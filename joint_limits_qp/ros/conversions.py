@@ -73,6 +73,7 @@ from ..interfaces.topics import GOAL_TOPIC as RESOLVED_GOAL_TOPIC
 from ..interfaces.topics import NODE_BOUNDS_TOPIC as BOUNDS_TOPIC
 from ..interfaces.topics import NODE_GOAL_TOPIC as GOAL_TOPIC
 from ..interfaces.topics import NODE_STATUS_TOPIC as STATUS_TOPIC
+from ..interfaces.topics import NODE_TWIST_TOPIC as TWIST_TOPIC
 from ..interfaces.topics import QosProfile as PlainQos
 from ..interfaces.topics import STATUS_TOPIC as RESOLVED_STATUS_TOPIC
 
@@ -96,7 +97,19 @@ JOINT_STATE_PUBLISHER_QOS = rclpy_qos(OFFERED_QOS[JOINT_STATES_TOPIC])
 COMMAND_QOS = rclpy_qos(OFFERED_QOS[COMMAND_TOPIC])
 TRAJECTORY_QOS = rclpy_qos(OFFERED_QOS[TRAJECTORY_TOPIC])
 GOAL_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_GOAL_TOPIC])
+#: The twist stream's subscription: depth 1 (the newest command is the one that counts; a
+#: flood collapses to it), best effort (it matches reliable and best-effort publishers alike:
+#: joystick and SpaceMouse drivers publish either).
+TWIST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.BEST_EFFORT)
 STATUS_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_STATUS_TOPIC])
+#: A follower of the status (the goal sender, the bench): latched as the publisher, but deep,
+#: so that every transition is taken even when its executor lags (a depth-1 reader keeps only
+#: the newest: a 'stopping' between 'tracking' and 'holding', or a 'reached' followed at once
+#: by the next goal's 'tracking', would be lost).
+STATUS_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                     reliability=ReliabilityPolicy.RELIABLE,
+                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = rclpy_qos(OFFERED_QOS[DIAGNOSTICS_TOPIC])
 BOUNDS_QOS = rclpy_qos(OFFERED_QOS[RESOLVED_BOUNDS_TOPIC])
 #: Best effort, depth 1: matches joint_state_broadcaster's reliable publisher and sensor-data ones.
@@ -297,8 +310,10 @@ class Float64Message:
 
 __all__ = ['BACKLOG_QOS', 'BOUNDS_QOS', 'BOUNDS_TOPIC', 'COMMAND_QOS', 'COMMAND_SUBSCRIPTION_QOS',
            'COMMAND_TOPIC', 'TRAJECTORY_QOS', 'TRAJECTORY_TOPIC',
-           'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC',
+           'DIAGNOSTICS_QOS', 'DIAGNOSTICS_TOPIC', 'GOAL_QOS', 'GOAL_TOPIC', 'TWIST_QOS',
+           'TWIST_TOPIC',
            'JOINT_STATES_TOPIC', 'JOINT_STATE_PUBLISHER_QOS', 'JOINT_STATE_SUBSCRIPTION_QOS',
-           'STATUS_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS', 'DESCRIPTION_TOPIC', 'bounds_layout',
+           'STATUS_QOS', 'STATUS_SUBSCRIPTION_QOS', 'STATUS_TOPIC', 'DESCRIPTION_QOS',
+           'DESCRIPTION_TOPIC', 'bounds_layout',
            'bounds_message', 'bounds_msg', 'diagnostics_msg', 'Float64Message', 'fill_msg',
            'msg_from_dict', 'msg_to_dict']

@@ -40,7 +40,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import String
 
-from .conversions import GOAL_QOS, msg_from_dict, STATUS_QOS
+from .conversions import GOAL_QOS, msg_from_dict, STATUS_SUBSCRIPTION_QOS
 from .parameters import (
     DeclaredParameters,
     task_config,
@@ -93,7 +93,8 @@ class PickAndPlaceNode(Node):
                                      self.task.settle_time)
         self.done = Future()
         self._publisher = self.create_publisher(PoseStamped, GOAL_TOPIC, GOAL_QOS)
-        self.create_subscription(String, STATUS_TOPIC, self._on_status, STATUS_QOS)
+        self.create_subscription(String, STATUS_TOPIC, self._on_status,
+                                 STATUS_SUBSCRIPTION_QOS)
         self._timer = self.create_timer(0.02, self._tick)
         self.get_logger().info(
             f'{len(self.task.waypoints)} goals in {self.task.frame_id!r}: '

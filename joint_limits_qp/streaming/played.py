@@ -166,6 +166,10 @@ def play_plans(times_ns, plans: Sequence[JointPlan], period_ns: int,
     return out
 
 
+#: Steps over ``dq_max dt`` that :func:`played_view` describes one by one.
+DETAILS = 20
+
+
 def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float,
                 window: float = 1e-3, tolerance: float = 1e-6,
                 candidates: int = 30) -> Dict[str, float]:
@@ -192,7 +196,10 @@ def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float
     Returns:
         ``steps_over``, ``steps_over_late_update`` (the controller manager's late updates),
         ``steps_over_in_plans`` (the others), ``worst_late_update`` (the largest sample-time
-        spacing of a late update, s) and ``worst_fit_residual`` (rad, over the states fitted).
+        spacing of a late update, s), ``worst_fit_residual`` (rad, over the states fitted) and
+        ``over``: the first :data:`DETAILS` steps over, each with its state's stamp, its ratio,
+        the two sample times' spacing and the two fits' residuals (a residual above the
+        tolerance: the state is on none of the plans tried).
     """
     stamps = np.asarray(stamps, dtype=float)
     q = np.asarray(positions, dtype=float).reshape(len(stamps), -1)
@@ -211,16 +218,22 @@ def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float
 
     late = 0
     worst_late = 0.0
+    details = []
     for i in over:
         before, after = fitted(int(i)), fitted(int(i) + 1)
         gap = after.time - before.time
         if gap > 1.5 * dt:
             late += 1
             worst_late = max(worst_late, float(gap))
+        if len(details) < DETAILS:
+            details.append({'stamp': float(stamps[i + 1]), 'ratio': float(ratio[i]),
+                            'sample_gap': float(gap), 'late_update': bool(gap > 1.5 * dt),
+                            'fit_residuals': [float(before.residual), float(after.residual)]})
     residuals = [fit.residual for fit in fits.values()]
     return {'steps_over': int(len(over)), 'steps_over_late_update': late,
             'steps_over_in_plans': int(len(over)) - late, 'worst_late_update': worst_late,
-            'worst_fit_residual': float(max(residuals)) if residuals else 0.0}
+            'worst_fit_residual': float(max(residuals)) if residuals else 0.0,
+            'over': details}
 
 
 __all__ = ['fit_sample_time', 'fit_states', 'FittedSample', 'play_plans', 'played_view']

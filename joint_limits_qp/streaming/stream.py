@@ -330,7 +330,7 @@ class PlanStream:
         return plan, float(plan.times[-2])
 
     def step(self, loop, t: float, measured=None, goal=None,
-             plan_time: Optional[float] = None) -> 'PlanStep':
+             plan_time: Optional[float] = None, twist=None) -> 'PlanStep':
         """One step of a :class:`~joint_limits_qp.control_loop.ControlLoop` and its plan.
 
         The takeover, the loop's continuation from the plan when late, its step, the plan.
@@ -342,6 +342,7 @@ class PlanStream:
             t: the loop's time (the clock of the joint states), s.
             measured: the joint state, or ``None``.
             goal: a new goal, or ``None``.
+            twist: a new twist command, or ``None``.
             plan_time: the same instant on the plan's clock (default ``t``): seconds after an
                 origin of the caller's, so that the plan's times keep picoseconds where the
                 clock reads 1.7e9 s (a float's resolution there is 0.24 us).
@@ -359,7 +360,7 @@ class PlanStream:
         if takeover.kind == LATE:
             loop.continue_from(t, *takeover.state)
         state = loop.commanded_state
-        result = loop.step(t, measured, goal)
+        result = loop.step(t, measured, goal, twist)
         if result.command is None:
             return PlanStep(result, None, takeover)
         dt = self.dt
