@@ -20,7 +20,13 @@ plans as JTC on the mock does).
 
 from joint_limits_qp.harness.fake_hardware import FakeHardware
 from joint_limits_qp.streaming import hermite, JointPlan
-from joint_limits_qp.streaming.played import fit_sample_time, fit_states, play_plans, played_view
+from joint_limits_qp.streaming.played import (
+    fit_sample_time,
+    fit_states,
+    jitter_explained,
+    play_plans,
+    played_view,
+)
 import numpy as np
 import pytest
 
@@ -144,3 +150,34 @@ def test_play_plans_writes_what_the_fake_jtc_writes():
         reported.append(hw.joint_state().position)
     np.testing.assert_allclose(written, np.array(reported[1:]), atol=1e-12)
     assert written.shape[0] == int(round(second.times[-1] / DT)) + 1
+
+
+def accelerating(acceleration: float, duration: float = 1.0) -> JointPlan:
+    """Joint 0 at a constant ``acceleration`` from rest (a parabola: JTC's cubic is exact)."""
+    times = np.array([0.0, 0.5 * duration, duration])
+    positions = np.array([[0.5 * acceleration * t * t, 0.0] for t in times])
+    velocities = np.array([[acceleration * t, 0.0] for t in times])
+    return JointPlan(times, positions, velocities)
+
+
+def test_the_sampler_jitter_explains_what_is_over_the_limit_by_index():
+    # A plan inside the limit (9 of 10 rad/s^2) sampled at jittered update times: by index
+    # the second differences exceed the limit (velocity x jitter), at the fitted sample times
+    # every one of them is the plan's 9 rad/s^2.
+    rng = np.random.default_rng(4)
+    plan = accelerating(9.0)
+    update_times = DT * np.arange(1, 400) + rng.normal(0.0, 5e-5, 399)
+    stamps, positions = play({0: plan}, list(update_times))
+    ddq_max = np.array([10.0, 10.0])
+    counts = jitter_explained([plan], stamps, positions, ddq_max, DT)
+    assert counts['second_differences_over'] > 50
+    assert counts['explained_by_jitter'] == counts['second_differences_over']
+    assert counts['unexplained'] == 0
+
+
+def test_a_plan_over_the_limit_is_not_explained_by_the_jitter():
+    plan = accelerating(30.0, duration=0.5)
+    stamps, positions = play({0: plan}, list(DT * np.arange(1, 200)))
+    counts = jitter_explained([plan], stamps, positions, np.array([10.0, 10.0]), DT)
+    assert counts['second_differences_over'] > 100
+    assert counts['unexplained'] == counts['second_differences_over']

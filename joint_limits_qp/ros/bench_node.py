@@ -511,7 +511,7 @@ class MockObserver(Node):
         self.states = []          # (arrival, stamp, positions in joint_names order)
         self.statuses = []        # (arrival, status)
         self.diagnostics = []     # (arrival, {key: value})
-        self.plans = []           # the JointTrajectory messages on plans_topic, in order
+        self.plans = []           # the JointTrajectory messages' CDR bytes, in order
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String
@@ -530,7 +530,8 @@ class MockObserver(Node):
         if plans_topic is not None:
             from trajectory_msgs.msg import JointTrajectory
 
-            self.create_subscription(JointTrajectory, plans_topic, self._on_plan, deep)
+            # Raw: the bytes kept, decoded after the run (no relay then: see run_mock).
+            self.create_subscription(JointTrajectory, plans_topic, self._on_plan, deep, raw=True)
 
     def _on_plan(self, msg):
         with self.lock:
@@ -631,10 +632,24 @@ def update_jitter_p99_us(stamps) -> float:
     return float(np.percentile(jitter, 99) * 1e6) if len(jitter) else 0.0
 
 
-def played_figures(messages, stamps, positions, joint_names, dq_max) -> dict:
-    """What JTC played against the plans it got (:mod:`~joint_limits_qp.streaming.played`)."""
+def decode_plans(raw_plans) -> list:
+    """``trajectory_msgs/JointTrajectory`` messages of their CDR bytes (after a run)."""
+    if not raw_plans:
+        return []
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    return [deserialize_message(data, JointTrajectory) for data in raw_plans]
+
+
+def played_figures(messages, stamps, positions, joint_names, dq_max, ddq_max=None) -> dict:
+    """What JTC played against the plans it got (:mod:`~joint_limits_qp.streaming.played`).
+
+    With ``ddq_max``, also how many of the second differences over the limit by update index
+    the update-time jitter explains (:func:`~joint_limits_qp.streaming.played.jitter_explained`).
+    """
     from ..interfaces.messages import plan_from_trajectory_msg
-    from ..streaming.played import fit_states, played_view
+    from ..streaming.played import fit_states, jitter_explained, played_view
 
     if not messages or len(stamps) < 2:
         return {}
@@ -644,6 +659,12 @@ def played_figures(messages, stamps, positions, joint_names, dq_max) -> dict:
     view = played_view(plans, local, positions, dq_max, PERIOD)
     residuals = fit_states(plans, local, positions, PERIOD, every=7)
     finite = residuals[np.isfinite(residuals)]
+    if ddq_max is not None:
+        jitter = jitter_explained(plans, local, positions, ddq_max, PERIOD)
+        over = jitter['second_differences_over']
+        view = {**view, 'jitter': jitter,
+                'explained_by_jitter_percent': (100.0 * jitter['explained_by_jitter'] / over
+                                                if over else 100.0)}
     return {**view, 'worst_late_update_ms': view['worst_late_update'] * 1e3,
             'fit_residual_rad': float(finite.max()) if finite.size else float('nan'),
             'unmatched': int(residuals.size - finite.size), 'plans': len(plans)}
@@ -663,7 +684,8 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     from .conversions import TRAJECTORY_TOPIC
 
     observer = MockObserver(config.joint_names, context=context,
-                            plans_topic=TRAJECTORY_TOPIC if interface == 'trajectory' else None)
+                            plans_topic=(TRAJECTORY_TOPIC if interface == 'trajectory'
+                                         and faults is None else None))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(observer)
     relay = None
@@ -724,13 +746,20 @@ def run_mock(trigger: str, domain_id: int, timeout: float, launch_arguments=(),
     with observer.lock:
         states = [(stamp, q) for t, stamp, q in observer.states if start <= t <= end]
         diagnostics = observer.diagnostics[-1][1] if observer.diagnostics else {}
-        messages = list(observer.plans)
+        # With the relay, the plans it forwarded (what JTC got): a subscription to them in
+        # this process took the GIL from the relay, which then forwarded plans late
+        # (50-60 takeovers from a played plan a run instead of 7-11, and jumps in what JTC
+        # played, 2-4 a run up to 18x dq_max dt, that were the bench's own).
+        raw_plans = (list(relay.forwarded_data) if relay is not None and interface == 'trajectory'
+                     else list(observer.plans))
         timeline = status_timeline(observer.statuses, start)
+    messages = decode_plans(raw_plans)
     stamps = np.array([stamp for stamp, _ in states])
     positions = np.array([q for _, q in states]).reshape(-1, len(limits.dq_max))
     view = applied_motion(positions, limits.dq_max, limits.ddq_max, PERIOD, stamps=stamps)
     view['held_share_percent'] = 100.0 * view['held_while_moving'] / max(view['samples'], 1)
-    played = played_figures(messages, stamps, positions, config.joint_names, limits.dq_max)
+    played = played_figures(messages, stamps, positions, config.joint_names, limits.dq_max,
+                            limits.ddq_max)
     excess = (np.maximum(limits.q_min - positions, positions - limits.q_max).max()
               if len(positions) else float('nan'))
     keys = ('steps', 'deadline_misses', 'late_ticks', 'timer_period_p50_us',
@@ -831,6 +860,7 @@ MOCK_ROWS = (
     ('driver_view.steps_over', 'updates > dq_max dt'),
     ('driver_view.share_second_differences_over', '% updates > ddq_max'),
     ('driver_view.worst_second_difference_ratio', 'worst / ddq_max'),
+    ('played.explained_by_jitter_percent', '  % of those the jitter explains'),
     ('driver_view.held_while_moving', 'updates w/o new command'),
     ('driver_view.held_share_percent', '% updates held'),
     ('update_jitter_p99_us', 'update jitter p99, us'),

@@ -66,6 +66,8 @@ class FaultyRelay(Node):
         self._last_due = -math.inf
         self._first = None
         self.received = self.forwarded = self.dropped = self.delayed = self.superseded = 0
+        #: The bytes of every message forwarded, in order (what the target got).
+        self.forwarded_data = []
         self._running = True
         self._thread = threading.Thread(target=self._forward, daemon=True)
         self._thread.start()
@@ -113,6 +115,7 @@ class FaultyRelay(Node):
             try:
                 self._publisher.publish(data)
                 self.forwarded += 1
+                self.forwarded_data.append(data)
             except Exception:   # noqa: BLE001 (the context went down at the end of a run)
                 return
 

@@ -62,7 +62,8 @@ class FittedSample(NamedTuple):
 
 
 def fit_sample_time(plans: Sequence[JointPlan], starts: np.ndarray, q, earliest: float,
-                    latest: float, candidates: int = 30) -> FittedSample:
+                    latest: float, candidates: int = 30,
+                    good_enough: float = 0.0) -> FittedSample:
     """The plan and sample time in ``[earliest, latest]`` that best reproduce the positions ``q``.
 
     Among the last ``candidates`` plans starting before ``latest``, per plan the time at which
@@ -77,6 +78,8 @@ def fit_sample_time(plans: Sequence[JointPlan], starts: np.ndarray, q, earliest:
         earliest: the window's start, s.
         latest: its end, s.
         candidates: how many recent plans to try.
+        good_enough: a fit with a residual at or below this (rad) ends the search (0: every
+            candidate is tried).
     """
     q = np.asarray(q, dtype=float)
     last = int(np.searchsorted(starts, latest, side='right')) - 1
@@ -109,6 +112,8 @@ def fit_sample_time(plans: Sequence[JointPlan], starts: np.ndarray, q, earliest:
         for residual, at in found:
             if residual < best.residual:
                 best = FittedSample(residual, at, index)
+        if best.residual <= good_enough:
+            break
     return best
 
 
@@ -133,6 +138,60 @@ def fit_states(plans: Sequence[JointPlan], stamps, positions, dt: float, every: 
     return np.array([
         fit_sample_time(plans, starts, q[k], *_window(stamps, k, dt, window), candidates).residual
         for k in range(0, len(stamps), every)])
+
+
+def jitter_explained(plans: Sequence[JointPlan], stamps, positions, ddq_max, dt: float,
+                     window: float = 1e-3, tolerance: float = 1e-6,
+                     candidates: int = 30) -> Dict[str, int]:
+    r"""How many second differences over the limit by update index the sampler's jitter explains.
+
+    By index, :math:`|q_{k+1} - 2 q_k + q_{k-1}| / (\ddot q_{max} dt^2)` over 1 (three states
+    a period apart by their stamps) says the hardware got more than the acceleration limit
+    *if* the updates were exactly a period apart. JTC samples the plan at each update's clock
+    time, and the updates jitter: with each state's fitted sample time :math:`s_k`
+    (:func:`fit_sample_time`) the divided difference
+
+    .. math::
+
+        \frac{2}{h_k + h_{k-1}}\left(\frac{q_{k+1} - q_k}{h_k}
+            - \frac{q_k - q_{k-1}}{h_{k-1}}\right), \quad h_k = s_{k+1} - s_k,
+
+    is what the plan itself asks; one within the limit means the excess by index was the
+    jitter's, not the plan's.
+
+    Returns:
+        ``second_differences_over`` (by index), ``explained_by_jitter`` (of those, within the
+        limit at the fitted sample times) and ``unexplained``.
+    """
+    stamps = np.asarray(stamps, dtype=float)
+    q = np.asarray(positions, dtype=float).reshape(len(stamps), -1)
+    ddq_max = np.asarray(ddq_max, dtype=float)
+    if len(stamps) < 3:
+        return {'second_differences_over': 0, 'explained_by_jitter': 0, 'unexplained': 0}
+    starts = np.array([plan.times[0] for plan in plans])
+    spacing = np.diff(stamps)
+    regular = (spacing[1:] <= 1.5 * dt) & (spacing[:-1] <= 1.5 * dt)
+    ratio = (np.abs(np.diff(q, 2, axis=0)) / (ddq_max * dt * dt)).max(axis=1)
+    over = np.flatnonzero(regular & (ratio > 1.0 + tolerance)) + 1    # the middle state
+    fits: Dict[int, float] = {}
+
+    def sample_time(k: int) -> float:
+        if k not in fits:
+            fits[k] = fit_sample_time(plans, starts, q[k], *_window(stamps, k, dt, window),
+                                      candidates, good_enough=1e-9).time
+        return fits[k]
+
+    explained = 0
+    for k in over:
+        s0, s1, s2 = sample_time(int(k) - 1), sample_time(int(k)), sample_time(int(k) + 1)
+        h0, h1 = s1 - s0, s2 - s1
+        if not (h0 > 0.0 and h1 > 0.0):
+            continue
+        divided = 2.0 / (h0 + h1) * ((q[k + 1] - q[k]) / h1 - (q[k] - q[k - 1]) / h0)
+        if (np.abs(divided) <= ddq_max * (1.0 + tolerance) + 1e-6).all():
+            explained += 1
+    return {'second_differences_over': int(len(over)), 'explained_by_jitter': explained,
+            'unexplained': int(len(over)) - explained}
 
 
 def play_plans(times_ns, plans: Sequence[JointPlan], period_ns: int,
@@ -236,4 +295,5 @@ def played_view(plans: Sequence[JointPlan], stamps, positions, dq_max, dt: float
             'over': details}
 
 
-__all__ = ['fit_sample_time', 'fit_states', 'FittedSample', 'play_plans', 'played_view']
+__all__ = ['fit_sample_time', 'fit_states', 'FittedSample', 'jitter_explained', 'play_plans',
+           'played_view']
