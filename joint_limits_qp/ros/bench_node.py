@@ -1066,9 +1066,24 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='DDS domain (default: ROS_DOMAIN_ID, else a random one in 0-101)')
 
 
+def _interrupt_on_sigterm():
+    """SIGTERM (``kill``, ``timeout``) ends the run as Ctrl-C does, through the ``finally``s.
+
+    Without it the launched nodes outlived a killed bench and, on the same DDS domain,
+    published into the next run (seen: a stray controller's plans and diagnostics mixed in).
+    """
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f'signal {signum}')
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, interrupt)
+
+
 def run(args) -> int:
     """Run the benchmark (see the module)."""
     from ..bench.machine import cpu_model
+
+    _interrupt_on_sigterm()
 
     if args.domain_id is None:
         env = os.environ.get('ROS_DOMAIN_ID', '')
