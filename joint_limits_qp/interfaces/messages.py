@@ -193,16 +193,6 @@ def twist_command_from_msg(msg, base_frame: str, tool_frame: str):
     return TwistCommand(stamp, linear, angular, frame)
 
 
-def twist_command_to_dict(command, base_frame: str, tool_frame: str) -> dict:
-    """``geometry_msgs/msg/TwistStamped`` fields of a twist command."""
-    vx, vy, vz = (float(v) for v in command.linear)
-    wx, wy, wz = (float(v) for v in command.angular)
-    frame_id = tool_frame if command.frame == 'tool' else base_frame
-    return {'header': _header(command.stamp, frame_id),
-            'twist': {'linear': {'x': vx, 'y': vy, 'z': vz},
-                      'angular': {'x': wx, 'y': wy, 'z': wz}}}
-
-
 def pose_goal_to_dict(goal: PoseGoal) -> dict:
     """``geometry_msgs/msg/PoseStamped`` fields of ``goal``."""
     x, y, z = (float(v) for v in goal.position)
@@ -420,5 +410,4 @@ __all__ = ['bounds_from_msg', 'bounds_to_dict', 'command_from_msg', 'command_to_
            'DIAGNOSTIC_LEVELS', 'diagnostics_from_msg', 'diagnostics_to_dict',
            'joint_state_from_msg', 'joint_state_to_dict', 'JointOrder', 'plan_from_trajectory_msg',
            'plan_times_ns', 'pose_goal_from_msg', 'pose_goal_to_dict', 'stamp_to_dict',
-           'stamp_to_seconds', 'trajectory_to_dict', 'twist_command_from_msg',
-           'twist_command_to_dict']
+           'stamp_to_seconds', 'trajectory_to_dict', 'twist_command_from_msg']

@@ -46,9 +46,6 @@ NODE_STATUS_TOPIC = '~/status'
 
 #: The controller's topics, resolved for the node ``/controller``.
 GOAL_TOPIC = f'/{CONTROLLER_NODE}/goal_pose'
-#: The twist stream the controller follows (published by a teleoperation driver, not by the
-#: package: not a topic of the package's bags yet).
-TWIST_TOPIC = f'/{CONTROLLER_NODE}/twist_cmd'
 BOUNDS_TOPIC = f'/{CONTROLLER_NODE}/bounds'
 STATUS_TOPIC = f'/{CONTROLLER_NODE}/status'
 
@@ -56,7 +53,6 @@ JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 COMMAND_TYPE = 'std_msgs/msg/Float64MultiArray'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
 GOAL_TYPE = 'geometry_msgs/msg/PoseStamped'
-TWIST_TYPE = 'geometry_msgs/msg/TwistStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 BOUNDS_TYPE = 'std_msgs/msg/Float64MultiArray'
 STATUS_TYPE = 'std_msgs/msg/String'
