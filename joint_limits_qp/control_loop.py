@@ -120,7 +120,8 @@ TELEOP_TWIST = 'teleop_twist'  # following a twist stream (until it is at rest)
 def diagnostic_level(status: str) -> int:
     """The ``diagnostic_msgs/DiagnosticStatus`` level of a status.
 
-    OK (0) while holding, tracking or reached, ERROR (2) for ``error``, WARN (1) otherwise
+    OK (0) while holding, tracking, reached or teleoperated (``teleop_twist``), ERROR (2) for
+    ``error``, WARN (1) otherwise
     (waiting, stopping, re-synchronising, and the node's own states).
     """
     return _LEVELS.get(status, 1)

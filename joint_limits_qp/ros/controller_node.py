@@ -754,7 +754,7 @@ class ControllerNode(LifecycleNode):
                 result = planned.result
                 if result is None:        # ahead of its plan: no step, the inputs wait
                     self._goal = goal
-                    self._twist = twist if self._twist is None else self._twist
+                    self._twist = twist
                     return
                 if planned.plan is not None:
                     self._command_pub.publish(self._trajectory.encode_plan(planned.plan,
